@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# One-time, idempotent setup: the pinned Python tools (.venv), the MuJoCo 3.17.0 shared library and
+# the Gymnasium task models (.deps). Everything lands in git-ignored folders of the project.
+# Fast when already done: each part is skipped while its stamp matches its inputs.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+
+requirements=tests/python/requirements.txt
+venv=.venv
+deps=.deps
+stamp_of() { sha256sum "$requirements" "$0" | sha256sum | cut -c1-16; }
+want="$(stamp_of)"
+
+if [ "$(cat "$venv/.stamp" 2>/dev/null)" != "$want" ]; then
+  echo "setup: installing the pinned Python tools into $venv" >&2
+  python3 -m venv "$venv"
+  "$venv/bin/pip" install --quiet --disable-pip-version-check -r "$requirements"
+  echo "$want" > "$venv/.stamp"
+fi
+
+if [ "$(cat "$deps/.stamp" 2>/dev/null)" != "$want" ]; then
+  echo "setup: unpacking MuJoCo and the Gymnasium models into $deps" >&2
+  site="$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
+  rm -rf "$deps" && mkdir -p "$deps/mujoco/lib" "$deps/assets"
+  cp "$site/mujoco/libmujoco.so.3.17.0" "$deps/mujoco/lib/"
+  # Wheels carry no symlinks; the linker looks for the unversioned name.
+  ln -s libmujoco.so.3.17.0 "$deps/mujoco/lib/libmujoco.so"
+  cp -r "$site/mujoco/include" "$deps/mujoco/include"
+  cp "$site"/gymnasium/envs/mujoco/assets/*.xml "$deps/assets/"
+  echo "$want" > "$deps/.stamp"
+fi

@@ -1,0 +1,3 @@
+//! `dac bench ...`: commands that print speed figures next to a reference measured in the same run.
+
+pub mod env;

@@ -1,0 +1,111 @@
+//! The `dac` command line: one binary, one subcommand per job.
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use dac::bench;
+use dac::env::TASK_IDS;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "dac", version, about = "Diversity Actor-Critic for ROS 2: tasks, learner, tools")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// The tasks: list them, or replay an action sequence on one.
+    Env {
+        #[command(subcommand)]
+        command: EnvCommand,
+    },
+    /// Speed figures next to a reference measured in the same run.
+    Bench {
+        #[command(subcommand)]
+        command: BenchCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum EnvCommand {
+    /// Print the task ids, one per line.
+    List,
+    /// Replay actions (native units, one per CSV row) and print each step as JSON Lines.
+    Rollout {
+        #[arg(long)]
+        task: String,
+        #[arg(long)]
+        actions: PathBuf,
+        /// {"qpos":[...],"qvel":[...]}: the state right after reset, replacing the reset noise.
+        #[arg(long)]
+        init_state: Option<PathBuf>,
+        /// Seeds the project's own reset-noise generator (not NumPy's stream).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Env steps per second vs the raw physics and vs Gymnasium.
+    Env {
+        /// One task id (default: every task).
+        #[arg(long)]
+        task: Option<String>,
+        /// Env steps per round.
+        #[arg(long, default_value_t = 5000)]
+        steps: usize,
+        /// Rounds per figure (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        rounds: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Leave out the Gymnasium reference.
+        #[arg(long)]
+        skip_gymnasium: bool,
+        /// Print one JSON object instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Env { command: EnvCommand::List } => {
+            for id in TASK_IDS {
+                println!("{id}");
+            }
+        }
+        Command::Env { command: EnvCommand::Rollout { task, actions, init_state, seed } } => {
+            let stdout = std::io::stdout();
+            let mut out = std::io::BufWriter::new(stdout.lock());
+            dac::rollout::rollout_command(&task, &actions, init_state.as_deref(), seed, &mut out)?;
+        }
+        Command::Bench { command: BenchCommand::Env { task, steps, rounds, seed, skip_gymnasium, json } } => {
+            let tasks = match task {
+                Some(task) => vec![task],
+                None => TASK_IDS.iter().map(|t| t.to_string()).collect(),
+            };
+            let options = bench::env::Options { tasks, steps, rounds: rounds.max(1), seed, skip_gymnasium };
+            let figures = bench::env::run(&options)?;
+            if json {
+                println!("{}", serde_json::json!({ "bench": "env", "steps": steps, "rounds": options.rounds, "tasks": figures }));
+            } else {
+                print!("{}", bench::env::table(&figures));
+            }
+        }
+    }
+    Ok(())
+}

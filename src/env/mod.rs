@@ -1,0 +1,165 @@
+//! The tasks the learner faces: Gymnasium-exact MuJoCo tasks, DAC's sparse and delayed variants,
+//! and the continuous four-room maze, all behind one [`Env`] interface.
+//!
+//! Actions are given in the task's native action space (Gymnasium's float32 `Box`); observations
+//! are float64 as Gymnasium returns them. Rescaling from the learner's [-1, 1] happens outside.
+
+mod gym_tasks;
+pub mod maze;
+mod mujoco;
+pub mod numpy_sum;
+mod variants;
+
+pub use maze::{CellVisits, FourRoomMaze};
+pub use mujoco::MujocoEnv;
+pub use variants::{Delayed, Sparse};
+
+use gym_tasks::GymTask;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// Every episode is cut (truncated, not terminated) after this many steps, as Gymnasium's
+/// `TimeLimit` does for all the tasks here.
+pub const EPISODE_STEP_LIMIT: u32 = 1000;
+
+/// What a task is, as a learner or a tool needs to know it before the first step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EnvSpec {
+    pub task: String,
+    pub observation_size: usize,
+    pub action_size: usize,
+    /// Native action bounds (float32, as Gymnasium's action space holds them).
+    pub action_low: Vec<f32>,
+    pub action_high: Vec<f32>,
+    /// Simulated seconds per env step.
+    pub control_period: f64,
+    pub episode_step_limit: u32,
+}
+
+/// The result of one env step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    pub observation: Vec<f64>,
+    pub reward: f64,
+    /// The task ended (no bootstrapping past it).
+    pub terminated: bool,
+    /// The episode was cut by the step limit (bootstrapping continues).
+    pub truncated: bool,
+}
+
+/// Everything needed to continue an env exactly where it was: physics, step counter, reset-noise
+/// RNG, and what a wrapper holds back.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EnvSnapshot {
+    pub task: String,
+    /// Task-specific physics state (MuJoCo's mjSTATE_INTEGRATION vector, or the maze position).
+    pub physics: Vec<f64>,
+    pub elapsed_steps: u32,
+    pub rng: ChaCha8Rng,
+    /// Reward a [`Delayed`] wrapper has accumulated but not yet paid out (0 otherwise).
+    pub withheld_reward: f64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    #[error("unknown task id '{0}'; valid ids: {ids}", ids = TASK_IDS.join(", "))]
+    UnknownTask(String),
+    #[error("{what} has {got} values but {task} expects {expected}")]
+    WrongSize { what: &'static str, task: String, expected: usize, got: usize },
+    #[error("snapshot is of task '{got}', not '{expected}'")]
+    SnapshotTask { expected: String, got: String },
+    #[error("step called before reset")]
+    NotReset,
+    #[error("MuJoCo: {0}")]
+    Mujoco(String),
+}
+
+/// A task: reset, step, and exact save/restore of its state.
+pub trait Env: Send {
+    fn spec(&self) -> &EnvSpec;
+
+    /// Starts an episode. `Some(seed)` reseeds the reset-noise RNG first (like Gymnasium's
+    /// `reset(seed=...)`); `None` continues its stream.
+    fn reset(&mut self, seed: Option<u64>) -> Vec<f64>;
+
+    /// Applies `action` (native units, never clipped here) for one control period.
+    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError>;
+
+    /// Replaces the state right after reset with generalised positions and velocities
+    /// (the maze: position only) and returns the observation there.
+    fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<Vec<f64>, EnvError>;
+
+    fn snapshot(&self) -> EnvSnapshot;
+    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError>;
+
+    /// Steps taken in the current episode.
+    fn elapsed_steps(&self) -> u32;
+}
+
+/// All task ids, in the order `dac env list` prints them.
+pub const TASK_IDS: &[&str] = &[
+    "HalfCheetah-v5",
+    "Hopper-v5",
+    "Walker2d-v5",
+    "Ant-v5",
+    "Humanoid-v5",
+    "HumanoidStandup-v5",
+    "InvertedPendulum-v5",
+    "InvertedDoublePendulum-v5",
+    "SparseHalfCheetah-v5",
+    "SparseHopper-v5",
+    "SparseWalker2d-v5",
+    "SparseAnt-v5",
+    "DelayedHalfCheetah-v5",
+    "DelayedHopper-v5",
+    "DelayedWalker2d-v5",
+    "DelayedAnt-v5",
+    "DelayedHumanoidStandup-v5",
+    "FourRoomMaze-v0",
+];
+
+/// Builds the task with this id. Its reset-noise RNG starts from `seed`.
+pub fn make(task: &str, seed: u64) -> Result<Box<dyn Env>, EnvError> {
+    if !TASK_IDS.contains(&task) {
+        return Err(EnvError::UnknownTask(task.to_string()));
+    }
+    let Some(dense) = physics_reference(task, seed)? else {
+        return Ok(Box::new(FourRoomMaze::new(seed)));
+    };
+    if task.starts_with("Sparse") {
+        return Ok(Box::new(Sparse::new(dense, task)));
+    }
+    if task.starts_with("Delayed") {
+        return Ok(Box::new(Delayed::new(Box::new(dense), task)));
+    }
+    Ok(Box::new(dense))
+}
+
+/// The Gymnasium task a task id is built on (itself for the dense tasks; none for the maze).
+pub fn gymnasium_base(task: &str) -> Option<&str> {
+    let base = task.strip_prefix("Sparse").or_else(|| task.strip_prefix("Delayed")).unwrap_or(task);
+    GymTask::from_id(base).is_ok().then_some(base)
+}
+
+/// The MuJoCo env of the dense task behind `task`, or `None` for the maze.
+pub fn physics_reference(task: &str, seed: u64) -> Result<Option<MujocoEnv>, EnvError> {
+    if !TASK_IDS.contains(&task) {
+        return Err(EnvError::UnknownTask(task.to_string()));
+    }
+    gymnasium_base(task).map(|base| MujocoEnv::new(GymTask::from_id(base)?, seed)).transpose()
+}
+
+/// The project's seeded generator for reset noise.
+pub(crate) fn reset_rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}
+
+/// Checks a slice's length against what the task expects.
+pub(crate) fn check_size(what: &'static str, spec: &EnvSpec, expected: usize, got: usize) -> Result<(), EnvError> {
+    if expected == got {
+        Ok(())
+    } else {
+        Err(EnvError::WrongSize { what, task: spec.task.clone(), expected, got })
+    }
+}

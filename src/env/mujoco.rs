@@ -1,0 +1,174 @@
+//! A Gymnasium v5 MuJoCo task stepped through mujoco-rs exactly as Gymnasium's `MujocoEnv` does:
+//! write ctrl (unclipped: MuJoCo clamps internally), `frame_skip` mj_step calls, one
+//! mj_rnePostConstraint; reset is mj_resetData, qpos0 + noise, mj_forward.
+
+use super::gym_tasks::{GymTask, ResetNoise};
+use super::{check_size, reset_rng, Env, EnvError, EnvSnapshot, EnvSpec, Step, EPISODE_STEP_LIMIT};
+use mujoco_rs::wrappers::mj_data::MjtState;
+use mujoco_rs::prelude::*;
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+
+/// The part of MuJoCo's state that determines the future exactly (time, qpos, qvel, act,
+/// warm-start, controls, applied forces, ...).
+const FULL_STATE: u32 = MjtState::mjSTATE_INTEGRATION as u32;
+
+pub struct MujocoEnv {
+    task: GymTask,
+    spec: EnvSpec,
+    data: MjData<Box<MjModel>>,
+    rng: ChaCha8Rng,
+    elapsed_steps: Option<u32>,
+    /// Where the next step's forward velocity is measured from (see [`GymTask::progress_x`]).
+    progress_x: f64,
+    observation: Vec<f64>,
+}
+
+impl MujocoEnv {
+    pub(super) fn new(task: GymTask, seed: u64) -> Result<Self, EnvError> {
+        let model = MjModel::from_xml_string(task.model_xml()).map_err(|e| EnvError::Mujoco(e.to_string()))?;
+        let (action_low, action_high) = model.actuator_ctrlrange().iter().map(|[lo, hi]| (*lo as f32, *hi as f32)).unzip();
+        let control_period = model.ffi().opt.timestep * f64::from(task.frame_skip());
+        let data = MjData::new(Box::new(model));
+        let mut observation = Vec::new();
+        task.observe(&data, &mut observation);
+        let spec = EnvSpec {
+            task: task.id().to_string(),
+            observation_size: observation.len(),
+            action_size: data.model().ffi().nu as usize,
+            action_low,
+            action_high,
+            control_period,
+            episode_step_limit: EPISODE_STEP_LIMIT,
+        };
+        Ok(Self { task, spec, data, rng: reset_rng(seed), elapsed_steps: None, progress_x: 0.0, observation })
+    }
+
+    /// Generalised positions (for x progress in the sparse variants).
+    pub fn qpos(&self) -> &[f64] {
+        self.data.qpos()
+    }
+
+    /// The model's initial qpos, before reset noise.
+    pub fn qpos0(&self) -> &[f64] {
+        self.data.model().qpos0()
+    }
+
+    /// Steps the physics alone, as the task's step does but without observation or reward
+    /// (the reference the env benchmark compares against).
+    pub fn step_physics_only(&mut self, ctrl: &[f64]) {
+        self.data.ctrl_mut().copy_from_slice(ctrl);
+        for _ in 0..self.task.frame_skip() {
+            self.data.step();
+        }
+        self.data.rne_post_constraint();
+    }
+
+    /// Gymnasium's `set_state` tail: mj_forward, then the observation.
+    fn forward_and_observe(&mut self) -> Vec<f64> {
+        self.data.forward();
+        self.progress_x = self.task.progress_x(&self.data);
+        self.task.observe(&self.data, &mut self.observation);
+        self.observation.clone()
+    }
+
+    /// mjSTATE_INTEGRATION followed by `progress_x`, which mj_forward on the restored state would
+    /// not reproduce (it reads kinematics one substep old).
+    fn physics_state(&self) -> Vec<f64> {
+        let mut state = self.data.state(FULL_STATE).into_vec();
+        state.push(self.progress_x);
+        state
+    }
+}
+
+impl Env for MujocoEnv {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: Option<u64>) -> Vec<f64> {
+        if let Some(seed) = seed {
+            self.rng = reset_rng(seed);
+        }
+        self.data.reset();
+        let (nq, nv) = (self.data.qpos().len(), self.data.qvel().len());
+        let (qpos_noise, qvel_noise): (Vec<f64>, Vec<f64>) = match self.task.reset_noise() {
+            ResetNoise::Uniform(scale) => (uniform(&mut self.rng, scale, nq), uniform(&mut self.rng, scale, nv)),
+            ResetNoise::UniformThenNormal(scale) => {
+                let qpos = uniform(&mut self.rng, scale, nq);
+                (qpos, (0..nv).map(|_| scale * self.rng.sample::<f64, _>(StandardNormal)).collect())
+            }
+        };
+        let qpos0 = self.qpos0().to_vec();
+        for ((q, q0), n) in self.data.qpos_mut().iter_mut().zip(&qpos0).zip(&qpos_noise) {
+            *q = q0 + n;
+        }
+        // init_qvel is zero after mj_resetData.
+        self.data.qvel_mut().copy_from_slice(&qvel_noise);
+        self.elapsed_steps = Some(0);
+        self.forward_and_observe()
+    }
+
+    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
+        let elapsed = self.elapsed_steps.ok_or(EnvError::NotReset)?;
+        check_size("action", &self.spec, self.spec.action_size, action.len())?;
+        for (c, &a) in self.data.ctrl_mut().iter_mut().zip(action) {
+            *c = f64::from(a);
+        }
+        for _ in 0..self.task.frame_skip() {
+            self.data.step();
+        }
+        self.data.rne_post_constraint();
+        self.task.observe(&self.data, &mut self.observation);
+        let (reward, terminated) =
+            self.task.reward(&self.data, self.progress_x, action, &self.observation, self.spec.control_period);
+        self.progress_x = self.task.progress_x(&self.data);
+        let elapsed = elapsed + 1;
+        self.elapsed_steps = Some(elapsed);
+        Ok(Step { observation: self.observation.clone(), reward, terminated, truncated: elapsed >= EPISODE_STEP_LIMIT })
+    }
+
+    fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<Vec<f64>, EnvError> {
+        check_size("qpos", &self.spec, self.data.qpos().len(), qpos.len())?;
+        check_size("qvel", &self.spec, self.data.qvel().len(), qvel.len())?;
+        self.data.qpos_mut().copy_from_slice(qpos);
+        self.data.qvel_mut().copy_from_slice(qvel);
+        self.elapsed_steps.get_or_insert(0);
+        Ok(self.forward_and_observe())
+    }
+
+    fn snapshot(&self) -> EnvSnapshot {
+        EnvSnapshot {
+            task: self.spec.task.clone(),
+            physics: self.physics_state(),
+            elapsed_steps: self.elapsed_steps.unwrap_or(0),
+            rng: self.rng.clone(),
+            withheld_reward: 0.0,
+        }
+    }
+
+    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
+        if snapshot.task != self.spec.task {
+            return Err(EnvError::SnapshotTask { expected: self.spec.task.clone(), got: snapshot.task.clone() });
+        }
+        let size = self.data.model().state_size(FULL_STATE);
+        check_size("physics state", &self.spec, size + 1, snapshot.physics.len())?;
+        let (state, progress_x) = snapshot.physics.split_at(size);
+        self.data.set_state(state, FULL_STATE).map_err(|e| EnvError::Mujoco(e.to_string()))?;
+        // The next step computes everything it returns from the restored state; only the
+        // progress position is carried over.
+        self.progress_x = progress_x[0];
+        self.elapsed_steps = Some(snapshot.elapsed_steps);
+        self.rng = snapshot.rng.clone();
+        Ok(())
+    }
+
+    fn elapsed_steps(&self) -> u32 {
+        self.elapsed_steps.unwrap_or(0)
+    }
+}
+
+fn uniform(rng: &mut ChaCha8Rng, scale: f64, n: usize) -> Vec<f64> {
+    (0..n).map(|_| rng.random_range(-scale..scale)).collect()
+}
