@@ -3,16 +3,18 @@
 //!
 //! The physics reference replays exactly the env's work minus the task code: the same actions
 //! from the same reset states, `frame_skip` mj_step calls and one mj_rnePostConstraint per step,
-//! resetting where the env's episodes ended. Rounds alternate env and physics so that machine
-//! noise hits both; figures are medians over rounds.
+//! resetting where the env's episodes ended. Each round times env, physics and Gymnasium (a helper
+//! process kept alive between rounds) back to back, so machine noise hits all three; rates are
+//! medians over rounds and ratios are medians of the per-round ratios.
 
 use crate::env::{self, Env, MujocoEnv};
 use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::io::{BufRead, BufReader, Write};
 use std::path::Path;
-use std::process::Command;
+use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::time::Instant;
 
 #[derive(Debug, Clone)]
@@ -31,18 +33,14 @@ pub struct TaskFigures {
     pub env_steps_per_s: f64,
     /// Raw physics of the same model and actions (absent for the maze, which has none).
     pub physics_steps_per_s: Option<f64>,
-    /// env time / physics time - 1.
+    /// env time / physics time - 1 (median over rounds).
     pub overhead: Option<f64>,
-    /// physics time / env time.
+    /// physics time / env time (median over rounds).
     pub physics_share: Option<f64>,
     /// Gymnasium's env.step on the dense task this id is built on.
     pub gymnasium_steps_per_s: Option<f64>,
+    /// env rate / Gymnasium rate (median over rounds).
     pub speedup_vs_gymnasium: Option<f64>,
-}
-
-#[derive(Debug, Deserialize)]
-struct GymRate {
-    steps_per_s: f64,
 }
 
 pub fn run(options: &Options) -> Result<Vec<TaskFigures>> {
@@ -53,29 +51,35 @@ fn measure_task(task: &str, options: &Options) -> Result<TaskFigures> {
     let mut env = env::make(task, options.seed)?;
     let actions = random_actions(env.spec(), options.steps, options.seed);
     let mut physics = env::physics_reference(task, options.seed)?;
-    let mut env_rates = Vec::new();
-    let mut physics_rates = Vec::new();
+    let mut gymnasium = match env::gymnasium_base(task) {
+        Some(base) if !options.skip_gymnasium => Some(GymnasiumRate::start(base, options)?),
+        _ => None,
+    };
+    let (mut env_rates, mut physics_rates, mut gym_rates) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut overheads, mut shares, mut speedups) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..options.rounds {
         let (rate, episode_ends) = time_env(env.as_mut(), &actions, options.seed)?;
         env_rates.push(rate);
         if let Some(physics) = physics.as_mut() {
-            physics_rates.push(time_physics(physics, &actions, &episode_ends, options.seed));
+            let physics_rate = time_physics(physics, &actions, &episode_ends, options.seed);
+            physics_rates.push(physics_rate);
+            overheads.push(physics_rate / rate - 1.0);
+            shares.push(rate / physics_rate);
+        }
+        if let Some(gymnasium) = gymnasium.as_mut() {
+            let gym_rate = gymnasium.round()?;
+            gym_rates.push(gym_rate);
+            speedups.push(rate / gym_rate);
         }
     }
-    let env_steps_per_s = median(&mut env_rates);
-    let physics_steps_per_s = physics.is_some().then(|| median(&mut physics_rates));
-    let gymnasium_steps_per_s = match env::gymnasium_base(task) {
-        Some(base) if !options.skip_gymnasium => Some(gymnasium_rate(base, options)?),
-        _ => None,
-    };
     Ok(TaskFigures {
         task: task.to_string(),
-        env_steps_per_s,
-        physics_steps_per_s,
-        overhead: physics_steps_per_s.map(|p| p / env_steps_per_s - 1.0),
-        physics_share: physics_steps_per_s.map(|p| env_steps_per_s / p),
-        gymnasium_steps_per_s,
-        speedup_vs_gymnasium: gymnasium_steps_per_s.map(|g| env_steps_per_s / g),
+        env_steps_per_s: median(&mut env_rates).unwrap_or(0.0),
+        physics_steps_per_s: median(&mut physics_rates),
+        overhead: median(&mut overheads),
+        physics_share: median(&mut shares),
+        gymnasium_steps_per_s: median(&mut gym_rates),
+        speedup_vs_gymnasium: median(&mut speedups),
     })
 }
 
@@ -116,30 +120,73 @@ fn time_physics(physics: &mut MujocoEnv, actions: &[Vec<f32>], episode_ends: &[u
     controls.len() as f64 / start.elapsed().as_secs_f64()
 }
 
-/// Gymnasium's env.step rate on `task`, measured by tests/python/gym_step_rate.py.
-fn gymnasium_rate(task: &str, options: &Options) -> Result<f64> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let python = root.join(".venv/bin/python");
-    if !python.exists() {
-        bail!("{} is missing: run launch_scripts/setup.sh (or pass --skip-gymnasium)", python.display());
-    }
-    let output = Command::new(&python)
-        .arg(root.join("tests/python/gym_step_rate.py"))
-        .args(["--task", task, "--steps", &options.steps.to_string(), "--rounds", &options.rounds.to_string()])
-        .args(["--seed", &options.seed.to_string()])
-        .output()
-        .context("cannot run the Gymnasium reference")?;
-    if !output.status.success() {
-        bail!("the Gymnasium reference failed: {}", String::from_utf8_lossy(&output.stderr));
-    }
-    let rate: GymRate = serde_json::from_slice(&output.stdout).context("unexpected output from gym_step_rate.py")?;
-    Ok(rate.steps_per_s)
+/// Gymnasium's env.step on one task, timed by tests/python/gym_step_rate.py in a helper process
+/// that stays up between rounds.
+struct GymnasiumRate {
+    child: Child,
+    input: ChildStdin,
+    output: BufReader<ChildStdout>,
 }
 
-fn median(values: &mut [f64]) -> f64 {
+#[derive(Deserialize)]
+struct GymReply {
+    #[serde(default)]
+    steps_per_s: f64,
+}
+
+impl GymnasiumRate {
+    fn start(task: &str, options: &Options) -> Result<Self> {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let python = root.join(".venv/bin/python");
+        if !python.exists() {
+            bail!("{} is missing: run launch_scripts/setup.sh (or pass --skip-gymnasium)", python.display());
+        }
+        let mut child = Command::new(&python)
+            .arg(root.join("tests/python/gym_step_rate.py"))
+            .args(["--task", task, "--steps", &options.steps.to_string(), "--seed", &options.seed.to_string()])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .spawn()
+            .context("cannot start the Gymnasium reference")?;
+        let input = child.stdin.take().context("no stdin to the Gymnasium reference")?;
+        let output = BufReader::new(child.stdout.take().context("no stdout from the Gymnasium reference")?);
+        let mut reference = Self { child, input, output };
+        reference.reply()?; // {"ready": true}
+        Ok(reference)
+    }
+
+    fn round(&mut self) -> Result<f64> {
+        writeln!(self.input, "round")?;
+        self.input.flush()?;
+        Ok(self.reply()?.steps_per_s)
+    }
+
+    fn reply(&mut self) -> Result<GymReply> {
+        let mut line = String::new();
+        if self.output.read_line(&mut line)? == 0 {
+            bail!("the Gymnasium reference exited early (see its error above)");
+        }
+        serde_json::from_str(&line).with_context(|| format!("unexpected line from gym_step_rate.py: {line}"))
+    }
+}
+
+impl Drop for GymnasiumRate {
+    fn drop(&mut self) {
+        // Any line but "round" ends its loop; wait so that no process outlives the benchmark.
+        let _ = writeln!(self.input, "stop");
+        let _ = self.input.flush();
+        let _ = self.child.wait();
+    }
+}
+
+fn median(values: &mut [f64]) -> Option<f64> {
     values.sort_by(f64::total_cmp);
     let mid = values.len() / 2;
-    if values.len() % 2 == 1 { values[mid] } else { (values[mid - 1] + values[mid]) / 2.0 }
+    match values.len() {
+        0 => None,
+        n if n % 2 == 1 => Some(values[mid]),
+        _ => Some((values[mid - 1] + values[mid]) / 2.0),
+    }
 }
 
 /// The human-readable table.

@@ -4,7 +4,9 @@
 //! [-1, 1]^2 and moves the agent along the straight segment to (x + dx, y + dy), stopping at the
 //! first wall or boundary it would cross (no sliding along it). A vertical wall fills
 //! 48 <= x < 53 and a horizontal one 48 <= y < 53, each broken by two doors at [15, 25) and
-//! [75, 85) along it. No reward, no termination; episodes are cut at 1000 steps. Exploration is
+//! [75, 85) along it. A wall's faces count as free space: a blocked move ends exactly on the
+//! face (so rounding never leaves the agent inside), and from there it can move away or along
+//! it, never into it. No reward, no termination; episodes are cut at 1000 steps. Exploration is
 //! measured by [`CellVisits`]: the distinct 1 x 1 cells the samples have visited.
 
 use super::{check_size, reset_rng, Env, EnvError, EnvSnapshot, EnvSpec, Step, EPISODE_STEP_LIMIT};

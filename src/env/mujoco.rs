@@ -50,6 +50,11 @@ impl MujocoEnv {
         self.data.qpos()
     }
 
+    /// Generalised velocities.
+    pub fn qvel(&self) -> &[f64] {
+        self.data.qvel()
+    }
+
     /// The model's initial qpos, before reset noise.
     pub fn qpos0(&self) -> &[f64] {
         self.data.model().qpos0()
@@ -171,4 +176,70 @@ impl Env for MujocoEnv {
 
 fn uniform(rng: &mut ChaCha8Rng, scale: f64, n: usize) -> Vec<f64> {
     (0..n).map(|_| rng.random_range(-scale..scale)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// (qpos - qpos0, qvel) over many resets.
+    fn reset_noise(task: GymTask, resets: usize) -> (Vec<f64>, Vec<f64>) {
+        let mut env = MujocoEnv::new(task, 1).unwrap();
+        let (mut qpos, mut qvel) = (Vec::new(), Vec::new());
+        for _ in 0..resets {
+            env.reset(None);
+            qpos.extend(env.qpos().iter().zip(env.qpos0()).map(|(q, q0)| q - q0));
+            qvel.extend_from_slice(env.qvel());
+        }
+        (qpos, qvel)
+    }
+
+    fn mean_and_std(xs: &[f64]) -> (f64, f64) {
+        let n = xs.len() as f64;
+        let mean = xs.iter().sum::<f64>() / n;
+        (mean, (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt())
+    }
+
+    #[test]
+    fn uniform_reset_noise_has_the_gymnasium_range_and_spread() {
+        let (qpos, qvel) = reset_noise(GymTask::Hopper, 2000);
+        for noise in [&qpos, &qvel] {
+            assert!(noise.iter().all(|v| v.abs() <= 5e-3));
+            let (mean, std) = mean_and_std(noise);
+            // U(-a, a): mean 0, std a / sqrt(3); n >= 12000 samples.
+            assert!(mean.abs() < 1e-4, "mean {mean}");
+            assert!((std / (5e-3 / 3f64.sqrt()) - 1.0).abs() < 0.03, "std {std}");
+        }
+    }
+
+    #[test]
+    fn normal_velocity_noise_has_the_gymnasium_scale() {
+        let (qpos, qvel) = reset_noise(GymTask::HalfCheetah, 2000);
+        assert!(qpos.iter().all(|v| v.abs() <= 0.1));
+        let (mean, std) = mean_and_std(&qvel);
+        assert!(mean.abs() < 4e-3, "mean {mean}");
+        assert!((std / 0.1 - 1.0).abs() < 0.03, "std {std}");
+        assert!(qvel.iter().any(|v| v.abs() > 0.25), "normal tails reach past 2.5 sigma");
+    }
+
+    #[test]
+    fn spec_matches_the_gymnasium_spaces() {
+        let cases = [
+            (GymTask::HalfCheetah, 17, 6, 0.05),
+            (GymTask::Hopper, 11, 3, 0.008),
+            (GymTask::Walker2d, 17, 6, 0.008),
+            (GymTask::Ant, 105, 8, 0.05),
+            (GymTask::Humanoid, 348, 17, 0.015),
+            (GymTask::HumanoidStandup, 348, 17, 0.015),
+            (GymTask::InvertedPendulum, 4, 1, 0.04),
+            (GymTask::InvertedDoublePendulum, 9, 1, 0.05),
+        ];
+        for (task, obs, act, period) in cases {
+            let spec = MujocoEnv::new(task, 0).unwrap().spec;
+            assert_eq!((spec.observation_size, spec.action_size), (obs, act), "{task:?}");
+            assert!((spec.control_period - period).abs() < 1e-12, "{task:?} period {}", spec.control_period);
+        }
+        let pendulum = MujocoEnv::new(GymTask::InvertedPendulum, 0).unwrap().spec;
+        assert_eq!((pendulum.action_low, pendulum.action_high), (vec![-3.0], vec![3.0]));
+    }
 }
