@@ -5,7 +5,9 @@
 //! from the same reset states, `frame_skip` mj_step calls and one mj_rnePostConstraint per step,
 //! resetting where the env's episodes ended. Each round times env, physics and Gymnasium (a helper
 //! process kept alive between rounds) back to back, so machine noise hits all three; rates are
-//! medians over rounds and ratios are medians of the per-round ratios.
+//! medians over rounds and ratios are medians of the per-round ratios. Time is the thread's CPU
+//! time on both sides (Python's `time.thread_time`), so that other processes on a shared machine
+//! do not count.
 
 use crate::env::{self, Env, MujocoEnv};
 use anyhow::{bail, Context, Result};
@@ -15,7 +17,6 @@ use serde::{Deserialize, Serialize};
 use std::io::{BufRead, BufReader, Write};
 use std::path::Path;
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
-use std::time::Instant;
 
 #[derive(Debug, Clone)]
 pub struct Options {
@@ -55,13 +56,23 @@ fn measure_task(task: &str, options: &Options) -> Result<TaskFigures> {
         Some(base) if !options.skip_gymnasium => Some(GymnasiumRate::start(base, options)?),
         _ => None,
     };
+    // An untimed pass warms the caches and finds where episodes end (the same every round).
+    let (_, episode_ends) = time_env(env.as_mut(), &actions, options.seed)?;
     let (mut env_rates, mut physics_rates, mut gym_rates) = (Vec::new(), Vec::new(), Vec::new());
     let (mut overheads, mut shares, mut speedups) = (Vec::new(), Vec::new(), Vec::new());
-    for _ in 0..options.rounds {
-        let (rate, episode_ends) = time_env(env.as_mut(), &actions, options.seed)?;
+    for round in 0..options.rounds {
+        // Whichever runs right after the Python process pays for the caches it evicted:
+        // alternate that between env and physics.
+        let mut time_physics_round = || physics.as_mut().map(|p| time_physics(p, &actions, &episode_ends, options.seed));
+        let (rate, physics_rate) = if round % 2 == 0 {
+            let rate = time_env(env.as_mut(), &actions, options.seed)?.0;
+            (rate, time_physics_round())
+        } else {
+            let physics_rate = time_physics_round();
+            (time_env(env.as_mut(), &actions, options.seed)?.0, physics_rate)
+        };
         env_rates.push(rate);
-        if let Some(physics) = physics.as_mut() {
-            let physics_rate = time_physics(physics, &actions, &episode_ends, options.seed);
+        if let Some(physics_rate) = physics_rate {
             physics_rates.push(physics_rate);
             overheads.push(physics_rate / rate - 1.0);
             shares.push(rate / physics_rate);
@@ -94,7 +105,7 @@ fn random_actions(spec: &env::EnvSpec, steps: usize, seed: u64) -> Vec<Vec<f32>>
 /// Steps per second of the full task, and the step indices after which episodes ended.
 fn time_env(env: &mut dyn Env, actions: &[Vec<f32>], seed: u64) -> Result<(f64, Vec<usize>)> {
     let mut episode_ends = Vec::new();
-    let start = Instant::now();
+    let start = thread_cpu_seconds();
     env.reset(Some(seed));
     for (i, action) in actions.iter().enumerate() {
         let step = env.step(action)?;
@@ -103,13 +114,13 @@ fn time_env(env: &mut dyn Env, actions: &[Vec<f32>], seed: u64) -> Result<(f64, 
             env.reset(None);
         }
     }
-    Ok((actions.len() as f64 / start.elapsed().as_secs_f64(), episode_ends))
+    Ok((actions.len() as f64 / (thread_cpu_seconds() - start), episode_ends))
 }
 
 fn time_physics(physics: &mut MujocoEnv, actions: &[Vec<f32>], episode_ends: &[usize], seed: u64) -> f64 {
     let controls: Vec<Vec<f64>> = actions.iter().map(|a| a.iter().map(|&v| f64::from(v)).collect()).collect();
     let mut ends = episode_ends.iter().peekable();
-    let start = Instant::now();
+    let start = thread_cpu_seconds();
     physics.reset(Some(seed));
     for (i, ctrl) in controls.iter().enumerate() {
         physics.step_physics_only(ctrl);
@@ -117,7 +128,16 @@ fn time_physics(physics: &mut MujocoEnv, actions: &[Vec<f32>], episode_ends: &[u
             physics.reset(None);
         }
     }
-    controls.len() as f64 / start.elapsed().as_secs_f64()
+    controls.len() as f64 / (thread_cpu_seconds() - start)
+}
+
+/// CPU time consumed by the calling thread.
+fn thread_cpu_seconds() -> f64 {
+    let mut now = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `now` is a valid timespec to write; CLOCK_THREAD_CPUTIME_ID exists on Linux.
+    let status = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut now) };
+    assert_eq!(status, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+    now.tv_sec as f64 + now.tv_nsec as f64 * 1e-9
 }
 
 /// Gymnasium's env.step on one task, timed by tests/python/gym_step_rate.py in a helper process

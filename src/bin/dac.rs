@@ -45,6 +45,18 @@ enum EnvCommand {
         #[arg(long, default_value_t = 0)]
         seed: u64,
     },
+    /// Play episodes with uniform random actions and print their lengths and returns.
+    Play {
+        #[arg(long, default_value = "Hopper-v5")]
+        task: String,
+        #[arg(long, default_value_t = 5)]
+        episodes: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Print one JSON object instead of a line per episode.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(Subcommand)]
@@ -55,10 +67,10 @@ enum BenchCommand {
         #[arg(long)]
         task: Option<String>,
         /// Env steps per round.
-        #[arg(long, default_value_t = 5000)]
+        #[arg(long, default_value_t = 2000)]
         steps: usize,
         /// Rounds per figure (the median is reported).
-        #[arg(long, default_value_t = 5)]
+        #[arg(long, default_value_t = 15)]
         rounds: usize,
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -72,6 +84,10 @@ enum BenchCommand {
 }
 
 fn main() -> ExitCode {
+    // MuJoCo's warnings (e.g. the deprecated `settotalmass` in Gymnasium's half_cheetah.xml)
+    // go to the `log` facade instead of MUJOCO_LOG.TXT in the working directory.
+    // SAFETY: no other thread exists yet, so none uses MuJoCo.
+    unsafe { mujoco_rs::prelude::install_logging_hook() };
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
@@ -92,6 +108,17 @@ fn run(cli: Cli) -> Result<()> {
             let stdout = std::io::stdout();
             let mut out = std::io::BufWriter::new(stdout.lock());
             dac::rollout::rollout_command(&task, &actions, init_state.as_deref(), seed, &mut out)?;
+        }
+        Command::Env { command: EnvCommand::Play { task, episodes, seed, json } } => {
+            let played = dac::play::play(&task, episodes, seed, |i, e| {
+                if !json {
+                    let end = if e.terminated { "terminated" } else { "truncated" };
+                    println!("{task} episode {i}: {} steps, return {:.2} ({end})", e.steps, e.episode_return);
+                }
+            })?;
+            if json {
+                println!("{}", serde_json::json!({ "task": task, "seed": seed, "episodes": played }));
+            }
         }
         Command::Bench { command: BenchCommand::Env { task, steps, rounds, seed, skip_gymnasium, json } } => {
             let tasks = match task {

@@ -85,6 +85,13 @@ impl GymTask {
         }
     }
 
+    /// Whether the observation or reward reads cfrc_ext, the one thing mj_rnePostConstraint
+    /// computes that these tasks use (nothing it writes feeds back into mj_step). The others
+    /// skip the call: the same numbers, less work.
+    pub fn reads_contact_forces(self) -> bool {
+        matches!(self, Self::Ant | Self::Humanoid | Self::HumanoidStandup)
+    }
+
     pub fn reset_noise(self) -> ResetNoise {
         match self {
             Self::HalfCheetah | Self::Ant => ResetNoise::UniformThenNormal(0.1),

@@ -1,6 +1,7 @@
 //! A Gymnasium v5 MuJoCo task stepped through mujoco-rs exactly as Gymnasium's `MujocoEnv` does:
 //! write ctrl (unclipped: MuJoCo clamps internally), `frame_skip` mj_step calls, one
-//! mj_rnePostConstraint; reset is mj_resetData, qpos0 + noise, mj_forward.
+//! mj_rnePostConstraint (only where the task reads what it computes); reset is mj_resetData,
+//! qpos0 + noise, mj_forward.
 
 use super::gym_tasks::{GymTask, ResetNoise};
 use super::{check_size, reset_rng, Env, EnvError, EnvSnapshot, EnvSpec, Step, EPISODE_STEP_LIMIT};
@@ -124,7 +125,9 @@ impl Env for MujocoEnv {
         for _ in 0..self.task.frame_skip() {
             self.data.step();
         }
-        self.data.rne_post_constraint();
+        if self.task.reads_contact_forces() {
+            self.data.rne_post_constraint();
+        }
         self.task.observe(&self.data, &mut self.observation);
         let (reward, terminated) =
             self.task.reward(&self.data, self.progress_x, action, &self.observation, self.spec.control_period);

@@ -3,7 +3,8 @@
 Runs as a helper process so that its rounds interleave with the Rust rounds: it builds the env
 and the actions, prints {"ready": true}, then for every "round" line on stdin times one pass over
 the actions and prints {"steps_per_s": ...}. Uniform random actions are drawn before timing;
-resets on episode end are timed, as in the Rust loop.
+resets on episode end are timed, as in the Rust loop. Time is the thread's CPU time, as on the
+Rust side.
 """
 
 import argparse
@@ -30,13 +31,13 @@ def main():
     for line in sys.stdin:
         if line.strip() != "round":
             break
-        start = time.perf_counter()
+        start = time.thread_time()
         env.reset(seed=args.seed)
         for action in actions:
             _, _, terminated, truncated, _ = env.step(action)
             if terminated or truncated:
                 env.reset()
-        print(json.dumps({"steps_per_s": args.steps / (time.perf_counter() - start)}), flush=True)
+        print(json.dumps({"steps_per_s": args.steps / (time.thread_time() - start)}), flush=True)
 
 
 if __name__ == "__main__":

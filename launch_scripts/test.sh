@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# Every test: the Rust unit and integration tests, then the checks against third-party
+# implementations in tests/python. Does its own setup on a fresh machine.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+bash launch_scripts/setup.sh
+cargo test --locked
+# tests/python drives the dev build of `dac` that cargo test just made.
+cargo build --locked --bin dac
+.venv/bin/python -m pytest -q tests/python
