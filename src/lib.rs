@@ -1,9 +1,13 @@
 //! Diversity Actor-Critic (DAC) for ROS 2: the tasks, the learner, and the tools around them.
 //!
-//! Layout: [`env`] holds the tasks (no ROS, no learner); [`rollout`], [`play`] and [`bench`] are
-//! the command-line tools built on them.
+//! Layout: [`env`] holds the tasks and [`dac`] the learner, neither knowing of the other (nor of
+//! ROS); [`replay`] and [`transition`] are shared by everything that learns; [`rollout`],
+//! [`play`] and [`bench`] are command-line tools built on them.
 
 pub mod bench;
+pub mod dac;
 pub mod env;
 pub mod play;
+pub mod replay;
 pub mod rollout;
+pub mod transition;

@@ -1,0 +1,83 @@
+//! Learner checkpoints: every network (the target V included) and the Adam moments in one
+//! safetensors file, and the counters, noise generator and config in a JSON file beside it.
+
+use super::{Dac, DacConfig};
+use anyhow::{bail, Context, Result};
+use candle_core::Tensor;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::path::Path;
+
+pub const WEIGHTS_FILE: &str = "learner.safetensors";
+pub const STATE_FILE: &str = "learner.json";
+
+#[derive(Serialize, Deserialize)]
+struct LearnerState {
+    config: DacConfig,
+    obs_size: usize,
+    action_size: usize,
+    adam_steps: u64,
+    noise_rng: ChaCha8Rng,
+}
+
+impl Dac {
+    /// Writes the learner into `dir` (created if needed).
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let mut tensors: HashMap<String, Tensor> = HashMap::new();
+        for net in self.all_nets() {
+            for (name, var) in net.named_params() {
+                tensors.insert(name, var.as_tensor().clone());
+            }
+        }
+        let names: Vec<String> = self.trained_nets().iter().flat_map(|n| n.named_params()).map(|(name, _)| name).collect();
+        for (name, (m, v)) in names.iter().zip(&self.adam.moments) {
+            tensors.insert(format!("adam.m.{name}"), m.clone());
+            tensors.insert(format!("adam.v.{name}"), v.clone());
+        }
+        candle_core::safetensors::save(&tensors, dir.join(WEIGHTS_FILE))?;
+        let state = LearnerState {
+            config: self.config.clone(),
+            obs_size: self.obs_size,
+            action_size: self.action_size,
+            adam_steps: self.adam.steps,
+            noise_rng: self.noise_rng.clone(),
+        };
+        std::fs::write(dir.join(STATE_FILE), serde_json::to_string_pretty(&state)?)?;
+        Ok(())
+    }
+
+    /// Reads a learner written by [`Dac::save`]; it continues exactly where the saved one was.
+    pub fn load(dir: &Path) -> Result<Self> {
+        let state_path = dir.join(STATE_FILE);
+        let text = std::fs::read_to_string(&state_path).with_context(|| format!("cannot read {}", state_path.display()))?;
+        let state: LearnerState = serde_json::from_str(&text).with_context(|| format!("{} is not a learner state", state_path.display()))?;
+        let mut dac = Dac::new(state.config, state.obs_size, state.action_size, 0)?;
+        let weights_path = dir.join(WEIGHTS_FILE);
+        let tensors = candle_core::safetensors::load(&weights_path, &dac.device)
+            .with_context(|| format!("cannot read {}", weights_path.display()))?;
+        let take = |name: &str, like: &Tensor| -> Result<Tensor> {
+            let t = tensors.get(name).with_context(|| format!("{} lacks {name}", weights_path.display()))?;
+            if t.shape() != like.shape() {
+                bail!("{}: {name} has shape {:?}, expected {:?}", weights_path.display(), t.shape(), like.shape());
+            }
+            Ok(t.clone())
+        };
+        for net in dac.all_nets() {
+            for (name, var) in net.named_params() {
+                var.set(&take(&name, var.as_tensor())?)?;
+            }
+        }
+        let names: Vec<String> = dac.trained_nets().iter().flat_map(|n| n.named_params()).map(|(name, _)| name).collect();
+        let moments = names
+            .iter()
+            .zip(&dac.adam.moments)
+            .map(|(name, (m, v))| Ok((take(&format!("adam.m.{name}"), m)?, take(&format!("adam.v.{name}"), v)?)))
+            .collect::<Result<Vec<_>>>()?;
+        dac.adam.moments = moments;
+        dac.adam.steps = state.adam_steps;
+        dac.noise_rng = state.noise_rng;
+        Ok(dac)
+    }
+}

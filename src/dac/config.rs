@@ -1,0 +1,154 @@
+//! DAC's hyperparameters, with the defaults of the authors' implementation (paper section 6 and
+//! its appendix). Where the paper and the authors' code differ, the choice is an option here.
+
+use serde::{Deserialize, Serialize};
+
+/// How the weighting factor alpha between policy entropy and buffer diversity is set.
+/// In TOML: a number, or the string "adaptive".
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "AlphaRepr", into = "AlphaRepr")]
+pub enum Alpha {
+    /// A constant in [0, 1]. 1 is SAC (with a V network), 0 is off-policy RL without entropy.
+    Fixed(f64),
+    /// alpha(s) = 0.49 * sigmoid(net(s)) + 0.5, in (0.5, 0.99), learned (paper section 5).
+    Adaptive,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(untagged)]
+enum AlphaRepr {
+    Fixed(f64),
+    Named(String),
+}
+
+impl TryFrom<AlphaRepr> for Alpha {
+    type Error = String;
+    fn try_from(repr: AlphaRepr) -> Result<Self, String> {
+        match repr {
+            AlphaRepr::Fixed(a) => Ok(Alpha::Fixed(a)),
+            AlphaRepr::Named(name) => name.parse(),
+        }
+    }
+}
+
+impl From<Alpha> for AlphaRepr {
+    fn from(alpha: Alpha) -> Self {
+        match alpha {
+            Alpha::Fixed(a) => AlphaRepr::Fixed(a),
+            Alpha::Adaptive => AlphaRepr::Named("adaptive".into()),
+        }
+    }
+}
+
+impl std::str::FromStr for Alpha {
+    type Err = String;
+    /// "adaptive" or a number.
+    fn from_str(text: &str) -> Result<Self, String> {
+        if text == "adaptive" {
+            return Ok(Alpha::Adaptive);
+        }
+        text.parse().map(Alpha::Fixed).map_err(|_| format!("alpha must be a number in [0, 1] or \"adaptive\", got '{text}'"))
+    }
+}
+
+/// Which Q the policy maximises.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PolicyQ {
+    /// min(Q1, Q2), as the paper's section 4.4 writes it.
+    Min,
+    /// Q1 alone, as the authors' code does.
+    Q1,
+}
+
+/// Where Adam adds epsilon.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AdamEpsilon {
+    /// TensorFlow 1 (the authors' code): lr_t = lr * sqrt(1 - b2^t) / (1 - b1^t),
+    /// step = lr_t * m / (sqrt(v) + eps).
+    Tf1,
+    /// PyTorch: step = lr * m_hat / (sqrt(v_hat) + eps).
+    Pytorch,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DacConfig {
+    pub alpha: Alpha,
+    /// 1/beta: rewards are multiplied by this in the Q target.
+    pub reward_scale: f64,
+    pub gamma: f64,
+    /// EMA rate of the target value network.
+    pub tau: f64,
+    pub hidden: Vec<usize>,
+    pub batch_size: usize,
+    pub learning_rate: f64,
+    pub adam_epsilon: AdamEpsilon,
+    pub policy_q: PolicyQ,
+    /// c = -alpha_control * |A| is the target the adaptive alpha's loss trades against.
+    pub alpha_control: f64,
+    /// L2 weight penalty of the alpha network: coefficient * sum(w^2) / 2.
+    pub alpha_l2: f64,
+}
+
+impl Default for DacConfig {
+    fn default() -> Self {
+        Self {
+            alpha: Alpha::Fixed(0.5),
+            reward_scale: 5.0,
+            gamma: 0.99,
+            tau: 0.005,
+            hidden: vec![256, 256],
+            batch_size: 256,
+            learning_rate: 3e-4,
+            adam_epsilon: AdamEpsilon::Tf1,
+            policy_q: PolicyQ::Min,
+            alpha_control: 2.0,
+            alpha_l2: 1e-3,
+        }
+    }
+}
+
+impl DacConfig {
+    /// Checks the values a TOML file or flag could get wrong; names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        if let Alpha::Fixed(a) = self.alpha
+            && !(0.0..=1.0).contains(&a)
+        {
+            return Err(format!("dac.alpha must be in [0, 1] or \"adaptive\", got {a}"));
+        }
+        let positive = [("dac.reward_scale", self.reward_scale), ("dac.learning_rate", self.learning_rate)];
+        for (key, value) in positive {
+            if !(value > 0.0 && value.is_finite()) {
+                return Err(format!("{key} must be positive, got {value}"));
+            }
+        }
+        let unit = [("dac.gamma", self.gamma), ("dac.tau", self.tau)];
+        for (key, value) in unit {
+            if !(0.0..=1.0).contains(&value) {
+                return Err(format!("{key} must be in [0, 1], got {value}"));
+            }
+        }
+        if self.batch_size == 0 {
+            return Err("dac.batch_size must be at least 1".into());
+        }
+        if self.hidden.is_empty() || self.hidden.contains(&0) {
+            return Err(format!("dac.hidden must list positive layer widths, got {:?}", self.hidden));
+        }
+        Ok(())
+    }
+}
+
+/// The authors' reward scale (1/beta) for a task id (REFERENCE: dense and delayed 5, except
+/// HumanoidStandup 1; sparse 25 / 50 / 50 / 100; the maze 1).
+pub fn default_reward_scale(task: &str) -> f64 {
+    match task {
+        "SparseHopper-v5" => 25.0,
+        "SparseHalfCheetah-v5" | "SparseWalker2d-v5" => 50.0,
+        "SparseAnt-v5" => 100.0,
+        "FourRoomMaze-v0" => 1.0,
+        t if t.contains("HumanoidStandup") => 1.0,
+        _ => 5.0,
+    }
+}
