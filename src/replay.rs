@@ -110,7 +110,7 @@ impl ReplayBuffer {
         if index >= self.len {
             return None;
         }
-        let i = (self.head + self.capacity - self.len + index) % self.capacity;
+        let i = self.slot(index);
         let (o, a) = (self.obs_size, self.action_size);
         let (env_id, episode, step) = self.origin[i];
         Some(Transition {
@@ -126,6 +126,11 @@ impl ReplayBuffer {
         })
     }
 
+    /// The slot holding the `index`-th oldest transition.
+    fn slot(&self, index: usize) -> usize {
+        (self.head + self.capacity - self.len + index) % self.capacity
+    }
+
     /// `batch` transitions drawn uniformly with replacement.
     pub fn sample(&self, batch: usize, rng: &mut ChaCha8Rng) -> Sample {
         let (o, a) = (self.obs_size, self.action_size);
@@ -137,7 +142,9 @@ impl ReplayBuffer {
             terminated: Vec::with_capacity(batch),
         };
         for _ in 0..batch {
-            let i = rng.random_range(0..self.len);
+            // Drawn by age, not slot, so that a buffer saved and reloaded oldest-first samples
+            // the same transitions.
+            let i = self.slot(rng.random_range(0..self.len));
             out.obs.extend_from_slice(&self.obs[i * o..(i + 1) * o]);
             out.actions.extend_from_slice(&self.actions[i * a..(i + 1) * a]);
             out.rewards.push(self.rewards[i] as f32);
@@ -145,6 +152,62 @@ impl ReplayBuffer {
             out.terminated.push(if self.terminated[i] { 1.0 } else { 0.0 });
         }
         out
+    }
+}
+
+/// Writing the held transitions, oldest first, to a safetensors file and reading them back.
+impl ReplayBuffer {
+    pub fn save(&self, path: &std::path::Path) -> candle_core::Result<()> {
+        use candle_core::{Device, Tensor};
+        let held: Vec<Transition> = (0..self.len).filter_map(|i| self.get(i)).collect();
+        let n = held.len();
+        let flat = |f: fn(&Transition) -> &[f32]| held.iter().flat_map(|t| f(t).iter().copied()).collect::<Vec<f32>>();
+        let dev = &Device::Cpu;
+        let tensors = std::collections::HashMap::from([
+            ("observation", Tensor::from_vec(flat(|t| &t.observation), (n, self.obs_size), dev)?),
+            ("action", Tensor::from_vec(flat(|t| &t.action), (n, self.action_size), dev)?),
+            ("next_observation", Tensor::from_vec(flat(|t| &t.next_observation), (n, self.obs_size), dev)?),
+            ("reward", Tensor::from_vec(held.iter().map(|t| t.reward).collect::<Vec<f64>>(), n, dev)?),
+            ("terminated", Tensor::from_vec(held.iter().map(|t| u8::from(t.terminated)).collect::<Vec<u8>>(), n, dev)?),
+            ("truncated", Tensor::from_vec(held.iter().map(|t| u8::from(t.truncated)).collect::<Vec<u8>>(), n, dev)?),
+            ("env_id", Tensor::from_vec(held.iter().map(|t| t.env_id).collect::<Vec<u32>>(), n, dev)?),
+            ("episode", Tensor::from_vec(held.iter().map(|t| t.episode as i64).collect::<Vec<i64>>(), n, dev)?),
+            ("step", Tensor::from_vec(held.iter().map(|t| t.step).collect::<Vec<u32>>(), n, dev)?),
+        ]);
+        candle_core::safetensors::save(&tensors, path)
+    }
+
+    /// Reads a file written by [`ReplayBuffer::save`] into a buffer of `capacity`.
+    pub fn load(path: &std::path::Path, capacity: usize) -> anyhow::Result<Self> {
+        use anyhow::Context;
+        let tensors = candle_core::safetensors::load(path, &candle_core::Device::Cpu)?;
+        let get = |name: &str| tensors.get(name).with_context(|| format!("{} lacks {name}", path.display()));
+        let (n, obs_size) = get("observation")?.dims2()?;
+        let action_size = get("action")?.dims2()?.1;
+        let obs = get("observation")?.to_vec2::<f32>()?;
+        let actions = get("action")?.to_vec2::<f32>()?;
+        let next = get("next_observation")?.to_vec2::<f32>()?;
+        let rewards = get("reward")?.to_vec1::<f64>()?;
+        let terminated = get("terminated")?.to_vec1::<u8>()?;
+        let truncated = get("truncated")?.to_vec1::<u8>()?;
+        let env_ids = get("env_id")?.to_vec1::<u32>()?;
+        let episodes = get("episode")?.to_vec1::<i64>()?;
+        let steps = get("step")?.to_vec1::<u32>()?;
+        let mut buffer = Self::new(capacity, obs_size, action_size);
+        for i in 0..n {
+            buffer.push(&Transition {
+                env_id: env_ids[i],
+                episode: episodes[i] as u64,
+                step: steps[i],
+                observation: obs[i].clone(),
+                action: actions[i].clone(),
+                reward: rewards[i],
+                next_observation: next[i].clone(),
+                terminated: terminated[i] != 0,
+                truncated: truncated[i] != 0,
+            })?;
+        }
+        Ok(buffer)
     }
 }
 
@@ -209,6 +272,20 @@ mod tests {
             assert_eq!(a.rewards[i], row[0] * 2.0);
             assert_eq!(a.next_obs[2 * i], row[0] + 1.0);
         }
+    }
+
+    #[test]
+    fn a_saved_wrapped_buffer_samples_the_same_after_loading() {
+        let mut buffer = ReplayBuffer::new(5, 2, 1);
+        for k in 0..13 {
+            buffer.push(&transition(k as f32)).unwrap();
+        }
+        let path = std::env::temp_dir().join(format!("dac-replay-{}.safetensors", std::process::id()));
+        buffer.save(&path).unwrap();
+        let loaded = ReplayBuffer::load(&path, 5).unwrap();
+        assert_eq!((0..5).map(|i| loaded.get(i)).collect::<Vec<_>>(), (0..5).map(|i| buffer.get(i)).collect::<Vec<_>>());
+        let draw = |b: &ReplayBuffer| b.sample(32, &mut ChaCha8Rng::seed_from_u64(4));
+        assert_eq!(draw(&loaded), draw(&buffer));
     }
 
     #[test]

@@ -21,6 +21,38 @@ enum Command {
         #[command(subcommand)]
         command: EnvCommand,
     },
+    /// Train DAC on a task in this process (no ROS).
+    Train {
+        /// Task id (default: the config's, else InvertedPendulum-v5).
+        #[arg(long)]
+        task: Option<String>,
+        /// Env steps.
+        #[arg(long)]
+        steps: Option<u64>,
+        /// dac (default) or sac (alpha = 1).
+        #[arg(long, value_parser = ["dac", "sac"])]
+        algo: Option<String>,
+        /// A number in [0, 1] or "adaptive".
+        #[arg(long)]
+        alpha: Option<String>,
+        #[arg(long)]
+        seed: Option<u64>,
+        /// TOML file with [train] and [dac] tables.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Run folder: config.toml, metrics.csv, checkpoint/.
+        #[arg(long, default_value = "runs/train")]
+        out: PathBuf,
+        /// Continue the run in this folder from its checkpoint.
+        #[arg(long)]
+        resume: Option<PathBuf>,
+        /// Print the resolved config and exit.
+        #[arg(long)]
+        print_config: bool,
+        /// Print one JSON object of the final figures instead of the summary.
+        #[arg(long)]
+        json: bool,
+    },
     /// Speed figures next to a reference measured in the same run.
     Bench {
         #[command(subcommand)]
@@ -118,6 +150,31 @@ fn run(cli: Cli) -> Result<()> {
             })?;
             if json {
                 println!("{}", serde_json::json!({ "task": task, "seed": seed, "episodes": played }));
+            }
+        }
+        Command::Train { task, steps, algo, alpha, seed, config, out, resume, print_config, json } => {
+            let overrides = dac::train::config::Overrides {
+                task,
+                steps,
+                seed,
+                alpha: alpha.map(|a| a.parse()).transpose().map_err(anyhow::Error::msg)?,
+                sac: algo.as_deref() == Some("sac"),
+            };
+            if print_config {
+                print!("{}", dac::train::config::resolve(config.as_deref(), &overrides)?.to_toml());
+                return Ok(());
+            }
+            let options = dac::train::run::Options { config_file: config, overrides, out, resume, quiet: json };
+            let summary = dac::train::run::train(&options)?;
+            if json {
+                println!("{}", serde_json::to_string(&summary)?);
+            } else {
+                let fmt = |v: Option<f64>| v.map(|r| format!("{r:.1}")).unwrap_or_else(|| "-".into());
+                println!(
+                    "{}: {} steps, {} episodes, {} updates ({:.0}/s); eval return {} (best {}); run folder {}",
+                    summary.task, summary.env_steps, summary.episodes, summary.updates, summary.updates_per_s,
+                    fmt(summary.final_eval_return), fmt(summary.best_eval_return), summary.out.display()
+                );
             }
         }
         Command::Bench { command: BenchCommand::Env { task, steps, rounds, seed, skip_gymnasium, json } } => {

@@ -34,7 +34,9 @@ impl Adam {
         let (bias1, bias2) = (1.0 - BETA1.powi(t), 1.0 - BETA2.powi(t));
         for (param, (m, v)) in params.iter().zip(self.moments.iter_mut()) {
             let Some(g) = grads.get(param.as_tensor()) else { continue };
-            *m = ((&*m * BETA1)? + (g * (1.0 - BETA1))?)?;
+            // Gradients carry the backward graph; the moments must not keep it alive.
+            let g = g.detach();
+            *m = ((&*m * BETA1)? + (&g * (1.0 - BETA1))?)?;
             *v = ((&*v * BETA2)? + (g.sqr()? * (1.0 - BETA2))?)?;
             let update = match self.epsilon_form {
                 AdamEpsilon::Tf1 => {

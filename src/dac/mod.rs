@@ -2,9 +2,10 @@
 //! optimiser, acting, and checkpoints. It knows nothing of envs, ROS or recording: it takes
 //! batches and observations and returns actions in [-1, 1] and statistics.
 
-mod adam;
+pub(crate) mod adam;
 pub mod checkpoint;
 pub mod config;
+pub mod losses;
 pub mod nets;
 pub mod policy;
 
@@ -12,6 +13,7 @@ pub use config::{default_reward_scale, AdamEpsilon, Alpha, DacConfig, PolicyQ};
 
 use adam::Adam;
 use candle_core::{Device, Result, Tensor, Var};
+use losses::half_mse;
 use nets::{ema_update, Mlp, Params};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -261,7 +263,6 @@ impl Dac {
                 let ratio = self.ratio.as_ref().expect("0 < alpha < 1 has a ratio network");
                 let alpha_d = alpha.detach();
                 let log_alpha = alpha_d.log()?;
-                let log_1m_alpha = alpha_d.affine(-1.0, 1.0)?.log()?;
                 // R on the policy sample, twice: trained by the ratio loss (a_pi held fixed), and
                 // frozen for the policy loss (gradient into a_pi).
                 let log_r_pi_train = log_eps(&sigmoid_of(ratio, s, &a_pi.detach(), Tracked)?)?;
@@ -282,8 +283,7 @@ impl Dac {
                 let policy_loss = ((&alpha_d * (&log_pi - &log_r_pi_policy)?)? - &q_for_policy)?.mean_all()?;
 
                 // Ratio (eq. 18, minimised): -[alpha (log R_pi - log alpha) + (1 - alpha)(log(1 - R_D) - log(1 - alpha))].
-                let js = ((&alpha_d * (&log_r_pi_train - &log_alpha)?)? + (&one_m_alpha_d * (&log_1m_r_d - &log_1m_alpha)?)?)?;
-                let ratio_loss = js.mean_all()?.neg()?;
+                let ratio_loss = losses::ratio_objective(&log_r_pi_train, &log_1m_r_d, &alpha_d)?.neg()?;
 
                 let alpha_loss = match &self.alpha_net {
                     Some(net) => self.alpha_loss(net, &alpha, &log_r_pi, &log_pi.detach(), &log_r_d.detach(), &log_pi_d)?,
@@ -340,10 +340,6 @@ fn sigmoid_of(net: &Mlp, s: &Tensor, a: &Tensor, params: Params) -> Result<Tenso
 
 fn log_eps(x: &Tensor) -> Result<Tensor> {
     x.affine(1.0, RATIO_EPS)?.log()
-}
-
-fn half_mse(prediction: &Tensor, target: &Tensor) -> Result<Tensor> {
-    (prediction - target)?.sqr()?.mean_all()? * 0.5
 }
 
 fn scalar(t: &Tensor) -> Result<f64> {

@@ -180,7 +180,7 @@ impl Env for FourRoomMaze {
 }
 
 /// The distinct 1 x 1 cells (floor(x), floor(y)) visited so far: the paper's exploration measure.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CellVisits {
     visits: Vec<u64>,
     distinct: usize,

@@ -1,0 +1,179 @@
+//! The TOML config of `dac train`: a `[train]` table for the run and a `[dac]` table for the
+//! learner, every key defaulted to the paper's setting. Unknown keys and bad values are errors
+//! that name the key.
+
+use crate::dac::{default_reward_scale, Alpha, DacConfig};
+use crate::env::TASK_IDS;
+use anyhow::{bail, Context, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    pub task: String,
+    /// Env steps to train for.
+    pub steps: u64,
+    pub seed: u64,
+    /// Uniform random actions in [-1, 1] for this many first env steps (None: the authors'
+    /// 1000, or 10000 for HalfCheetah and Ant).
+    pub warmup_steps: Option<u64>,
+    /// Updates start once the buffer holds this many transitions.
+    pub learning_starts: u64,
+    /// Gradient updates per env step (0 switches learning off).
+    pub updates_per_step: u32,
+    /// Evaluate (one deterministic episode on a separate env) every this many env steps.
+    pub eval_interval: u64,
+    pub replay_capacity: usize,
+    /// Write a checkpoint every this many env steps (0: only at the end).
+    pub checkpoint_interval: u64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            task: "InvertedPendulum-v5".into(),
+            steps: 20_000,
+            seed: 0,
+            warmup_steps: None,
+            learning_starts: 1000,
+            updates_per_step: 1,
+            eval_interval: 1000,
+            replay_capacity: 1_000_000,
+            checkpoint_interval: 0,
+        }
+    }
+}
+
+impl TrainConfig {
+    pub fn warmup(&self) -> u64 {
+        self.warmup_steps.unwrap_or(if self.task.contains("HalfCheetah") || self.task.contains("Ant") { 10_000 } else { 1000 })
+    }
+}
+
+/// The whole config file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    #[serde(default)]
+    pub train: TrainConfig,
+    /// `[dac]` as written (checked against [`DacConfig`] once the task has supplied the
+    /// default reward_scale).
+    #[serde(default)]
+    pub dac: toml::Table,
+}
+
+/// Command-line overrides on top of the file.
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    pub task: Option<String>,
+    pub steps: Option<u64>,
+    pub seed: Option<u64>,
+    pub alpha: Option<Alpha>,
+    /// `--algo sac`: alpha = 1.
+    pub sac: bool,
+}
+
+/// The resolved run: file, then flags, then task defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Resolved {
+    pub train: TrainConfig,
+    pub dac: DacConfig,
+}
+
+pub fn resolve(file: Option<&Path>, overrides: &Overrides) -> Result<Resolved> {
+    let config: Config = match file {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config {}", path.display()))?;
+            toml::from_str(&text).with_context(|| format!("config {}", path.display()))?
+        }
+        None => Config { train: TrainConfig::default(), dac: toml::Table::new() },
+    };
+    let mut train = config.train;
+    if let Some(task) = &overrides.task {
+        train.task = task.clone();
+    }
+    train.steps = overrides.steps.unwrap_or(train.steps);
+    train.seed = overrides.seed.unwrap_or(train.seed);
+    if !TASK_IDS.contains(&train.task.as_str()) {
+        bail!("train.task: unknown task id '{}'; valid ids: {}", train.task, TASK_IDS.join(", "));
+    }
+    if train.eval_interval == 0 || train.replay_capacity == 0 {
+        bail!("train.eval_interval and train.replay_capacity must be at least 1");
+    }
+
+    let mut keys = config.dac;
+    let file_alpha = keys.contains_key("alpha");
+    keys.entry("reward_scale").or_insert(toml::Value::Float(default_reward_scale(&train.task)));
+    let mut dac: DacConfig = keys.try_into().context("[dac]")?;
+    match (overrides.sac, overrides.alpha) {
+        (true, Some(Alpha::Fixed(a))) if a == 1.0 => dac.alpha = Alpha::Fixed(1.0),
+        (true, Some(alpha)) => bail!("--algo sac means alpha = 1; it conflicts with --alpha {alpha:?}"),
+        (true, None) if file_alpha && dac.alpha != Alpha::Fixed(1.0) => {
+            bail!("--algo sac means alpha = 1; it conflicts with dac.alpha = {:?} in the config", dac.alpha)
+        }
+        (true, None) => dac.alpha = Alpha::Fixed(1.0),
+        (false, Some(alpha)) => dac.alpha = alpha,
+        (false, None) => {}
+    }
+    dac.validate().map_err(anyhow::Error::msg)?;
+    Ok(Resolved { train, dac })
+}
+
+impl Resolved {
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("the config serialises")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn from_text(text: &str, overrides: &Overrides) -> Result<Resolved> {
+        let path = std::env::temp_dir().join(format!("dac-config-{}-{}.toml", std::process::id(), text.len()));
+        std::fs::write(&path, text)?;
+        resolve(Some(&path), overrides)
+    }
+
+    #[test]
+    fn defaults_are_the_papers() {
+        let r = resolve(None, &Overrides { task: Some("SparseHopper-v5".into()), ..Default::default() }).unwrap();
+        assert_eq!(r.dac.alpha, Alpha::Fixed(0.5));
+        assert_eq!(r.dac.reward_scale, 25.0);
+        assert_eq!((r.dac.gamma, r.dac.tau, r.dac.batch_size), (0.99, 0.005, 256));
+        assert_eq!(r.dac.hidden, vec![256, 256]);
+        assert_eq!(r.train.warmup(), 1000);
+        let cheetah = resolve(None, &Overrides { task: Some("HalfCheetah-v5".into()), ..Default::default() }).unwrap();
+        assert_eq!(cheetah.train.warmup(), 10_000);
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_values_name_the_key() {
+        let err = format!("{:#}", from_text("[dac]\nalpah = 0.3\n", &Overrides::default()).unwrap_err());
+        assert!(err.contains("alpah"), "{err}");
+        let err = format!("{:#}", from_text("[train]\nstpes = 3\n", &Overrides::default()).unwrap_err());
+        assert!(err.contains("stpes"), "{err}");
+        let err = format!("{:#}", from_text("[dac]\nalpha = 1.5\n", &Overrides::default()).unwrap_err());
+        assert!(err.contains("dac.alpha"), "{err}");
+        let err = format!("{:#}", from_text("[dac]\ngamma = \"high\"\n", &Overrides::default()).unwrap_err());
+        assert!(err.contains("gamma"), "{err}");
+    }
+
+    #[test]
+    fn sac_is_alpha_one_and_conflicts_are_errors() {
+        let sac = resolve(None, &Overrides { sac: true, ..Default::default() }).unwrap();
+        assert_eq!(sac.dac.alpha, Alpha::Fixed(1.0));
+        assert!(resolve(None, &Overrides { sac: true, alpha: Some(Alpha::Fixed(0.5)), ..Default::default() }).is_err());
+        assert!(from_text("[dac]\nalpha = \"adaptive\"\n", &Overrides { sac: true, ..Default::default() }).is_err());
+        let adaptive = from_text("[dac]\nalpha = \"adaptive\"\n", &Overrides::default()).unwrap();
+        assert_eq!(adaptive.dac.alpha, Alpha::Adaptive);
+    }
+
+    #[test]
+    fn the_resolved_config_round_trips_through_toml() {
+        let r = resolve(None, &Overrides { alpha: Some(Alpha::Adaptive), ..Default::default() }).unwrap();
+        let back: Resolved = toml::from_str(&r.to_toml()).unwrap();
+        assert_eq!(back, r);
+    }
+}

@@ -1,0 +1,111 @@
+//! `dac train` as a command: resolve the config, train with a progress bar, and leave the run
+//! folder (config.toml, metrics.csv, checkpoint/) behind.
+
+use super::config::{self, Overrides};
+use super::{metrics, Trainer};
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+pub struct Options {
+    pub config_file: Option<PathBuf>,
+    pub overrides: Overrides,
+    pub out: PathBuf,
+    pub resume: Option<PathBuf>,
+    /// Hide the progress bar (with --json).
+    pub quiet: bool,
+}
+
+/// The final figures of a run (`--json`).
+#[derive(Debug, Serialize)]
+pub struct Summary {
+    pub task: String,
+    pub env_steps: u64,
+    pub episodes: u64,
+    pub updates: u64,
+    pub final_eval_return: Option<f64>,
+    pub best_eval_return: Option<f64>,
+    pub last_train_return: Option<f64>,
+    pub alpha: f64,
+    pub updates_per_s: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub visited_cells: Option<usize>,
+    pub out: PathBuf,
+}
+
+pub fn train(options: &Options) -> Result<Summary> {
+    let mut trainer = match &options.resume {
+        Some(dir) => Trainer::resume(&dir.join("checkpoint"), options.overrides.steps)
+            .with_context(|| format!("cannot resume from {}", dir.display()))?,
+        None => Trainer::new(config::resolve(options.config_file.as_deref(), &options.overrides)?)?,
+    };
+    std::fs::create_dir_all(&options.out).with_context(|| format!("cannot create {}", options.out.display()))?;
+    std::fs::write(options.out.join("config.toml"), trainer.config.to_toml())?;
+
+    let bar = progress_bar(trainer.config.train.steps, options.quiet);
+    bar.set_position(trainer.progress.env_steps);
+    let checkpoint_dir = options.out.join("checkpoint");
+    let interval = trainer.config.train.checkpoint_interval;
+    trainer.run(|t| {
+        bar.set_position(t.progress.env_steps);
+        if t.progress.env_steps % 100 == 0 {
+            bar.set_message(status(t));
+        }
+        if interval > 0 && t.progress.env_steps % interval == 0 {
+            write_outputs(t, &options.out, &checkpoint_dir)?;
+        }
+        Ok(())
+    })?;
+    bar.finish_and_clear();
+    write_outputs(&trainer, &options.out, &checkpoint_dir)?;
+    Ok(summary(&trainer, &options.out))
+}
+
+fn write_outputs(trainer: &Trainer, out: &Path, checkpoint_dir: &Path) -> Result<()> {
+    metrics::write_csv(&out.join("metrics.csv"), &trainer.metrics)?;
+    trainer.save(checkpoint_dir)
+}
+
+fn progress_bar(steps: u64, quiet: bool) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(steps);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}")
+            .expect("a valid template"),
+    );
+    bar
+}
+
+fn status(t: &Trainer) -> String {
+    let fmt = |v: Option<f64>| v.map(|r| format!("{r:.1}")).unwrap_or_else(|| "-".into());
+    let mut text = format!(
+        "return {}  eval {}  alpha {:.3}",
+        fmt(t.progress.last_episode_return),
+        fmt(t.progress.last_eval_return),
+        t.last_stats().alpha
+    );
+    if let Some(v) = &t.visits {
+        text += &format!("  cells {}", v.distinct_cells());
+    }
+    text
+}
+
+fn summary(t: &Trainer, out: &Path) -> Summary {
+    let evals = t.metrics.iter().map(|m| m.eval_return);
+    Summary {
+        task: t.config.train.task.clone(),
+        env_steps: t.progress.env_steps,
+        episodes: t.progress.episodes,
+        updates: t.dac.updates(),
+        final_eval_return: t.metrics.last().map(|m| m.eval_return),
+        best_eval_return: evals.reduce(f64::max),
+        last_train_return: t.progress.last_episode_return,
+        alpha: t.last_stats().alpha,
+        updates_per_s: t.metrics.last().map(|m| m.updates_per_s).unwrap_or(0.0),
+        visited_cells: t.visits.as_ref().map(|v| v.distinct_cells()),
+        out: out.to_path_buf(),
+    }
+}
