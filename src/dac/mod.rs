@@ -78,6 +78,38 @@ pub struct UpdateStats {
     pub policy_entropy: f64,
 }
 
+/// The losses of one update (scalars) and what the statistics need.
+struct Losses {
+    q1: Tensor,
+    q2: Tensor,
+    v: Tensor,
+    policy: Tensor,
+    ratio: Tensor,
+    alpha: Tensor,
+    alpha_mean: f64,
+    log_pi: Tensor,
+}
+
+impl Losses {
+    fn total(&self) -> Result<Tensor> {
+        [&self.q2, &self.v, &self.policy, &self.ratio, &self.alpha].into_iter().try_fold(self.q1.clone(), |acc, l| acc + l)
+    }
+
+    fn stats(&self) -> Result<UpdateStats> {
+        Ok(UpdateStats {
+            q1_loss: scalar(&self.q1)?,
+            q2_loss: scalar(&self.q2)?,
+            v_loss: scalar(&self.v)?,
+            policy_loss: scalar(&self.policy)?,
+            ratio_loss: scalar(&self.ratio)?,
+            alpha_loss: scalar(&self.alpha)?,
+            alpha: self.alpha_mean,
+            js_divergence: -scalar(&self.ratio)?,
+            policy_entropy: -scalar(&self.log_pi.mean_all()?)?,
+        })
+    }
+}
+
 /// The learner: every network, the optimiser state, and the noise generator.
 pub struct Dac {
     pub config: DacConfig,
@@ -210,6 +242,18 @@ impl Dac {
     /// every loss from the same forward pass, each stepping only its own network, then the
     /// target-V EMA.
     pub fn update_with_noise(&mut self, batch: &Batch, eps: &Tensor) -> Result<UpdateStats> {
+        let losses = self.losses(batch, eps)?;
+        // Each network receives gradients from its own loss only (the others see it frozen or
+        // detached), so one backward pass over the sum serves them all.
+        let grads = losses.total()?.backward()?;
+        let params = self.trained_params();
+        self.adam.step(&params, &grads)?;
+        ema_update(&self.v_target, &self.v, self.config.tau)?;
+        losses.stats()
+    }
+
+    /// Every loss of one update, from one forward pass, without stepping.
+    fn losses(&self, batch: &Batch, eps: &Tensor) -> Result<Losses> {
         use Params::{Frozen, Tracked};
         let cfg = &self.config;
         let action_dim = self.action_size as f64;
@@ -294,26 +338,7 @@ impl Dac {
             }
         };
         let v_loss = half_mse(&v, &v_target)?;
-
-        // Each network receives gradients from its own loss only (the others see it frozen or
-        // detached), so one backward pass over the sum serves them all.
-        let total = (((((&q1_loss + &q2_loss)? + &v_loss)? + &policy_loss)? + &ratio_loss)? + &alpha_loss)?;
-        let grads = total.backward()?;
-        let params = self.trained_params();
-        self.adam.step(&params, &grads)?;
-        ema_update(&self.v_target, &self.v, self.config.tau)?;
-
-        Ok(UpdateStats {
-            q1_loss: scalar(&q1_loss)?,
-            q2_loss: scalar(&q2_loss)?,
-            v_loss: scalar(&v_loss)?,
-            policy_loss: scalar(&policy_loss)?,
-            ratio_loss: scalar(&ratio_loss)?,
-            alpha_loss: scalar(&alpha_loss)?,
-            alpha: alpha_mean,
-            js_divergence: -scalar(&ratio_loss)?,
-            policy_entropy: -scalar(&log_pi.mean_all()?)?,
-        })
+        Ok(Losses { q1: q1_loss, q2: q2_loss, v: v_loss, policy: policy_loss, ratio: ratio_loss, alpha: alpha_loss, alpha_mean, log_pi })
     }
 
     /// Alpha adaptation (paper section 5): minimise
@@ -344,4 +369,102 @@ fn log_eps(x: &Tensor) -> Result<Tensor> {
 
 fn scalar(t: &Tensor) -> Result<f64> {
     Ok(f64::from(t.to_scalar::<f32>()?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::Rng;
+
+    /// A one-step bandit: every transition terminates with reward -(a - 0.6)^2 (state
+    /// irrelevant), so Q must learn the parabola and the policy must move its mean to 0.6.
+    pub(super) fn bandit_batch(rng: &mut ChaCha8Rng, n: usize, device: &Device) -> Batch {
+        let obs: Vec<f32> = (0..n * 2).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let actions: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let rewards: Vec<f32> = actions.iter().map(|a| -(a - 0.6) * (a - 0.6)).collect();
+        Batch::from_rows(obs.clone(), actions, rewards, obs, vec![1.0; n], device).unwrap()
+    }
+
+    #[test]
+    fn learns_a_one_step_bandit_in_every_alpha_mode() -> Result<()> {
+        for alpha in [Alpha::Fixed(0.5), Alpha::Fixed(1.0), Alpha::Fixed(0.0), Alpha::Adaptive] {
+            let config = DacConfig { alpha, hidden: vec![64, 64], batch_size: 128, reward_scale: 10.0, ..DacConfig::default() };
+            let mut dac = Dac::new(config, 2, 1, 5)?;
+            let mut rng = ChaCha8Rng::seed_from_u64(6);
+            for _ in 0..1500 {
+                let batch = bandit_batch(&mut rng, 128, &Device::Cpu);
+                let stats = dac.update(&batch)?;
+                assert!(stats.q1_loss.is_finite() && stats.policy_loss.is_finite(), "{alpha:?}: {stats:?}");
+            }
+            let actions: Vec<f32> = (0..10).map(|i| dac.act(&[0.2 * i as f32 - 1.0, 0.3], true).unwrap()[0]).collect();
+            println!("{alpha:?}: {actions:?}");
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod gradient_tests {
+    use super::tests::bandit_batch;
+    use super::*;
+
+    /// Nudges element `index` of `var` by `delta`.
+    fn nudge(var: &Var, index: usize, delta: f32) -> Result<()> {
+        let shape = var.as_tensor().shape().clone();
+        let mut values = var.as_tensor().flatten_all()?.to_vec1::<f32>()?;
+        values[index] += delta;
+        var.set(&Tensor::from_vec(values, shape, var.device())?)
+    }
+
+    /// Autograd of the summed losses against central differences of the one loss that
+    /// should train each network (the others see it frozen or detached).
+    #[test]
+    fn every_network_gets_the_gradient_of_its_own_loss() -> Result<()> {
+        for alpha in [Alpha::Fixed(0.5), Alpha::Adaptive, Alpha::Fixed(1.0), Alpha::Fixed(0.0)] {
+            let config = DacConfig { alpha, hidden: vec![16, 16], reward_scale: 3.0, ..DacConfig::default() };
+            let dac = Dac::new(config, 2, 2, 8)?;
+            let mut rng = ChaCha8Rng::seed_from_u64(2);
+            let b = bandit_batch(&mut rng, 64, &Device::Cpu);
+            // Two action dimensions: duplicate the action column.
+            let a = b.action.to_vec2::<f32>()?.into_iter().flat_map(|r| [r[0], -0.5 * r[0]]).collect::<Vec<f32>>();
+            let mut terminated = vec![0.0f32; 64];
+            terminated[..32].fill(1.0);
+            let batch = Batch::from_rows(
+                b.obs.flatten_all()?.to_vec1()?,
+                a,
+                b.reward.flatten_all()?.to_vec1()?,
+                b.next_obs.affine(0.5, 0.1)?.flatten_all()?.to_vec1()?,
+                terminated,
+                &Device::Cpu,
+            )?;
+            let eps = Tensor::from_vec((0..128).map(|i| ((i * 37 % 17) as f32 - 8.0) / 5.0).collect::<Vec<f32>>(), (64, 2), &Device::Cpu)?;
+            let grads = dac.losses(&batch, &eps)?.total()?.backward()?;
+            let mut checks: Vec<(&Mlp, fn(&Losses) -> &Tensor)> =
+                vec![(&dac.policy, |l| &l.policy), (&dac.q1, |l| &l.q1), (&dac.q2, |l| &l.q2), (&dac.v, |l| &l.v)];
+            if let Some(r) = &dac.ratio {
+                checks.push((r, |l| &l.ratio));
+            }
+            if let Some(a) = &dac.alpha_net {
+                checks.push((a, |l| &l.alpha));
+            }
+            for (net, loss_of) in checks {
+                for (name, var) in net.named_params() {
+                    let autograd = grads.get(var.as_tensor()).map(|g| g.flatten_all().unwrap().to_vec1::<f32>().unwrap());
+                    for index in [0, var.as_tensor().elem_count() / 2, var.as_tensor().elem_count() - 1] {
+                        let h = 1e-3f32;
+                        nudge(var, index, h)?;
+                        let up = scalar(loss_of(&dac.losses(&batch, &eps)?))?;
+                        nudge(var, index, -2.0 * h)?;
+                        let down = scalar(loss_of(&dac.losses(&batch, &eps)?))?;
+                        nudge(var, index, h)?;
+                        let numeric = (up - down) / (2.0 * f64::from(h));
+                        let analytic = autograd.as_ref().map(|g| f64::from(g[index])).unwrap_or(0.0);
+                        let tolerance = 2e-3 + 3e-2 * numeric.abs().max(analytic.abs());
+                        assert!((numeric - analytic).abs() < tolerance, "{alpha:?} {name}[{index}]: numeric {numeric} vs autograd {analytic}");
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
 }

@@ -46,14 +46,18 @@ pub fn train(options: &Options) -> Result<Summary> {
     let bar = progress_bar(trainer.config.train.steps, options.quiet);
     bar.set_position(trainer.progress.env_steps);
     let checkpoint_dir = options.out.join("checkpoint");
-    let interval = trainer.config.train.checkpoint_interval;
+    let (checkpoint_every, eval_every) = (trainer.config.train.checkpoint_interval, trainer.config.train.eval_interval);
     trainer.run(|t| {
-        bar.set_position(t.progress.env_steps);
-        if t.progress.env_steps % 100 == 0 {
+        let step = t.progress.env_steps;
+        bar.set_position(step);
+        if step % 100 == 0 {
             bar.set_message(status(t));
         }
-        if interval > 0 && t.progress.env_steps % interval == 0 {
-            write_outputs(t, &options.out, &checkpoint_dir)?;
+        if step % eval_every == 0 {
+            metrics::write_csv(&options.out.join("metrics.csv"), &t.metrics)?;
+        }
+        if checkpoint_every > 0 && step % checkpoint_every == 0 {
+            t.save(&checkpoint_dir)?;
         }
         Ok(())
     })?;

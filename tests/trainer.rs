@@ -1,0 +1,86 @@
+//! `dac train`'s guarantees on small networks (so that they run in seconds): the same seed
+//! gives the same run, save/load gives the same actions, and a run resumed from a mid-episode
+//! checkpoint continues exactly like the uninterrupted one.
+
+use dac::dac::{Alpha, Dac};
+use dac::train::config::{resolve, Overrides, Resolved};
+use dac::train::metrics::MetricsRow;
+use dac::train::Trainer;
+
+fn small(task: &str, steps: u64, alpha: Alpha) -> Resolved {
+    let mut config = resolve(None, &Overrides { task: Some(task.into()), steps: Some(steps), seed: Some(3), alpha: Some(alpha), sac: false }).unwrap();
+    config.dac.hidden = vec![32, 32];
+    config.dac.batch_size = 32;
+    config.train.warmup_steps = Some(300);
+    config.train.learning_starts = 300;
+    config.train.eval_interval = 250;
+    config
+}
+
+/// Metrics without the wall-clock column.
+fn timeless(rows: &[MetricsRow]) -> Vec<MetricsRow> {
+    rows.iter().cloned().map(|r| MetricsRow { updates_per_s: 0.0, ..r }).collect()
+}
+
+fn probe_actions(dac: &mut Dac, deterministic: bool) -> Vec<Vec<f32>> {
+    (0..10).map(|i| dac.act(&[0.1 * i as f32, -0.05, 0.2, 0.01 * i as f32], deterministic).unwrap()).collect()
+}
+
+#[test]
+fn the_same_seed_gives_the_same_run() {
+    for alpha in [Alpha::Fixed(0.5), Alpha::Adaptive, Alpha::Fixed(1.0), Alpha::Fixed(0.0)] {
+        let run = || {
+            let mut t = Trainer::new(small("InvertedPendulum-v5", 800, alpha)).unwrap();
+            t.run(|_| Ok(())).unwrap();
+            t
+        };
+        let (mut a, mut b) = (run(), run());
+        assert_eq!(timeless(&a.metrics), timeless(&b.metrics), "{alpha:?}");
+        assert!(a.metrics.iter().all(|m| m.q1_loss.is_finite() && m.policy_loss.is_finite()), "{alpha:?}: {:?}", a.metrics);
+        assert_eq!(probe_actions(&mut a.dac, false), probe_actions(&mut b.dac, false));
+        let mut other = Trainer::new(Resolved { train: dac::train::config::TrainConfig { seed: 4, ..small("InvertedPendulum-v5", 800, alpha).train }, ..small("InvertedPendulum-v5", 800, alpha) }).unwrap();
+        other.run(|_| Ok(())).unwrap();
+        assert_ne!(timeless(&other.metrics), timeless(&a.metrics), "{alpha:?}: another seed, another run");
+    }
+}
+
+#[test]
+fn save_and_load_give_identical_actions() {
+    let mut t = Trainer::new(small("InvertedPendulum-v5", 600, Alpha::Adaptive)).unwrap();
+    t.run(|_| Ok(())).unwrap();
+    let dir = std::env::temp_dir().join(format!("dac-saveload-{}", std::process::id()));
+    t.dac.save(&dir).unwrap();
+    let mut loaded = Dac::load(&dir).unwrap();
+    assert_eq!(probe_actions(&mut loaded, true), probe_actions(&mut t.dac, true));
+    // The noise generator is saved too: sampled actions agree as well.
+    assert_eq!(probe_actions(&mut loaded, false), probe_actions(&mut t.dac, false));
+    assert_eq!(loaded.updates(), t.dac.updates());
+}
+
+#[test]
+fn a_resumed_run_continues_exactly() {
+    for (task, alpha) in [("InvertedPendulum-v5", Alpha::Fixed(0.5)), ("DelayedHopper-v5", Alpha::Adaptive), ("FourRoomMaze-v0", Alpha::Fixed(0.5))] {
+        let mut straight = Trainer::new(small(task, 900, alpha)).unwrap();
+        straight.run(|_| Ok(())).unwrap();
+
+        let dir = std::env::temp_dir().join(format!("dac-resume-{}-{task}", std::process::id()));
+        let mut first = Trainer::new(small(task, 613, alpha)).unwrap();
+        first.run(|_| Ok(())).unwrap();
+        assert!(first.progress.episode_step > 0, "{task}: the checkpoint must fall mid-episode");
+        assert!(first.dac.updates() > 0, "{task}: and after training started");
+        first.save(&dir).unwrap();
+        drop(first);
+
+        let mut resumed = Trainer::resume(&dir, Some(900)).unwrap();
+        resumed.run(|_| Ok(())).unwrap();
+        assert_eq!(timeless(&resumed.metrics), timeless(&straight.metrics), "{task}");
+        assert_eq!(resumed.progress, straight.progress, "{task}");
+        assert_eq!(resumed.visits, straight.visits, "{task}");
+        assert_eq!(probe_actions_for(&mut resumed), probe_actions_for(&mut straight), "{task}");
+    }
+}
+
+fn probe_actions_for(t: &mut Trainer) -> Vec<Vec<f32>> {
+    let size = t.dac.obs_size();
+    (0..5).map(|i| t.dac.act(&vec![0.1 * i as f32; size], false).unwrap()).collect()
+}
