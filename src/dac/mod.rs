@@ -388,16 +388,17 @@ mod tests {
     #[test]
     fn learns_a_one_step_bandit_in_every_alpha_mode() -> Result<()> {
         for alpha in [Alpha::Fixed(0.5), Alpha::Fixed(1.0), Alpha::Fixed(0.0), Alpha::Adaptive] {
-            let config = DacConfig { alpha, hidden: vec![64, 64], batch_size: 128, reward_scale: 10.0, ..DacConfig::default() };
+            let config = DacConfig { alpha, hidden: vec![64, 64], batch_size: 128, reward_scale: 30.0, learning_rate: 1e-3, ..DacConfig::default() };
             let mut dac = Dac::new(config, 2, 1, 5)?;
             let mut rng = ChaCha8Rng::seed_from_u64(6);
-            for _ in 0..1500 {
+            for _ in 0..3000 {
                 let batch = bandit_batch(&mut rng, 128, &Device::Cpu);
                 let stats = dac.update(&batch)?;
                 assert!(stats.q1_loss.is_finite() && stats.policy_loss.is_finite(), "{alpha:?}: {stats:?}");
             }
             let actions: Vec<f32> = (0..10).map(|i| dac.act(&[0.2 * i as f32 - 1.0, 0.3], true).unwrap()[0]).collect();
-            println!("{alpha:?}: {actions:?}");
+            // An untrained policy acts near 0 (0.6 away); the learned one must be 6x closer.
+            assert!(actions.iter().all(|a| (a - 0.6).abs() < 0.1), "{alpha:?}: {actions:?}");
         }
         Ok(())
     }
