@@ -26,8 +26,8 @@ enum Command {
         /// Task id (default: the config's, else InvertedPendulum-v5).
         #[arg(long)]
         task: Option<String>,
-        /// Env steps.
-        #[arg(long)]
+        /// Env steps (the last one given counts).
+        #[arg(long, overrides_with = "steps")]
         steps: Option<u64>,
         /// dac (default) or sac (alpha = 1).
         #[arg(long, value_parser = ["dac", "sac"])]
@@ -40,10 +40,11 @@ enum Command {
         /// TOML file with [train] and [dac] tables.
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Run folder: config.toml, metrics.csv, checkpoint/.
-        #[arg(long, default_value = "runs/train")]
-        out: PathBuf,
-        /// Continue the run in this folder from its checkpoint.
+        /// Run folder: config.toml, metrics.csv, checkpoint/ (default: the --resume folder, else
+        /// runs/train; the last one given counts).
+        #[arg(long, overrides_with = "out")]
+        out: Option<PathBuf>,
+        /// Continue the run in this folder from its checkpoint (to --steps, default its own).
         #[arg(long)]
         resume: Option<PathBuf>,
         /// Print the resolved config and exit.
@@ -164,6 +165,7 @@ fn run(cli: Cli) -> Result<()> {
                 print!("{}", dac::train::config::resolve(config.as_deref(), &overrides)?.to_toml());
                 return Ok(());
             }
+            let out = out.or_else(|| resume.clone()).unwrap_or_else(|| PathBuf::from("runs/train"));
             let options = dac::train::run::Options { config_file: config, overrides, out, resume, quiet: json };
             let summary = dac::train::run::train(&options)?;
             if json {

@@ -35,6 +35,10 @@ pub struct Summary {
 }
 
 pub fn train(options: &Options) -> Result<Summary> {
+    let o = &options.overrides;
+    if options.resume.is_some() && (options.config_file.is_some() || o.task.is_some() || o.seed.is_some() || o.alpha.is_some() || o.sac) {
+        anyhow::bail!("--resume continues a run with its own config: only --steps and --out may be given with it");
+    }
     let mut trainer = match &options.resume {
         Some(dir) => Trainer::resume(&dir.join("checkpoint"), options.overrides.steps)
             .with_context(|| format!("cannot resume from {}", dir.display()))?,
