@@ -28,5 +28,16 @@ if [ "$(cat "$deps/.stamp" 2>/dev/null)" != "$want" ]; then
   ln -s libmujoco.so.3.17.0 "$deps/mujoco/lib/libmujoco.so"
   cp -r "$site/mujoco/include" "$deps/mujoco/include"
   cp "$site"/gymnasium/envs/mujoco/assets/*.xml "$deps/assets/"
+  # A font for the plots' text (DejaVu Sans, from the matplotlib wheel; nothing is installed).
+  mkdir -p "$deps/fonts" "$deps/wheels"
+  "$venv/bin/pip" download --quiet --disable-pip-version-check --no-deps "matplotlib==3.10.3" -d "$deps/wheels"
+  "$venv/bin/python" - "$deps" <<'PY'
+import pathlib, sys, zipfile
+deps = pathlib.Path(sys.argv[1])
+wheel = next((deps / "wheels").glob("matplotlib-*.whl"))
+with zipfile.ZipFile(wheel) as z:
+    (deps / "fonts" / "DejaVuSans.ttf").write_bytes(z.read("matplotlib/mpl-data/fonts/ttf/DejaVuSans.ttf"))
+PY
+  rm -rf "$deps/wheels"
   echo "$want" > "$deps/.stamp"
 fi

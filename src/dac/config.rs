@@ -40,6 +40,15 @@ impl From<Alpha> for AlphaRepr {
     }
 }
 
+impl std::fmt::Display for Alpha {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Alpha::Fixed(a) => write!(f, "{a}"),
+            Alpha::Adaptive => write!(f, "adaptive"),
+        }
+    }
+}
+
 impl std::str::FromStr for Alpha {
     type Err = String;
     /// "adaptive" or a number.

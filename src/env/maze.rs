@@ -36,6 +36,11 @@ fn blocks() -> Vec<Block> {
     out
 }
 
+/// Whether (x, y) lies inside a wall (faces excluded).
+pub fn is_wall(x: f64, y: f64) -> bool {
+    blocks().iter().any(|b| x > b.min[0] && x < b.max[0] && y > b.min[1] && y < b.max[1])
+}
+
 /// Where a segment first touches a box it goes into: the fraction of the way and the axis of the
 /// face it meets. Touching or running along a face is not entering.
 fn entry(from: [f64; 2], delta: [f64; 2], block: &Block) -> Option<(f64, usize)> {

@@ -6,6 +6,7 @@
 pub mod checkpoint;
 pub mod config;
 pub mod metrics;
+pub mod plots;
 pub mod run;
 
 use crate::dac::{Batch, Dac, UpdateStats};

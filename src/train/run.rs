@@ -1,8 +1,9 @@
 //! `dac train` as a command: resolve the config, train with a progress bar, and leave the run
-//! folder (config.toml, metrics.csv, checkpoint/) behind.
+//! folder (config.toml, metrics.csv, learning_curve.png, maze_visits.png on the maze,
+//! checkpoint/) behind.
 
 use super::config::{self, Overrides};
-use super::{metrics, Trainer};
+use super::{metrics, plots, Trainer};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -58,7 +59,7 @@ pub fn train(options: &Options) -> Result<Summary> {
             bar.set_message(status(t));
         }
         if step % eval_every == 0 {
-            metrics::write_csv(&options.out.join("metrics.csv"), &t.metrics)?;
+            write_reports(t, &options.out)?;
         }
         if checkpoint_every > 0 && step % checkpoint_every == 0 {
             t.save(&checkpoint_dir)?;
@@ -71,8 +72,20 @@ pub fn train(options: &Options) -> Result<Summary> {
 }
 
 fn write_outputs(trainer: &Trainer, out: &Path, checkpoint_dir: &Path) -> Result<()> {
-    metrics::write_csv(&out.join("metrics.csv"), &trainer.metrics)?;
+    write_reports(trainer, out)?;
     trainer.save(checkpoint_dir)
+}
+
+/// metrics.csv, learning_curve.png and, on the maze, maze_visits.png.
+fn write_reports(trainer: &Trainer, out: &Path) -> Result<()> {
+    metrics::write_csv(&out.join("metrics.csv"), &trainer.metrics)?;
+    let task = &trainer.config.train.task;
+    plots::learning_curve(&out.join("learning_curve.png"), task, &trainer.metrics)?;
+    if let Some(visits) = &trainer.visits {
+        let title = format!("{task}, alpha {}, {} steps", trainer.config.dac.alpha, trainer.progress.env_steps);
+        plots::maze_heatmap(&out.join("maze_visits.png"), &title, visits)?;
+    }
+    Ok(())
 }
 
 fn progress_bar(steps: u64, quiet: bool) -> ProgressBar {

@@ -1,0 +1,92 @@
+//! The run's pictures: the learning curve (learning_curve.png) and, on the maze, the visit
+//! heatmap with the walls (maze_visits.png, as in the paper's Figure 1).
+
+use super::metrics::MetricsRow;
+use crate::env::CellVisits;
+use anyhow::{anyhow, Result};
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+/// DejaVu Sans, unpacked by launch_scripts/setup.sh, so the plots need no system font.
+static FONT: &[u8] = include_bytes!(concat!(env!("CARGO_MANIFEST_DIR"), "/.deps/fonts/DejaVuSans.ttf"));
+
+fn register_font() {
+    static REGISTER: Once = Once::new();
+    REGISTER.call_once(|| {
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
+            panic!("the embedded DejaVu Sans is not a valid font: rerun launch_scripts/setup.sh");
+        }
+    });
+}
+
+fn draw_error<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+    anyhow!("drawing failed: {e:?}")
+}
+
+/// Evaluation and training returns over env steps.
+pub fn learning_curve(path: &Path, task: &str, rows: &[MetricsRow]) -> Result<()> {
+    register_font();
+    let root = BitMapBackend::new(path, (900, 540)).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_error)?;
+    let max_step = rows.last().map(|r| r.env_steps).unwrap_or(1).max(1) as f64;
+    let returns = rows.iter().flat_map(|r| [Some(r.eval_return), r.train_return]).flatten();
+    let (lo, hi) = returns.fold((0.0f64, 1.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let pad = (hi - lo) * 0.05;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(format!("{task}: return over env steps"), ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..max_step, (lo - pad)..(hi + pad))
+        .map_err(draw_error)?;
+    chart.configure_mesh().x_desc("env steps").y_desc("return").label_style(("sans-serif", 14)).draw().map_err(draw_error)?;
+    let eval: Vec<(f64, f64)> = rows.iter().map(|r| (r.env_steps as f64, r.eval_return)).collect();
+    chart
+        .draw_series(LineSeries::new(eval, BLUE.stroke_width(2)))
+        .map_err(draw_error)?
+        .label("evaluation (deterministic)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+    let train: Vec<(f64, f64)> = rows.iter().filter_map(|r| r.train_return.map(|t| (r.env_steps as f64, t))).collect();
+    chart
+        .draw_series(LineSeries::new(train, RED.mix(0.6)))
+        .map_err(draw_error)?
+        .label("last training episode")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.mix(0.6)));
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).draw().map_err(draw_error)?;
+    root.present().map_err(draw_error)?;
+    Ok(())
+}
+
+/// Visits per 1 x 1 cell on a log colour scale, walls in black.
+pub fn maze_heatmap(path: &Path, title: &str, visits: &CellVisits) -> Result<()> {
+    register_font();
+    let side = crate::env::maze::SIZE as usize;
+    let root = BitMapBackend::new(path, (640, 680)).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_error)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(format!("{title}: {} cells visited", visits.distinct_cells()), ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(30)
+        .y_label_area_size(40)
+        .build_cartesian_2d(0..side, 0..side)
+        .map_err(draw_error)?;
+    chart.configure_mesh().disable_mesh().label_style(("sans-serif", 12)).draw().map_err(draw_error)?;
+    let max = visits.counts().iter().copied().max().unwrap_or(1).max(1) as f64;
+    let cells = visits.counts().iter().enumerate().map(|(i, &n)| {
+        let (x, y) = (i % side, i / side);
+        let colour = if crate::env::maze::is_wall(x as f64 + 0.5, y as f64 + 0.5) {
+            BLACK.to_rgba()
+        } else if n == 0 {
+            WHITE.to_rgba()
+        } else {
+            // log scale: one visit is pale, the most visited cell is dark.
+            let level = (n as f64).ln_1p() / max.ln_1p();
+            ViridisRGB::get_color(1.0 - level).to_rgba()
+        };
+        Rectangle::new([(x, y), (x + 1, y + 1)], colour.filled())
+    });
+    chart.draw_series(cells).map_err(draw_error)?;
+    root.present().map_err(draw_error)?;
+    Ok(())
+}
