@@ -36,7 +36,7 @@ fn the_same_seed_gives_the_same_run() {
         };
         let (mut a, mut b) = (run(), run());
         assert_eq!(timeless(&a.metrics), timeless(&b.metrics), "{alpha:?}");
-        assert!(a.metrics.iter().all(|m| m.q1_loss.is_finite() && m.policy_loss.is_finite()), "{alpha:?}: {:?}", a.metrics);
+        assert!(a.metrics.iter().all(|m| m.stats.q1_loss.is_finite() && m.stats.policy_loss.is_finite()), "{alpha:?}: {:?}", a.metrics);
         assert_eq!(probe_actions(&mut a.dac, false), probe_actions(&mut b.dac, false));
         let mut other = Trainer::new(Resolved { train: dac::train::config::TrainConfig { seed: 4, ..small("InvertedPendulum-v5", 800, alpha).train }, ..small("InvertedPendulum-v5", 800, alpha) }).unwrap();
         other.run(|_| Ok(())).unwrap();

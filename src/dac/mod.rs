@@ -160,23 +160,9 @@ impl Dac {
         let alpha_net =
             (config.alpha == Alpha::Adaptive).then(|| Mlp::new("alpha", &[obs_size], h, 1, &mut rng, &device)).transpose()?;
         let noise_rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6e6f_6973_65);
-        let mut dac = Self {
-            adam: Adam::new(&[], config.learning_rate, config.adam_epsilon)?,
-            config,
-            obs_size,
-            action_size,
-            device,
-            policy,
-            q1,
-            q2,
-            v,
-            v_target,
-            ratio,
-            alpha_net,
-            noise_rng,
-        };
-        dac.adam = Adam::new(&dac.trained_params(), dac.config.learning_rate, dac.config.adam_epsilon)?;
-        Ok(dac)
+        let params = params_of(&trained_nets(&policy, &q1, &q2, &v, &ratio, &alpha_net));
+        let adam = Adam::new(&params, config.learning_rate, config.adam_epsilon)?;
+        Ok(Self { config, obs_size, action_size, device, policy, q1, q2, v, v_target, ratio, alpha_net, adam, noise_rng })
     }
 
     pub fn obs_size(&self) -> usize {
@@ -196,16 +182,13 @@ impl Dac {
         self.adam.steps
     }
 
-    /// The networks the optimiser steps, in a fixed order (everything but the target V).
+    /// The networks the optimiser steps (everything but the target V).
     fn trained_nets(&self) -> Vec<&Mlp> {
-        let mut nets = vec![&self.policy, &self.q1, &self.q2, &self.v];
-        nets.extend(self.ratio.as_ref());
-        nets.extend(self.alpha_net.as_ref());
-        nets
+        trained_nets(&self.policy, &self.q1, &self.q2, &self.v, &self.ratio, &self.alpha_net)
     }
 
     fn trained_params(&self) -> Vec<Var> {
-        self.trained_nets().into_iter().flat_map(|n| n.named_params().into_iter().map(|(_, v)| v.clone())).collect()
+        params_of(&self.trained_nets())
     }
 
     /// Every network, target included, for checkpoints.
@@ -357,6 +340,15 @@ impl Dac {
         }
         objective + (l2 * (self.config.alpha_l2 / 2.0))?
     }
+}
+
+/// The trained networks in the one order the optimiser's moments follow.
+fn trained_nets<'a>(policy: &'a Mlp, q1: &'a Mlp, q2: &'a Mlp, v: &'a Mlp, ratio: &'a Option<Mlp>, alpha: &'a Option<Mlp>) -> Vec<&'a Mlp> {
+    [policy, q1, q2, v].into_iter().chain(ratio.as_ref()).chain(alpha.as_ref()).collect()
+}
+
+fn params_of(nets: &[&Mlp]) -> Vec<Var> {
+    nets.iter().flat_map(|n| n.named_params()).map(|(_, v)| v.clone()).collect()
 }
 
 fn sigmoid_of(net: &Mlp, s: &Tensor, a: &Tensor, params: Params) -> Result<Tensor> {

@@ -16,15 +16,8 @@ pub struct MetricsRow {
     /// Return of the last finished training episode (none before the first).
     pub train_return: Option<f64>,
     pub updates_per_s: f64,
-    pub q1_loss: f64,
-    pub q2_loss: f64,
-    pub v_loss: f64,
-    pub policy_loss: f64,
-    pub ratio_loss: f64,
-    pub alpha_loss: f64,
-    pub alpha: f64,
-    pub js_divergence: f64,
-    pub policy_entropy: f64,
+    /// The last update's losses and figures.
+    pub stats: UpdateStats,
     /// Distinct maze cells visited by the training samples so far (maze only).
     pub visited_cells: Option<usize>,
 }
@@ -37,15 +30,7 @@ impl MetricsRow {
             eval_return,
             train_return: progress.last_episode_return,
             updates_per_s,
-            q1_loss: stats.q1_loss,
-            q2_loss: stats.q2_loss,
-            v_loss: stats.v_loss,
-            policy_loss: stats.policy_loss,
-            ratio_loss: stats.ratio_loss,
-            alpha_loss: stats.alpha_loss,
-            alpha: stats.alpha,
-            js_divergence: stats.js_divergence,
-            policy_entropy: stats.policy_entropy,
+            stats: stats.clone(),
             visited_cells: visits.map(CellVisits::distinct_cells),
         }
     }
@@ -59,11 +44,12 @@ pub fn write_csv(path: &Path, rows: &[MetricsRow]) -> Result<()> {
     for r in rows {
         let cells = r.visited_cells.map(|c| c.to_string()).unwrap_or_default();
         let train_return = r.train_return.map(|c| c.to_string()).unwrap_or_default();
+        let s = &r.stats;
         writeln!(
             out,
             "{},{},{},{train_return},{},{},{},{},{},{},{},{},{},{},{cells}",
-            r.env_steps, r.episodes, r.eval_return, r.updates_per_s, r.q1_loss, r.q2_loss, r.v_loss,
-            r.policy_loss, r.ratio_loss, r.alpha_loss, r.alpha, r.js_divergence, r.policy_entropy
+            r.env_steps, r.episodes, r.eval_return, r.updates_per_s, s.q1_loss, s.q2_loss, s.v_loss,
+            s.policy_loss, s.ratio_loss, s.alpha_loss, s.alpha, s.js_divergence, s.policy_entropy
         )?;
     }
     out.flush()?;
