@@ -29,6 +29,7 @@ pub struct Summary {
     pub best_eval_return: Option<f64>,
     pub last_train_return: Option<f64>,
     pub alpha: f64,
+    /// Updates per second of wall time over this invocation (env steps and evaluation included).
     pub updates_per_s: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub visited_cells: Option<usize>,
@@ -52,6 +53,7 @@ pub fn train(options: &Options) -> Result<Summary> {
     bar.set_position(trainer.progress.env_steps);
     let checkpoint_dir = options.out.join("checkpoint");
     let (checkpoint_every, eval_every) = (trainer.config.train.checkpoint_interval, trainer.config.train.eval_interval);
+    let (started, updates_before) = (std::time::Instant::now(), trainer.dac.updates());
     trainer.run(|t| {
         let step = t.progress.env_steps;
         bar.set_position(step);
@@ -67,8 +69,9 @@ pub fn train(options: &Options) -> Result<Summary> {
         Ok(())
     })?;
     bar.finish_and_clear();
+    let updates_per_s = (trainer.dac.updates() - updates_before) as f64 / started.elapsed().as_secs_f64().max(1e-9);
     write_outputs(&trainer, &options.out, &checkpoint_dir)?;
-    Ok(summary(&trainer, &options.out))
+    Ok(summary(&trainer, &options.out, updates_per_s))
 }
 
 fn write_outputs(trainer: &Trainer, out: &Path, checkpoint_dir: &Path) -> Result<()> {
@@ -114,7 +117,7 @@ fn status(t: &Trainer) -> String {
     text
 }
 
-fn summary(t: &Trainer, out: &Path) -> Summary {
+fn summary(t: &Trainer, out: &Path, updates_per_s: f64) -> Summary {
     let evals = t.metrics.iter().map(|m| m.eval_return);
     Summary {
         task: t.config.train.task.clone(),
@@ -125,7 +128,7 @@ fn summary(t: &Trainer, out: &Path) -> Summary {
         best_eval_return: evals.reduce(f64::max),
         last_train_return: t.progress.last_episode_return,
         alpha: t.last_stats().alpha,
-        updates_per_s: t.metrics.last().map(|m| m.updates_per_s).unwrap_or(0.0),
+        updates_per_s,
         visited_cells: t.visits.as_ref().map(|v| v.distinct_cells()),
         out: out.to_path_buf(),
     }
