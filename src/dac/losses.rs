@@ -94,11 +94,11 @@ mod tests {
         (0..n).map(|i| f(lo + (i as f64 + 0.5) * h)).sum::<f64>() * h
     }
 
-    /// Equation (6): H(alpha pi + (1 - alpha) q) = D_JS^alpha(pi || q) + alpha H(pi) + (1 - alpha) H(q)
-    /// + constant. Written with what the ratio network estimates, the raw objective
-    /// J(R*) = alpha E_pi[log R*] + (1 - alpha) E_q[log(1 - R*)], the constant is
-    /// c = -alpha log alpha - (1 - alpha) log(1 - alpha): D_JS^alpha = J(R*) + c, and our ratio
-    /// objective (which carries the log alpha terms) equals D_JS^alpha.
+    /// Equation (6) in terms of what the ratio network estimates,
+    /// J(R*) = alpha E_pi[log R*] + (1 - alpha) E_q[log(1 - R*)]: the mixture entropy is
+    /// J(R*) + c + alpha H(pi) + (1 - alpha) H(q) with the constant
+    /// c = -alpha log alpha - (1 - alpha) log(1 - alpha). The paper's D_JS^alpha equals J(R*) + c,
+    /// and so does our ratio objective, which carries the log alpha terms.
     #[test]
     fn the_entropy_decomposition_of_equation_6_holds_with_its_constant() -> Result<()> {
         let device = Device::Cpu;

@@ -159,7 +159,7 @@ impl Dac {
         let ratio = uses_ratio.then(|| Mlp::new("ratio", &[obs_size, action_size], h, 1, &mut rng, &device)).transpose()?;
         let alpha_net =
             (config.alpha == Alpha::Adaptive).then(|| Mlp::new("alpha", &[obs_size], h, 1, &mut rng, &device)).transpose()?;
-        let noise_rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6e6f_6973_65);
+        let noise_rng = ChaCha8Rng::seed_from_u64(seed ^ 0x006e_6f69_7365);
         let params = params_of(&trained_nets(&policy, &q1, &q2, &v, &ratio, &alpha_net));
         let adam = Adam::new(&params, config.learning_rate, config.adam_epsilon)?;
         Ok(Self { config, obs_size, action_size, device, policy, q1, q2, v, v_target, ratio, alpha_net, adam, noise_rng })

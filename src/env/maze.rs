@@ -61,7 +61,7 @@ fn entry(from: [f64; 2], delta: [f64; 2], block: &Block) -> Option<(f64, usize)>
         t_out = t_out.min(far);
     }
     // Entering from outside (or from its face) within this move, through the interior.
-    (t_in >= 0.0 && t_in < 1.0 && t_in < t_out).then_some((t_in, axis_in))
+    ((0.0..1.0).contains(&t_in) && t_in < t_out).then_some((t_in, axis_in))
 }
 
 /// Moves `from` by `delta`, stopping on the face of the first wall or boundary crossed.

@@ -88,7 +88,7 @@ impl Env for Delayed {
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
         let step = self.env.step(action)?;
         self.withheld += step.reward;
-        let pay = self.env.elapsed_steps() % DELAY_STEPS == 0 || step.terminated || step.truncated;
+        let pay = self.env.elapsed_steps().is_multiple_of(DELAY_STEPS) || step.terminated || step.truncated;
         let reward = if pay { std::mem::take(&mut self.withheld) } else { 0.0 };
         Ok(Step { reward, ..step })
     }

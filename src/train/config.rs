@@ -106,15 +106,14 @@ pub fn resolve(file: Option<&Path>, overrides: &Overrides) -> Result<Resolved> {
     let file_alpha = keys.contains_key("alpha");
     keys.entry("reward_scale").or_insert(toml::Value::Float(default_reward_scale(&train.task)));
     let mut dac: DacConfig = keys.try_into().context("[dac]")?;
-    match (overrides.sac, overrides.alpha) {
-        (true, Some(Alpha::Fixed(a))) if a == 1.0 => dac.alpha = Alpha::Fixed(1.0),
-        (true, Some(alpha)) => bail!("--algo sac means alpha = 1; it conflicts with --alpha {alpha:?}"),
-        (true, None) if file_alpha && dac.alpha != Alpha::Fixed(1.0) => {
-            bail!("--algo sac means alpha = 1; it conflicts with dac.alpha = {:?} in the config", dac.alpha)
+    if overrides.sac {
+        let from_file = (file_alpha && dac.alpha != Alpha::Fixed(1.0)).then_some(dac.alpha);
+        if let Some(alpha) = overrides.alpha.filter(|a| *a != Alpha::Fixed(1.0)).or(from_file) {
+            bail!("--algo sac means alpha = 1; it conflicts with alpha {alpha} (from --alpha or dac.alpha)");
         }
-        (true, None) => dac.alpha = Alpha::Fixed(1.0),
-        (false, Some(alpha)) => dac.alpha = alpha,
-        (false, None) => {}
+        dac.alpha = Alpha::Fixed(1.0);
+    } else if let Some(alpha) = overrides.alpha {
+        dac.alpha = alpha;
     }
     dac.validate().map_err(anyhow::Error::msg)?;
     Ok(Resolved { train, dac })

@@ -85,7 +85,7 @@ impl Trainer {
         let mut window = (Instant::now(), self.dac.updates());
         while self.progress.env_steps < self.config.train.steps {
             self.env_step()?;
-            if self.progress.env_steps % self.config.train.eval_interval == 0 {
+            if self.progress.env_steps.is_multiple_of(self.config.train.eval_interval) {
                 let eval_return = self.evaluate()?;
                 let seconds = window.0.elapsed().as_secs_f64();
                 let updates_per_s = (self.dac.updates() - window.1) as f64 / seconds.max(1e-9);
