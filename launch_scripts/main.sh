@@ -8,6 +8,6 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 bash launch_scripts/setup.sh
 cargo build --locked --release --bin dac
-# One rayon thread: on 2 cores candle's small matmuls run faster on one.
+# One rayon thread: on 2 cores candle's 256-wide matmuls gain nothing from a second one.
 export RAYON_NUM_THREADS="${RAYON_NUM_THREADS:-1}"
 exec ./target/release/dac train --steps 5000 --out runs/main "$@"
