@@ -69,10 +69,6 @@ impl ReplayBuffer {
         self.len == 0
     }
 
-    pub fn capacity(&self) -> usize {
-        self.capacity
-    }
-
     /// Stores a transition, overwriting the oldest when full. Wrong sizes and non-finite values
     /// are refused (nothing is written).
     pub fn push(&mut self, t: &Transition) -> Result<(), ReplayError> {

@@ -209,7 +209,7 @@ impl Dac {
         let obs = Tensor::from_slice(obs, (1, self.obs_size), &self.device)?;
         let head = self.policy.forward(&[&obs], Params::Frozen)?;
         let (mu, log_sigma) = policy::split_head(&head, self.action_size)?;
-        let action = if deterministic { mu.tanh()? } else { policy::sample(&mu, &log_sigma, &self.noise(1)?)?.1 };
+        let action = if deterministic { mu.tanh()? } else { policy::sample(&mu, &log_sigma, &self.noise(1)?)? };
         action.flatten_all()?.to_vec1()
     }
 
@@ -244,7 +244,7 @@ impl Dac {
 
         // pi: one reparameterised sample a_pi ~ pi(.|s) per state; log pi of it and of a_D.
         let (mu, log_sigma) = policy::split_head(&self.policy.forward(&[s], Tracked)?, self.action_size)?;
-        let (_, a_pi) = policy::sample(&mu, &log_sigma, eps)?;
+        let a_pi = policy::sample(&mu, &log_sigma, eps)?;
         let log_pi = policy::sampled_log_prob(&log_sigma, eps, &a_pi)?;
         let log_pi_d = policy::buffer_log_prob(&mu.detach(), &log_sigma.detach(), &batch.action_u, &batch.action_squash)?;
 

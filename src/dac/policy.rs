@@ -22,17 +22,20 @@ pub fn split_head(output: &Tensor, action_size: usize) -> Result<(Tensor, Tensor
     Ok((mu, log_sigma))
 }
 
-/// The reparameterised sample: (u, a = tanh(u)) for standard-normal noise `eps`.
-pub fn sample(mu: &Tensor, log_sigma: &Tensor, eps: &Tensor) -> Result<(Tensor, Tensor)> {
-    let u = (mu + log_sigma.exp()?.mul(eps)?)?;
-    let a = u.tanh()?;
-    Ok((u, a))
+/// The reparameterised sample a = tanh(mu + sigma * eps) for standard-normal noise `eps`.
+pub fn sample(mu: &Tensor, log_sigma: &Tensor, eps: &Tensor) -> Result<Tensor> {
+    (mu + log_sigma.exp()?.mul(eps)?)?.tanh()
+}
+
+/// log N(u; mu, sigma) per component, given z = (u - mu) / sigma.
+fn gaussian_log_density(z: &Tensor, log_sigma: &Tensor) -> Result<Tensor> {
+    ((z.sqr()? * -0.5)? - log_sigma)?.affine(1.0, -HALF_LOG_2PI)
 }
 
 /// log pi(a|s) of the sample `a = tanh(mu + sigma * eps)`, shape (B, 1). The Gaussian term uses
 /// (u - mu) / sigma = eps, which is what it equals along the reparameterised path.
 pub fn sampled_log_prob(log_sigma: &Tensor, eps: &Tensor, a: &Tensor) -> Result<Tensor> {
-    let gaussian = ((eps.sqr()? * -0.5)? - log_sigma)?.affine(1.0, -HALF_LOG_2PI)?;
+    let gaussian = gaussian_log_density(eps, log_sigma)?;
     let squash = (a.sqr()?.neg()? + (1.0 + SQUASH_EPS))?.log()?;
     (gaussian - squash)?.sum_keepdim(D::Minus1)
 }
@@ -41,8 +44,7 @@ pub fn sampled_log_prob(log_sigma: &Tensor, eps: &Tensor, a: &Tensor) -> Result<
 /// correction `sum log(1 - tanh(u_d)^2 + 1e-6)` (both from [`pre_squash`]), shape (B, 1).
 pub fn buffer_log_prob(mu: &Tensor, log_sigma: &Tensor, u_d: &Tensor, squash_d: &Tensor) -> Result<Tensor> {
     let z = ((u_d - mu)? / log_sigma.exp()?)?;
-    let gaussian = ((z.sqr()? * -0.5)? - log_sigma)?.affine(1.0, -HALF_LOG_2PI)?;
-    gaussian.sum_keepdim(D::Minus1)? - squash_d
+    gaussian_log_density(&z, log_sigma)?.sum_keepdim(D::Minus1)? - squash_d
 }
 
 /// For one stored action: u = atanh(a - sign(a) * 1e-3) per component and the row's squash
@@ -88,7 +90,7 @@ mod tests {
         let log_sigma = [-0.5f32, 0.2, -1.5];
         let eps = [0.7f32, -1.1, 0.4];
         let t = |v: &[f32]| Tensor::from_slice(v, (1, v.len()), &device);
-        let (_, a) = sample(&t(&mu)?, &t(&log_sigma)?, &t(&eps)?)?;
+        let a = sample(&t(&mu)?, &t(&log_sigma)?, &t(&eps)?)?;
         let got = sampled_log_prob(&t(&log_sigma)?, &t(&eps)?, &a)?.to_vec2::<f32>()?[0][0];
         let a: Vec<f64> = a.to_vec2::<f32>()?[0].iter().map(|&v| f64::from(v)).collect();
         let f = |v: &[f32]| v.iter().map(|&x| f64::from(x)).collect::<Vec<f64>>();

@@ -9,7 +9,7 @@
 //! it, never into it. No reward, no termination; episodes are cut at 1000 steps. Exploration is
 //! measured by [`CellVisits`]: the distinct 1 x 1 cells the samples have visited.
 
-use super::{check_size, reset_rng, Env, EnvError, EnvSnapshot, EnvSpec, Step, EPISODE_STEP_LIMIT};
+use super::{check_size, check_snapshot_task, reset_rng, Env, EnvError, EnvSnapshot, EnvSpec, Step, EPISODE_STEP_LIMIT};
 use rand_chacha::ChaCha8Rng;
 
 pub const SIZE: f64 = 100.0;
@@ -169,9 +169,7 @@ impl Env for FourRoomMaze {
     }
 
     fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
-        if snapshot.task != self.spec.task {
-            return Err(EnvError::SnapshotTask { expected: self.spec.task.clone(), got: snapshot.task.clone() });
-        }
+        check_snapshot_task(&self.spec, snapshot)?;
         check_size("physics state", &self.spec, 2, snapshot.physics.len())?;
         self.position = [snapshot.physics[0], snapshot.physics[1]];
         self.elapsed_steps = snapshot.elapsed_steps;

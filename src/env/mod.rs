@@ -155,6 +155,15 @@ pub(crate) fn reset_rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)
 }
 
+/// Checks that a snapshot was taken of this task.
+pub(crate) fn check_snapshot_task(spec: &EnvSpec, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
+    if snapshot.task == spec.task {
+        Ok(())
+    } else {
+        Err(EnvError::SnapshotTask { expected: spec.task.clone(), got: snapshot.task.clone() })
+    }
+}
+
 /// Checks a slice's length against what the task expects.
 pub(crate) fn check_size(what: &'static str, spec: &EnvSpec, expected: usize, got: usize) -> Result<(), EnvError> {
     if expected == got {

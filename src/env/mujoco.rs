@@ -4,7 +4,7 @@
 //! qpos0 + noise, mj_forward.
 
 use super::gym_tasks::{GymTask, ResetNoise};
-use super::{check_size, reset_rng, Env, EnvError, EnvSnapshot, EnvSpec, Step, EPISODE_STEP_LIMIT};
+use super::{check_size, check_snapshot_task, reset_rng, Env, EnvError, EnvSnapshot, EnvSpec, Step, EPISODE_STEP_LIMIT};
 use mujoco_rs::wrappers::mj_data::MjtState;
 use mujoco_rs::prelude::*;
 use rand::Rng;
@@ -157,9 +157,7 @@ impl Env for MujocoEnv {
     }
 
     fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
-        if snapshot.task != self.spec.task {
-            return Err(EnvError::SnapshotTask { expected: self.spec.task.clone(), got: snapshot.task.clone() });
-        }
+        check_snapshot_task(&self.spec, snapshot)?;
         let size = self.data.model().state_size(FULL_STATE);
         check_size("physics state", &self.spec, size + 1, snapshot.physics.len())?;
         let (state, progress_x) = snapshot.physics.split_at(size);

@@ -4,7 +4,7 @@
 //! - Delayed: the dense rewards are summed and paid out every 20 steps or at episode end, zero
 //!   otherwise.
 
-use super::{Env, EnvError, EnvSnapshot, EnvSpec, MujocoEnv, Step};
+use super::{check_snapshot_task, Env, EnvError, EnvSnapshot, EnvSpec, MujocoEnv, Step};
 
 /// Steps between delayed payouts.
 pub const DELAY_STEPS: u32 = 20;
@@ -21,10 +21,6 @@ impl Sparse {
         let threshold = if task == "SparseHalfCheetah-v5" { 5.0 } else { 1.0 };
         let spec = EnvSpec { task: task.to_string(), ..env.spec().clone() };
         Self { env, spec, threshold }
-    }
-
-    pub fn threshold(&self) -> f64 {
-        self.threshold
     }
 }
 
@@ -114,8 +110,6 @@ impl Env for Delayed {
 
 /// Restores the wrapped env from a snapshot taken of the wrapper (which carries its own task id).
 fn restore_wrapped(env: &mut dyn Env, spec: &EnvSpec, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
-    if snapshot.task != spec.task {
-        return Err(EnvError::SnapshotTask { expected: spec.task.clone(), got: snapshot.task.clone() });
-    }
+    check_snapshot_task(spec, snapshot)?;
     env.restore(&EnvSnapshot { task: env.spec().task.clone(), ..snapshot.clone() })
 }

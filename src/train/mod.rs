@@ -100,14 +100,14 @@ impl Trainer {
     /// One env step: act, step, store, learn.
     fn env_step(&mut self) -> Result<()> {
         let train = &self.config.train;
-        let obs32: Vec<f32> = self.obs.iter().map(|&v| v as f32).collect();
+        let obs32 = to_f32(&self.obs);
         let action: Vec<f32> = if self.progress.env_steps < train.warmup() {
             (0..self.dac.action_size()).map(|_| self.warmup_rng.random_range(-1.0f32..=1.0)).collect()
         } else {
             self.dac.act(&obs32, false)?
         };
         let step = self.env.step(&rescale(&action, self.env.spec()))?;
-        let next32: Vec<f32> = step.observation.iter().map(|&v| v as f32).collect();
+        let next32 = to_f32(&step.observation);
         self.replay.push(&Transition {
             env_id: 0,
             episode: self.progress.episodes,
@@ -154,8 +154,7 @@ impl Trainer {
         let mut obs = self.eval_env.reset(None);
         let mut total = 0.0;
         loop {
-            let obs32: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
-            let action = self.dac.act(&obs32, true)?;
+            let action = self.dac.act(&to_f32(&obs), true)?;
             let step = self.eval_env.step(&rescale(&action, self.eval_env.spec()))?;
             total += step.reward;
             if step.terminated || step.truncated {
@@ -169,6 +168,11 @@ impl Trainer {
     pub fn last_stats(&self) -> &UpdateStats {
         &self.last_stats
     }
+}
+
+/// The learner works in float32; the envs return float64 as Gymnasium does.
+fn to_f32(values: &[f64]) -> Vec<f32> {
+    values.iter().map(|&v| v as f32).collect()
 }
 
 /// From the learner's [-1, 1] to the task's native bounds.
