@@ -21,15 +21,8 @@ from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
 import dac_msgs_idl
-from conftest import dac_binary
+from conftest import LOOPBACK, dac_binary
 
-LOOPBACK = (
-    '<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any"><General><Interfaces>'
-    '<NetworkInterface address="127.0.0.1" multicast="false"/></Interfaces>'
-    "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
-    '<MaxAutoParticipantIndex>32</MaxAutoParticipantIndex><Peers><Peer address="127.0.0.1"/></Peers>'
-    "</Discovery></Domain></CycloneDDS>"
-)
 TASK, SEED, EPISODES = "InvertedPendulum-v5", 5, 3
 
 

@@ -1,0 +1,193 @@
+"""What ROS 2 tools see of our nodes, checked with an independent DDS peer (the cyclonedds Python
+binding, with ROS's own rmw_dds_common and rcl_interfaces types: ros_graph_idl.py) over loopback
+while `dac learner` and `dac sim` run against each other.
+
+- The graph: `ros2 node list` and `ros2 node info` read the `ros_discovery_info` topic. Both
+  nodes must be there by name in /dac, published reliable and transient-local (so that a tool
+  started later still gets them), and the learner's reader and writer gids must be the GUIDs of
+  its real DDS endpoints (its /dac/observation reader and /dac/action writer).
+- The parameters: `ros2 param list/get/set` call the node's list_parameters, get_parameters and
+  set_parameters services. ros2-client serves them with the "Enhanced" RPC mapping: the
+  payload is the bare request or reply and the request id travels in the RTPS sample identity,
+  so a plain DataWriter/DataReader pair is a client while it is the only one. Every parameter
+  in PARAMETERS must be listed, read back with its start value and type, take a new value of
+  its type, and refuse a value of another type.
+
+Not checked: that the learner leaves the graph on SIGTERM. Today it does not reliably: the empty
+node list ros2-client publishes as the node drops, and the participant's disposal, race with the
+process exit (the spinner thread, which holds a Context clone, is not joined), so peers often
+keep the node until the participant's lease runs out, about a minute later.
+"""
+
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication, BuiltinTopicDcpsSubscription
+from cyclonedds.core import Policy, Qos
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+import ros_graph_idl as idl
+from conftest import LOOPBACK, dac_binary
+
+# Other tests use 100-229; DDS's port mapping stops at domain 232 (ports past 65535 beyond it).
+DOMAIN = 230 + os.getpid() % 3
+TASK = "InvertedPendulum-v5"
+LEARNER_ROS_ARGS = ["-p", "seed:=7"]
+DEADLINE_S = 30
+
+# The learner's parameters: (name, start value, a new value of its type, a value of another type).
+# ros2-client declares use_sim_time on every node. Add a line per parameter the learner declares
+# (its start value from LEARNER_ROS_ARGS or the config defaults), e.g.:
+#   ("seed", 7, 8, "eight"),
+#   ("task", TASK, "Hopper-v5", 1),
+#   ("pause_learning", False, True, 1),
+PARAMETERS = [
+    ("use_sim_time", False, True, 1),
+]
+
+
+def wait_for(what, poll, nodes):
+    """poll() until it returns something truthy, failing after DEADLINE_S or if a node exits."""
+    deadline = time.time() + DEADLINE_S
+    while True:
+        for name, proc in nodes.items():
+            assert proc.poll() is None, f"dac {name} exited ({proc.returncode}) before {what}"
+        got = poll()
+        if got:
+            return got
+        if time.time() > deadline:
+            pytest.fail(f"no {what} within {DEADLINE_S} s")
+        time.sleep(0.02)
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory):
+    """The learner and a sim running against each other, and a Cyclone participant beside them."""
+    os.environ["CYCLONEDDS_URI"] = LOOPBACK
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN))
+    participant = DomainParticipant(DOMAIN)
+    checkpoint = tmp_path_factory.mktemp("learner") / "checkpoint"
+    nodes = {}
+    try:
+        nodes["learner"] = subprocess.Popen([dac_binary(), "learner", "--checkpoint", str(checkpoint), "--ros-args", *LEARNER_ROS_ARGS],
+                                            env=env, stdout=subprocess.DEVNULL)
+        nodes["sim"] = subprocess.Popen([dac_binary(), "sim", "--task", TASK], env=env, stdout=subprocess.DEVNULL)
+        yield participant, nodes
+    finally:
+        for proc in nodes.values():
+            proc.send_signal(signal.SIGTERM)
+        for proc in nodes.values():
+            try:
+                proc.wait(timeout=DEADLINE_S)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+def test_the_graph_shows_both_nodes_with_their_endpoints(graph):
+    participant, nodes = graph
+    qos = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.TransientLocal, Policy.History.KeepLast(100))
+    discovery = DataReader(participant, Topic(participant, "ros_discovery_info", idl.ParticipantEntitiesInfo), qos=qos)
+    publications = BuiltinDataReader(participant, BuiltinTopicDcpsPublication)
+    subscriptions = BuiltinDataReader(participant, BuiltinTopicDcpsSubscription)
+    # Each participant re-publishes its whole node list when it changes: keep the latest per gid.
+    latest, writers_of, readers_of = {}, {}, {}
+
+    def learner_listed_whole():
+        """The learner's participant gid, once the sim is listed too and the learner with its endpoints."""
+        for info in discovery.take(N=100):
+            if isinstance(info, idl.ParticipantEntitiesInfo):
+                latest[bytes(info.gid.data)] = info
+        for reader, into in ((publications, writers_of), (subscriptions, readers_of)):
+            for e in reader.take(N=100):
+                if hasattr(e, "topic_name"):  # not an endpoint leaving
+                    into[(e.participant_key.bytes, e.topic_name)] = e
+        by_name = {n.node_name: (gid, n) for gid, info in latest.items() for n in info.node_entities_info_seq}
+        if "dac_sim" not in by_name or "dac_learner" not in by_name:
+            return None
+        gid, learner = by_name["dac_learner"]
+        action, observation = writers_of.get((gid, "rt/dac/action")), readers_of.get((gid, "rt/dac/observation"))
+        if (action and action.key.bytes in {bytes(g.data) for g in learner.writer_gid_seq}
+                and observation and observation.key.bytes in {bytes(g.data) for g in learner.reader_gid_seq}):
+            return gid
+
+    learner_gid = wait_for("ros_discovery_info listing dac_sim, and dac_learner with its /dac/action writer and "
+                           "/dac/observation reader", learner_listed_whole, nodes)
+    names = {(n.node_namespace, n.node_name) for info in latest.values() for n in info.node_entities_info_seq}
+    assert {("/dac", "dac_learner"), ("/dac", "dac_sim")} <= names, names
+    assert writers_of[(learner_gid, "rt/dac/action")].type_name == "dac_msgs::msg::dds_::Action_"
+
+    writer = writers_of[(learner_gid, "ros_discovery_info")]
+    assert writer.type_name == "rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"
+    assert writer.qos[Policy.Durability] == Policy.Durability.TransientLocal
+    assert isinstance(writer.qos[Policy.Reliability], Policy.Reliability.Reliable)
+
+
+class Service:
+    """A client of one of the learner's services (the only client: replies go to every reader)."""
+
+    def __init__(self, participant, name):
+        request, response = idl.SERVICES[name]
+        base = f"dac/dac_learner/{name}"
+        qos = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.Volatile, Policy.History.KeepLast(1))
+        self.requests = DataWriter(participant, Topic(participant, f"rq/{base}Request", request), qos=qos)
+        self.replies = DataReader(participant, Topic(participant, f"rr/{base}Reply", response), qos=qos)
+        self.response = response
+
+    def call(self, request, nodes):
+        wait_for("match with the service", lambda: self.requests.get_publication_matched_status().current_count
+                 and self.replies.get_subscription_matched_status().current_count, nodes)
+        self.replies.take(N=10)
+        # Right after the match a request or its reply can still be lost (each side discovers
+        # the other on its own, and volatile samples are not replayed): ask again after a while.
+        # The requests are idempotent.
+        resend_at = 0
+
+        def reply():
+            nonlocal resend_at
+            if time.time() >= resend_at:
+                self.requests.write(request)
+                resend_at = time.time() + 2
+            return next((r for r in self.replies.take(N=10) if isinstance(r, self.response)), None)
+
+        return wait_for(f"reply to {request}", reply, nodes)
+
+
+@pytest.fixture(scope="module")
+def services(graph):
+    participant, nodes = graph
+    clients = {name: Service(participant, name) for name in idl.SERVICES}
+    return lambda name, request: clients[name].call(request, nodes)
+
+
+def test_list_parameters_names_every_parameter(services):
+    listed = services("list_parameters", idl.ListParameters_Request(prefixes=[], depth=0)).result.names
+    assert {name for name, *_ in PARAMETERS} <= set(listed), listed
+
+
+@pytest.mark.parametrize("name, start, new, wrong_type", PARAMETERS, ids=[p[0] for p in PARAMETERS])
+def test_a_parameter_reads_and_takes_values_of_its_type_only(services, name, start, new, wrong_type):
+    def get():
+        (value,) = services("get_parameters", idl.GetParameters_Request(names=[name])).values
+        return value.type, idl.value_of(value)
+
+    def set_to(value):
+        (result,) = services("set_parameters", idl.SetParameters_Request(parameters=[idl.Parameter(name, idl.parameter_value(value))])).results
+        return result
+
+    start_type = idl.parameter_value(start).type
+    assert get() == (start_type, start)
+    result = set_to(new)
+    assert result.successful, result.reason
+    assert get() == (start_type, new)
+    result = set_to(wrong_type)
+    assert not result.successful, f"{name} took {wrong_type!r}"
+    assert result.reason
+    assert get() == (start_type, new)
