@@ -1,8 +1,10 @@
 //! The learning side of a run, shared by `dac train` and the learner node so that only the
-//! transport differs: the DAC learner, its replay buffer, the schedule (uniform random actions
-//! during warm-up, `updates_per_step` updates per stored transition once the buffer holds
-//! `learning_starts`), and the generators for minibatches and warm-up actions.
+//! transport differs. [`Learner`] trains: the DAC learner, its replay buffer, and the schedule
+//! (`updates_per_step` updates per stored transition once the buffer holds `learning_starts`).
+//! [`Acting`] acts: uniform random actions during warm-up, samples of a copy of the policy
+//! after. The node runs the two on separate threads; `dac train` runs them in turn.
 
+use crate::dac::actor::{Actor, ActorState};
 use crate::dac::{Batch, Dac, UpdateStats};
 use crate::replay::ReplayBuffer;
 use crate::train::config::Resolved;
@@ -10,22 +12,22 @@ use crate::transition::Transition;
 use anyhow::{Context, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 const REPLAY_FILE: &str = "replay.safetensors";
-const STATE_FILE: &str = "schedule.json";
+const SCHEDULE_FILE: &str = "schedule.json";
+const ACTING_FILE: &str = "acting.json";
 
 pub struct Learner {
     pub dac: Dac,
     pub replay: ReplayBuffer,
-    warmup_steps: u64,
     learning_starts: u64,
     updates_per_step: u32,
     batch_size: usize,
-    /// Minibatch sampling and warm-up actions.
+    /// Minibatch sampling.
     sample_rng: ChaCha8Rng,
-    warmup_rng: ChaCha8Rng,
     /// The statistics of the latest update.
     pub last_stats: UpdateStats,
 }
@@ -34,7 +36,6 @@ pub struct Learner {
 #[derive(Serialize, Deserialize)]
 struct ScheduleState {
     sample_rng: ChaCha8Rng,
-    warmup_rng: ChaCha8Rng,
     last_stats: UpdateStats,
 }
 
@@ -44,46 +45,41 @@ impl Learner {
         Ok(Self {
             dac: Dac::new(config.dac.clone(), observation_size, action_size, seed)?,
             replay: ReplayBuffer::new(config.train.replay_capacity, observation_size, action_size),
-            warmup_steps: config.train.warmup(),
             learning_starts: config.train.learning_starts,
             updates_per_step: config.train.updates_per_step,
             batch_size: config.dac.batch_size,
             sample_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x7361_6d70),
-            warmup_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x7761_726d),
             last_stats: UpdateStats::default(),
         })
     }
 
-    /// The action in [-1, 1] for `obs`, the `env_step`-th observation answered: uniform random
-    /// during warm-up, a sample of the policy after.
-    pub fn act(&mut self, obs: &[f32], env_step: u64) -> Result<Vec<f32>> {
-        if env_step < self.warmup_steps {
-            Ok((0..self.dac.action_size()).map(|_| self.warmup_rng.random_range(-1.0f32..=1.0)).collect())
-        } else {
-            self.dac.act(obs, false)
-        }
+    /// Stores a transition; returns the updates it schedules.
+    pub fn store(&mut self, transition: &Transition) -> Result<u32> {
+        self.replay.push(transition)?;
+        Ok(if self.replay.len() as u64 >= self.learning_starts { self.updates_per_step } else { 0 })
+    }
+
+    /// One update on a minibatch drawn from the buffer.
+    pub fn update(&mut self) -> Result<()> {
+        let sample = self.replay.sample(self.batch_size, &mut self.sample_rng);
+        let batch = Batch::from_rows(sample.obs, sample.actions, sample.rewards, sample.next_obs, sample.terminated)?;
+        self.last_stats = self.dac.update(&batch)?;
+        Ok(())
     }
 
     /// Stores a transition and runs the updates it schedules.
     pub fn observe(&mut self, transition: &Transition) -> Result<()> {
-        self.replay.push(transition)?;
-        if self.replay.len() as u64 >= self.learning_starts {
-            for _ in 0..self.updates_per_step {
-                let sample = self.replay.sample(self.batch_size, &mut self.sample_rng);
-                let batch = Batch::from_rows(sample.obs, sample.actions, sample.rewards, sample.next_obs, sample.terminated)?;
-                self.last_stats = self.dac.update(&batch)?;
-            }
+        for _ in 0..self.store(transition)? {
+            self.update()?;
         }
         Ok(())
     }
 
-    /// Writes the learner, the buffer and the schedule's generators into `dir`.
+    /// Writes the learner, the buffer and the sampling generator into `dir`.
     pub fn save(&self, dir: &Path) -> Result<()> {
         self.dac.save(dir)?;
         self.replay.save(&dir.join(REPLAY_FILE))?;
-        let state = ScheduleState { sample_rng: self.sample_rng.clone(), warmup_rng: self.warmup_rng.clone(), last_stats: self.last_stats.clone() };
-        std::fs::write(dir.join(STATE_FILE), serde_json::to_string(&state)?)?;
-        Ok(())
+        write_json(&dir.join(SCHEDULE_FILE), &ScheduleState { sample_rng: self.sample_rng.clone(), last_stats: self.last_stats.clone() })
     }
 
     /// Restores what [`Learner::save`] wrote, under the schedule of `config`.
@@ -92,10 +88,72 @@ impl Learner {
         let mut learner = Self::new(config, dac.obs_size(), dac.action_size())?;
         learner.dac = dac;
         learner.replay = ReplayBuffer::load(&dir.join(REPLAY_FILE), config.train.replay_capacity)?;
-        let path = dir.join(STATE_FILE);
-        let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-        let state: ScheduleState = serde_json::from_str(&text).with_context(|| format!("{} is not a schedule state", path.display()))?;
-        (learner.sample_rng, learner.warmup_rng, learner.last_stats) = (state.sample_rng, state.warmup_rng, state.last_stats);
+        let state: ScheduleState = read_json(&dir.join(SCHEDULE_FILE))?;
+        (learner.sample_rng, learner.last_stats) = (state.sample_rng, state.last_stats);
         Ok(learner)
     }
+}
+
+pub struct Acting {
+    pub actor: Actor,
+    warmup_steps: u64,
+    warmup_rng: ChaCha8Rng,
+}
+
+#[derive(Serialize, Deserialize)]
+struct ActingState {
+    actor: ActorState,
+    warmup_rng: ChaCha8Rng,
+}
+
+impl Acting {
+    /// Acts with `dac`'s policy, with generators seeded from the config's seed.
+    pub fn new(dac: &Dac, config: &Resolved) -> Self {
+        let seed = config.train.seed;
+        Self { actor: Actor::new(dac, seed), warmup_steps: config.train.warmup(), warmup_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x7761_726d) }
+    }
+
+    /// The action in [-1, 1] for `obs`, the `env_step`-th observation answered: uniform random
+    /// during warm-up, a sample of the policy after.
+    pub fn act(&mut self, obs: &[f32], env_step: u64) -> Result<Vec<f32>> {
+        if env_step < self.warmup_steps {
+            Ok((0..self.actor.action_size()).map(|_| self.warmup_rng.random_range(-1.0f32..=1.0)).collect())
+        } else {
+            self.actor.act(obs, false)
+        }
+    }
+
+    /// Writes the generators' state into `dir` (the policy is the learner's).
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        write_json(&dir.join(ACTING_FILE), &ActingState { actor: self.actor.state(), warmup_rng: self.warmup_rng.clone() })
+    }
+
+    /// Acting as [`Acting::save`] left it, with `dac`'s policy.
+    pub fn load(dir: &Path, dac: &Dac, config: &Resolved) -> Result<Self> {
+        let mut acting = Self::new(dac, config);
+        let state: ActingState = read_json(&dir.join(ACTING_FILE))?;
+        acting.actor.restore(state.actor);
+        acting.warmup_rng = state.warmup_rng;
+        Ok(acting)
+    }
+}
+
+/// Writes a checkpoint into `dir` through `write`, replacing the one there: everything is
+/// written beside it first, then swapped in, so that a crash mid-write leaves the previous one.
+pub fn save_checkpoint(dir: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let staging = dir.with_extension("partial");
+    let _ = std::fs::remove_dir_all(&staging);
+    std::fs::create_dir_all(&staging).with_context(|| format!("cannot create {}", staging.display()))?;
+    write(&staging)?;
+    let _ = std::fs::remove_dir_all(dir);
+    std::fs::rename(&staging, dir).with_context(|| format!("cannot move the checkpoint into {}", dir.display()))
+}
+
+fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
+    std::fs::write(path, serde_json::to_string(value)?).with_context(|| format!("cannot write {}", path.display()))
+}
+
+fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{} is not what a checkpoint writes there", path.display()))
 }

@@ -49,7 +49,7 @@ fn a_lockstep_run_over_dds_equals_dac_train() {
     let learner = Command::new(BIN).args(&learner_args).env("ROS_DOMAIN_ID", &domain).stdout(Stdio::piped()).spawn().unwrap();
     let _sim = Guard(Some(
         Command::new(BIN)
-            .args(["sim", "--task", "InvertedPendulum-v5", "--seed", "4", "--action-timeout-ms", "5000", "--ros-args", "-r", "__node:=sim_under_test"])
+            .args(["sim", "--task", "InvertedPendulum-v5", "--seed", "4", "--ros-args", "-p", "action_timeout:=5.0", "-r", "__node:=sim_under_test"])
             .env("ROS_DOMAIN_ID", &domain)
             .stdout(Stdio::null())
             .spawn()
@@ -106,8 +106,8 @@ fn learner(domain: &str, limit: &[&str], task: &str) -> Child {
 }
 
 fn sim(domain: &str, task: &str, extra: &[&str]) -> Guard {
-    let base = ["sim", "--task", task, "--seed", "4", "--action-timeout-ms", "5000", "--json"];
-    let args = base.iter().chain(extra);
+    let base = ["sim", "--task", task, "--seed", "4", "--json"];
+    let args = base.iter().chain(extra).chain(&["--ros-args", "-p", "action_timeout:=5.0"]);
     Guard(Some(Command::new(BIN).args(args).env("ROS_DOMAIN_ID", domain).stdout(Stdio::piped()).spawn().unwrap()))
 }
 

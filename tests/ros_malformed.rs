@@ -30,7 +30,7 @@ fn malformed_messages_are_counted_and_valid_steps_still_answered() {
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
-    let mut node = RosNode::open("bad_sim", RosArgs::default()).unwrap();
+    let mut node = RosNode::open("bad_sim", RosArgs::default(), &[]).unwrap();
     let observations = node.publisher::<Observation>("observation", "dac_msgs/Observation", reliable(10)).unwrap();
     let rewards = node.publisher::<Reward>("reward", "dac_msgs/Reward", reliable(10)).unwrap();
     let actions = node.subscription::<Action>("action", "dac_msgs/Action", reliable(100)).unwrap();

@@ -2,7 +2,9 @@
 //! gives the same run, save/load gives the same actions, and a run resumed from a mid-episode
 //! checkpoint continues exactly like the uninterrupted one.
 
-use dac::dac::{Alpha, Dac};
+use dac::dac::actor::Actor;
+use dac::dac::Alpha;
+use dac::learner::{Acting, Learner};
 use dac::train::config::{resolve, Overrides, Resolved};
 use dac::train::metrics::MetricsRow;
 use dac::train::Trainer;
@@ -22,8 +24,14 @@ fn timeless(rows: &[MetricsRow]) -> Vec<MetricsRow> {
     rows.iter().cloned().map(|r| MetricsRow { updates_per_s: 0.0, ..r }).collect()
 }
 
-fn probe_actions(dac: &mut Dac, deterministic: bool) -> Vec<Vec<f32>> {
-    (0..10).map(|i| dac.act(&[0.1 * i as f32, -0.05, 0.2, 0.01 * i as f32], deterministic).unwrap()).collect()
+/// The trained policy's actions at fixed observations (sampled ones draw on the actor's noise).
+fn probe_actions(t: &mut Trainer, deterministic: bool) -> Vec<Vec<f32>> {
+    t.acting.actor.sync(&t.learner.dac);
+    probe(&mut t.acting.actor, t.learner.dac.obs_size(), deterministic)
+}
+
+fn probe(actor: &mut Actor, obs_size: usize, deterministic: bool) -> Vec<Vec<f32>> {
+    (0..10).map(|i| actor.act(&(0..obs_size).map(|j| 0.1 * i as f32 - 0.05 * j as f32).collect::<Vec<_>>(), deterministic).unwrap()).collect()
 }
 
 #[test]
@@ -37,7 +45,7 @@ fn the_same_seed_gives_the_same_run() {
         let (mut a, mut b) = (run(), run());
         assert_eq!(timeless(&a.metrics), timeless(&b.metrics), "{alpha:?}");
         assert!(a.metrics.iter().all(|m| m.stats.q1_loss.is_finite() && m.stats.policy_loss.is_finite()), "{alpha:?}: {:?}", a.metrics);
-        assert_eq!(probe_actions(&mut a.learner.dac, false), probe_actions(&mut b.learner.dac, false));
+        assert_eq!(probe_actions(&mut a, false), probe_actions(&mut b, false));
         let mut other = Trainer::new(Resolved { train: dac::train::config::TrainConfig { seed: 4, ..small("InvertedPendulum-v5", 800, alpha).train }, ..small("InvertedPendulum-v5", 800, alpha) }).unwrap();
         other.run(|_| Ok(())).unwrap();
         assert_ne!(timeless(&other.metrics), timeless(&a.metrics), "{alpha:?}: another seed, another run");
@@ -49,12 +57,14 @@ fn save_and_load_give_identical_actions() {
     let mut t = Trainer::new(small("InvertedPendulum-v5", 600, Alpha::Adaptive)).unwrap();
     t.run(|_| Ok(())).unwrap();
     let dir = std::env::temp_dir().join(format!("dac-saveload-{}", std::process::id()));
-    t.learner.dac.save(&dir).unwrap();
-    let mut loaded = Dac::load(&dir).unwrap();
-    assert_eq!(probe_actions(&mut loaded, true), probe_actions(&mut t.learner.dac, true));
+    t.learner.save(&dir).unwrap();
+    t.acting.save(&dir).unwrap();
+    let loaded = Learner::load(&dir, &t.config).unwrap();
+    let mut acting = Acting::load(&dir, &loaded.dac, &t.config).unwrap();
+    assert_eq!(probe(&mut acting.actor, 4, true), probe_actions(&mut t, true));
     // The noise generator is saved too: sampled actions agree as well.
-    assert_eq!(probe_actions(&mut loaded, false), probe_actions(&mut t.learner.dac, false));
-    assert_eq!(loaded.updates(), t.learner.dac.updates());
+    assert_eq!(probe(&mut acting.actor, 4, false), probe_actions(&mut t, false));
+    assert_eq!(loaded.dac.updates(), t.learner.dac.updates());
 }
 
 #[test]
@@ -76,11 +86,6 @@ fn a_resumed_run_continues_exactly() {
         assert_eq!(timeless(&resumed.metrics), timeless(&straight.metrics), "{task}");
         assert_eq!(resumed.progress, straight.progress, "{task}");
         assert_eq!(resumed.visits, straight.visits, "{task}");
-        assert_eq!(probe_actions_for(&mut resumed), probe_actions_for(&mut straight), "{task}");
+        assert_eq!(probe_actions(&mut resumed, false), probe_actions(&mut straight, false), "{task}");
     }
-}
-
-fn probe_actions_for(t: &mut Trainer) -> Vec<Vec<f32>> {
-    let size = t.learner.dac.obs_size();
-    (0..5).map(|i| t.learner.dac.act(&vec![0.1 * i as f32; size], false).unwrap()).collect()
 }

@@ -54,9 +54,10 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// A ROS 2 node stepping a task in lockstep with the learner (takes --ros-args).
+    /// A ROS 2 node stepping a task for the learner, in lockstep or in real time (takes
+    /// --ros-args; every setting is a parameter: -p task:=Hopper-v5 -p rate:=100). The flags
+    /// below override the parameters of the same name.
     Sim {
-        /// Task id (or the `task` parameter).
         #[arg(long)]
         task: Option<String>,
         #[arg(long)]
@@ -64,37 +65,44 @@ enum Command {
         /// Tells several sims apart (the node is dac_sim_<id> for ids other than 0).
         #[arg(long)]
         env_id: Option<u32>,
+        /// Steps per second in real time (default: the `rate` parameter; 0 = lockstep).
+        #[arg(long)]
+        rate: Option<f64>,
         /// Stop after this many episodes (default: run until stopped).
         #[arg(long)]
         episodes: Option<u64>,
         /// Stop after this many env steps, mid-episode if so (default: run until stopped).
         #[arg(long)]
         steps: Option<u64>,
-        /// Milliseconds to wait for an action before re-publishing the observation.
-        #[arg(long, default_value_t = 1000)]
-        action_timeout_ms: u64,
-        /// Re-publications before the episode is cut (truncated).
-        #[arg(long, default_value_t = 3)]
-        retries: u32,
         /// Print one JSON object of the final figures instead of the summary.
         #[arg(long)]
         json: bool,
     },
-    /// The DAC learner as a ROS 2 node, in lockstep with its sims (takes --ros-args; every
-    /// config key is a parameter: -p task:=Hopper-v5 -p seed:=3).
+    /// The DAC learner as a ROS 2 node (takes --ros-args; every config key and node setting is
+    /// a parameter: -p task:=Hopper-v5 -p seed:=3 -p pacing:=realtime). The flags below
+    /// override the parameters of the same name.
     Learner {
         /// TOML file with [train] and [dac] tables (ROS parameters override it).
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Stop after storing this many transitions (default: run until stopped).
+        /// Task id (default: the config's; with none, the shapes of the first sim's EnvInfo).
+        #[arg(long)]
+        task: Option<String>,
+        #[arg(long, value_enum)]
+        pacing: Option<dac::ros::learner_node::Pacing>,
+        /// Act deterministically with this checkpoint's policy; store and train nothing.
+        #[arg(long)]
+        eval: Option<PathBuf>,
+        /// Where checkpoints go (default runs/learner/checkpoint): every checkpoint_interval
+        /// transitions and when the node stops (limits, SIGINT, SIGTERM).
+        #[arg(long)]
+        checkpoint: Option<PathBuf>,
+        /// Stop after this many transitions (default: run until stopped).
         #[arg(long)]
         steps: Option<u64>,
         /// Stop after this many episodes have ended (default: run until stopped).
         #[arg(long)]
         episodes: Option<u64>,
-        /// Where the learner checkpoint is written when the node stops (limits, SIGINT, SIGTERM).
-        #[arg(long, default_value = "runs/learner/checkpoint")]
-        checkpoint: PathBuf,
         /// Print one JSON object of the final figures instead of the summary.
         #[arg(long)]
         json: bool,
@@ -214,36 +222,38 @@ fn main() -> ExitCode {
 fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
     let ros_args = dac::ros::args::RosArgs::parse(&ros_args)?;
     match cli.command {
-        Command::Sim { task, seed, env_id, episodes, steps, action_timeout_ms, retries, json } => {
+        Command::Sim { task, seed, env_id, rate, episodes, steps, json } => {
+            use dac::ros::args::Param;
+            let flags = [("task", task.map(Param::String)), ("seed", seed.map(|v| Param::Integer(v as i64))), ("env_id", env_id.map(|v| Param::Integer(v.into()))), ("rate", rate.map(Param::Double))];
             let (node_name, namespace) = ros_args.node_identity(&dac::ros::sim::node_name(env_id.unwrap_or(0)), dac::ros::node::DEFAULT_NAMESPACE);
-            let params: std::collections::HashMap<String, dac::ros::args::Param> = ros_args.parameters(&node_name, &namespace)?.into_iter().collect();
-            let param = |key: &str| params.get(key).map(|p| p.to_toml());
-            let options = dac::ros::sim::Options {
-                task: task.or(param("task").and_then(|v| v.as_str().map(String::from))).unwrap_or_else(|| "InvertedPendulum-v5".into()),
-                seed: seed.or(param("seed").and_then(|v| v.as_integer()).map(|v| v as u64)).unwrap_or(0),
-                env_id: env_id.or(param("env_id").and_then(|v| v.as_integer()).map(|v| v as u32)).unwrap_or(0),
-                episodes,
-                steps,
-                action_timeout: std::time::Duration::from_millis(action_timeout_ms),
-                retries,
-            };
+            let mut params = ros_args.parameters(&node_name, &namespace)?;
+            params.extend(flags.into_iter().filter_map(|(k, v)| Some((k.to_string(), v?))));
+            let options = dac::ros::sim::Options { settings: dac::ros::sim::Settings::from_parameters(&params)?, episodes, steps };
             let summary = dac::ros::sim::run(&options, ros_args)?;
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
-                println!("{}: {} episodes, {} steps, {} re-published, {} timeouts", options.task, summary.episodes, summary.steps, summary.republished, summary.timeouts);
+                let l = &summary.latency;
+                println!(
+                    "{}: {} episodes, {} steps, {} re-published, {} timeouts; answered in p50 {:.0} us, p99 {:.0} us, max {:.0} us",
+                    options.settings.task, summary.episodes, summary.steps, summary.republished, summary.timeouts, l.p50_us, l.p99_us, l.max_us
+                );
             }
         }
-        Command::Learner { config, steps, episodes, checkpoint, json } => {
+        Command::Learner { config, task, pacing, eval, checkpoint, steps, episodes, json } => {
+            use dac::ros::args::Param;
+            let path_param = |p: Option<PathBuf>| p.map(|p| Param::String(p.display().to_string()));
+            let pacing = pacing.map(|p| Param::String(if p == dac::ros::learner_node::Pacing::Realtime { "realtime" } else { "lockstep" }.into()));
+            let flags = [("task", task.map(Param::String)), ("pacing", pacing), ("eval", path_param(eval)), ("checkpoint", path_param(checkpoint))];
             let (node_name, namespace) = ros_args.node_identity("dac_learner", dac::ros::node::DEFAULT_NAMESPACE);
-            let table = match &config {
+            let file = match &config {
                 Some(path) => toml::from_str(&std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read config {}: {e}", path.display()))?)?,
                 None => toml::Table::new(),
             };
-            let keys = ros_args.parameters(&node_name, &namespace)?.into_iter().map(|(k, v)| (k, v.to_toml())).collect();
-            let table = dac::train::config::set_keys(table, keys)?;
-            let resolved = dac::train::config::resolve_table(table, "config and parameters", &Default::default())?;
-            let summary = dac::ros::learner_node::run(&dac::ros::learner_node::Options { config: resolved, steps, episodes, checkpoint }, ros_args)?;
+            let mut params = ros_args.parameters(&node_name, &namespace)?;
+            params.extend(flags.into_iter().filter_map(|(k, v)| Some((k.to_string(), v?))));
+            let options = dac::ros::learner_node::Options { steps, episodes, ..dac::ros::learner_node::Options::from_parameters(file, &params)? };
+            let summary = dac::ros::learner_node::run(&options, ros_args)?;
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {

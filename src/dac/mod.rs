@@ -7,6 +7,7 @@
 //! ([`losses`], [`policy`]), and each network backpropagates only what its own loss needs. That
 //! is what makes it faster than eager PyTorch on a CPU (README, "Learner speed").
 
+pub mod actor;
 pub(crate) mod adam;
 pub mod checkpoint;
 pub mod config;
@@ -94,12 +95,13 @@ pub struct UpdateStats {
     pub policy_entropy: f64,
 }
 
-/// The learner: every network, the optimiser state, and the noise generator.
+/// The learner: every network, the optimiser state, and the generator of the updates' policy
+/// noise (acting is [`actor::Actor`]'s, with noise of its own).
 pub struct Dac {
     pub config: DacConfig,
     obs_size: usize,
     action_size: usize,
-    policy: Mlp,
+    pub(crate) policy: Mlp,
     q1: Mlp,
     q2: Mlp,
     v: Mlp,
@@ -209,15 +211,6 @@ impl Dac {
     fn noise(&mut self, rows: usize) -> Matrix {
         let values: Vec<f32> = (0..rows * self.action_size).map(|_| StandardNormal.sample(&mut self.noise_rng)).collect();
         Matrix::from_vec(rows, self.action_size, values)
-    }
-
-    /// An action in [-1, 1] for one observation: tanh(mu) when `deterministic`, else a sample.
-    pub fn act(&mut self, obs: &[f32], deterministic: bool) -> Result<Vec<f32>> {
-        ensure!(obs.len() == self.obs_size, "observation has {} values, the learner takes {}", obs.len(), self.obs_size);
-        let obs = Matrix::from_vec(1, self.obs_size, obs.to_vec());
-        let pi = Gaussian::from_head(&self.policy.forward(&[&obs]).output);
-        let action = if deterministic { pi.mode() } else { pi.sample(&self.noise(1)).action };
-        Ok(action.data)
     }
 
     /// One DAC update on `batch` with noise from the learner's generator.
@@ -518,7 +511,8 @@ mod tests {
                 let stats = dac.update(&batch)?;
                 assert!(stats.q1_loss.is_finite() && stats.policy_loss.is_finite(), "{alpha:?}: {stats:?}");
             }
-            let actions: Vec<f32> = (0..10).map(|i| dac.act(&[0.2 * i as f32 - 1.0, 0.3], true).unwrap()[0]).collect();
+            let mut actor = actor::Actor::new(&dac, 0);
+            let actions: Vec<f32> = (0..10).map(|i| actor.act(&[0.2 * i as f32 - 1.0, 0.3], true).unwrap()[0]).collect();
             // An untrained policy acts near 0 (0.6 away); the learned one must be 6x closer.
             assert!(actions.iter().all(|a| (a - 0.6).abs() < 0.1), "{alpha:?}: {actions:?}");
         }

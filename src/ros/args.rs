@@ -44,6 +44,41 @@ impl Param {
     }
 }
 
+impl Param {
+    /// A TOML value as a parameter (None for tables, dates and mixed or empty arrays).
+    pub fn from_toml(value: &toml::Value) -> Option<Param> {
+        use toml::Value;
+        fn all<T>(items: &[Value], f: impl Fn(&Value) -> Option<T>) -> Option<Vec<T>> {
+            items.iter().map(f).collect()
+        }
+        Some(match value {
+            Value::Boolean(b) => Param::Bool(*b),
+            Value::Integer(i) => Param::Integer(*i),
+            Value::Float(d) => Param::Double(*d),
+            Value::String(s) => Param::String(s.clone()),
+            Value::Array(items) => match items.first()? {
+                Value::Boolean(_) => Param::BoolArray(all(items, Value::as_bool)?),
+                Value::Integer(_) => Param::IntegerArray(all(items, Value::as_integer)?),
+                Value::Float(_) => Param::DoubleArray(all(items, Value::as_float)?),
+                Value::String(_) => Param::StringArray(all(items, |v| v.as_str().map(String::from))?),
+                _ => return None,
+            },
+            _ => return None,
+        })
+    }
+}
+
+/// Parameters as a TOML table, to deserialise a node's typed settings from.
+pub fn to_table(params: &[(String, Param)]) -> toml::Table {
+    params.iter().map(|(k, v)| (k.clone(), v.to_toml())).collect()
+}
+
+/// A settings struct's fields as the parameters a node declares.
+pub fn declared(settings: &impl serde::Serialize) -> Result<Vec<(String, Param)>> {
+    let table = toml::Table::try_from(settings).context("settings are a table")?;
+    Ok(table.iter().filter_map(|(k, v)| Some((k.clone(), Param::from_toml(v)?))).collect())
+}
+
 #[derive(Debug, Clone, PartialEq)]
 enum ParamSource {
     Assignment { node: Option<String>, name: String, value: Param },

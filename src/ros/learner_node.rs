@@ -1,20 +1,28 @@
-//! `dac learner`: the DAC learner as a ROS 2 node, in lockstep with its sims. It joins
-//! Observation and Reward messages into transitions ([`super::join`]), stores each and runs the
-//! scheduled updates ([`crate::learner::Learner`], the same code `dac train` runs), then answers
-//! the observation with Action(e, t). Whatever cannot be joined is dropped and counted. It
-//! publishes LearnerStats once a second.
+//! `dac learner`: the DAC learner as a ROS 2 node. It joins Observation and Reward messages into
+//! transitions ([`super::join`]) and answers observations with actions; training runs on a
+//! thread of its own ([`super::training`]), the same [`Learner`] `dac train` runs.
+//!
+//! Lockstep: an observation is answered once the transition that led to it is stored and its
+//! scheduled updates are done, so a run equals `dac train`. Real time: every observation is
+//! answered at once with the newest policy; rewards join when they come. Evaluation
+//! (`--eval CHECKPOINT`): deterministic actions, no warm-up, nothing stored, no updates.
+//! Whatever cannot be joined is dropped and counted. LearnerStats go out once a second.
 
-use super::args::RosArgs;
+use super::args::{declared, to_table, Param, RosArgs};
 use super::join::{DropCounts, DropReason, Joiner};
-use super::msgs::{Action, LearnerStats, Observation, Reward};
-use super::node::{header, publish, reliable, RosNode};
+use super::msgs::{Action, EnvInfo, LearnerStats, Observation, Reward};
+use super::node::{latched, publish, reliable, RosNode};
+use super::training::{CheckpointPlan, Training};
+use crate::dac::actor::Actor;
+use crate::dac::{Dac, UpdateStats};
 use crate::env;
-use crate::learner::Learner;
-use crate::train::config::Resolved;
-use anyhow::Result;
+use crate::learner::{Acting, Learner};
+use crate::train::config::{resolve_table, set_keys, Resolved};
+use crate::transition::Transition;
+use anyhow::{bail, Context as _, Result};
 use ros2_client::{Publisher, Subscription};
 use serde::de::DeserializeOwned;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -23,18 +31,74 @@ use std::time::{Duration, Instant};
 /// history is shared by all of its writers).
 const SUBSCRIPTION_DEPTH: usize = 1000;
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Pacing {
+    Lockstep,
+    Realtime,
+}
+
+/// The node's own settings, each a ROS parameter beside the config's keys.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NodeSettings {
+    pub pacing: Pacing,
+    /// A checkpoint to evaluate: deterministic actions, nothing stored or trained ("": learn).
+    pub eval: String,
+    /// Where checkpoints go: every `checkpoint_interval` transitions and when the node stops.
+    pub checkpoint: String,
+    /// While true, transitions are stored but no updates run (may change at run time).
+    pub pause_learning: bool,
+    /// Stamp messages with /clock's time (may change at run time).
+    pub use_sim_time: bool,
+}
+
+impl Default for NodeSettings {
+    fn default() -> Self {
+        Self { pacing: Pacing::Lockstep, eval: String::new(), checkpoint: "runs/learner/checkpoint".into(), pause_learning: false, use_sim_time: false }
+    }
+}
+
 pub struct Options {
     pub config: Resolved,
-    /// Stop after storing this many transitions (None: no limit).
+    pub node: NodeSettings,
+    /// Take the shapes from the first EnvInfo: no task was configured.
+    pub shapes_from_env_info: bool,
+    /// Stop after this many transitions (None: no limit).
     pub steps: Option<u64>,
-    /// Stop after storing this many episodes' last transitions (None: no limit).
+    /// Stop after this many episodes' last transitions (None: no limit).
     pub episodes: Option<u64>,
-    /// Where the checkpoint goes when the node stops (limits reached, SIGINT or SIGTERM).
-    pub checkpoint: PathBuf,
+}
+
+impl Options {
+    /// The node's settings and the config from a config file's tree and the node's parameters
+    /// (which override it); unknown names and wrong types are errors.
+    pub fn from_parameters(file: toml::Table, params: &[(String, Param)]) -> Result<Self> {
+        let node_keys = toml::Table::try_from(NodeSettings::default()).expect("settings serialise");
+        let (own, config_keys): (Vec<_>, Vec<_>) = params.iter().cloned().partition(|(k, _)| node_keys.contains_key(k));
+        let node: NodeSettings = to_table(&own).try_into().context("dac learner parameters")?;
+        let task_given = config_keys.iter().any(|(k, _)| k == "task") || file.get("train").and_then(|t| t.get("task")).is_some();
+        let table = set_keys(file, config_keys.into_iter().map(|(k, v)| (k, v.to_toml())).collect())?;
+        let config = resolve_table(table, "config and parameters", &Default::default())?;
+        Ok(Self { config, node, shapes_from_env_info: !task_given, steps: None, episodes: None })
+    }
+
+    /// Every setting as the parameters the node declares.
+    pub fn declared(&self) -> Result<Vec<(String, Param)>> {
+        let mut params = declared(&self.node)?;
+        params.extend(declared(&self.config.train)?);
+        params.extend(declared(&self.config.dac)?);
+        Ok(params)
+    }
+
+    fn eval(&self) -> Option<PathBuf> {
+        (!self.node.eval.is_empty()).then(|| PathBuf::from(&self.node.eval))
+    }
 }
 
 #[derive(Debug, Default, Clone, Serialize)]
 pub struct Summary {
+    /// Transitions joined (and, unless evaluating, stored).
     pub transitions: u64,
     pub updates: u64,
     pub actions: u64,
@@ -42,60 +106,112 @@ pub struct Summary {
     pub last_episode_return: Option<f64>,
     pub drops: DropCounts,
     /// The latest update's losses and figures.
-    pub last_stats: crate::dac::UpdateStats,
+    pub last_stats: UpdateStats,
+}
+
+/// The acting side: learning (acting on the training thread's newest policy) or evaluating.
+enum Policy {
+    Learning { training: Training, acting: Acting, lockstep: bool },
+    Evaluating { actor: Actor },
 }
 
 struct State {
-    learner: Learner,
+    policy: Policy,
     joiner: Joiner,
     summary: Summary,
-    /// Observations still to answer, in arrival order.
+    /// Observations still to answer, in arrival order (lockstep).
     pending: Vec<Observation>,
     /// The running return of each env's episode.
     returns: HashMap<u32, f64>,
     /// The last action sent to each env, sent again when a sim re-publishes its observation.
     last_action: HashMap<u32, Action>,
+    pacing: Pacing,
 }
 
 pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     let config = &options.config;
-    let spec = env::make(&config.train.task, config.train.seed)?.spec().clone();
-    let mut node = RosNode::open("dac_learner", args)?;
+    let mut node = RosNode::open("dac_learner", args, &options.declared()?)?;
     let observations = node.subscription::<Observation>("observation", "dac_msgs/Observation", reliable(SUBSCRIPTION_DEPTH))?;
     let rewards = node.subscription::<Reward>("reward", "dac_msgs/Reward", reliable(SUBSCRIPTION_DEPTH))?;
+    let env_info = node.subscription::<EnvInfo>("env_info", "dac_msgs/EnvInfo", latched())?;
     let actions: Publisher<Action> = node.publisher("action", "dac_msgs/Action", reliable(10))?;
     let stats: Publisher<LearnerStats> = node.publisher("stats", "dac_msgs/LearnerStats", reliable(10))?;
+    super::shutdown::install();
+    let Some((observation_size, action_size)) = shapes(options, &env_info)? else {
+        return Ok(Summary::default());
+    };
+    let policy = match &options.eval() {
+        Some(dir) => {
+            let dac = Dac::load(dir)?;
+            if (dac.obs_size(), dac.action_size()) != (observation_size, action_size) {
+                bail!("the checkpoint {} acts on {} observation and {} action values, the task has {observation_size} and {action_size}", dir.display(), dac.obs_size(), dac.action_size());
+            }
+            Policy::Evaluating { actor: Actor::new(&dac, config.train.seed) }
+        }
+        None => {
+            let learner = Learner::new(config, observation_size, action_size)?;
+            let acting = Acting::new(&learner.dac, config);
+            let lockstep = options.node.pacing == Pacing::Lockstep;
+            let plan = CheckpointPlan { dir: PathBuf::from(&options.node.checkpoint), interval: config.train.checkpoint_interval };
+            Policy::Learning { training: Training::start(learner, lockstep, plan)?, acting, lockstep }
+        }
+    };
     let mut state = State {
-        learner: Learner::new(config, spec.observation_size, spec.action_size)?,
-        joiner: Joiner::new(spec.observation_size, spec.action_size),
+        policy,
+        joiner: Joiner::new(observation_size, action_size),
         summary: Summary::default(),
         pending: Vec::new(),
         returns: HashMap::new(),
         last_action: HashMap::new(),
+        pacing: options.node.pacing,
     };
-    let (mut next_stats, mut updates_at_last_stats) = (Instant::now() + Duration::from_secs(1), 0);
-    super::shutdown::install();
+    let (mut next_stats, mut updates_at_last_stats, mut drops_logged) = (Instant::now() + Duration::from_secs(1), 0, 0);
     let done = |s: &Summary| options.steps.is_some_and(|n| s.transitions >= n) || options.episodes.is_some_and(|n| s.episodes >= n);
     while !done(&state.summary) && !super::shutdown::requested() {
         let got_observations = drain(&observations, &mut state, &done, |state, obs| state.on_observation(obs, &actions))?;
         let got_rewards = drain(&rewards, &mut state, &done, |state, reward| state.on_reward(&reward))?;
-        state.answer(&actions)?;
+        state.answer(&actions, &node)?;
+        state.follow_parameters(&node);
         if Instant::now() >= next_stats {
-            let updates = state.learner.dac.updates();
-            publish(&stats, state.stats((updates - updates_at_last_stats) as f64))?;
+            let updates = state.updates();
+            publish(&stats, state.stats((updates - updates_at_last_stats) as f64, &node))?;
             (next_stats, updates_at_last_stats) = (next_stats + Duration::from_secs(1), updates);
+            let drops = state.joiner.drops.total();
+            if drops > drops_logged {
+                node.warn(&format!("dropped {} messages so far: {:?}", drops, state.joiner.drops));
+                drops_logged = drops;
+            }
         }
         if !got_observations && !got_rewards {
             std::thread::sleep(Duration::from_micros(50));
         }
     }
     // The sim waits on the last observation: answer what can be answered before leaving.
-    state.answer(&actions)?;
-    state.learner.save(&options.checkpoint)?;
-    state.summary.updates = state.learner.dac.updates();
+    state.answer(&actions, &node)?;
     state.summary.drops = state.joiner.drops.clone();
-    state.summary.last_stats = state.learner.last_stats.clone();
+    if let Policy::Learning { training, .. } = state.policy {
+        let learner = training.finish()?;
+        state.summary.updates = learner.dac.updates();
+        state.summary.last_stats = learner.last_stats;
+    }
     Ok(state.summary)
+}
+
+/// (observation size, action size): the config task's, or the first EnvInfo's; None when
+/// stopped before an EnvInfo came.
+fn shapes(options: &Options, env_info: &Subscription<EnvInfo>) -> Result<Option<(usize, usize)>> {
+    if !options.shapes_from_env_info {
+        let spec = env::make(&options.config.train.task, options.config.train.seed)?.spec().clone();
+        return Ok(Some((spec.observation_size, spec.action_size)));
+    }
+    while !super::shutdown::requested() {
+        match env_info.take() {
+            Ok(Some((info, _))) => return Ok(Some((info.observation_size as usize, info.action_size as usize))),
+            Ok(None) => std::thread::sleep(Duration::from_millis(10)),
+            Err(e) => bail!("unreadable EnvInfo: {e:?}"),
+        }
+    }
+    Ok(None)
 }
 
 /// Hands the waiting messages to `handle` one by one (so that the limits are exact with several
@@ -123,7 +239,7 @@ impl State {
     fn on_observation(&mut self, obs: Observation, actions: &Publisher<Action>) -> Result<()> {
         let joined = self.joiner.on_observation(&obs);
         if let Some(transition) = joined.transition {
-            self.store(&transition)?;
+            self.store(transition)?;
         }
         let ends = obs.terminated || obs.truncated;
         match joined.dropped {
@@ -142,13 +258,12 @@ impl State {
 
     fn on_reward(&mut self, reward: &Reward) -> Result<()> {
         if let Some(transition) = self.joiner.on_reward(reward).transition {
-            self.store(&transition)?;
+            self.store(transition)?;
         }
         Ok(())
     }
 
-    fn store(&mut self, transition: &crate::transition::Transition) -> Result<()> {
-        self.learner.observe(transition)?;
+    fn store(&mut self, transition: Transition) -> Result<()> {
         self.summary.transitions += 1;
         let episode_return = self.returns.entry(transition.env_id).or_default();
         *episode_return += transition.reward;
@@ -156,35 +271,75 @@ impl State {
             self.summary.last_episode_return = Some(std::mem::take(episode_return));
             self.summary.episodes += 1;
         }
+        if let Policy::Learning { training, .. } = &mut self.policy {
+            training.send(transition)?;
+        }
         Ok(())
     }
 
-    /// Answers every pending observation whose transition is stored (or that starts an episode).
-    fn answer(&mut self, actions: &Publisher<Action>) -> Result<()> {
-        let mut still_pending = Vec::new();
-        for obs in std::mem::take(&mut self.pending) {
-            if self.joiner.awaits_reward(obs.env_id, obs.episode, obs.step) {
-                still_pending.push(obs);
-                continue;
-            }
-            let data = self.learner.act(&obs.data, self.summary.actions)?;
-            self.summary.actions += 1;
-            let action = Action { header: header(), env_id: obs.env_id, episode: obs.episode, step: obs.step, data };
+    /// Answers the pending observations that can be: all of them in real time; in lockstep
+    /// those whose transition is stored and trained on (or that start an episode).
+    fn answer(&mut self, actions: &Publisher<Action>, node: &RosNode) -> Result<()> {
+        if self.pending.is_empty() {
+            return Ok(());
+        }
+        let (ready, waiting): (Vec<Observation>, Vec<Observation>) = match self.pacing {
+            Pacing::Realtime => (std::mem::take(&mut self.pending), Vec::new()),
+            Pacing::Lockstep => std::mem::take(&mut self.pending).into_iter().partition(|o| !self.joiner.awaits_reward(o.env_id, o.episode, o.step)),
+        };
+        self.pending = waiting;
+        if ready.is_empty() {
+            return Ok(());
+        }
+        if let Policy::Learning { training, lockstep: true, .. } = &mut self.policy {
+            training.wait_caught_up()?;
+        }
+        for obs in ready {
+            let data = self.act(&obs.data)?;
+            let action = Action { header: node.header(), env_id: obs.env_id, episode: obs.episode, step: obs.step, data };
             publish(actions, action.clone())?;
             self.last_action.insert(obs.env_id, action);
         }
-        self.pending = still_pending;
         Ok(())
     }
 
+    fn act(&mut self, obs: &[f32]) -> Result<Vec<f32>> {
+        let action = match &mut self.policy {
+            Policy::Learning { training, acting, .. } => {
+                training.sync(&mut acting.actor);
+                acting.act(obs, self.summary.actions)?
+            }
+            Policy::Evaluating { actor } => actor.act(obs, true)?,
+        };
+        self.summary.actions += 1;
+        Ok(action)
+    }
+
+    /// Applies the run-time parameters' current values.
+    fn follow_parameters(&self, node: &RosNode) {
+        if let Policy::Learning { training, .. } = &self.policy {
+            training.set_paused(node.parameter("pause_learning") == Some(Param::Bool(true)));
+        }
+    }
+
+    fn updates(&self) -> u64 {
+        match &self.policy {
+            Policy::Learning { training, .. } => training.updates(),
+            Policy::Evaluating { .. } => 0,
+        }
+    }
+
     /// LearnerStats, with the updates made over the last second.
-    fn stats(&self, updates_per_s: f64) -> LearnerStats {
-        let s = &self.learner.last_stats;
+    fn stats(&self, updates_per_s: f64, node: &RosNode) -> LearnerStats {
+        let s = match &self.policy {
+            Policy::Learning { training, .. } => training.last_stats(),
+            Policy::Evaluating { .. } => UpdateStats::default(),
+        };
         let d = &self.joiner.drops;
         LearnerStats {
-            header: header(),
+            header: node.header(),
             env_steps: self.summary.transitions,
-            updates: self.learner.dac.updates(),
+            updates: self.updates(),
             episodes: self.summary.episodes,
             last_episode_return: self.summary.last_episode_return.unwrap_or(f64::NAN),
             q1_loss: s.q1_loss,

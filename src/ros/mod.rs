@@ -9,3 +9,4 @@ pub mod msgs;
 pub mod node;
 pub mod shutdown;
 pub mod sim;
+pub mod training;

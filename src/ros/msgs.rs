@@ -69,6 +69,41 @@ ros_message!(
 );
 
 ros_message!(
+    /// rosgraph_msgs/msg/Clock: sim time, on /clock.
+    Clock = "rosgraph_msgs/msg/Clock" { clock: Time }
+);
+
+ros_message!(
+    /// sensor_msgs/msg/JointState: a robot's joints by name, in any order.
+    JointState = "sensor_msgs/msg/JointState" { header: Header, name: Vec<String>, position: Vec<f64>, velocity: Vec<f64>, effort: Vec<f64> }
+);
+
+ros_message!(
+    /// std_msgs/msg/MultiArrayDimension.
+    MultiArrayDimension = "std_msgs/msg/MultiArrayDimension" { label: String, size: u32, stride: u32 }
+);
+
+ros_message!(
+    /// std_msgs/msg/MultiArrayLayout.
+    MultiArrayLayout = "std_msgs/msg/MultiArrayLayout" { dim: Vec<MultiArrayDimension>, data_offset: u32 }
+);
+
+ros_message!(
+    /// std_msgs/msg/Float64MultiArray: observations and commands of ros2_control-style stacks.
+    Float64MultiArray = "std_msgs/msg/Float64MultiArray" { layout: MultiArrayLayout, data: Vec<f64> }
+);
+
+ros_message!(
+    /// std_msgs/msg/Float64: a robot stack's reward.
+    Float64 = "std_msgs/msg/Float64" { data: f64 }
+);
+
+ros_message!(
+    /// std_msgs/msg/Bool: a robot stack's episode end.
+    Bool = "std_msgs/msg/Bool" { data: bool }
+);
+
+ros_message!(
     /// One observation of one env after a reset or a step.
     Observation = "dac_msgs/msg/Observation" {
         header: Header,

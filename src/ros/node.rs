@@ -1,25 +1,36 @@
 //! A ROS 2 node over ros2-client as the product's nodes open one: the domain from ROS_DOMAIN_ID,
 //! DDS on loopback unless ROS_AUTOMATIC_DISCOVERY_RANGE opens it (SUBNET or SYSTEM_DEFAULT),
-//! the name and namespace after `--ros-args` remaps, topics after remap rules, /rosout, and the
-//! spinner (graph, parameters) on a thread of its own.
+//! the name and namespace after `--ros-args` remaps, topics after remap rules, /rosout, the
+//! node's settings declared as typed parameters (served to `ros2 param`; only the run-time ones
+//! may change while it runs), time from /clock under `use_sim_time`, and the spinner (graph,
+//! parameter services) on a thread of its own.
 
-use super::args::RosArgs;
-use super::msgs::{Header, Time};
+use super::args::{Param, RosArgs};
+use super::msgs::{Clock, Header, Time};
 use anyhow::{bail, Context as _, Result};
-use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
+use ros2_client::log::LogLevel;
+use ros2_client::{rosout, Context, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription};
 use ros2_client::qos::{Durability, History};
 use rustdds::DomainParticipantBuilder;
 use serde::{de::DeserializeOwned, Serialize};
+use std::cell::RefCell;
 use std::net::Ipv4Addr;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 /// The namespace the nodes live in unless remapped.
 pub const DEFAULT_NAMESPACE: &str = "/dac";
 
+/// Parameters that may change while a node runs; the others are read at start.
+const RUN_TIME_PARAMETERS: [&str; 2] = ["use_sim_time", "pause_learning"];
+
 pub struct RosNode {
     pub node: Node,
     pub name: String,
     args: RosArgs,
+    clock: Subscription<Clock>,
+    sim_time: RefCell<Time>,
+    spinner: Option<std::thread::JoinHandle<()>>,
+    // Dropped last (fields drop in order): the node leaves the graph, then the participant.
     _context: Context,
 }
 
@@ -34,7 +45,8 @@ pub fn latched() -> QosProfile {
 }
 
 impl RosNode {
-    pub fn open(default_name: &str, args: RosArgs) -> Result<Self> {
+    /// Opens the node with its settings `declared` as parameters.
+    pub fn open(default_name: &str, args: RosArgs, declared: &[(String, Param)]) -> Result<Self> {
         let domain = match std::env::var("ROS_DOMAIN_ID") {
             Ok(text) if !text.is_empty() => text.parse::<u16>().with_context(|| format!("ROS_DOMAIN_ID '{text}' is not a domain id"))?,
             _ => 0,
@@ -48,10 +60,59 @@ impl RosNode {
         let context = Context::from_domain_participant(participant.build().context("cannot start DDS")?).context("cannot start ROS 2")?;
         let (name, namespace) = args.node_identity(default_name, DEFAULT_NAMESPACE);
         let node_name = NodeName::new(&namespace, &name).map_err(|e| anyhow::anyhow!("node name {namespace}/{name}: {e:?}"))?;
-        let mut node = context.new_node(node_name, NodeOptions::new().enable_rosout(true)).map_err(|e| anyhow::anyhow!("cannot create node {name}: {e:?}"))?;
+        let options = declared.iter().fold(NodeOptions::new().enable_rosout(true), |o, (key, value)| o.declare_parameter(key, parameter_value(value)));
+        // Declaring goes through the validator too: it refuses only once the node runs.
+        let running = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let validator_running = running.clone();
+        let options = options.parameter_validator(Box::new(move |name, _| {
+            if !validator_running.load(std::sync::atomic::Ordering::SeqCst) || RUN_TIME_PARAMETERS.contains(&name) {
+                Ok(())
+            } else {
+                Err(format!("'{name}' is read when the node starts; restart it to change it"))
+            }
+        }));
+        let mut node = context.new_node(node_name, options).map_err(|e| anyhow::anyhow!("cannot create node {name}: {e:?}"))?;
+        running.store(true, std::sync::atomic::Ordering::SeqCst);
         let spinner = node.spinner().map_err(|e| anyhow::anyhow!("cannot start the spinner: {e:?}"))?;
-        std::thread::Builder::new().name("ros-spinner".into()).spawn(move || futures::executor::block_on(spinner.spin()))?;
-        Ok(Self { node, name, args, _context: context })
+        let spinner = std::thread::Builder::new().name("ros-spinner".into()).spawn(move || {
+            let _ = futures::executor::block_on(spinner.spin());
+        })?;
+        let clock_topic = node.create_topic(&Name::new("/", "clock").expect("a valid name"), MessageTypeName::new("rosgraph_msgs", "Clock"), &reliable(10)).map_err(|e| anyhow::anyhow!("topic /clock: {e:?}"))?;
+        let clock = node.create_subscription(&clock_topic, Some(reliable(10))).map_err(|e| anyhow::anyhow!("subscription /clock: {e:?}"))?;
+        Ok(Self { node, name, args, clock, sim_time: RefCell::new(Time::default()), spinner: Some(spinner), _context: context })
+    }
+
+    /// A parameter's current value (set at start or since through the parameter services).
+    pub fn parameter(&self, name: &str) -> Option<Param> {
+        self.node.get_parameter(name).and_then(|v| param(&v))
+    }
+
+    /// The node's time: the latest /clock under `use_sim_time` (zero before the first), else
+    /// the wall clock.
+    pub fn now(&self) -> Time {
+        if self.parameter("use_sim_time") != Some(Param::Bool(true)) {
+            return wall_time();
+        }
+        while let Ok(Some((clock, _))) = self.clock.take() {
+            *self.sim_time.borrow_mut() = clock.clock;
+        }
+        self.sim_time.borrow().clone()
+    }
+
+    /// A header stamped with the node's time.
+    pub fn header(&self) -> Header {
+        stamped(self.now())
+    }
+
+    /// Logs to /rosout and standard error.
+    pub fn info(&self, message: &str) {
+        eprintln!("[{}] {message}", self.name);
+        rosout!(self.node, LogLevel::Info, "{message}");
+    }
+
+    pub fn warn(&self, message: &str) {
+        eprintln!("[{}] warning: {message}", self.name);
+        rosout!(self.node, LogLevel::Warn, "{message}");
     }
 
     fn topic(&mut self, name: &str, type_name: &str, qos: &QosProfile) -> Result<rustdds::Topic> {
@@ -76,6 +137,18 @@ impl RosNode {
     }
 }
 
+impl Drop for RosNode {
+    /// Stops the spinner and waits for it (it holds the DDS participant too), so that the
+    /// participant is disposed before the process ends and peers see the node leave at once
+    /// rather than when its lease runs out.
+    fn drop(&mut self) {
+        self.node.stop_spinner();
+        if let Some(spinner) = self.spinner.take() {
+            let _ = spinner.join();
+        }
+    }
+}
+
 /// Publishes, retrying while the writer is still discovering its readers.
 pub fn publish<M: Serialize + Clone>(publisher: &Publisher<M>, message: M) -> Result<()> {
     for _ in 0..100 {
@@ -87,8 +160,38 @@ pub fn publish<M: Serialize + Clone>(publisher: &Publisher<M>, message: M) -> Re
     anyhow::bail!("cannot publish: the DDS writer stays blocked")
 }
 
-/// A header stamped with the wall clock.
-pub fn header() -> Header {
+pub fn wall_time() -> Time {
     let now = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default();
-    Header { stamp: Time { sec: now.as_secs() as i32, nanosec: now.subsec_nanos() }, frame_id: String::new() }
+    Time { sec: now.as_secs() as i32, nanosec: now.subsec_nanos() }
+}
+
+pub fn stamped(stamp: Time) -> Header {
+    Header { stamp, frame_id: String::new() }
+}
+
+fn parameter_value(value: &Param) -> ParameterValue {
+    match value.clone() {
+        Param::Bool(b) => ParameterValue::Boolean(b),
+        Param::Integer(i) => ParameterValue::Integer(i),
+        Param::Double(d) => ParameterValue::Double(d),
+        Param::String(s) => ParameterValue::String(s),
+        Param::BoolArray(v) => ParameterValue::BooleanArray(v),
+        Param::IntegerArray(v) => ParameterValue::IntegerArray(v),
+        Param::DoubleArray(v) => ParameterValue::DoubleArray(v),
+        Param::StringArray(v) => ParameterValue::StringArray(v),
+    }
+}
+
+fn param(value: &ParameterValue) -> Option<Param> {
+    Some(match value.clone() {
+        ParameterValue::Boolean(b) => Param::Bool(b),
+        ParameterValue::Integer(i) => Param::Integer(i),
+        ParameterValue::Double(d) => Param::Double(d),
+        ParameterValue::String(s) => Param::String(s),
+        ParameterValue::BooleanArray(v) => Param::BoolArray(v),
+        ParameterValue::IntegerArray(v) => Param::IntegerArray(v),
+        ParameterValue::DoubleArray(v) => Param::DoubleArray(v),
+        ParameterValue::StringArray(v) => Param::StringArray(v),
+        ParameterValue::NotSet | ParameterValue::ByteArray(_) => return None,
+    })
 }

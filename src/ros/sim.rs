@@ -1,32 +1,67 @@
-//! `dac sim`: a ROS 2 node that steps a task in lockstep with the learner. It publishes EnvInfo
-//! (latched), then Observation(e, 0); for every Action(e, t) it steps, publishes
-//! Observation(e, t+1) and Reward(e, t+1), and on either flag resets and starts the next episode
-//! by itself. An action that does not come within the timeout makes it re-publish the pending
-//! observation a few times (counted), then end the episode as truncated; it never steps with an
-//! action it invented.
+//! `dac sim`: a ROS 2 node that steps a task for the learner. It publishes EnvInfo (latched),
+//! then Observation(e, 0); each step publishes Observation(e, t+1) and Reward(e, t+1), stamped
+//! with sim time (also published on /clock by the sim that owns the clock); either flag resets
+//! and starts the next episode by itself.
+//!
+//! Lockstep (rate 0): each step waits for Action(e, t); a timeout re-publishes the observation
+//! a few times (counted), then ends the episode as truncated. Real time (rate > 0): the sim steps
+//! at the rate with the latest action it holds for the episode; it waits for an episode's first
+//! action, and cuts the episode when no action came for the timeout. It never steps with an
+//! action it invented. Either way it measures how long each observation took to be answered.
 
-use super::args::RosArgs;
-use super::msgs::{Action, EnvInfo, Observation, Reward};
-use super::node::{header, latched, publish, reliable, RosNode};
-use crate::env::{self, Env};
+use super::args::{declared, Param, RosArgs};
+use super::msgs::{Action, Clock, EnvInfo, Observation, Reward, Time};
+use super::node::{latched, publish, reliable, stamped, RosNode};
+use crate::env::{self, Env, EnvSpec};
 use crate::train::rescale;
-use anyhow::Result;
+use anyhow::{Context as _, Result};
 use ros2_client::{Publisher, Subscription};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
 
-pub struct Options {
+/// The sim's settings, each a ROS parameter.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Settings {
     pub task: String,
     pub seed: u64,
+    /// Tells several sims apart (the node is dac_sim_<id> for ids other than 0).
     pub env_id: u32,
+    /// Steps per second in real time; 0 steps in lockstep with the learner.
+    pub rate: f64,
+    /// Seconds to wait for an action: in lockstep before re-publishing the observation, in
+    /// real time before the episode is cut.
+    pub action_timeout: f64,
+    /// Re-publications before a lockstep episode is cut.
+    pub retries: u32,
+    /// Publish /clock (default: only env_id 0 does).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub publish_clock: Option<bool>,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self { task: "InvertedPendulum-v5".into(), seed: 0, env_id: 0, rate: 0.0, action_timeout: 1.0, retries: 3, publish_clock: None }
+    }
+}
+
+impl Settings {
+    /// Settings from the node's parameters; unknown names and wrong types are errors.
+    pub fn from_parameters(params: &[(String, Param)]) -> Result<Self> {
+        let mut settings: Settings = super::args::to_table(params).try_into().context("dac sim parameters")?;
+        settings.publish_clock.get_or_insert(settings.env_id == 0);
+        anyhow::ensure!(settings.rate >= 0.0 && settings.rate.is_finite(), "rate must be 0 (lockstep) or a positive number of steps per second");
+        anyhow::ensure!(settings.action_timeout > 0.0, "action_timeout must be positive seconds");
+        Ok(settings)
+    }
+}
+
+pub struct Options {
+    pub settings: Settings,
     /// Stop after this many episodes (None: no limit).
     pub episodes: Option<u64>,
     /// Stop after this many env steps, mid-episode if so (None: no limit).
     pub steps: Option<u64>,
-    /// How long to wait for an action before re-publishing the observation.
-    pub action_timeout: Duration,
-    /// Re-publications before the episode is cut.
-    pub retries: u32,
 }
 
 #[derive(Debug, Default, Clone, Serialize)]
@@ -37,12 +72,21 @@ pub struct Summary {
     pub timeouts: u64,
     /// Actions that answered no pending observation or had the wrong size or non-finite values.
     pub ignored_actions: u64,
+    /// Real time: ticks that came late by more than a period.
+    pub overruns: u64,
+    /// Real time: steps taken with an action that answered an earlier observation.
+    pub held_actions: u64,
+    /// Observation published to its action received.
+    pub latency: Latency,
 }
 
-struct Topics {
-    observation: Publisher<Observation>,
-    reward: Publisher<Reward>,
-    action: Subscription<Action>,
+/// Round-trip latency percentiles in microseconds.
+#[derive(Debug, Default, Clone, Serialize)]
+pub struct Latency {
+    pub count: usize,
+    pub p50_us: f64,
+    pub p99_us: f64,
+    pub max_us: f64,
 }
 
 /// Several sims are told apart by name too: `dac_sim`, or `dac_sim_<env_id>` for other ids.
@@ -50,25 +94,50 @@ pub fn node_name(env_id: u32) -> String {
     if env_id == 0 { "dac_sim".to_string() } else { format!("dac_sim_{env_id}") }
 }
 
+struct Sim {
+    env: Box<dyn Env>,
+    spec: EnvSpec,
+    settings: Settings,
+    observation: Publisher<Observation>,
+    reward: Publisher<Reward>,
+    action: Subscription<Action>,
+    clock: Option<Publisher<Clock>>,
+    /// Sim time since the node started, over every episode.
+    sim_time: Duration,
+    summary: Summary,
+    /// When the observation awaiting its first answer was published.
+    awaiting: Option<(u64, u32, Instant)>,
+    latencies_us: Vec<f64>,
+}
+
 pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
-    let mut env = env::make(&options.task, options.seed)?;
+    let settings = options.settings.clone();
+    let env = env::make(&settings.task, settings.seed)?;
     let spec = env.spec().clone();
-    let mut node = RosNode::open(&node_name(options.env_id), args)?;
+    let mut node = RosNode::open(&node_name(settings.env_id), args, &declared(&settings)?)?;
     let info_pub: Publisher<EnvInfo> = node.publisher("env_info", "dac_msgs/EnvInfo", latched())?;
-    let topics = Topics {
+    let mut sim = Sim {
         observation: node.publisher("observation", "dac_msgs/Observation", reliable(10))?,
         reward: node.publisher("reward", "dac_msgs/Reward", reliable(10))?,
         action: node.subscription("action", "dac_msgs/Action", reliable(100))?,
+        clock: if settings.publish_clock == Some(true) { Some(node.publisher("/clock", "rosgraph_msgs/Clock", reliable(10))?) } else { None },
+        env,
+        spec: spec.clone(),
+        settings,
+        sim_time: Duration::ZERO,
+        summary: Summary::default(),
+        awaiting: None,
+        latencies_us: Vec::new(),
     };
     // Wait for the learner's endpoints, so that the first observation is not published into
     // the void.
-    while (topics.action.get_publisher_count(&node.node) == 0 || topics.observation.get_subscription_count(&node.node) == 0) && !super::shutdown::requested() {
+    while (sim.action.get_publisher_count(&node.node) == 0 || sim.observation.get_subscription_count(&node.node) == 0) && !super::shutdown::requested() {
         std::thread::sleep(Duration::from_millis(20));
     }
     let info = EnvInfo {
-        header: header(),
-        task: options.task.clone(),
-        env_id: options.env_id,
+        header: stamped(sim.time()),
+        task: spec.task.clone(),
+        env_id: sim.settings.env_id,
         observation_size: spec.observation_size as u32,
         action_size: spec.action_size as u32,
         action_low: spec.action_low.iter().map(|&v| f64::from(v)).collect(),
@@ -77,77 +146,195 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         max_episode_steps: spec.episode_step_limit,
     };
     publish(&info_pub, info)?;
+    node.info(&format!("stepping {} as env {} ({})", spec.task, sim.settings.env_id, if sim.settings.rate > 0.0 { format!("{} Hz", sim.settings.rate) } else { "lockstep".into() }));
 
-    let mut summary = Summary::default();
     super::shutdown::install();
-    while options.episodes.is_none_or(|n| summary.episodes < n) && options.steps.is_none_or(|n| summary.steps < n) && !super::shutdown::requested() {
-        if run_episode(env.as_mut(), &topics, options, summary.episodes, &mut summary)? {
-            summary.episodes += 1;
+    let more = |s: &Summary| options.episodes.is_none_or(|n| s.episodes < n) && options.steps.is_none_or(|n| s.steps < n) && !super::shutdown::requested();
+    while more(&sim.summary) {
+        let episode = sim.summary.episodes;
+        let finished = if sim.settings.rate > 0.0 { sim.run_realtime_episode(episode, options.steps)? } else { sim.run_lockstep_episode(episode, options.steps)? };
+        if finished {
+            sim.summary.episodes += 1;
         }
     }
-    Ok(summary)
+    sim.summary.latency = latency(&mut sim.latencies_us);
+    Ok(sim.summary)
 }
 
-/// One episode; false when it stopped at the step limit before its end.
-fn run_episode(env: &mut dyn Env, topics: &Topics, options: &Options, episode: u64, summary: &mut Summary) -> Result<bool> {
-    let spec = env.spec().clone();
-    let to_f32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
-    let mut pending = Observation { header: header(), env_id: options.env_id, episode, step: 0, data: to_f32(&env.reset(None)), ..Observation::default() };
-    publish(&topics.observation, pending.clone())?;
-    loop {
-        let Some(action) = wait_for_action(topics, &pending, spec.action_size, options, summary)? else {
-            // No answer: cut the episode and start the next one.
-            summary.timeouts += 1;
-            return Ok(true);
-        };
-        let step = env.step(&rescale(&action, &spec))?;
-        summary.steps += 1;
+impl Sim {
+    fn time(&self) -> Time {
+        Time { sec: self.sim_time.as_secs() as i32, nanosec: self.sim_time.subsec_nanos() }
+    }
+
+    fn publish_observation(&mut self, obs: &Observation) -> Result<()> {
+        publish(&self.observation, obs.clone())?;
+        if !(obs.terminated || obs.truncated) {
+            self.awaiting = Some((obs.episode, obs.step, Instant::now()));
+        }
+        Ok(())
+    }
+
+    /// Resets the env and publishes Observation(episode, 0).
+    fn reset(&mut self, episode: u64) -> Result<Observation> {
+        let obs = Observation { header: stamped(self.time()), env_id: self.settings.env_id, episode, step: 0, data: to_f32(&self.env.reset(None)), ..Observation::default() };
+        self.publish_observation(&obs)?;
+        Ok(obs)
+    }
+
+    /// Applies `action` to reach the step after `current`; publishes /clock, the observation
+    /// and its reward.
+    fn step(&mut self, current: &Observation, action: Vec<f32>) -> Result<Observation> {
+        let step = self.env.step(&rescale(&action, &self.spec))?;
+        self.summary.steps += 1;
+        self.sim_time += Duration::from_secs_f64(self.spec.control_period);
+        if let Some(clock) = &self.clock {
+            publish(clock, Clock { clock: self.time() })?;
+        }
         let next = Observation {
-            header: header(),
-            env_id: options.env_id,
-            episode,
-            step: pending.step + 1,
+            header: stamped(self.time()),
+            env_id: self.settings.env_id,
+            episode: current.episode,
+            step: current.step + 1,
             data: to_f32(&step.observation),
             applied_action: action,
             terminated: step.terminated,
             truncated: step.truncated,
         };
-        publish(&topics.observation, next.clone())?;
-        publish(&topics.reward, Reward { header: next.header.clone(), env_id: options.env_id, episode, step: next.step, reward: step.reward })?;
-        if step.terminated || step.truncated {
-            return Ok(true);
-        }
-        if options.steps.is_some_and(|n| summary.steps >= n) || super::shutdown::requested() {
-            return Ok(false);
-        }
-        pending = next;
+        self.publish_observation(&next)?;
+        publish(&self.reward, Reward { header: next.header.clone(), env_id: next.env_id, episode: next.episode, step: next.step, reward: step.reward })?;
+        Ok(next)
     }
-}
 
-/// The action answering `pending`, re-publishing it on timeouts; None when the retries ran out.
-fn wait_for_action(topics: &Topics, pending: &Observation, action_size: usize, options: &Options, summary: &mut Summary) -> Result<Option<Vec<f32>>> {
-    for attempt in 0..=options.retries {
-        if attempt > 0 {
-            summary.republished += 1;
-            publish(&topics.observation, pending.clone())?;
-        }
-        let deadline = Instant::now() + options.action_timeout;
-        while Instant::now() < deadline && !super::shutdown::requested() {
-            match topics.action.take() {
+    /// The next valid action for this env's `episode` at a step no later than `step`, if one
+    /// is waiting; others are counted as ignored.
+    fn take_action(&mut self, episode: u64, step: u32) -> Option<Action> {
+        loop {
+            match self.action.take() {
                 Ok(Some((action, _))) => {
-                    let answers = (action.env_id, action.episode, action.step) == (pending.env_id, pending.episode, pending.step);
-                    if answers && action.data.len() == action_size && action.data.iter().all(|v| v.is_finite()) {
-                        return Ok(Some(action.data));
+                    let valid = action.env_id == self.settings.env_id
+                        && action.episode == episode
+                        && action.step <= step
+                        && action.data.len() == self.spec.action_size
+                        && action.data.iter().all(|v| v.is_finite());
+                    if !valid {
+                        self.summary.ignored_actions += 1;
+                        continue;
                     }
-                    summary.ignored_actions += 1;
+                    if let Some((e, t, sent)) = self.awaiting {
+                        if (e, t) == (action.episode, action.step) {
+                            self.latencies_us.push(sent.elapsed().as_secs_f64() * 1e6);
+                            self.awaiting = None;
+                        }
+                    }
+                    return Some(action);
                 }
-                Ok(None) => std::thread::sleep(Duration::from_micros(50)),
+                Ok(None) => return None,
                 Err(e) => {
                     eprintln!("dac sim: unreadable action: {e:?}");
-                    summary.ignored_actions += 1;
+                    self.summary.ignored_actions += 1;
                 }
             }
         }
     }
-    Ok(None)
+
+    /// One lockstep episode; false when it stopped at the step limit before its end.
+    fn run_lockstep_episode(&mut self, episode: u64, max_steps: Option<u64>) -> Result<bool> {
+        let mut pending = self.reset(episode)?;
+        loop {
+            let Some(action) = self.wait_for_action(&pending)? else {
+                // No answer: cut the episode and start the next one.
+                self.summary.timeouts += 1;
+                return Ok(true);
+            };
+            let next = self.step(&pending, action)?;
+            if next.terminated || next.truncated {
+                return Ok(true);
+            }
+            if max_steps.is_some_and(|n| self.summary.steps >= n) || super::shutdown::requested() {
+                return Ok(false);
+            }
+            pending = next;
+        }
+    }
+
+    /// The action answering `pending`, re-publishing it on timeouts; None when the retries ran out.
+    fn wait_for_action(&mut self, pending: &Observation) -> Result<Option<Vec<f32>>> {
+        let timeout = Duration::from_secs_f64(self.settings.action_timeout);
+        for attempt in 0..=self.settings.retries {
+            if attempt > 0 {
+                self.summary.republished += 1;
+                publish(&self.observation, pending.clone())?;
+            }
+            let deadline = Instant::now() + timeout;
+            while Instant::now() < deadline && !super::shutdown::requested() {
+                match self.take_action(pending.episode, pending.step) {
+                    Some(action) if action.step == pending.step => return Ok(Some(action.data)),
+                    // An answer to an earlier step, late: not this step's.
+                    Some(_) => self.summary.ignored_actions += 1,
+                    None => std::thread::sleep(Duration::from_micros(50)),
+                }
+            }
+        }
+        Ok(None)
+    }
+
+    /// One real-time episode: a step every period with the newest action held; false when it
+    /// stopped at the step limit before its end.
+    fn run_realtime_episode(&mut self, episode: u64, max_steps: Option<u64>) -> Result<bool> {
+        let period = Duration::from_secs_f64(1.0 / self.settings.rate);
+        let timeout = Duration::from_secs_f64(self.settings.action_timeout);
+        let mut current = self.reset(episode)?;
+        let (mut held, mut held_step, mut last_action_at) = (None::<Vec<f32>>, 0, Instant::now());
+        let mut next_tick = Instant::now() + period;
+        loop {
+            // Take actions until the tick.
+            loop {
+                while let Some(action) = self.take_action(episode, current.step) {
+                    (held, held_step, last_action_at) = (Some(action.data), action.step, Instant::now());
+                }
+                let now = Instant::now();
+                if now >= next_tick || super::shutdown::requested() {
+                    break;
+                }
+                std::thread::sleep((next_tick - now).min(Duration::from_micros(200)));
+            }
+            if super::shutdown::requested() {
+                return Ok(false);
+            }
+            if last_action_at.elapsed() > timeout {
+                self.summary.timeouts += 1;
+                return Ok(true);
+            }
+            next_tick += period;
+            if Instant::now() > next_tick {
+                self.summary.overruns += 1;
+                next_tick = Instant::now() + period;
+            }
+            // Before the episode's first action there is nothing to step with.
+            let Some(action) = held.clone() else { continue };
+            if held_step < current.step {
+                self.summary.held_actions += 1;
+            }
+            current = self.step(&current, action)?;
+            if current.terminated || current.truncated {
+                return Ok(true);
+            }
+            if max_steps.is_some_and(|n| self.summary.steps >= n) {
+                return Ok(false);
+            }
+        }
+    }
+}
+
+fn to_f32(values: &[f64]) -> Vec<f32> {
+    values.iter().map(|&x| x as f32).collect()
+}
+
+fn latency(samples: &mut [f64]) -> Latency {
+    if samples.is_empty() {
+        return Latency::default();
+    }
+    samples.sort_by(f64::total_cmp);
+    let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
+    Latency { count: samples.len(), p50_us: at(0.5), p99_us: at(0.99), max_us: samples[samples.len() - 1] }
 }

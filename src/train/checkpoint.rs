@@ -7,7 +7,7 @@ use super::config::Resolved;
 use super::metrics::MetricsRow;
 use super::{Progress, Trainer};
 use crate::env::{CellVisits, EnvSnapshot};
-use crate::learner::Learner;
+use crate::learner::{save_checkpoint, Acting, Learner};
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -28,10 +28,14 @@ struct TrainerState {
 impl Trainer {
     /// Writes a checkpoint into `dir`, replacing the one there.
     pub fn save(&self, dir: &Path) -> Result<()> {
-        // Write beside, then swap, so that a crash mid-write leaves the previous checkpoint.
-        let staging = dir.with_extension("partial");
-        let _ = std::fs::remove_dir_all(&staging);
-        self.learner.save(&staging)?;
+        save_checkpoint(dir, |staging| {
+            self.learner.save(staging)?;
+            self.acting.save(staging)?;
+            self.write_state(staging)
+        })
+    }
+
+    fn write_state(&self, dir: &Path) -> Result<()> {
         let state = TrainerState {
             config: self.config.clone(),
             progress: self.progress.clone(),
@@ -41,9 +45,7 @@ impl Trainer {
             visits: self.visits.clone(),
             metrics: self.metrics.clone(),
         };
-        std::fs::write(staging.join(TRAINER_FILE), serde_json::to_string(&state)?)?;
-        let _ = std::fs::remove_dir_all(dir);
-        std::fs::rename(&staging, dir).with_context(|| format!("cannot move the checkpoint into {}", dir.display()))?;
+        std::fs::write(dir.join(TRAINER_FILE), serde_json::to_string(&state)?)?;
         Ok(())
     }
 
@@ -57,6 +59,7 @@ impl Trainer {
         config.train.steps = steps.unwrap_or(config.train.steps);
         let mut trainer = Trainer::new(config)?;
         trainer.learner = Learner::load(dir, &trainer.config)?;
+        trainer.acting = Acting::load(dir, &trainer.learner.dac, &trainer.config)?;
         trainer.env.restore(&state.env)?;
         trainer.eval_env.restore(&state.eval_env)?;
         trainer.progress = state.progress;

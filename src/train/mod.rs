@@ -11,7 +11,7 @@ pub mod run;
 
 use crate::dac::UpdateStats;
 use crate::env::{self, CellVisits, Env, FourRoomMaze};
-use crate::learner::Learner;
+use crate::learner::{Acting, Learner};
 use crate::transition::Transition;
 use anyhow::Result;
 use config::Resolved;
@@ -21,8 +21,9 @@ use std::time::Instant;
 /// Everything a run holds; a checkpoint saves all of it, so a resumed run continues exactly.
 pub struct Trainer {
     pub config: Resolved,
-    /// The learning side, the same one the learner node runs.
+    /// The learning and acting sides, the same ones the learner node runs.
     pub learner: Learner,
+    pub acting: Acting,
     env: Box<dyn Env>,
     eval_env: Box<dyn Env>,
     pub progress: Progress,
@@ -51,12 +52,13 @@ impl Trainer {
         let eval_env = env::make(&config.train.task, seed.wrapping_add(1_000_003))?;
         let spec = env.spec().clone();
         let learner = Learner::new(&config, spec.observation_size, spec.action_size)?;
+        let acting = Acting::new(&learner.dac, &config);
         let obs = env.reset(None);
         let mut visits = (config.train.task == FourRoomMaze::ID).then(CellVisits::default);
         if let Some(v) = visits.as_mut() {
             v.record(obs[0], obs[1]);
         }
-        Ok(Self { learner, env, eval_env, progress: Progress::default(), obs, visits, metrics: Vec::new(), config })
+        Ok(Self { learner, acting, env, eval_env, progress: Progress::default(), obs, visits, metrics: Vec::new(), config })
     }
 
     /// Runs env steps until `config.train.steps`, calling `on_step` after each (for progress
@@ -80,7 +82,8 @@ impl Trainer {
     /// One env step: act, step, store, learn.
     fn env_step(&mut self) -> Result<()> {
         let obs32 = to_f32(&self.obs);
-        let action = self.learner.act(&obs32, self.progress.env_steps)?;
+        self.acting.actor.sync(&self.learner.dac);
+        let action = self.acting.act(&obs32, self.progress.env_steps)?;
         let step = self.env.step(&rescale(&action, self.env.spec()))?;
         let next32 = to_f32(&step.observation);
         self.learner.observe(&Transition {
@@ -115,10 +118,11 @@ impl Trainer {
 
     /// One episode with the deterministic policy on the evaluation env; its return.
     pub fn evaluate(&mut self) -> Result<f64> {
+        self.acting.actor.sync(&self.learner.dac);
         let mut obs = self.eval_env.reset(None);
         let mut total = 0.0;
         loop {
-            let action = self.learner.dac.act(&to_f32(&obs), true)?;
+            let action = self.acting.actor.act(&to_f32(&obs), true)?;
             let step = self.eval_env.step(&rescale(&action, self.eval_env.spec()))?;
             total += step.reward;
             if step.terminated || step.truncated {

@@ -14,6 +14,7 @@ from cyclonedds.idl import IdlStruct
 
 # rcl_interfaces/msg/ParameterType
 PARAMETER_NOT_SET, PARAMETER_BOOL, PARAMETER_INTEGER, PARAMETER_DOUBLE, PARAMETER_STRING = range(5)
+PARAMETER_INTEGER_ARRAY = 7
 
 
 @dataclass
@@ -114,11 +115,14 @@ def value_of(v):
         PARAMETER_INTEGER: v.integer_value,
         PARAMETER_DOUBLE: v.double_value,
         PARAMETER_STRING: v.string_value,
+        PARAMETER_INTEGER_ARRAY: list(v.integer_array_value),
     }[v.type]
 
 
 def parameter_value(x):
-    """A Python bool, int, float or str as a ParameterValue of the matching type."""
+    """A Python bool, int, float, str or list of ints as a ParameterValue of the matching type."""
+    if isinstance(x, list):
+        return ParameterValue(type=PARAMETER_INTEGER_ARRAY, integer_array_value=x)
     if isinstance(x, bool):
         return ParameterValue(type=PARAMETER_BOOL, bool_value=x)
     if isinstance(x, int):

@@ -10,13 +10,9 @@ while `dac learner` and `dac sim` run against each other.
   set_parameters services. ros2-client serves them with the "Enhanced" RPC mapping: the
   payload is the bare request or reply and the request id travels in the RTPS sample identity,
   so a plain DataWriter/DataReader pair is a client while it is the only one. Every parameter
-  in PARAMETERS must be listed, read back with its start value and type, take a new value of
-  its type, and refuse a value of another type.
-
-Not checked: that the learner leaves the graph on SIGTERM. Today it does not reliably: the empty
-node list ros2-client publishes as the node drops, and the participant's disposal, race with the
-process exit (the spinner thread, which holds a Context clone, is not joined), so peers often
-keep the node until the participant's lease runs out, about a minute later.
+  in RUN_TIME and READ_AT_START must be listed and read back with its start value and type; a
+  run-time one takes a new value of its type and refuses a value of another type; one read at
+  start refuses any change, with a reason.
 """
 
 import os
@@ -42,14 +38,19 @@ TASK = "InvertedPendulum-v5"
 LEARNER_ROS_ARGS = ["-p", "seed:=7"]
 DEADLINE_S = 30
 
-# The learner's parameters: (name, start value, a new value of its type, a value of another type).
-# ros2-client declares use_sim_time on every node. Add a line per parameter the learner declares
-# (its start value from LEARNER_ROS_ARGS or the config defaults), e.g.:
-#   ("seed", 7, 8, "eight"),
-#   ("task", TASK, "Hopper-v5", 1),
-#   ("pause_learning", False, True, 1),
-PARAMETERS = [
+# Parameters that may change while the node runs: (name, start value, a new value of its type,
+# a value of another type).
+RUN_TIME = [
     ("use_sim_time", False, True, 1),
+    ("pause_learning", False, True, 1),
+]
+# Parameters read at start: (name, start value from LEARNER_ROS_ARGS or the defaults, another value).
+READ_AT_START = [
+    ("seed", 7, 8),
+    ("task", TASK, "Hopper-v5"),
+    ("hidden", [256, 256], [64, 64]),
+    ("pacing", "lockstep", "realtime"),
+    ("alpha", 0.5, 1.0),
 ]
 
 
@@ -169,11 +170,10 @@ def services(graph):
 
 def test_list_parameters_names_every_parameter(services):
     listed = services("list_parameters", idl.ListParameters_Request(prefixes=[], depth=0)).result.names
-    assert {name for name, *_ in PARAMETERS} <= set(listed), listed
+    assert {name for name, *_ in RUN_TIME + READ_AT_START} <= set(listed), listed
 
 
-@pytest.mark.parametrize("name, start, new, wrong_type", PARAMETERS, ids=[p[0] for p in PARAMETERS])
-def test_a_parameter_reads_and_takes_values_of_its_type_only(services, name, start, new, wrong_type):
+def getter_and_setter(services, name):
     def get():
         (value,) = services("get_parameters", idl.GetParameters_Request(names=[name])).values
         return value.type, idl.value_of(value)
@@ -182,6 +182,22 @@ def test_a_parameter_reads_and_takes_values_of_its_type_only(services, name, sta
         (result,) = services("set_parameters", idl.SetParameters_Request(parameters=[idl.Parameter(name, idl.parameter_value(value))])).results
         return result
 
+    return get, set_to
+
+
+@pytest.mark.parametrize("name, start, new", READ_AT_START, ids=[p[0] for p in READ_AT_START])
+def test_a_parameter_read_at_start_refuses_changes(services, name, start, new):
+    get, set_to = getter_and_setter(services, name)
+    start_type = idl.parameter_value(start).type
+    assert get() == (start_type, start)
+    result = set_to(new)
+    assert not result.successful and "start" in result.reason, result
+    assert get() == (start_type, start)
+
+
+@pytest.mark.parametrize("name, start, new, wrong_type", RUN_TIME, ids=[p[0] for p in RUN_TIME])
+def test_a_run_time_parameter_takes_values_of_its_type_only(services, name, start, new, wrong_type):
+    get, set_to = getter_and_setter(services, name)
     start_type = idl.parameter_value(start).type
     assert get() == (start_type, start)
     result = set_to(new)

@@ -1,0 +1,193 @@
+//! The learner node's training thread. The acting side hands it every joined transition; it
+//! stores them, runs the scheduled updates (`updates_per_step` per transition once the buffer
+//! holds `learning_starts`), publishes each new policy as a [`PolicySnapshot`], and writes
+//! checkpoints every `checkpoint_interval` transitions and when it stops.
+//!
+//! Lockstep: the acting side waits until every transition it sent is stored with its updates
+//! done ([`Training::wait_caught_up`]), so the schedule is exactly `dac train`'s. Real time: the
+//! acting side never waits; the thread runs the updates owed as fast as it can, so the ratio is
+//! a ceiling (the figures say how close it stays).
+
+use crate::dac::actor::{Actor, PolicySnapshot};
+use crate::dac::UpdateStats;
+use crate::learner::{save_checkpoint, Learner};
+use crate::transition::Transition;
+use anyhow::{anyhow, Result};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::sync::{Arc, Condvar, Mutex};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+pub struct Training {
+    sender: Option<Sender<Transition>>,
+    shared: Arc<Shared>,
+    handle: Option<JoinHandle<Result<Learner>>>,
+    sent: u64,
+}
+
+/// Where checkpoints go, and how often (in stored transitions; 0: only when stopping).
+pub struct CheckpointPlan {
+    pub dir: PathBuf,
+    pub interval: u64,
+}
+
+/// What both sides see.
+struct Shared {
+    snapshot: Mutex<PolicySnapshot>,
+    /// The update count of the snapshot, read without the lock.
+    snapshot_updates: AtomicU64,
+    /// Transitions stored (with their updates done, in lockstep), and its condition variable.
+    processed: Mutex<u64>,
+    processed_changed: Condvar,
+    last_stats: Mutex<UpdateStats>,
+    paused: AtomicBool,
+    /// Set when the thread ends, by error or not.
+    finished: AtomicBool,
+}
+
+impl Training {
+    pub fn start(learner: Learner, lockstep: bool, checkpoints: CheckpointPlan) -> Result<Self> {
+        let shared = Arc::new(Shared {
+            snapshot: Mutex::new(PolicySnapshot::of(&learner.dac)),
+            snapshot_updates: AtomicU64::new(learner.dac.updates()),
+            processed: Mutex::new(0),
+            processed_changed: Condvar::new(),
+            last_stats: Mutex::new(learner.last_stats.clone()),
+            paused: AtomicBool::new(false),
+            finished: AtomicBool::new(false),
+        });
+        let (sender, receiver) = mpsc::channel();
+        let thread_shared = Arc::clone(&shared);
+        let handle = std::thread::Builder::new().name("dac-training".into()).spawn(move || {
+            let result = train(learner, receiver, &thread_shared, lockstep, &checkpoints);
+            thread_shared.finished.store(true, Ordering::SeqCst);
+            thread_shared.processed_changed.notify_all();
+            result
+        })?;
+        Ok(Self { sender: Some(sender), shared, handle: Some(handle), sent: 0 })
+    }
+
+    pub fn send(&mut self, transition: Transition) -> Result<()> {
+        let sender = self.sender.as_ref().expect("sending before finish");
+        if sender.send(transition).is_err() {
+            return Err(self.failure());
+        }
+        self.sent += 1;
+        Ok(())
+    }
+
+    /// Waits until every transition sent is stored and its scheduled updates are done.
+    pub fn wait_caught_up(&mut self) -> Result<()> {
+        let mut processed = self.shared.processed.lock().expect("training lock");
+        while *processed < self.sent {
+            if self.shared.finished.load(Ordering::SeqCst) {
+                drop(processed);
+                return Err(self.failure());
+            }
+            processed = self.shared.processed_changed.wait_timeout(processed, Duration::from_millis(100)).expect("training lock").0;
+        }
+        Ok(())
+    }
+
+    /// Gives `actor` the newest policy, if it does not act with it already.
+    pub fn sync(&self, actor: &mut Actor) {
+        if self.shared.snapshot_updates.load(Ordering::Acquire) != actor.updates() {
+            actor.sync_snapshot(&self.shared.snapshot.lock().expect("snapshot lock"));
+        }
+    }
+
+    /// Updates taken so far.
+    pub fn updates(&self) -> u64 {
+        self.shared.snapshot_updates.load(Ordering::Acquire)
+    }
+
+    /// Transitions stored so far.
+    pub fn stored(&self) -> u64 {
+        *self.shared.processed.lock().expect("training lock")
+    }
+
+    pub fn last_stats(&self) -> UpdateStats {
+        self.shared.last_stats.lock().expect("stats lock").clone()
+    }
+
+    /// While paused, transitions are stored but schedule no updates.
+    pub fn set_paused(&self, paused: bool) {
+        self.shared.paused.store(paused, Ordering::SeqCst);
+    }
+
+    /// Stops the thread once it has stored everything sent (and, in lockstep, done its updates),
+    /// after its final checkpoint; the learner it trained.
+    pub fn finish(mut self) -> Result<Learner> {
+        drop(self.sender.take());
+        self.handle.take().expect("finished once").join().map_err(|_| anyhow!("the training thread panicked"))?
+    }
+
+    /// The error the thread ended with.
+    fn failure(&mut self) -> anyhow::Error {
+        match self.handle.take().map(|h| h.join()) {
+            Some(Ok(Err(e))) => e.context("training stopped"),
+            _ => anyhow!("the training thread stopped"),
+        }
+    }
+}
+
+fn train(mut learner: Learner, receiver: Receiver<Transition>, shared: &Shared, lockstep: bool, checkpoints: &CheckpointPlan) -> Result<Learner> {
+    let (mut owed, mut stored) = (0u64, 0u64);
+    let mut snapshot = PolicySnapshot::of(&learner.dac);
+    loop {
+        // In real time, updates owed go first but new transitions are taken between them.
+        let next = if owed > 0 && !lockstep {
+            match receiver.try_recv() {
+                Ok(t) => Some(t),
+                Err(mpsc::TryRecvError::Empty) => None,
+                Err(mpsc::TryRecvError::Disconnected) => break,
+            }
+        } else {
+            match receiver.recv_timeout(Duration::from_millis(50)) {
+                Ok(t) => Some(t),
+                Err(RecvTimeoutError::Timeout) => continue,
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+        };
+        match next {
+            Some(transition) => {
+                let scheduled = learner.store(&transition)?;
+                if !shared.paused.load(Ordering::SeqCst) {
+                    owed += u64::from(scheduled);
+                }
+                stored += 1;
+                if lockstep {
+                    for _ in 0..std::mem::take(&mut owed) {
+                        learner.update()?;
+                    }
+                    publish(&learner, &mut snapshot, shared);
+                }
+                if checkpoints.interval > 0 && stored.is_multiple_of(checkpoints.interval) {
+                    save_checkpoint(&checkpoints.dir, |dir| learner.save(dir))?;
+                }
+                *shared.processed.lock().expect("training lock") = stored;
+                shared.processed_changed.notify_all();
+            }
+            None => {
+                learner.update()?;
+                owed -= 1;
+                publish(&learner, &mut snapshot, shared);
+            }
+        }
+    }
+    save_checkpoint(&checkpoints.dir, |dir| learner.save(dir))?;
+    Ok(learner)
+}
+
+/// Hands the new policy and statistics to the acting side.
+fn publish(learner: &Learner, snapshot: &mut PolicySnapshot, shared: &Shared) {
+    if learner.dac.updates() == snapshot.updates {
+        return;
+    }
+    snapshot.update_from(&learner.dac);
+    std::mem::swap(&mut *shared.snapshot.lock().expect("snapshot lock"), snapshot);
+    shared.snapshot_updates.store(learner.dac.updates(), Ordering::Release);
+    *shared.last_stats.lock().expect("stats lock") = learner.last_stats.clone();
+}
