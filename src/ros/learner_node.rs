@@ -51,11 +51,13 @@ pub struct NodeSettings {
     pub pause_learning: bool,
     /// Stamp messages with /clock's time (may change at run time).
     pub use_sim_time: bool,
+    /// Threads the updates run on (0: one per core). Acting has its own thread either way.
+    pub train_threads: u32,
 }
 
 impl Default for NodeSettings {
     fn default() -> Self {
-        Self { pacing: Pacing::Lockstep, eval: String::new(), checkpoint: "runs/learner/checkpoint".into(), pause_learning: false, use_sim_time: false }
+        Self { pacing: Pacing::Lockstep, eval: String::new(), checkpoint: "runs/learner/checkpoint".into(), pause_learning: false, use_sim_time: false, train_threads: 0 }
     }
 }
 
@@ -153,7 +155,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
             let acting = Acting::new(&learner.dac, config);
             let lockstep = options.node.pacing == Pacing::Lockstep;
             let plan = CheckpointPlan { dir: PathBuf::from(&options.node.checkpoint), interval: config.train.checkpoint_interval };
-            Policy::Learning { training: Training::start(learner, lockstep, plan)?, acting, lockstep }
+            Policy::Learning { training: Training::start(learner, lockstep, plan, options.node.train_threads as usize)?, acting, lockstep }
         }
     };
     let mut state = State {

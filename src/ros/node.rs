@@ -20,6 +20,9 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 /// The namespace the nodes live in unless remapped.
 pub const DEFAULT_NAMESPACE: &str = "/dac";
 
+/// How long a closing node keeps its writers alive for their last samples.
+const LINGER: Duration = Duration::from_millis(300);
+
 /// Parameters that may change while a node runs; the others are read at start.
 const RUN_TIME_PARAMETERS: [&str; 2] = ["use_sim_time", "pause_learning"];
 
@@ -37,6 +40,13 @@ pub struct RosNode {
 /// Reliable, volatile, keep-last `depth`.
 pub fn reliable(depth: usize) -> QosProfile {
     QosProfile::publisher_default().history(History::KeepLast { depth })
+}
+
+/// /clock's QoS, as rclcpp's and rclpy's time sources subscribe: best effort, keep-last 1. (A
+/// reliable /clock writer also stalls here: ros2-client's spinner subscribes /clock under
+/// another type name and never acknowledges, so the writer's send window fills.)
+pub fn clock_qos() -> QosProfile {
+    reliable(1).reliability_best_effort()
 }
 
 /// Reliable, transient-local keep-last 1: late joiners get the last sample.
@@ -77,8 +87,8 @@ impl RosNode {
         let spinner = std::thread::Builder::new().name("ros-spinner".into()).spawn(move || {
             let _ = futures::executor::block_on(spinner.spin());
         })?;
-        let clock_topic = node.create_topic(&Name::new("/", "clock").expect("a valid name"), MessageTypeName::new("rosgraph_msgs", "Clock"), &reliable(10)).map_err(|e| anyhow::anyhow!("topic /clock: {e:?}"))?;
-        let clock = node.create_subscription(&clock_topic, Some(reliable(10))).map_err(|e| anyhow::anyhow!("subscription /clock: {e:?}"))?;
+        let clock_topic = node.create_topic(&Name::new("/", "clock").expect("a valid name"), MessageTypeName::new("rosgraph_msgs", "Clock"), &clock_qos()).map_err(|e| anyhow::anyhow!("topic /clock: {e:?}"))?;
+        let clock = node.create_subscription(&clock_topic, Some(clock_qos())).map_err(|e| anyhow::anyhow!("subscription /clock: {e:?}"))?;
         Ok(Self { node, name, args, clock, sim_time: RefCell::new(Time::default()), spinner: Some(spinner), _context: context })
     }
 
@@ -140,8 +150,11 @@ impl RosNode {
 impl Drop for RosNode {
     /// Stops the spinner and waits for it (it holds the DDS participant too), so that the
     /// participant is disposed before the process ends and peers see the node leave at once
-    /// rather than when its lease runs out.
+    /// rather than when its lease runs out. First it lingers a moment so that the reliable
+    /// writers can deliver (and re-send) their last samples: ros2-client offers no wait for
+    /// acknowledgements, and a sim's last observation must not die with the process.
     fn drop(&mut self) {
+        std::thread::sleep(LINGER);
         self.node.stop_spinner();
         if let Some(spinner) = self.spinner.take() {
             let _ = spinner.join();

@@ -11,7 +11,7 @@
 
 use super::args::{declared, Param, RosArgs};
 use super::msgs::{Action, Clock, EnvInfo, Observation, Reward, Time};
-use super::node::{latched, publish, reliable, stamped, RosNode};
+use super::node::{clock_qos, latched, publish, reliable, stamped, RosNode};
 use crate::env::{self, Env, EnvSpec};
 use crate::train::rescale;
 use anyhow::{Context as _, Result};
@@ -120,7 +120,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         observation: node.publisher("observation", "dac_msgs/Observation", reliable(10))?,
         reward: node.publisher("reward", "dac_msgs/Reward", reliable(10))?,
         action: node.subscription("action", "dac_msgs/Action", reliable(100))?,
-        clock: if settings.publish_clock == Some(true) { Some(node.publisher("/clock", "rosgraph_msgs/Clock", reliable(10))?) } else { None },
+        clock: if settings.publish_clock == Some(true) { Some(node.publisher("/clock", "rosgraph_msgs/Clock", clock_qos())?) } else { None },
         env,
         spec: spec.clone(),
         settings,

@@ -48,7 +48,9 @@ struct Shared {
 }
 
 impl Training {
-    pub fn start(learner: Learner, lockstep: bool, checkpoints: CheckpointPlan) -> Result<Self> {
+    /// Starts the thread; its updates run on `threads` threads (0: one per core).
+    pub fn start(learner: Learner, lockstep: bool, checkpoints: CheckpointPlan, threads: usize) -> Result<Self> {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).thread_name(|i| format!("dac-update-{i}")).build()?;
         let shared = Arc::new(Shared {
             snapshot: Mutex::new(PolicySnapshot::of(&learner.dac)),
             snapshot_updates: AtomicU64::new(learner.dac.updates()),
@@ -61,7 +63,7 @@ impl Training {
         let (sender, receiver) = mpsc::channel();
         let thread_shared = Arc::clone(&shared);
         let handle = std::thread::Builder::new().name("dac-training".into()).spawn(move || {
-            let result = train(learner, receiver, &thread_shared, lockstep, &checkpoints);
+            let result = pool.install(|| train(learner, receiver, &thread_shared, lockstep, &checkpoints));
             thread_shared.finished.store(true, Ordering::SeqCst);
             thread_shared.processed_changed.notify_all();
             result
