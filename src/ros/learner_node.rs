@@ -12,11 +12,10 @@ use super::args::{declared, to_table, Param, RosArgs};
 use super::join::{DropCounts, DropReason, Joiner};
 use super::msgs::{Action, EnvInfo, LearnerStats, Observation, Reward};
 use super::node::{latched, publish, reliable, RosNode};
-use super::training::{CheckpointPlan, Training};
-use crate::dac::actor::Actor;
-use crate::dac::{Dac, UpdateStats};
+use super::learning::{Counters, LearningPlan, Policy, StatsTicker};
+use super::robot::{Interface, RobotCounts, RobotSettings};
+use crate::dac::UpdateStats;
 use crate::env;
-use crate::learner::{Acting, Learner};
 use crate::train::config::{resolve_table, set_keys, Resolved};
 use crate::transition::Transition;
 use anyhow::{bail, Context as _, Result};
@@ -25,7 +24,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Deep enough that several sims bursting at once lose nothing (an unkeyed topic's keep-last
 /// history is shared by all of its writers).
@@ -42,6 +41,8 @@ pub enum Pacing {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NodeSettings {
+    /// dac_msgs with sims, or robot-stack mode (joint_state, array: [`super::robot`]).
+    pub interface: Interface,
     pub pacing: Pacing,
     /// A checkpoint to evaluate: deterministic actions, nothing stored or trained ("": learn).
     pub eval: String,
@@ -57,13 +58,14 @@ pub struct NodeSettings {
 
 impl Default for NodeSettings {
     fn default() -> Self {
-        Self { pacing: Pacing::Lockstep, eval: String::new(), checkpoint: "runs/learner/checkpoint".into(), pause_learning: false, use_sim_time: false, train_threads: 0 }
+        Self { interface: Interface::Dac, pacing: Pacing::Lockstep, eval: String::new(), checkpoint: "runs/learner/checkpoint".into(), pause_learning: false, use_sim_time: false, train_threads: 0 }
     }
 }
 
 pub struct Options {
     pub config: Resolved,
     pub node: NodeSettings,
+    pub robot: RobotSettings,
     /// Take the shapes from the first EnvInfo: no task was configured.
     pub shapes_from_env_info: bool,
     /// Stop after this many transitions (None: no limit).
@@ -76,26 +78,35 @@ impl Options {
     /// The node's settings and the config from a config file's tree and the node's parameters
     /// (which override it); unknown names and wrong types are errors.
     pub fn from_parameters(file: toml::Table, params: &[(String, Param)]) -> Result<Self> {
-        let node_keys = toml::Table::try_from(NodeSettings::default()).expect("settings serialise");
-        let (own, config_keys): (Vec<_>, Vec<_>) = params.iter().cloned().partition(|(k, _)| node_keys.contains_key(k));
-        let node: NodeSettings = to_table(&own).try_into().context("dac learner parameters")?;
+        let (node, rest) = settings_from::<NodeSettings>(params.to_vec())?;
+        let (robot, config_keys) = settings_from::<RobotSettings>(rest)?;
         let task_given = config_keys.iter().any(|(k, _)| k == "task") || file.get("train").and_then(|t| t.get("task")).is_some();
         let table = set_keys(file, config_keys.into_iter().map(|(k, v)| (k, v.to_toml())).collect())?;
         let config = resolve_table(table, "config and parameters", &Default::default())?;
-        Ok(Self { config, node, shapes_from_env_info: !task_given, steps: None, episodes: None })
+        Ok(Self { config, node, robot, shapes_from_env_info: !task_given, steps: None, episodes: None })
     }
 
     /// Every setting as the parameters the node declares.
     pub fn declared(&self) -> Result<Vec<(String, Param)>> {
         let mut params = declared(&self.node)?;
+        if self.node.interface != Interface::Dac {
+            params.extend(declared(&self.robot)?);
+        }
         params.extend(declared(&self.config.train)?);
         params.extend(declared(&self.config.dac)?);
         Ok(params)
     }
 
-    fn eval(&self) -> Option<PathBuf> {
+    pub(super) fn eval(&self) -> Option<PathBuf> {
         (!self.node.eval.is_empty()).then(|| PathBuf::from(&self.node.eval))
     }
+}
+
+/// The settings of type `T` among `params` (those named like its fields), and the others.
+fn settings_from<T: Default + Serialize + DeserializeOwned>(params: Vec<(String, Param)>) -> Result<(T, Vec<(String, Param)>)> {
+    let keys = toml::Table::try_from(T::default()).expect("settings serialise");
+    let (own, rest): (Vec<_>, Vec<_>) = params.into_iter().partition(|(k, _)| keys.contains_key(k));
+    Ok((to_table(&own).try_into().context("dac learner parameters")?, rest))
 }
 
 #[derive(Debug, Default, Clone, Serialize)]
@@ -109,12 +120,9 @@ pub struct Summary {
     pub drops: DropCounts,
     /// The latest update's losses and figures.
     pub last_stats: UpdateStats,
-}
-
-/// The acting side: learning (acting on the training thread's newest policy) or evaluating.
-enum Policy {
-    Learning { training: Training, acting: Acting, lockstep: bool },
-    Evaluating { actor: Actor },
+    /// Robot-stack mode's tick counts.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot: Option<RobotCounts>,
 }
 
 struct State {
@@ -131,6 +139,9 @@ struct State {
 }
 
 pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
+    if options.node.interface != Interface::Dac {
+        return super::robot::run(options, args);
+    }
     let config = &options.config;
     let mut node = RosNode::open("dac_learner", args, &options.declared()?)?;
     let observations = node.subscription::<Observation>("observation", "dac_msgs/Observation", reliable(SUBSCRIPTION_DEPTH))?;
@@ -142,22 +153,13 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     let Some((observation_size, action_size)) = shapes(options, &env_info)? else {
         return Ok(Summary::default());
     };
-    let policy = match &options.eval() {
-        Some(dir) => {
-            let dac = Dac::load(dir)?;
-            if (dac.obs_size(), dac.action_size()) != (observation_size, action_size) {
-                bail!("the checkpoint {} acts on {} observation and {} action values, the task has {observation_size} and {action_size}", dir.display(), dac.obs_size(), dac.action_size());
-            }
-            Policy::Evaluating { actor: Actor::new(&dac, config.train.seed) }
-        }
-        None => {
-            let learner = Learner::new(config, observation_size, action_size)?;
-            let acting = Acting::new(&learner.dac, config);
-            let lockstep = options.node.pacing == Pacing::Lockstep;
-            let plan = CheckpointPlan { dir: PathBuf::from(&options.node.checkpoint), interval: config.train.checkpoint_interval };
-            Policy::Learning { training: Training::start(learner, lockstep, plan, options.node.train_threads as usize)?, acting, lockstep }
-        }
+    let plan = LearningPlan {
+        checkpoint: PathBuf::from(&options.node.checkpoint),
+        train_threads: options.node.train_threads as usize,
+        lockstep: options.node.pacing == Pacing::Lockstep,
+        random_warmup: true,
     };
+    let policy = Policy::start(config, observation_size, action_size, options.eval().as_deref(), &plan)?;
     let mut state = State {
         policy,
         joiner: Joiner::new(observation_size, action_size),
@@ -167,23 +169,14 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         last_action: HashMap::new(),
         pacing: options.node.pacing,
     };
-    let (mut next_stats, mut updates_at_last_stats, mut drops_logged) = (Instant::now() + Duration::from_secs(1), 0, 0);
+    let mut ticker = StatsTicker::new();
     let done = |s: &Summary| options.steps.is_some_and(|n| s.transitions >= n) || options.episodes.is_some_and(|n| s.episodes >= n);
     while !done(&state.summary) && !super::shutdown::requested() {
         let got_observations = drain(&observations, &mut state, &done, |state, obs| state.on_observation(obs, &actions))?;
         let got_rewards = drain(&rewards, &mut state, &done, |state, reward| state.on_reward(&reward))?;
         state.answer(&actions, &node)?;
-        state.follow_parameters(&node);
-        if Instant::now() >= next_stats {
-            let updates = state.updates();
-            publish(&stats, state.stats((updates - updates_at_last_stats) as f64, &node))?;
-            (next_stats, updates_at_last_stats) = (next_stats + Duration::from_secs(1), updates);
-            let drops = state.joiner.drops.total();
-            if drops > drops_logged {
-                node.warn(&format!("dropped {} messages so far: {:?}", drops, state.joiner.drops));
-                drops_logged = drops;
-            }
-        }
+        state.policy.set_paused(node.parameter("pause_learning") == Some(Param::Bool(true)));
+        ticker.tick(&node, &stats, state.counters(), &state.policy)?;
         if !got_observations && !got_rewards {
             std::thread::sleep(Duration::from_micros(50));
         }
@@ -191,11 +184,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     // The sim waits on the last observation: answer what can be answered before leaving.
     state.answer(&actions, &node)?;
     state.summary.drops = state.joiner.drops.clone();
-    if let Policy::Learning { training, .. } = state.policy {
-        let learner = training.finish()?;
-        state.summary.updates = learner.dac.updates();
-        state.summary.last_stats = learner.last_stats;
-    }
+    (state.summary.updates, state.summary.last_stats) = state.policy.finish()?;
     Ok(state.summary)
 }
 
@@ -273,10 +262,7 @@ impl State {
             self.summary.last_episode_return = Some(std::mem::take(episode_return));
             self.summary.episodes += 1;
         }
-        if let Policy::Learning { training, .. } = &mut self.policy {
-            training.send(transition)?;
-        }
-        Ok(())
+        self.policy.store(transition)
     }
 
     /// Answers the pending observations that can be: all of them in real time; in lockstep
@@ -293,11 +279,10 @@ impl State {
         if ready.is_empty() {
             return Ok(());
         }
-        if let Policy::Learning { training, lockstep: true, .. } = &mut self.policy {
-            training.wait_caught_up()?;
-        }
+        self.policy.catch_up()?;
         for obs in ready {
-            let data = self.act(&obs.data)?;
+            let data = self.policy.act(&obs.data, self.summary.actions)?;
+            self.summary.actions += 1;
             let action = Action { header: node.header(), env_id: obs.env_id, episode: obs.episode, step: obs.step, data };
             publish(actions, action.clone())?;
             self.last_action.insert(obs.env_id, action);
@@ -305,61 +290,7 @@ impl State {
         Ok(())
     }
 
-    fn act(&mut self, obs: &[f32]) -> Result<Vec<f32>> {
-        let action = match &mut self.policy {
-            Policy::Learning { training, acting, .. } => {
-                training.sync(&mut acting.actor);
-                acting.act(obs, self.summary.actions)?
-            }
-            Policy::Evaluating { actor } => actor.act(obs, true)?,
-        };
-        self.summary.actions += 1;
-        Ok(action)
-    }
-
-    /// Applies the run-time parameters' current values.
-    fn follow_parameters(&self, node: &RosNode) {
-        if let Policy::Learning { training, .. } = &self.policy {
-            training.set_paused(node.parameter("pause_learning") == Some(Param::Bool(true)));
-        }
-    }
-
-    fn updates(&self) -> u64 {
-        match &self.policy {
-            Policy::Learning { training, .. } => training.updates(),
-            Policy::Evaluating { .. } => 0,
-        }
-    }
-
-    /// LearnerStats, with the updates made over the last second.
-    fn stats(&self, updates_per_s: f64, node: &RosNode) -> LearnerStats {
-        let s = match &self.policy {
-            Policy::Learning { training, .. } => training.last_stats(),
-            Policy::Evaluating { .. } => UpdateStats::default(),
-        };
-        let d = &self.joiner.drops;
-        LearnerStats {
-            header: node.header(),
-            env_steps: self.summary.transitions,
-            updates: self.updates(),
-            episodes: self.summary.episodes,
-            last_episode_return: self.summary.last_episode_return.unwrap_or(f64::NAN),
-            q1_loss: s.q1_loss,
-            q2_loss: s.q2_loss,
-            v_loss: s.v_loss,
-            policy_loss: s.policy_loss,
-            ratio_loss: s.ratio_loss,
-            alpha_loss: s.alpha_loss,
-            alpha: s.alpha,
-            js_divergence: s.js_divergence,
-            policy_entropy: s.policy_entropy,
-            updates_per_s,
-            dropped_lost: d.lost,
-            dropped_late: d.late,
-            dropped_duplicate: d.duplicate,
-            dropped_stale: d.stale,
-            dropped_wrong_size: d.wrong_size,
-            dropped_not_finite: d.not_finite,
-        }
+    fn counters(&self) -> Counters<'_> {
+        Counters { env_steps: self.summary.transitions, episodes: self.summary.episodes, last_episode_return: self.summary.last_episode_return, drops: &self.joiner.drops }
     }
 }

@@ -5,8 +5,10 @@
 pub mod args;
 pub mod join;
 pub mod learner_node;
+pub mod learning;
 pub mod msgs;
 pub mod node;
+pub mod robot;
 pub mod shutdown;
 pub mod sim;
 pub mod training;

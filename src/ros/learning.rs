@@ -1,0 +1,170 @@
+//! What both learner front ends (the dac_msgs step protocol and robot-stack mode) act and learn
+//! with: a [`Policy`] that either learns (acting on the training thread's newest policy, with
+//! the warm-up schedule) or evaluates a checkpoint (deterministic, nothing stored), and the
+//! LearnerStats message both publish once a second.
+
+use super::join::DropCounts;
+use super::msgs::{Header, LearnerStats};
+use super::training::{CheckpointPlan, Training};
+use crate::dac::actor::Actor;
+use crate::dac::{Dac, UpdateStats};
+use crate::learner::{Acting, Learner};
+use crate::train::config::Resolved;
+use crate::transition::Transition;
+use anyhow::{bail, Result};
+use std::path::{Path, PathBuf};
+
+pub enum Policy {
+    Learning { training: Training, acting: Acting, lockstep: bool, warmup: bool },
+    Evaluating { actor: Actor },
+}
+
+/// How a node learns: where checkpoints go, the training threads, and whether warm-up
+/// actions are uniform random (robots may refuse them).
+pub struct LearningPlan {
+    pub checkpoint: PathBuf,
+    pub train_threads: usize,
+    pub lockstep: bool,
+    pub random_warmup: bool,
+}
+
+impl Policy {
+    /// Learns from scratch, or evaluates the checkpoint `eval` when given.
+    pub fn start(config: &Resolved, observation_size: usize, action_size: usize, eval: Option<&Path>, plan: &LearningPlan) -> Result<Self> {
+        if let Some(dir) = eval {
+            let dac = Dac::load(dir)?;
+            if (dac.obs_size(), dac.action_size()) != (observation_size, action_size) {
+                bail!("the checkpoint {} acts on {} observation and {} action values, the task has {observation_size} and {action_size}", dir.display(), dac.obs_size(), dac.action_size());
+            }
+            return Ok(Policy::Evaluating { actor: Actor::new(&dac, config.train.seed) });
+        }
+        let learner = Learner::new(config, observation_size, action_size)?;
+        let acting = Acting::new(&learner.dac, config);
+        let checkpoints = CheckpointPlan { dir: plan.checkpoint.clone(), interval: config.train.checkpoint_interval };
+        let training = Training::start(learner, plan.lockstep, checkpoints, plan.train_threads)?;
+        Ok(Policy::Learning { training, acting, lockstep: plan.lockstep, warmup: plan.random_warmup })
+    }
+
+    /// The action in [-1, 1] for the `answered`-th observation answered.
+    pub fn act(&mut self, obs: &[f32], answered: u64) -> Result<Vec<f32>> {
+        match self {
+            Policy::Learning { training, acting, warmup, .. } => {
+                training.sync(&mut acting.actor);
+                if *warmup { acting.act(obs, answered) } else { acting.actor.act(obs, false) }
+            }
+            Policy::Evaluating { actor } => actor.act(obs, true),
+        }
+    }
+
+    /// Hands a transition to training (evaluation stores nothing).
+    pub fn store(&mut self, transition: Transition) -> Result<()> {
+        match self {
+            Policy::Learning { training, .. } => training.send(transition),
+            Policy::Evaluating { .. } => Ok(()),
+        }
+    }
+
+    /// In lockstep, waits until every transition stored is trained on as scheduled.
+    pub fn catch_up(&mut self) -> Result<()> {
+        match self {
+            Policy::Learning { training, lockstep: true, .. } => training.wait_caught_up(),
+            _ => Ok(()),
+        }
+    }
+
+    pub fn set_paused(&self, paused: bool) {
+        if let Policy::Learning { training, .. } = self {
+            training.set_paused(paused);
+        }
+    }
+
+    pub fn updates(&self) -> u64 {
+        match self {
+            Policy::Learning { training, .. } => training.updates(),
+            Policy::Evaluating { .. } => 0,
+        }
+    }
+
+    pub fn last_stats(&self) -> UpdateStats {
+        match self {
+            Policy::Learning { training, .. } => training.last_stats(),
+            Policy::Evaluating { .. } => UpdateStats::default(),
+        }
+    }
+
+    /// Stops training after its final checkpoint: the updates made and the last statistics.
+    pub fn finish(self) -> Result<(u64, UpdateStats)> {
+        match self {
+            Policy::Learning { training, .. } => {
+                let learner = training.finish()?;
+                Ok((learner.dac.updates(), learner.last_stats))
+            }
+            Policy::Evaluating { .. } => Ok((0, UpdateStats::default())),
+        }
+    }
+}
+
+/// The counters LearnerStats carries beside the learning figures.
+pub struct Counters<'a> {
+    pub env_steps: u64,
+    pub episodes: u64,
+    pub last_episode_return: Option<f64>,
+    pub drops: &'a DropCounts,
+}
+
+/// LearnerStats, with the updates made over the last second.
+pub fn stats_message(header: Header, counters: Counters, policy: &Policy, updates_per_s: f64) -> LearnerStats {
+    let s = policy.last_stats();
+    let d = counters.drops;
+    LearnerStats {
+        header,
+        env_steps: counters.env_steps,
+        updates: policy.updates(),
+        episodes: counters.episodes,
+        last_episode_return: counters.last_episode_return.unwrap_or(f64::NAN),
+        q1_loss: s.q1_loss,
+        q2_loss: s.q2_loss,
+        v_loss: s.v_loss,
+        policy_loss: s.policy_loss,
+        ratio_loss: s.ratio_loss,
+        alpha_loss: s.alpha_loss,
+        alpha: s.alpha,
+        js_divergence: s.js_divergence,
+        policy_entropy: s.policy_entropy,
+        updates_per_s,
+        dropped_lost: d.lost,
+        dropped_late: d.late,
+        dropped_duplicate: d.duplicate,
+        dropped_stale: d.stale,
+        dropped_wrong_size: d.wrong_size,
+        dropped_not_finite: d.not_finite,
+    }
+}
+
+/// Publishes LearnerStats once a second and logs new drops.
+pub struct StatsTicker {
+    next: std::time::Instant,
+    updates_at_last: u64,
+    drops_logged: u64,
+}
+
+impl StatsTicker {
+    pub fn new() -> Self {
+        Self { next: std::time::Instant::now() + std::time::Duration::from_secs(1), updates_at_last: 0, drops_logged: 0 }
+    }
+
+    pub fn tick(&mut self, node: &super::node::RosNode, stats: &ros2_client::Publisher<LearnerStats>, counters: Counters, policy: &Policy) -> Result<()> {
+        if std::time::Instant::now() < self.next {
+            return Ok(());
+        }
+        let updates = policy.updates();
+        let drops = counters.drops.total();
+        if drops > self.drops_logged {
+            node.warn(&format!("dropped {drops} messages so far: {:?}", counters.drops));
+            self.drops_logged = drops;
+        }
+        super::node::publish(stats, stats_message(node.header(), counters, policy, (updates - self.updates_at_last) as f64))?;
+        (self.next, self.updates_at_last) = (self.next + std::time::Duration::from_secs(1), updates);
+        Ok(())
+    }
+}
