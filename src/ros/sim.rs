@@ -242,6 +242,9 @@ impl Sim {
         let mut pending = self.reset(episode)?;
         loop {
             let Some(action) = self.wait_for_action(&pending)? else {
+                if super::shutdown::requested() {
+                    return Ok(false);
+                }
                 // No answer: cut the episode and start the next one.
                 self.summary.timeouts += 1;
                 return Ok(true);
@@ -257,10 +260,14 @@ impl Sim {
         }
     }
 
-    /// The action answering `pending`, re-publishing it on timeouts; None when the retries ran out.
+    /// The action answering `pending`, re-publishing it on timeouts; None when the retries ran
+    /// out or the node is stopping.
     fn wait_for_action(&mut self, pending: &Observation) -> Result<Option<Vec<f32>>> {
         let timeout = Duration::from_secs_f64(self.settings.action_timeout);
         for attempt in 0..=self.settings.retries {
+            if super::shutdown::requested() {
+                break;
+            }
             if attempt > 0 {
                 self.summary.republished += 1;
                 publish(&self.observation, pending.clone())?;
