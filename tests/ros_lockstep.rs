@@ -2,73 +2,34 @@
 //! joins with no drop, and the run learns exactly what `dac train` learns with the same seed
 //! and config (only the transport differs). Each test uses a domain id of its own.
 
+mod common;
+
+use common::{domain, json, learner, no_drops, sim, SMALL_CONFIG};
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 
-const BIN: &str = env!("CARGO_BIN_EXE_dac");
 const STEPS: u64 = 400;
-/// Small networks and an early start, so that updates run within the few hundred steps.
-const CONFIG: [(&str, &str); 5] = [("hidden", "[32, 32]"), ("batch_size", "32"), ("learning_starts", "100"), ("warmup_steps", "50"), ("seed", "4")];
-
-fn domain(offset: u32) -> String {
-    (100 + (std::process::id() + offset) % 100).to_string()
-}
-
-/// Kills the process when the test ends, whatever happens.
-struct Guard(Option<Child>);
-
-impl Guard {
-    fn wait_with_output(mut self) -> std::process::Output {
-        self.0.take().unwrap().wait_with_output().unwrap()
-    }
-}
-
-impl Drop for Guard {
-    fn drop(&mut self) {
-        if let Some(child) = self.0.as_mut() {
-            let _ = child.kill();
-            let _ = child.wait();
-        }
-    }
-}
-
-fn json(output: &[u8]) -> serde_json::Value {
-    serde_json::from_slice(output).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(output)))
-}
 
 #[test]
 fn a_lockstep_run_over_dds_equals_dac_train() {
     let domain = domain(0);
-    let checkpoint = scratch("equal").join("checkpoint");
-    let mut learner_args =
-        vec!["learner".to_string(), "--steps".into(), STEPS.to_string(), "--json".into(), "--checkpoint".into(), checkpoint.display().to_string(), "--ros-args".into()];
-    learner_args.extend(["-p".to_string(), "task:=InvertedPendulum-v5".into()]);
-    for (key, value) in CONFIG {
-        learner_args.extend(["-p".to_string(), format!("{key}:={value}")]);
-    }
-    let learner = Command::new(BIN).args(&learner_args).env("ROS_DOMAIN_ID", &domain).stdout(Stdio::piped()).spawn().unwrap();
-    let _sim = Guard(Some(
-        Command::new(BIN)
-            .args(["sim", "--task", "InvertedPendulum-v5", "--seed", "4", "--ros-args", "-p", "action_timeout:=5.0", "-r", "__node:=sim_under_test"])
-            .env("ROS_DOMAIN_ID", &domain)
-            .stdout(Stdio::null())
-            .spawn()
-            .unwrap(),
-    ));
-    let output = learner.wait_with_output().unwrap();
+    let learner = learner(&domain, &["--steps", &STEPS.to_string()], Some("InvertedPendulum-v5"), &[]);
+    let sim_args = ["sim", "--task", "InvertedPendulum-v5", "--seed", "4", "--ros-args", "-p", "action_timeout:=5.0", "-r", "__node:=sim_under_test"];
+    let _sim = common::spawn(&domain, &sim_args.map(String::from));
+    let output = learner.wait_with_output();
     assert!(output.status.success());
     let node = json(&output.stdout);
     assert_eq!(node["transitions"], STEPS);
-    assert_eq!(node["drops"], serde_json::json!({"lost": 0, "late": 0, "duplicate": 0, "stale": 0, "wrong_size": 0, "not_finite": 0}));
+    assert_eq!(node["drops"], no_drops());
 
     let dir = std::env::temp_dir().join(format!("dac-lockstep-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let config: PathBuf = dir.join("config.toml");
-    let train_keys: Vec<String> = CONFIG.iter().filter(|(k, _)| ["learning_starts", "warmup_steps", "seed"].contains(k)).map(|(k, v)| format!("{k} = {v}")).collect();
-    let dac_keys: Vec<String> = CONFIG.iter().filter(|(k, _)| ["hidden", "batch_size"].contains(k)).map(|(k, v)| format!("{k} = {v}")).collect();
+    let train_keys: Vec<String> = SMALL_CONFIG.iter().filter(|(k, _)| ["learning_starts", "warmup_steps", "seed"].contains(k)).map(|(k, v)| format!("{k} = {v}")).collect();
+    let dac_keys: Vec<String> = SMALL_CONFIG.iter().filter(|(k, _)| ["hidden", "batch_size"].contains(k)).map(|(k, v)| format!("{k} = {v}")).collect();
     std::fs::write(&config, format!("[train]\neval_interval = {STEPS}\n{}\n[dac]\n{}\n", train_keys.join("\n"), dac_keys.join("\n"))).unwrap();
     let out = dir.join("run");
-    let train = Command::new(BIN)
+    let train = Command::new(common::BIN)
         .args(["train", "--task", "InvertedPendulum-v5", "--steps", &STEPS.to_string(), "--json", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()])
         .output()
         .unwrap();
@@ -87,53 +48,29 @@ fn a_lockstep_run_over_dds_equals_dac_train() {
     }
 }
 
-/// A scratch folder of this test process.
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("dac-ros-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn learner(domain: &str, limit: &[&str], task: &str) -> Child {
-    let checkpoint = scratch(&format!("learner-{domain}")).join("checkpoint");
-    let mut args: Vec<String> = ["learner", "--json"].iter().chain(limit).map(|s| s.to_string()).collect();
-    args.extend(["--checkpoint".to_string(), checkpoint.display().to_string()]);
-    args.extend(["--ros-args".to_string(), "-p".into(), format!("task:={task}")]);
-    for (key, value) in CONFIG {
-        args.extend(["-p".to_string(), format!("{key}:={value}")]);
-    }
-    Command::new(BIN).args(&args).env("ROS_DOMAIN_ID", domain).stdout(Stdio::piped()).spawn().unwrap()
-}
-
-fn sim(domain: &str, task: &str, extra: &[&str]) -> Guard {
-    let base = ["sim", "--task", task, "--seed", "4", "--json"];
-    let args = base.iter().chain(extra).chain(&["--ros-args", "-p", "action_timeout:=5.0"]);
-    Guard(Some(Command::new(BIN).args(args).env("ROS_DOMAIN_ID", domain).stdout(Stdio::piped()).spawn().unwrap()))
-}
-
 #[test]
 fn fifty_hopper_episodes_in_lockstep_with_training_lose_nothing() {
     let domain = domain(1);
-    let learner = learner(&domain, &["--episodes", "50"], "Hopper-v5");
+    let learner = learner(&domain, &["--episodes", "50"], Some("Hopper-v5"), &[]);
     let _sim = sim(&domain, "Hopper-v5", &[]);
-    let output = learner.wait_with_output().unwrap();
+    let output = learner.wait_with_output();
     assert!(output.status.success());
     let node = json(&output.stdout);
     assert_eq!(node["episodes"], 50);
     assert!(node["updates"].as_u64().unwrap() > 0, "training ran: {node}");
-    assert_eq!(node["drops"], serde_json::json!({"lost": 0, "late": 0, "duplicate": 0, "stale": 0, "wrong_size": 0, "not_finite": 0}));
+    assert_eq!(node["drops"], no_drops());
 }
 
 #[test]
 fn a_sim_restarted_mid_run_is_picked_up() {
     let domain = domain(2);
-    let learner = learner(&domain, &["--steps", "400"], "InvertedPendulum-v5");
+    let learner = learner(&domain, &["--steps", "400"], Some("InvertedPendulum-v5"), &[]);
     // The first sim stops after 137 steps, in the middle of an episode, and never finishes it.
     let first = sim(&domain, "InvertedPendulum-v5", &["--steps", "137"]);
     let first = first.wait_with_output();
     assert_eq!(json(&first.stdout)["steps"], 137);
     let _second = sim(&domain, "InvertedPendulum-v5", &[]);
-    let output = learner.wait_with_output().unwrap();
+    let output = learner.wait_with_output();
     assert!(output.status.success());
     let node = json(&output.stdout);
     assert_eq!(node["transitions"], 400, "{node}");
@@ -149,17 +86,16 @@ fn a_sim_restarted_mid_run_is_picked_up() {
 #[test]
 fn sigterm_stops_the_learner_cleanly_and_leaves_a_checkpoint() {
     let domain = domain(3);
-    let learner = learner(&domain, &[], "InvertedPendulum-v5");
+    let learner = learner(&domain, &[], Some("InvertedPendulum-v5"), &[]);
     let _sim = sim(&domain, "InvertedPendulum-v5", &[]);
     std::thread::sleep(std::time::Duration::from_millis(1500));
-    // SAFETY: signalling a child process of ours.
-    assert_eq!(unsafe { libc::kill(learner.id() as i32, libc::SIGTERM) }, 0);
-    let output = learner.wait_with_output().unwrap();
+    learner.signal(libc::SIGTERM);
+    let output = learner.wait_with_output();
     assert!(output.status.success(), "a clean exit on SIGTERM");
     let node = json(&output.stdout);
     let transitions = node["transitions"].as_u64().unwrap();
     assert!(transitions > 0, "{node}");
-    let checkpoint = scratch(&format!("learner-{domain}")).join("checkpoint");
+    let checkpoint = common::checkpoint_dir(&domain);
     let dac = dac::dac::Dac::load(&checkpoint).unwrap();
     assert_eq!(dac.updates(), node["updates"].as_u64().unwrap());
     let replay = dac::replay::ReplayBuffer::load(&checkpoint.join("replay.safetensors"), 1_000_000).unwrap();
@@ -169,12 +105,12 @@ fn sigterm_stops_the_learner_cleanly_and_leaves_a_checkpoint() {
 #[test]
 fn several_sims_feed_one_learner_without_drops() {
     let domain = domain(4);
-    let learner = learner(&domain, &["--steps", "900"], "InvertedPendulum-v5");
-    let _sims: Vec<Guard> = (0..3).map(|id| sim(&domain, "InvertedPendulum-v5", &["--env-id", &id.to_string()])).collect();
-    let output = learner.wait_with_output().unwrap();
+    let learner = learner(&domain, &["--steps", "900"], Some("InvertedPendulum-v5"), &[]);
+    let _sims: Vec<common::Guard> = (0..3).map(|id| sim(&domain, "InvertedPendulum-v5", &["--env-id", &id.to_string()])).collect();
+    let output = learner.wait_with_output();
     assert!(output.status.success());
     let node = json(&output.stdout);
     assert_eq!(node["transitions"], 900, "{node}");
-    assert_eq!(node["drops"], serde_json::json!({"lost": 0, "late": 0, "duplicate": 0, "stale": 0, "wrong_size": 0, "not_finite": 0}));
+    assert_eq!(node["drops"], no_drops());
     assert!(node["episodes"].as_u64().unwrap() >= 3, "{node}");
 }
