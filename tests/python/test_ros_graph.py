@@ -29,6 +29,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
+import dac_msgs_idl
 import ros_graph_idl as idl
 from conftest import LOOPBACK, dac_binary
 
@@ -207,3 +208,28 @@ def test_a_run_time_parameter_takes_values_of_its_type_only(services, name, star
     assert not result.successful, f"{name} took {wrong_type!r}"
     assert result.reason
     assert get() == (start_type, new)
+
+
+def test_pause_learning_stops_the_updates_while_the_steps_go_on(graph, services):
+    """`ros2 param set /dac/dac_learner pause_learning true` takes effect while the node runs:
+    LearnerStats' update count stands still while its env steps go on, and moves again after."""
+    participant, nodes = graph
+    types = dac_msgs_idl.types()
+    qos = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(10))
+    stats = DataReader(participant, Topic(participant, "rt/dac/stats", types["LearnerStats"]), qos=qos)
+    _, set_to = getter_and_setter(services, "pause_learning")
+
+    def next_stats(after_steps=-1):
+        """The first LearnerStats with more than `after_steps` env steps."""
+        return wait_for(f"LearnerStats past {after_steps} steps", lambda: next(
+            (s for s in stats.take(N=10) if isinstance(s, types["LearnerStats"]) and s.env_steps > after_steps), None), nodes)
+
+    started = wait_for("updates", lambda: next((s for s in stats.take(N=10) if isinstance(s, types["LearnerStats"]) and s.updates > 0), None), nodes)
+    assert set_to(True).successful
+    # A message published before the change took effect may still be in flight: skip one.
+    paused = next_stats(next_stats(started.env_steps).env_steps)
+    later = next_stats(paused.env_steps + 100)
+    assert later.updates == paused.updates, (paused, later)
+    assert set_to(False).successful
+    resumed = next_stats(next_stats(later.env_steps).env_steps + 100)
+    assert resumed.updates > later.updates, (later, resumed)
