@@ -173,7 +173,7 @@ pub fn publish<M: Serialize + Clone>(publisher: &Publisher<M>, message: M) -> Re
     anyhow::bail!("cannot publish: the DDS writer stays blocked")
 }
 
-pub fn wall_time() -> Time {
+fn wall_time() -> Time {
     let now = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default();
     Time { sec: now.as_secs() as i32, nanosec: now.subsec_nanos() }
 }

@@ -105,11 +105,6 @@ impl Training {
         self.shared.snapshot_updates.load(Ordering::Acquire)
     }
 
-    /// Transitions stored so far.
-    pub fn stored(&self) -> u64 {
-        *self.shared.processed.lock().expect("training lock")
-    }
-
     pub fn last_stats(&self) -> UpdateStats {
         self.shared.last_stats.lock().expect("stats lock").clone()
     }
