@@ -2,8 +2,9 @@
 the DDS names ROS 2 uses, so that a Cyclone DDS peer can speak dac_msgs on the wire.
 
 `types()` returns {"Observation": class, ...}: each class has the .msg fields in order, typed
-for CDR, and typename "dac_msgs::msg::dds_::<Name>_"; std_msgs/Header and
-builtin_interfaces/Time are included with their standard definitions.
+for CDR, and typename "dac_msgs::msg::dds_::<Name>_"; std_msgs/Header, builtin_interfaces/Time
+and rosgraph_msgs/Clock (what /clock carries) are included with their standard definitions, as
+"Header", "Time" and "Clock".
 """
 
 import pathlib
@@ -19,6 +20,7 @@ PRIMITIVES = {"bool": bool, "int32": t.int32, "uint32": t.uint32, "uint64": t.ui
 STANDARD = {
     "builtin_interfaces/Time": "int32 sec\nuint32 nanosec\n",
     "std_msgs/Header": "builtin_interfaces/Time stamp\nstring frame_id\n",
+    "rosgraph_msgs/Clock": "builtin_interfaces/Time clock\n",
 }
 
 
@@ -62,5 +64,5 @@ def types():
     out = {}
     for path in sorted(MSG_DIR.glob("*.msg")):
         out[path.stem] = build(f"dac_msgs/{path.stem}", path.read_text(), known)
-    out["Header"], out["Time"] = known["std_msgs/Header"], known["builtin_interfaces/Time"]
+    out["Header"], out["Time"], out["Clock"] = known["std_msgs/Header"], known["builtin_interfaces/Time"], known["rosgraph_msgs/Clock"]
     return out

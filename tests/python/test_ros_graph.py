@@ -23,14 +23,13 @@ import time
 import pytest
 from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication, BuiltinTopicDcpsSubscription
 from cyclonedds.core import Policy, Qos
-from cyclonedds.domain import DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
 import ros_graph_idl as idl
-from conftest import LOOPBACK, dac_binary
+from conftest import dac_binary, loopback_participant, node_env, stop, wait_for
 
 # Other tests use 100-229; DDS's port mapping stops at domain 232 (ports past 65535 beyond it).
 DOMAIN = 230 + os.getpid() % 3
@@ -54,26 +53,11 @@ READ_AT_START = [
 ]
 
 
-def wait_for(what, poll, nodes):
-    """poll() until it returns something truthy, failing after DEADLINE_S or if a node exits."""
-    deadline = time.time() + DEADLINE_S
-    while True:
-        for name, proc in nodes.items():
-            assert proc.poll() is None, f"dac {name} exited ({proc.returncode}) before {what}"
-        got = poll()
-        if got:
-            return got
-        if time.time() > deadline:
-            pytest.fail(f"no {what} within {DEADLINE_S} s")
-        time.sleep(0.02)
-
-
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory):
     """The learner and a sim running against each other, and a Cyclone participant beside them."""
-    os.environ["CYCLONEDDS_URI"] = LOOPBACK
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN))
-    participant = DomainParticipant(DOMAIN)
+    env = node_env(DOMAIN)
+    participant = loopback_participant(DOMAIN)
     checkpoint = tmp_path_factory.mktemp("learner") / "checkpoint"
     nodes = {}
     try:
@@ -85,11 +69,7 @@ def graph(tmp_path_factory):
         for proc in nodes.values():
             proc.send_signal(signal.SIGTERM)
         for proc in nodes.values():
-            try:
-                proc.wait(timeout=DEADLINE_S)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+            stop(proc, DEADLINE_S)
 
 
 def test_the_graph_shows_both_nodes_with_their_endpoints(graph):
