@@ -1,0 +1,466 @@
+"""`dac learner`'s robot-stack mode (src/ros/robot.rs) against an independent DDS peer playing a
+robot: the cyclonedds Python binding with ROS's standard message types (ros_std_idl.py) over
+loopback, simulating InvertedPendulum-v5 with gymnasium (its joints are "slider" and "hinge";
+the observation is [qpos, qvel]).
+
+The robot speaks as a ros2_control-style stack would: sensor_msgs/JointState on joint_states
+(its joints in a different order in every message, names permuted together with positions,
+velocities and efforts, plus a joint the learner was not told about), the step's reward on
+robot_reward as std_msgs/Float64 (two messages, from two sources, that the learner must sum:
+the task's reward and an effort cost), std_msgs/Bool true on robot_done when the task
+terminates, and it applies the learner's std_msgs/Float64MultiArray on robot_command in native
+units.
+
+So that a real-time learner can be compared with the robot transition by transition, the robot
+is a slow one that waits for a command between steps, and answers each command at once, early in
+the learner's control tick (see `Robot.step`): every state then lands in a tick of its own,
+together with the rewards (and done flag) of the step that led to it. It takes a while to reset
+after an episode ends, so that the terminal state and the next episode's first state land in
+different ticks too.
+
+Known limit (the xfail test at the end): the learner drops rewards and done flags that it takes
+in a tick without a new state. On a loaded machine the robot (or the learner's DDS thread) can
+be held up for more than a tick between a step's rewards and its state, and the learning tests
+then fail on a lost reward or done flag: a failure of the node, not of the robot.
+
+- Learning: after N stored transitions the learner exits, and the replay buffer it saved
+  (CHECKPOINT/replay.safetensors) must be the robot's own log of the run, bit for bit and in
+  order: observations in joint_names order as float32, the command it applied mapped to [-1, 1]
+  as robot.rs does, the summed reward, the next observation, terminated, truncated, episode and
+  step. Training must have run, nothing may be dropped, every state must have been its own
+  tick, no command may come for a terminal (or truncated) state, and every command within the
+  bounds. Once with the brief's max_episode_steps of 1000, once with 8 so that the learner cuts
+  episodes as truncated too (the robot's gymnasium time limit is the same).
+- The watchdog: with watchdog:=zero and a 0.2 s timeout the robot answers some states and then
+  goes silent: after the timeout the learner must command 0.0 every tick until stopped, and count
+  the trip; with max_action_change:=0.5 no two successive commands of the learner's policy may
+  differ by more than 0.5, and what is stored must still be what was commanded.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from cyclonedds.core import InstanceState, Policy, Qos, ReadCondition, SampleState, ViewState, WaitSet
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+from safetensors.numpy import load_file
+
+import dac_msgs_idl
+import ros_std_idl as std
+from conftest import LOOPBACK, dac_binary
+
+TASK, SEED = "InvertedPendulum-v5", 11
+JOINTS = ["slider", "hinge"]
+# A joint the robot reports that the learner was not configured with: it must be ignored.
+OTHER_JOINT = "camera_tilt"
+LOW, HIGH = -3.0, 3.0
+CONTROL_RATE = 100.0
+LEARNER_PARAMS = [
+    "interface:=joint_state", "joint_names:=[slider, hinge]", f"action_low:=[{LOW}]", f"action_high:=[{HIGH}]",
+    f"control_rate:={CONTROL_RATE}", "hidden:=[32,32]", "batch_size:=32", "learning_starts:=50",
+    # One training thread: the learner leaves a core to the robot (and to its own ticks).
+    "train_threads:=1",
+]
+# The effort cost of a command c, published as a second reward: -EFFORT_COST * c^2.
+EFFORT_COST = 0.01
+# How long the robot takes to reset after an episode ends (a homing move, an operator). The
+# learner takes the terminal state at its next tick and sends no command for it; the first
+# state of the next episode must come in a later tick, or the learner would see only the newest.
+RESET_S = 0.1
+# A domain per test. The Rust tests take 100-199 by process id, test_dds_peer.py 150-189,
+# ros_malformed.rs 200-229 and test_ros_graph.py 230-232 (Cyclone refuses ids past 232).
+DOMAINS = {"learning-1000": 190 + os.getpid() % 2, "learning-8": 192 + os.getpid() % 2, "watchdog": 194 + os.getpid() % 2,
+           "lead": 196 + os.getpid() % 2}
+DEADLINE_S = 30
+
+
+def to_normalised(command):
+    """The action in [-1, 1] a native command stands for, as robot.rs's to_normalised computes it
+    (in float64, then rounded to float32)."""
+    return [np.float32(2.0 * (c - LOW) / (HIGH - LOW) - 1.0) for c in command]
+
+
+class Learner:
+    """`dac learner` in robot-stack mode as a child process; its log goes to a file."""
+
+    def __init__(self, domain, checkpoint, params, steps=None):
+        args = [dac_binary(), "learner", "--checkpoint", str(checkpoint), "--json"]
+        if steps is not None:
+            args += ["--steps", str(steps)]
+        args += ["--ros-args"] + [a for p in LEARNER_PARAMS + params for a in ("-p", p)]
+        self.log_path = checkpoint.parent / "learner.log"
+        self.log = open(self.log_path, "w")
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), CYCLONEDDS_URI=LOOPBACK)
+        self.proc = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=self.log, text=True)
+
+    def alive(self, what):
+        if self.proc.poll() is not None:
+            pytest.fail(f"dac learner exited ({self.proc.returncode}) before {what}:\n{self.tail()}")
+
+    def tail(self):
+        self.log.flush()
+        return self.log_path.read_text()[-3000:]
+
+    def summary(self, stop=False):
+        """Its JSON summary once it has exited (after SIGTERM when `stop`)."""
+        if stop:
+            self.proc.send_signal(signal.SIGTERM)
+        try:
+            out, _ = self.proc.communicate(timeout=DEADLINE_S)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"dac learner did not exit within {DEADLINE_S} s:\n{self.tail()}")
+        assert self.proc.returncode == 0, f"dac learner failed ({self.proc.returncode}):\n{self.tail()}"
+        return json.loads(out)
+
+    def kill(self):
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        self.log.close()
+
+
+class Robot:
+    """The robot's DDS side, and its gymnasium simulation stepped by the learner's commands.
+
+    `log` holds the robot's own view of every step, as the learner should store it; `commands`
+    every command received, with its arrival time."""
+
+    def __init__(self, domain, max_episode_steps, reward_lead_s=0.0):
+        self.reward_lead_s = reward_lead_s
+        os.environ["CYCLONEDDS_URI"] = LOOPBACK
+        self.participant = p = DomainParticipant(domain)
+        qos = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.Volatile, Policy.History.KeepLast(10))
+        deep = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.Volatile, Policy.History.KeepLast(1000))
+        self.joint_states = DataWriter(p, Topic(p, "rt/dac/joint_states", std.JointState), qos=qos)
+        self.rewards = DataWriter(p, Topic(p, "rt/dac/robot_reward", std.Float64), qos=qos)
+        self.dones = DataWriter(p, Topic(p, "rt/dac/robot_done", std.Bool), qos=qos)
+        self.command_reader = DataReader(p, Topic(p, "rt/dac/robot_command", std.Float64MultiArray), qos=deep)
+        self.stats_type = dac_msgs_idl.types()["LearnerStats"]
+        self.stats_reader = DataReader(p, Topic(p, "rt/dac/stats", self.stats_type), qos=deep)
+        self.waitset = WaitSet(p)
+        self.waitset.attach(ReadCondition(self.command_reader, SampleState.Any | ViewState.Any | InstanceState.Any))
+        self.env = gym.make(TASK, max_episode_steps=max_episode_steps, disable_env_checker=True)
+        self.env.reset(seed=SEED)
+        self.rng = np.random.default_rng(SEED)
+        self.log, self.commands, self.stats = [], [], []
+        self.states_published = 0
+        self.episode, self.step_in_episode = 0, 0
+        self.state = None
+        # The index in `commands` of the answer to the first state.
+        self.first_answer = None
+
+    def close(self):
+        self.env.close()
+
+    # The wire.
+
+    def take_commands(self):
+        got = [(time.time(), list(c.data)) for c in self.command_reader.take(N=1000) if isinstance(c, std.Float64MultiArray)]
+        self.commands += got
+        self.stats += [s for s in self.stats_reader.take(N=100) if isinstance(s, self.stats_type)]
+        return [c for _, c in got]
+
+    def wait_for(self, what, learner, poll, timeout=DEADLINE_S):
+        deadline = time.time() + timeout
+        while True:
+            learner.alive(what)
+            got = poll()
+            if got:
+                return got
+            if time.time() > deadline:
+                pytest.fail(f"no {what} within {timeout} s:\n{learner.tail()}")
+            time.sleep(0.01)
+
+    def next_command(self, learner, what, timeout=5.0):
+        """The one command the learner sends for the state just published."""
+        deadline = time.time() + timeout
+        while True:
+            commands = self.take_commands()
+            if commands:
+                assert len(commands) == 1, f"{len(commands)} commands for {what}: {commands}"
+                return commands[0]
+            learner.alive(f"a command for {what}")
+            if time.time() > deadline:
+                pytest.fail(f"no command for {what} within {timeout} s:\n{learner.tail()}")
+            self.waitset.wait(duration(milliseconds=20))
+
+    def state_message(self):
+        """The joints as JointState, in a new order each time with an unknown joint among them;
+        the observation the learner should make of it ([qpos, qvel] in JOINTS order, float32)."""
+        data = self.env.unwrapped.data
+        qpos, qvel = [float(v) for v in data.qpos], [float(v) for v in data.qvel]
+        names = JOINTS + [OTHER_JOINT]
+        position, velocity = qpos + [float(self.rng.normal())], qvel + [float(self.rng.normal())]
+        effort = [float(v) for v in self.rng.normal(size=len(names))]
+        order = self.rng.permutation(len(names))
+        now = time.time_ns()
+        message = std.JointState(
+            header=std.Header(stamp=std.Time(sec=now // 10**9, nanosec=now % 10**9), frame_id="base"),
+            name=[names[i] for i in order], position=[position[i] for i in order],
+            velocity=[velocity[i] for i in order], effort=[effort[i] for i in order])
+        return message, np.array(qpos + qvel, dtype=np.float32)
+
+    def publish_state(self, message=None):
+        if message is None:
+            message, self.state = self.state_message()
+        self.joint_states.write(message)
+        self.states_published += 1
+
+    def connect(self, learner, proof_of_commands):
+        """Waits until the learner and the robot hear each other: the endpoints matched on both
+        sides, so that no state, reward or command is lost to discovery (samples on a volatile
+        topic written before the other side knows the writer are not replayed). Harmless
+        samples first go out on robot_reward (0.0, before any state: never part of a transition)
+        and robot_done (false), and wait for the learner's acknowledgement; `proof_of_commands`
+        then waits for something the learner sends (its stats, or its watchdog's commands)."""
+        endpoints = [self.joint_states, self.rewards, self.dones]
+        self.wait_for("match with the learner's endpoints", learner, lambda: all(w.get_publication_matched_status().current_count for w in endpoints)
+                      and all(r.get_subscription_matched_status().current_count for r in (self.command_reader, self.stats_reader)))
+        self.rewards.write(std.Float64(data=0.0))
+        self.dones.write(std.Bool(data=False))
+        for writer in (self.rewards, self.dones):
+            self.wait_for("acknowledgement of the first reward and done flag", learner, lambda: writer.wait_for_acks(duration(milliseconds=100)))
+        self.wait_for("message from the learner", learner, proof_of_commands)
+
+    def step(self, command, learner):
+        """Applies a command (native units) and publishes what came of it: the rewards and, on
+        termination, done; then the state. Whether the episode ended (terminated, or cut by the
+        time limit, which the learner keeps too).
+
+        The step goes out at once, right after the command came in (early in the learner's 10 ms
+        control tick): rewards and done first, then the state, back to back. The learner pairs a
+        state with the rewards (and done flags) it has received by the tick that takes the state,
+        and drops those taken in a tick without a new state (robot.rs: run() hands them to
+        tick(), which ignores them when no observation came), so the two must land in the same
+        tick. One participant's messages go out over one socket and arrive in the order written,
+        so the rewards need no head start; a pause between them (a sleep, which under load lasts
+        far longer than asked) would only widen the window in which a tick can split them."""
+        assert len(command) == 1 and LOW <= command[0] <= HIGH, command
+        _, task_reward, terminated, truncated, _ = self.env.step(np.array(command, dtype=np.float64))
+        rewards = [float(task_reward), -EFFORT_COST * command[0] ** 2]
+        obs = self.state
+        state, next_obs = self.state_message()
+        reward_messages = [std.Float64(data=r) for r in rewards]
+        for message in reward_messages:
+            self.rewards.write(message)
+        if terminated:
+            self.dones.write(std.Bool(data=True))
+        if self.reward_lead_s:
+            time.sleep(self.reward_lead_s)
+        self.publish_state(state)
+        self.state = next_obs
+        # The learner sums the rewards of a tick from 0.0, in arrival order.
+        reward = 0.0
+        for r in rewards:
+            reward += r
+        # Termination takes precedence: a terminal step at the time limit is not truncated.
+        truncated = truncated and not terminated
+        self.log.append(dict(observation=obs, action=to_normalised(command), reward=reward, next_observation=next_obs,
+                             terminated=terminated, truncated=truncated, episode=self.episode, step=self.step_in_episode))
+        self.step_in_episode += 1
+        return terminated or truncated
+
+    def reset(self, learner):
+        time.sleep(RESET_S)
+        assert self.take_commands() == [], "a command came for a terminal or truncated state"
+        self.env.reset()
+        self.episode, self.step_in_episode = self.episode + 1, 0
+        self.publish_state()
+
+    def run(self, learner, until, first_command):
+        """Steps the robot from the state answered by `first_command` until `until(log)`."""
+        command = first_command
+        while True:
+            ended = self.step(command, learner)
+            if until(self.log):
+                return
+            if ended:
+                self.reset(learner)
+            command = self.next_command(learner, f"the state after step {len(self.log)}")
+
+    def first_command(self, learner, skip_zeros=False):
+        """Publishes the first state and waits for its command (skipping the watchdog's zeros
+        sent before the learner took the state, with `skip_zeros`); publishes the state once
+        more if no command came after a while (the state can only have been lost to discovery:
+        connect() saw the learner's stats or commands reach the robot)."""
+        for attempt in range(3):
+            self.take_commands()
+            self.states_published = 0
+            self.publish_state()
+            deadline = time.time() + 2.0
+            while time.time() < deadline:
+                learner.alive("a command for the first state")
+                commands = self.take_commands()
+                while skip_zeros and commands and commands[0] == [0.0]:
+                    commands.pop(0)
+                if commands:
+                    assert len(commands) == 1, f"{len(commands)} commands for the first state: {commands}"
+                    self.first_answer = len(self.commands) - 1
+                    return commands[0]
+                self.waitset.wait(duration(milliseconds=20))
+        pytest.fail(f"no command for the first state:\n{learner.tail()}")
+
+
+def bits(values, dtype):
+    """Values as raw bits, so that equality is bit for bit (-0.0 differs from 0.0, NaN equals itself)."""
+    a = np.ascontiguousarray(np.asarray(values, dtype=dtype))
+    return a.view({4: np.uint32, 8: np.uint64}[a.dtype.itemsize])
+
+
+def assert_replay_is_the_robots_log(checkpoint, log):
+    stored = load_file(str(checkpoint / "replay.safetensors"))
+    n = len(log)
+    expected = {
+        "observation": (np.float32, [t["observation"] for t in log]),
+        "action": (np.float32, [t["action"] for t in log]),
+        "reward": (np.float64, [t["reward"] for t in log]),
+        "next_observation": (np.float32, [t["next_observation"] for t in log]),
+        "terminated": (np.uint8, [t["terminated"] for t in log]),
+        "truncated": (np.uint8, [t["truncated"] for t in log]),
+        "episode": (np.int64, [t["episode"] for t in log]),
+        "step": (np.uint32, [t["step"] for t in log]),
+        "env_id": (np.uint32, [0] * n),
+    }
+    for name, (dtype, values) in expected.items():
+        ours = np.asarray(values, dtype=dtype)
+        theirs = stored[name]
+        assert theirs.dtype == dtype and theirs.shape == ours.shape, f"{name}: {theirs.dtype} {theirs.shape}, expected {np.dtype(dtype)} {ours.shape}"
+        same = bits(theirs, dtype) == bits(ours, dtype) if dtype in (np.float32, np.float64) else theirs == ours
+        rows = same.reshape(n, -1).all(axis=1)
+        if not rows.all():
+            i = int(np.argmin(rows))
+            pytest.fail(f"transition {i} of {n}: stored {name} {theirs[i]!r}, the robot's {ours[i]!r} "
+                        f"(robot's transition: {log[i]}; stored flags {stored['terminated'][i]}, {stored['truncated'][i]})")
+
+
+def assert_nothing_dropped(summary):
+    assert all(v == 0 for v in summary["drops"].values()), summary["drops"]
+
+
+@pytest.mark.parametrize("max_episode_steps", [1000, 8], ids=["learning-1000", "learning-8"])
+def test_the_learner_stores_what_the_robot_did_and_trains(tmp_path, max_episode_steps):
+    steps = 300
+    # The watchdog runs from the node's start, before any observation could come, and the
+    # robot's connect() takes a second or so (it waits for the learner's first stats message):
+    # a timeout above that, so that a trip means a gap in the run.
+    params = [f"max_episode_steps:={max_episode_steps}", "watchdog_timeout:=5.0"]
+    robot = Robot(DOMAINS[f"learning-{max_episode_steps}"], max_episode_steps)
+    learner = Learner(DOMAINS[f"learning-{max_episode_steps}"], tmp_path / "checkpoint", params, steps=steps)
+    started = time.time()
+    try:
+        robot.connect(learner, lambda: robot.take_commands() or robot.stats)
+        assert robot.commands == [], "commands before any state (the watchdog holds: there is none to hold)"
+        robot.run(learner, lambda log: len(log) == steps, robot.first_command(learner))
+        summary = learner.summary()
+        robot.take_commands()
+    finally:
+        learner.kill()
+        robot.close()
+    duration_s = time.time() - started
+
+    assert summary["transitions"] == steps, summary
+    assert_replay_is_the_robots_log(tmp_path / "checkpoint", robot.log)
+    assert summary["updates"] > 0, summary
+    assert_nothing_dropped(summary)
+    ends = [t for t in robot.log if t["terminated"] or t["truncated"]]
+    assert summary["episodes"] == len(ends), summary
+    if max_episode_steps == 8:
+        assert any(t["truncated"] for t in robot.log) and any(t["terminated"] for t in robot.log), "both kinds of episode end"
+    assert summary["robot"]["watchdog_trips"] == 0, summary
+    # Every state was taken in a tick of its own (none hidden behind a newer one), and each was
+    # answered unless it ended its episode.
+    assert summary["robot"]["ticks"] - summary["robot"]["idle_ticks"] == robot.states_published, (summary, robot.states_published)
+    assert summary["actions"] == len(robot.commands) == robot.states_published - len(ends), (summary, len(robot.commands), robot.states_published)
+    assert all(LOW <= c[0] <= HIGH for _, c in robot.commands)
+    assert robot.stats and all(s.env_steps <= steps for s in robot.stats) and robot.stats[-1].env_steps > 0
+    print(f"{steps} transitions, {summary['episodes']} episodes, {summary['updates']} updates, {summary['robot']} in {duration_s:.1f} s")
+
+
+def test_the_watchdog_zeroes_the_command_when_the_robot_goes_silent(tmp_path):
+    steps, timeout, max_change, silence_s = 40, 0.2, 0.5, 1.0
+    params = ["max_episode_steps:=1000", "watchdog:=zero", f"watchdog_timeout:={timeout}", f"max_action_change:={max_change}"]
+    robot = Robot(DOMAINS["watchdog"], 1000)
+    learner = Learner(DOMAINS["watchdog"], tmp_path / "checkpoint", params)
+    try:
+        # Before any state the learner is already without observations for longer than the
+        # timeout: its watchdog zeroes the command from the start (counted as a trip). Those
+        # commands show that the learner's commands reach the robot.
+        robot.connect(learner, robot.take_commands)
+        assert all(c == [0.0] for _, c in robot.commands), robot.commands
+        robot.run(learner, lambda log: len(log) == steps, robot.first_command(learner, skip_zeros=True))
+        silent_at = time.time()
+        # The robot goes silent: the learner still answers the last state, then (after the
+        # timeout) commands zeros, every tick.
+        while time.time() < silent_at + silence_s:
+            learner.alive("the end of the silence")
+            robot.take_commands()
+            time.sleep(0.01)
+        summary = learner.summary(stop=True)
+        robot.take_commands()
+    finally:
+        learner.kill()
+        robot.close()
+
+    assert all(LOW <= c[0] <= HIGH for _, c in robot.commands)
+    assert all(c == [0.0] for _, c in robot.commands[:robot.first_answer]), "the watchdog's commands before the first state"
+    last_ended = robot.log[-1]["terminated"] or robot.log[-1]["truncated"]
+    during = [c for t, c in robot.commands[robot.first_answer:] if t < silent_at]
+    after = [(t, c) for t, c in robot.commands[robot.first_answer:] if t >= silent_at]
+    # While states came, one command for each (but those ending an episode), and never a change
+    # of more than max_action_change from the one before, the watchdog's last zero included.
+    # After the last state, its answer (unless it ended the episode).
+    answered = during + ([] if last_ended else [after.pop(0)[1]])
+    assert len(answered) == robot.states_published - sum(t["terminated"] or t["truncated"] for t in robot.log)
+    changes = np.abs(np.diff([0.0] + [c[0] for c in answered]))
+    assert changes.max() <= max_change + 1e-12, changes.max()
+    # Then zeros only, from once the timeout passed, every tick until the learner stopped.
+    zeros = after
+    assert zeros and all(c == [0.0] for _, c in zeros), zeros
+    assert zeros[0][0] - silent_at >= timeout - 0.01, zeros[0][0] - silent_at
+    assert len(zeros) >= 0.5 * (silence_s - timeout) * CONTROL_RATE, len(zeros)
+    assert zeros[-1][0] > silent_at + silence_s - 0.1, "the zeros stopped before the learner did"
+
+    assert summary["transitions"] == steps, summary
+    assert_replay_is_the_robots_log(tmp_path / "checkpoint", robot.log)
+    assert_nothing_dropped(summary)
+    # Two trips: the one at the start (no observation yet) and the silence.
+    assert summary["robot"]["watchdog_trips"] == 2, summary
+    # The silence ended the episode in progress (if it had a transition stored).
+    ended = sum(t["terminated"] or t["truncated"] for t in robot.log)
+    assert summary["episodes"] == ended + (not last_ended), summary
+
+
+@pytest.mark.xfail(strict=True, reason="robot.rs drops the rewards and done flags taken in a control tick without a new "
+                   "observation (run() hands them to tick(), whose no-observation branch ignores them), so a reward "
+                   "that comes a tick or more ahead of its state is lost, and with a done flag the episode's end")
+def test_rewards_and_done_a_few_ticks_ahead_of_their_state_still_count(tmp_path):
+    """A robot whose reward and done come three ticks before the state they lead to (a reward
+    node running ahead of the joint_state_broadcaster, say). Each belongs to the transition into
+    that state: the stored rewards and flags must still be the robot's, up to its first
+    termination. Today this fails (see the mark), deterministically; it is also what makes the
+    learning tests above depend on timing: under load a tick can fall between a step's rewards
+    and its state even when they go out back to back."""
+    robot = Robot(DOMAINS["lead"], 1000, reward_lead_s=3 / CONTROL_RATE)
+    learner = Learner(DOMAINS["lead"], tmp_path / "checkpoint", ["watchdog_timeout:=5.0"])
+    try:
+        robot.connect(learner, lambda: robot.take_commands() or robot.stats)
+        robot.run(learner, lambda log: log[-1]["terminated"] or len(log) == 300, robot.first_command(learner))
+        time.sleep(RESET_S)
+        after_the_end = robot.take_commands()
+        summary = learner.summary(stop=True)
+    finally:
+        learner.kill()
+        robot.close()
+    assert robot.log[-1]["terminated"], "the robot's first episode did not end"
+    assert_replay_is_the_robots_log(tmp_path / "checkpoint", robot.log)
+    assert after_the_end == [], "a command came for the terminal state"
+    assert summary["transitions"] == len(robot.log) and summary["episodes"] == 1, summary
