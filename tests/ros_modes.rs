@@ -65,6 +65,10 @@ fn without_a_task_the_learner_takes_its_shapes_from_env_info() {
     assert_eq!(node["drops"], no_drops(), "Hopper's 11 observation and 3 action values fit");
     let replay = ReplayBuffer::load(&checkpoint_dir(&domain).join("replay.safetensors"), 1000).unwrap();
     assert_eq!(replay.len(), 200);
+    // And the task's defaults: Hopper's reward scale, not the default task's.
+    let dac = dac::dac::Dac::load(&checkpoint_dir(&domain)).unwrap();
+    assert_eq!(dac.config.reward_scale, dac::dac::default_reward_scale("Hopper-v5"));
+    assert_ne!(dac.config.reward_scale, dac::dac::default_reward_scale("InvertedPendulum-v5"));
 }
 
 #[test]

@@ -252,7 +252,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             };
             let mut params = ros_args.parameters(&node_name, &namespace)?;
             params.extend(flags.into_iter().filter_map(|(k, v)| Some((k.to_string(), v?))));
-            let options = dac::ros::learner_node::Options { steps, episodes, ..dac::ros::learner_node::Options::from_parameters(file, &params)? };
+            let options = dac::ros::learner_node::Options::from_parameters(file, &params)?.with_limits(steps, episodes);
             let summary = dac::ros::learner_node::run(&options, ros_args)?;
             if json {
                 println!("{}", serde_json::to_string(&summary)?);

@@ -66,8 +66,10 @@ pub struct Options {
     pub config: Resolved,
     pub node: NodeSettings,
     pub robot: RobotSettings,
-    /// Take the shapes from the first EnvInfo: no task was configured.
+    /// Take the task and its shapes from the first EnvInfo: no task was configured.
     pub shapes_from_env_info: bool,
+    /// The config file's tree and the parameters all this came from.
+    sources: (toml::Table, Vec<(String, Param)>),
     /// Stop after this many transitions (None: no limit).
     pub steps: Option<u64>,
     /// Stop after this many episodes' last transitions (None: no limit).
@@ -78,12 +80,25 @@ impl Options {
     /// The node's settings and the config from a config file's tree and the node's parameters
     /// (which override it); unknown names and wrong types are errors.
     pub fn from_parameters(file: toml::Table, params: &[(String, Param)]) -> Result<Self> {
+        let sources = (file.clone(), params.to_vec());
         let (node, rest) = settings_from::<NodeSettings>(params.to_vec())?;
         let (robot, config_keys) = settings_from::<RobotSettings>(rest)?;
         let task_given = config_keys.iter().any(|(k, _)| k == "task") || file.get("train").and_then(|t| t.get("task")).is_some();
         let table = set_keys(file, config_keys.into_iter().map(|(k, v)| (k, v.to_toml())).collect())?;
         let config = resolve_table(table, "config and parameters", &Default::default())?;
-        Ok(Self { config, node, robot, shapes_from_env_info: !task_given, steps: None, episodes: None })
+        Ok(Self { config, node, robot, shapes_from_env_info: !task_given, sources, steps: None, episodes: None })
+    }
+
+    /// These settings, stopping after `steps` transitions or `episodes` episodes.
+    pub fn with_limits(self, steps: Option<u64>, episodes: Option<u64>) -> Self {
+        Self { steps, episodes, ..self }
+    }
+
+    /// The same settings for `task` (its defaults too: reward scale, warm-up).
+    fn with_task(&self, task: &str) -> Result<Self> {
+        let mut params = self.sources.1.clone();
+        params.push(("task".into(), Param::String(task.into())));
+        Ok(Self { steps: self.steps, episodes: self.episodes, ..Self::from_parameters(self.sources.0.clone(), &params)? })
     }
 
     /// Every setting as the parameters the node declares.
@@ -142,7 +157,6 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     if options.node.interface != Interface::Dac {
         return super::robot::run(options, args);
     }
-    let config = &options.config;
     let mut node = RosNode::open("dac_learner", args, &options.declared()?)?;
     let observations = node.subscription::<Observation>("observation", "dac_msgs/Observation", reliable(SUBSCRIPTION_DEPTH))?;
     let rewards = node.subscription::<Reward>("reward", "dac_msgs/Reward", reliable(SUBSCRIPTION_DEPTH))?;
@@ -150,16 +164,17 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     let actions: Publisher<Action> = node.publisher("action", "dac_msgs/Action", reliable(10))?;
     let stats: Publisher<LearnerStats> = node.publisher("stats", "dac_msgs/LearnerStats", reliable(10))?;
     super::shutdown::install();
-    let Some((observation_size, action_size)) = shapes(options, &env_info)? else {
+    let Some((observation_size, action_size, adopted)) = shapes(options, &env_info, &node)? else {
         return Ok(Summary::default());
     };
+    let options = adopted.as_ref().unwrap_or(options);
     let plan = LearningPlan {
         checkpoint: PathBuf::from(&options.node.checkpoint),
         train_threads: options.node.train_threads as usize,
         lockstep: options.node.pacing == Pacing::Lockstep,
         random_warmup: true,
     };
-    let policy = Policy::start(config, observation_size, action_size, options.eval().as_deref(), &plan)?;
+    let policy = Policy::start(&options.config, observation_size, action_size, options.eval().as_deref(), &plan)?;
     let mut state = State {
         policy,
         joiner: Joiner::new(observation_size, action_size),
@@ -188,16 +203,29 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     Ok(state.summary)
 }
 
-/// (observation size, action size): the config task's, or the first EnvInfo's; None when
-/// stopped before an EnvInfo came.
-fn shapes(options: &Options, env_info: &Subscription<EnvInfo>) -> Result<Option<(usize, usize)>> {
+/// (observation size, action size): the config task's, or the first EnvInfo's with the
+/// settings for its task (declared anew) when that is a task id; None when stopped before an
+/// EnvInfo came.
+fn shapes(options: &Options, env_info: &Subscription<EnvInfo>, node: &RosNode) -> Result<Option<(usize, usize, Option<Options>)>> {
     if !options.shapes_from_env_info {
         let spec = env::make(&options.config.train.task, options.config.train.seed)?.spec().clone();
-        return Ok(Some((spec.observation_size, spec.action_size)));
+        return Ok(Some((spec.observation_size, spec.action_size, None)));
     }
     while !super::shutdown::requested() {
         match env_info.take() {
-            Ok(Some((info, _))) => return Ok(Some((info.observation_size as usize, info.action_size as usize))),
+            Ok(Some((info, _))) => {
+                let adopted = match options.with_task(&info.task) {
+                    Ok(adopted) => {
+                        node.redeclare(&adopted.declared()?);
+                        Some(adopted)
+                    }
+                    Err(e) => {
+                        node.warn(&format!("EnvInfo's task '{}' has no defaults here ({e:#}); keeping the configured ones", info.task));
+                        None
+                    }
+                };
+                return Ok(Some((info.observation_size as usize, info.action_size as usize, adopted)));
+            }
             Ok(None) => std::thread::sleep(Duration::from_millis(10)),
             Err(e) => bail!("unreadable EnvInfo: {e:?}"),
         }
@@ -268,7 +296,9 @@ impl State {
     /// Answers the pending observations that can be: all of them in real time; in lockstep
     /// those whose transition is stored and trained on (or that start an episode).
     fn answer(&mut self, actions: &Publisher<Action>, node: &RosNode) -> Result<()> {
-        if self.pending.is_empty() {
+        // A sim can see our action writer before the writer sees the sim's reader (each side
+        // discovers on its own); an answer written then would reach no one.
+        if self.pending.is_empty() || actions.get_subscription_count(&node.node) == 0 {
             return Ok(());
         }
         let (ready, waiting): (Vec<Observation>, Vec<Observation>) = match self.pacing {

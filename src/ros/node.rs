@@ -30,8 +30,10 @@ pub struct RosNode {
     pub node: Node,
     pub name: String,
     args: RosArgs,
-    clock: Subscription<Clock>,
+    clock: Option<Subscription<Clock>>,
     sim_time: RefCell<Time>,
+    /// Whether the parameter services refuse changes to start-time parameters.
+    running: std::sync::Arc<std::sync::atomic::AtomicBool>,
     spinner: Option<std::thread::JoinHandle<()>>,
     // Dropped last (fields drop in order): the node leaves the graph, then the participant.
     _context: Context,
@@ -87,9 +89,21 @@ impl RosNode {
         let spinner = std::thread::Builder::new().name("ros-spinner".into()).spawn(move || {
             let _ = futures::executor::block_on(spinner.spin());
         })?;
-        let clock_topic = node.create_topic(&Name::new("/", "clock").expect("a valid name"), MessageTypeName::new("rosgraph_msgs", "Clock"), &clock_qos()).map_err(|e| anyhow::anyhow!("topic /clock: {e:?}"))?;
-        let clock = node.create_subscription(&clock_topic, Some(clock_qos())).map_err(|e| anyhow::anyhow!("subscription /clock: {e:?}"))?;
-        Ok(Self { node, name, args, clock, sim_time: RefCell::new(Time::default()), spinner: Some(spinner), _context: context })
+        let mut ros_node = Self { node, name, args, clock: None, sim_time: RefCell::new(Time::default()), running, spinner: Some(spinner), _context: context };
+        ros_node.clock = Some(ros_node.subscription("/clock", "rosgraph_msgs/Clock", clock_qos())?);
+        Ok(ros_node)
+    }
+
+    /// Gives the declared parameters new values (settings resolved again after the node
+    /// started, e.g. for the task a sim announced).
+    pub fn redeclare(&self, params: &[(String, Param)]) {
+        self.running.store(false, std::sync::atomic::Ordering::SeqCst);
+        for (key, value) in params {
+            if let Err(e) = self.node.set_parameter(key, parameter_value(value)) {
+                self.warn(&format!("cannot set parameter {key}: {e}"));
+            }
+        }
+        self.running.store(true, std::sync::atomic::Ordering::SeqCst);
     }
 
     /// A parameter's current value (set at start or since through the parameter services).
@@ -103,7 +117,7 @@ impl RosNode {
         if self.parameter("use_sim_time") != Some(Param::Bool(true)) {
             return wall_time();
         }
-        while let Ok(Some((clock, _))) = self.clock.take() {
+        while let Some(Ok(Some((clock, _)))) = self.clock.as_ref().map(|c| c.take()) {
             *self.sim_time.borrow_mut() = clock.clock;
         }
         self.sim_time.borrow().clone()

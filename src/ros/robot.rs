@@ -7,9 +7,11 @@
 //!
 //! Safety first, for real hardware: the policy acts from the first tick (uniform random
 //! warm-up only with `random_warmup`), commands are clipped to [action_low, action_high] and
-//! may change by at most `max_action_change` per tick, and a watchdog holds (or zeroes) the
-//! command while observations stop, ending the episode (counted). What is stored is the action
-//! actually commanded, after the limits. Training never makes a tick wait.
+//! may change by at most `max_action_change` per tick, and a watchdog, armed by the first
+//! observation, holds the command (or brings it to zero, within the rate limit) while
+//! observations stop, ending the episode (counted). What is stored is the action actually
+//! commanded, after the limits. Rewards and done flags count towards the next observation
+//! taken, however the ticks fall between them. Training never makes a tick wait.
 
 use super::join::{DropCounts, DropReason};
 use super::learning::{Counters, LearningPlan, Policy, StatsTicker};
@@ -156,8 +158,13 @@ struct Robot<'a> {
     episode_return: f64,
     previous: Option<Previous>,
     last_command: Option<Vec<f64>>,
-    last_observation_at: Instant,
+    /// When the latest observation came (the watchdog is armed by the first).
+    last_observation_at: Option<Instant>,
     tripped: bool,
+    /// Rewards and the done flag received since the last observation was taken: they belong
+    /// to the step that observation ends, however the ticks fall between them.
+    reward_since_observation: f64,
+    done_since_observation: bool,
 }
 
 pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
@@ -185,14 +192,15 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         episode_return: 0.0,
         previous: None,
         last_command: None,
-        last_observation_at: Instant::now(),
+        last_observation_at: None,
         tripped: false,
+        reward_since_observation: 0.0,
+        done_since_observation: false,
     };
     node.info(&format!("robot-stack mode: {:?} observations at {} Hz, commands on robot_command", interface, settings.control_rate));
     super::shutdown::install();
     let period = Duration::from_secs_f64(1.0 / settings.control_rate);
     let (mut next_tick, mut ticker) = (Instant::now() + period, StatsTicker::new());
-    let (mut reward_since_tick, mut done_since_tick) = (0.0, false);
     let done = |s: &Summary| options.steps.is_some_and(|n| s.transitions >= n) || options.episodes.is_some_and(|n| s.episodes >= n);
     while !done(&robot.summary) && !super::shutdown::requested() {
         let now = Instant::now();
@@ -205,9 +213,9 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
             next_tick = Instant::now() + period;
         }
         for reward in take_all(&rewards, &mut robot.drops) {
-            if reward.data.is_finite() { reward_since_tick += reward.data } else { robot.drops.count(DropReason::NotFinite) }
+            if reward.data.is_finite() { robot.reward_since_observation += reward.data } else { robot.drops.count(DropReason::NotFinite) }
         }
-        done_since_tick |= take_all(&dones, &mut robot.drops).iter().any(|d| d.data);
+        robot.done_since_observation |= take_all(&dones, &mut robot.drops).iter().any(|d| d.data);
         let observation = match interface {
             Interface::JointState => take_all(&joint_states, &mut robot.drops).last().map(|m| joint_observation(m, &settings.joint_names)),
             _ => take_all(&arrays, &mut robot.drops).last().map(|m| Ok(m.data.iter().map(|&v| v as f32).collect())),
@@ -221,7 +229,9 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
             None => None,
         };
         robot.policy.set_paused(node.parameter("pause_learning") == Some(Param::Bool(true)));
-        let command = robot.tick(observation, std::mem::take(&mut reward_since_tick), std::mem::take(&mut done_since_tick), &node)?;
+        // Commands nobody receives yet are not sent: the robot would wait for them forever.
+        let listened = commands.get_subscription_count(&node.node) > 0;
+        let command = robot.tick(observation.filter(|_| listened), &node)?;
         if let Some(command) = command {
             publish(&commands, Float64MultiArray { data: command, ..Default::default() })?;
         }
@@ -271,13 +281,15 @@ impl Robot<'_> {
     }
 
     /// One control tick: the command to send, if any.
-    fn tick(&mut self, observation: Option<Vec<f32>>, reward: f64, done: bool, node: &RosNode) -> Result<Option<Vec<f64>>> {
+    fn tick(&mut self, observation: Option<Vec<f32>>, node: &RosNode) -> Result<Option<Vec<f64>>> {
         self.counts.ticks += 1;
         let Some(obs) = observation else {
             self.counts.idle_ticks += 1;
             return Ok(self.watch(node));
         };
-        self.last_observation_at = Instant::now();
+        self.last_observation_at = Some(Instant::now());
+        let reward = std::mem::take(&mut self.reward_since_observation);
+        let done = std::mem::take(&mut self.done_since_observation);
         if std::mem::take(&mut self.tripped) {
             node.info("observations are back; a new episode starts");
         }
@@ -329,7 +341,8 @@ impl Robot<'_> {
     /// With no new observation: after the timeout the watchdog holds or zeroes the command and
     /// the episode in progress is abandoned (nothing is stored across the gap).
     fn watch(&mut self, node: &RosNode) -> Option<Vec<f64>> {
-        if self.last_observation_at.elapsed().as_secs_f64() < self.settings.watchdog_timeout {
+        let silent = self.last_observation_at.is_some_and(|at| at.elapsed().as_secs_f64() >= self.settings.watchdog_timeout);
+        if !silent {
             return None;
         }
         if !self.tripped {
@@ -340,12 +353,13 @@ impl Robot<'_> {
             if self.previous.take().is_some() && self.episode_step > 0 {
                 self.end_episode();
             }
+            (self.reward_since_observation, self.done_since_observation) = (0.0, false);
         }
         match self.settings.watchdog {
             Watchdog::Hold => self.last_command.clone(),
+            // Towards zero within the bounds, as fast as the rate limit allows.
             Watchdog::Zero => {
-                let zero = vec![0.0; self.settings.action_low.len()];
-                let zero = self.settings.limit(&zero, None);
+                let zero = self.settings.limit(&vec![0.0; self.settings.action_low.len()], self.last_command.as_deref());
                 self.last_command = Some(zero.clone());
                 Some(zero)
             }

@@ -18,10 +18,8 @@ together with the rewards (and done flag) of the step that led to it. It takes a
 after an episode ends, so that the terminal state and the next episode's first state land in
 different ticks too.
 
-Known limit (the xfail test at the end): the learner drops rewards and done flags that it takes
-in a tick without a new state. On a loaded machine the robot (or the learner's DDS thread) can
-be held up for more than a tick between a step's rewards and its state, and the learning tests
-then fail on a lost reward or done flag: a failure of the node, not of the robot.
+Rewards and done flags count towards the next state the learner takes, however the ticks fall
+between them (the last test sends them three ticks ahead of their state).
 
 - Learning: after N stored transitions the learner exits, and the replay buffer it saved
   (CHECKPOINT/replay.safetensors) must be the robot's own log of the run, bit for bit and in
@@ -238,12 +236,9 @@ class Robot:
 
         The step goes out at once, right after the command came in (early in the learner's 10 ms
         control tick): rewards and done first, then the state, back to back. The learner pairs a
-        state with the rewards (and done flags) it has received by the tick that takes the state,
-        and drops those taken in a tick without a new state (robot.rs: run() hands them to
-        tick(), which ignores them when no observation came), so the two must land in the same
-        tick. One participant's messages go out over one socket and arrive in the order written,
-        so the rewards need no head start; a pause between them (a sleep, which under load lasts
-        far longer than asked) would only widen the window in which a tick can split them."""
+        state with the rewards (and done flags) it has received since the state before, so they
+        must arrive before the state: one participant's messages go out over one socket and
+        arrive in the order written, so back to back is enough."""
         assert len(command) == 1 and LOW <= command[0] <= HIGH, command
         _, task_reward, terminated, truncated, _ = self.env.step(np.array(command, dtype=np.float64))
         rewards = [float(task_reward), -EFFORT_COST * command[0] ** 2]
@@ -287,11 +282,10 @@ class Robot:
                 self.reset(learner)
             command = self.next_command(learner, f"the state after step {len(self.log)}")
 
-    def first_command(self, learner, skip_zeros=False):
-        """Publishes the first state and waits for its command (skipping the watchdog's zeros
-        sent before the learner took the state, with `skip_zeros`); publishes the state once
+    def first_command(self, learner):
+        """Publishes the first state and waits for its command; publishes the state once
         more if no command came after a while (the state can only have been lost to discovery:
-        connect() saw the learner's stats or commands reach the robot)."""
+        connect() saw the learner's stats reach the robot)."""
         for attempt in range(3):
             self.take_commands()
             self.states_published = 0
@@ -300,8 +294,6 @@ class Robot:
             while time.time() < deadline:
                 learner.alive("a command for the first state")
                 commands = self.take_commands()
-                while skip_zeros and commands and commands[0] == [0.0]:
-                    commands.pop(0)
                 if commands:
                     assert len(commands) == 1, f"{len(commands)} commands for the first state: {commands}"
                     self.first_answer = len(self.commands) - 1
@@ -391,12 +383,9 @@ def test_the_watchdog_zeroes_the_command_when_the_robot_goes_silent(tmp_path):
     robot = Robot(DOMAINS["watchdog"], 1000)
     learner = Learner(DOMAINS["watchdog"], tmp_path / "checkpoint", params)
     try:
-        # Before any state the learner is already without observations for longer than the
-        # timeout: its watchdog zeroes the command from the start (counted as a trip). Those
-        # commands show that the learner's commands reach the robot.
-        robot.connect(learner, robot.take_commands)
-        assert all(c == [0.0] for _, c in robot.commands), robot.commands
-        robot.run(learner, lambda log: len(log) == steps, robot.first_command(learner, skip_zeros=True))
+        # The watchdog is armed by the first state: before it, nothing is commanded.
+        robot.connect(learner, lambda: robot.take_commands() or robot.stats)
+        robot.run(learner, lambda log: len(log) == steps, robot.first_command(learner))
         silent_at = time.time()
         # The robot goes silent: the learner still answers the last state, then (after the
         # timeout) commands zeros, every tick.
@@ -411,44 +400,42 @@ def test_the_watchdog_zeroes_the_command_when_the_robot_goes_silent(tmp_path):
         robot.close()
 
     assert all(LOW <= c[0] <= HIGH for _, c in robot.commands)
-    assert all(c == [0.0] for _, c in robot.commands[:robot.first_answer]), "the watchdog's commands before the first state"
+    assert robot.first_answer == 0, "no command before the first state"
     last_ended = robot.log[-1]["terminated"] or robot.log[-1]["truncated"]
     during = [c for t, c in robot.commands[robot.first_answer:] if t < silent_at]
     after = [(t, c) for t, c in robot.commands[robot.first_answer:] if t >= silent_at]
     # While states came, one command for each (but those ending an episode), and never a change
-    # of more than max_action_change from the one before, the watchdog's last zero included.
+    # of more than max_action_change from the one before.
     # After the last state, its answer (unless it ended the episode).
     answered = during + ([] if last_ended else [after.pop(0)[1]])
     assert len(answered) == robot.states_published - sum(t["terminated"] or t["truncated"] for t in robot.log)
-    changes = np.abs(np.diff([0.0] + [c[0] for c in answered]))
+    # (The first command has none before it to be limited against.)
+    changes = np.abs(np.diff([c[0] for c in answered]))
     assert changes.max() <= max_change + 1e-12, changes.max()
-    # Then zeros only, from once the timeout passed, every tick until the learner stopped.
-    zeros = after
-    assert zeros and all(c == [0.0] for _, c in zeros), zeros
-    assert zeros[0][0] - silent_at >= timeout - 0.01, zeros[0][0] - silent_at
-    assert len(zeros) >= 0.5 * (silence_s - timeout) * CONTROL_RATE, len(zeros)
-    assert zeros[-1][0] > silent_at + silence_s - 0.1, "the zeros stopped before the learner did"
+    # Then, once the timeout passed, every tick until the learner stopped: towards 0.0 no faster
+    # than max_action_change a tick, then 0.0.
+    watchdog = after
+    assert watchdog and watchdog[0][0] - silent_at >= timeout - 0.01, watchdog[:1]
+    ramp = [answered[-1][0]] + [c[0] for _, c in watchdog]
+    assert all(abs(b) <= abs(a) and abs(a - b) <= max_change + 1e-12 for a, b in zip(ramp, ramp[1:])), ramp
+    assert watchdog[-1][1] == [0.0], ramp
+    assert len(watchdog) >= 0.5 * (silence_s - timeout) * CONTROL_RATE, len(watchdog)
+    assert watchdog[-1][0] > silent_at + silence_s - 0.1, "the watchdog's commands stopped before the learner did"
 
     assert summary["transitions"] == steps, summary
     assert_replay_is_the_robots_log(tmp_path / "checkpoint", robot.log)
     assert_nothing_dropped(summary)
-    # Two trips: the one at the start (no observation yet) and the silence.
-    assert summary["robot"]["watchdog_trips"] == 2, summary
+    assert summary["robot"]["watchdog_trips"] == 1, summary
     # The silence ended the episode in progress (if it had a transition stored).
     ended = sum(t["terminated"] or t["truncated"] for t in robot.log)
     assert summary["episodes"] == ended + (not last_ended), summary
 
 
-@pytest.mark.xfail(strict=True, reason="robot.rs drops the rewards and done flags taken in a control tick without a new "
-                   "observation (run() hands them to tick(), whose no-observation branch ignores them), so a reward "
-                   "that comes a tick or more ahead of its state is lost, and with a done flag the episode's end")
 def test_rewards_and_done_a_few_ticks_ahead_of_their_state_still_count(tmp_path):
     """A robot whose reward and done come three ticks before the state they lead to (a reward
     node running ahead of the joint_state_broadcaster, say). Each belongs to the transition into
     that state: the stored rewards and flags must still be the robot's, up to its first
-    termination. Today this fails (see the mark), deterministically; it is also what makes the
-    learning tests above depend on timing: under load a tick can fall between a step's rewards
-    and its state even when they go out back to back."""
+    termination."""
     robot = Robot(DOMAINS["lead"], 1000, reward_lead_s=3 / CONTROL_RATE)
     learner = Learner(DOMAINS["lead"], tmp_path / "checkpoint", ["watchdog_timeout:=5.0"])
     try:

@@ -129,17 +129,24 @@ class Service:
         self.replies.take(N=10)
         # Right after the match a request or its reply can still be lost (each side discovers
         # the other on its own, and volatile samples are not replayed): ask again after a while.
-        # The requests are idempotent.
-        resend_at = 0
+        # The requests are idempotent, but every request sent may be answered: the replies to
+        # the copies are collected too, so that none is taken for the next call's.
+        sent, replies, resend_at = 0, [], 0
 
         def reply():
-            nonlocal resend_at
+            nonlocal sent, resend_at
             if time.time() >= resend_at:
                 self.requests.write(request)
-                resend_at = time.time() + 2
-            return next((r for r in self.replies.take(N=10) if isinstance(r, self.response)), None)
+                sent, resend_at = sent + 1, time.time() + 2
+            replies.extend(r for r in self.replies.take(N=10) if isinstance(r, self.response))
+            return replies
 
-        return wait_for(f"reply to {request}", reply, nodes)
+        first = wait_for(f"reply to {request}", reply, nodes)[0]
+        copies_until = time.time() + 3
+        while len(replies) < sent and time.time() < copies_until:
+            replies.extend(r for r in self.replies.take(N=10) if isinstance(r, self.response))
+            time.sleep(0.02)
+        return first
 
 
 @pytest.fixture(scope="module")
@@ -188,6 +195,7 @@ def test_a_run_time_parameter_takes_values_of_its_type_only(services, name, star
     assert not result.successful, f"{name} took {wrong_type!r}"
     assert result.reason
     assert get() == (start_type, new)
+    assert set_to(start).successful, "back as it was, for the tests after"
 
 
 def test_pause_learning_stops_the_updates_while_the_steps_go_on(graph, services):
