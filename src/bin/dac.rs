@@ -107,6 +107,27 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Rebuild the transitions recorded in bags (bag folders or .mcap files, several in order)
+    /// and summarise them.
+    Replay {
+        #[arg(long, required = true, num_args = 1..)]
+        bag: Vec<PathBuf>,
+        /// Join the raw observation and reward topics (as the learner does) instead of reading
+        /// the transitions topic.
+        #[arg(long)]
+        from_topics: bool,
+        /// Print one JSON object instead of the summary.
+        #[arg(long)]
+        json: bool,
+        /// With --json: every transition too, in recorded order.
+        #[arg(long, requires = "json")]
+        transitions: bool,
+    },
+    /// Bags: what they hold.
+    Bag {
+        #[command(subcommand)]
+        command: BagCommand,
+    },
     /// Speed figures next to a reference measured in the same run.
     Bench {
         #[command(subcommand)]
@@ -140,6 +161,22 @@ enum EnvCommand {
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Print one JSON object instead of a line per episode.
+        #[arg(long)]
+        json: bool,
+        /// Also record the episodes into this new bag folder (the sim's and learner's topics).
+        #[arg(long)]
+        record: Option<PathBuf>,
+    },
+}
+
+#[derive(Subcommand)]
+enum BagCommand {
+    /// Topics with their types and message counts, files, time range, and whether a file was
+    /// cut off (read from the files themselves, so a crashed recording's last file counts).
+    Info {
+        #[arg(required = true)]
+        path: Vec<PathBuf>,
+        /// Print one JSON object instead of the summary.
         #[arg(long)]
         json: bool,
     },
@@ -270,8 +307,8 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             let mut out = std::io::BufWriter::new(stdout.lock());
             dac::rollout::rollout_command(&task, &actions, init_state.as_deref(), seed, &mut out)?;
         }
-        Command::Env { command: EnvCommand::Play { task, episodes, seed, json } } => {
-            let played = dac::play::play(&task, episodes, seed, |i, e| {
+        Command::Env { command: EnvCommand::Play { task, episodes, seed, json, record } } => {
+            let played = dac::play::play(&task, episodes, seed, record.as_deref(), |i, e| {
                 if !json {
                     let end = if e.terminated { "terminated" } else { "truncated" };
                     println!("{task} episode {i}: {} steps, return {:.2} ({end})", e.steps, e.episode_return);
@@ -307,6 +344,26 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 );
             }
         }
+        Command::Replay { bag, from_topics, json, transitions } => {
+            let rebuilt = dac::record::rebuild(&bag, from_topics)?;
+            if json {
+                let mut object = serde_json::to_value(&rebuilt.summary)?;
+                if transitions {
+                    object["transition_list"] = serde_json::to_value(&rebuilt.transitions)?;
+                }
+                println!("{object}");
+            } else {
+                print!("{}", replay_text(&rebuilt.summary));
+            }
+        }
+        Command::Bag { command: BagCommand::Info { path, json } } => {
+            let info = dac::record::info(&path)?;
+            if json {
+                println!("{}", serde_json::to_string(&info)?);
+            } else {
+                print!("{}", bag_info_text(&info));
+            }
+        }
         Command::Bench { command: BenchCommand::Env { task, steps, rounds, seed, skip_gymnasium, json } } => {
             let tasks = match task {
                 Some(task) => vec![task],
@@ -336,4 +393,47 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// `dac replay`'s summary.
+fn replay_text(s: &dac::record::Summary) -> String {
+    let fmt = |v: Option<f64>| v.map_or("-".to_string(), |r| format!("{r:.3}"));
+    let d = &s.drops;
+    let mut text = format!(
+        "{} transitions, {} episodes; return mean {}, last {}\ndropped {}: lost {}, late {}, duplicate {}, stale {}, wrong size {}, not finite {}\n{}",
+        s.transitions, s.episodes, fmt(s.return_mean), fmt(s.return_last), d.total(), d.lost, d.late, d.duplicate, d.stale, d.wrong_size, d.not_finite, time_text(&s.time_range)
+    );
+    text.push_str(&files_text(&s.files));
+    text
+}
+
+/// `dac bag info`'s summary.
+fn bag_info_text(info: &dac::record::BagInfo) -> String {
+    let mut text = format!("{} messages; {}", info.messages, time_text(&info.time_range));
+    text.push_str("topics:\n");
+    for t in &info.topics {
+        text.push_str(&format!("  {}  {}  {} messages\n", t.name, if t.type_name.is_empty() { "(no schema)" } else { &t.type_name }, t.messages));
+    }
+    text.push_str(&files_text(&info.files));
+    text
+}
+
+fn time_text(range: &dac::record::TimeRange) -> String {
+    match range.0 {
+        Some((first, last)) => format!("log time {:.9} to {:.9} s since the epoch ({:.3} s)\n", first as f64 / 1e9, last as f64 / 1e9, (last - first) as f64 / 1e9),
+        None => "no messages\n".to_string(),
+    }
+}
+
+fn files_text(files: &[dac::record::FileRead]) -> String {
+    let mut text = format!("files ({}):\n", files.len());
+    for f in files {
+        text.push_str(&format!("  {}  {} messages", f.path.display(), f.messages));
+        if let Some(t) = &f.truncation {
+            let lost = f.unreadable_messages.map_or(String::new(), |n| format!(", {n} messages"));
+            text.push_str(&format!("; TRUNCATED after {} bytes: {} bytes unreadable{lost} ({})", t.readable_bytes, t.unreadable_bytes, t.reason));
+        }
+        text.push('\n');
+    }
+    text
 }

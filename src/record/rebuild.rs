@@ -1,0 +1,250 @@
+//! Bags back into the transitions the learner stored, two ways:
+//! - from the `transitions` topic (dac_msgs/msg/Transition, recognised by its type under any
+//!   namespace): what the learner recorded, in recorded order;
+//! - from the raw Observation and Reward topics (`from_topics`, e.g. a `ros2 bag record` of a
+//!   sim and a learner, or of a robot stack): the messages of all files, ordered by log time
+//!   (receive time; equal times keep file order), go through the learner's own [`Joiner`], so
+//!   that a bag yields exactly the transitions the live node would have stored, drops counted by
+//!   the same reasons. The shapes come from the bag's EnvInfo, else from the observations.
+//!
+//! A message that does not decode as its type counts as a `wrong_size` drop (as the node counts
+//! it), never as an error; a recorded transition is checked as the join checks observations.
+
+use super::bag::{self, FileRead};
+use super::time::TimeRange;
+use super::cdr;
+use super::scan::Message;
+use crate::ros::join::{DropCounts, DropReason, Joiner};
+use crate::ros::msgs::{self, RosMessage};
+use crate::transition::Transition;
+use anyhow::{Result, bail};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use std::collections::{BTreeMap, HashMap};
+use std::path::PathBuf;
+
+/// The transitions of some bags and what the rebuild made of them.
+#[derive(Debug, Clone)]
+pub struct Rebuilt {
+    pub transitions: Vec<Transition>,
+    pub summary: Summary,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    pub transitions: u64,
+    /// Episodes whose start (step 0) and end are both in the bag.
+    pub episodes: u64,
+    /// Their returns (the sum of their stored rewards), per env_id, in order.
+    pub episode_returns: BTreeMap<u32, Vec<f64>>,
+    pub return_mean: Option<f64>,
+    /// The return of the episode that ended last.
+    pub return_last: Option<f64>,
+    pub drops: DropCounts,
+    /// First and last log time (ns since the epoch) of every message read.
+    pub time_range: TimeRange,
+    pub files: Vec<FileRead>,
+}
+
+impl Summary {
+    /// The files that could not be read to their end.
+    pub fn truncated_files(&self) -> impl Iterator<Item = &FileRead> {
+        self.files.iter().filter(|f| f.truncation.is_some())
+    }
+}
+
+/// Rebuilds the transitions of the bags at `paths` (folders or .mcap files) from the
+/// transitions topic, or from the raw topics with `from_topics`.
+pub fn rebuild(paths: &[PathBuf], from_topics: bool) -> Result<Rebuilt> {
+    let (transitions, drops, time_range, files) = if from_topics { from_raw_topics(paths)? } else { from_transitions_topic(paths)? };
+    Ok(Rebuilt { summary: summarise(&transitions, drops, time_range, files), transitions })
+}
+
+type Parts = (Vec<Transition>, DropCounts, TimeRange, Vec<FileRead>);
+
+fn decode<M: RosMessage + DeserializeOwned>(message: &Message) -> Result<M> {
+    if message.channel.message_encoding != "cdr" {
+        bail!("{} on {} is encoded as '{}', not cdr", M::NAME, message.channel.topic, message.channel.message_encoding);
+    }
+    cdr::decode(message.data)
+}
+
+fn from_transitions_topic(paths: &[PathBuf]) -> Result<Parts> {
+    let mut transitions = Vec::new();
+    let mut drops = DropCounts::default();
+    let mut times = TimeRange::default();
+    // (observation, action) sizes, from the first transition.
+    let mut shape = None;
+    let files = bag::read(paths, |message| {
+        times.add(message.log_time);
+        if message.channel.schema_name == msgs::Transition::NAME {
+            match decode::<msgs::Transition>(&message).map(Transition::from) {
+                Ok(t) => match check(&t, *shape.get_or_insert((t.observation.len(), t.action.len()))) {
+                    Ok(()) => transitions.push(t),
+                    Err(reason) => drops.count(reason),
+                },
+                Err(_) => drops.count(DropReason::WrongSize),
+            }
+        }
+        Ok(())
+    })?;
+    Ok((transitions, drops, times, files))
+}
+
+/// Refuses a recorded transition the learner could not have stored.
+fn check(t: &Transition, (observation_size, action_size): (usize, usize)) -> Result<(), DropReason> {
+    if t.observation.len() != observation_size || t.next_observation.len() != observation_size || t.action.len() != action_size {
+        return Err(DropReason::WrongSize);
+    }
+    if !(t.observation.iter().chain(&t.action).chain(&t.next_observation).all(|v| v.is_finite()) && t.reward.is_finite()) {
+        return Err(DropReason::NotFinite);
+    }
+    Ok(())
+}
+
+/// A raw step message, in the order it is joined.
+enum Step {
+    Observation(msgs::Observation),
+    Reward(msgs::Reward),
+}
+
+fn from_raw_topics(paths: &[PathBuf]) -> Result<Parts> {
+    let mut steps: Vec<(u64, Step)> = Vec::new();
+    let mut env_info: Option<msgs::EnvInfo> = None;
+    let mut undecodable = 0;
+    let mut times = TimeRange::default();
+    let files = bag::read(paths, |message| {
+        times.add(message.log_time);
+        let step = match message.channel.schema_name.as_str() {
+            msgs::Observation::NAME => decode(&message).map(Step::Observation),
+            msgs::Reward::NAME => decode(&message).map(Step::Reward),
+            msgs::EnvInfo::NAME => {
+                match decode::<msgs::EnvInfo>(&message) {
+                    Ok(info) => _ = env_info.get_or_insert(info),
+                    Err(_) => undecodable += 1,
+                }
+                return Ok(());
+            }
+            _ => return Ok(()),
+        };
+        match step {
+            Ok(step) => steps.push((message.log_time, step)),
+            Err(_) => undecodable += 1,
+        }
+        Ok(())
+    })?;
+    // Stable: messages received at the same time keep their recorded order.
+    steps.sort_by_key(|(log_time, _)| *log_time);
+    let (observation_size, action_size) = match &env_info {
+        Some(info) => (info.observation_size as usize, info.action_size as usize),
+        None => inferred_shapes(&steps),
+    };
+    let mut joiner = Joiner::new(observation_size, action_size);
+    let mut transitions = Vec::new();
+    for (_, step) in &steps {
+        let joined = match step {
+            Step::Observation(o) => joiner.on_observation(o),
+            Step::Reward(r) => joiner.on_reward(r),
+        };
+        transitions.extend(joined.transition);
+    }
+    let mut drops = joiner.drops;
+    drops.wrong_size += undecodable;
+    Ok((transitions, drops, times, files))
+}
+
+/// The sizes most observations have (of data, and of applied_action after a step), for a bag
+/// without EnvInfo: a few malformed messages cannot make every good one a drop.
+fn inferred_shapes(steps: &[(u64, Step)]) -> (usize, usize) {
+    let mut data: HashMap<usize, u64> = HashMap::new();
+    let mut actions: HashMap<usize, u64> = HashMap::new();
+    for (_, step) in steps {
+        if let Step::Observation(o) = step {
+            *data.entry(o.data.len()).or_default() += 1;
+            if o.step > 0 {
+                *actions.entry(o.applied_action.len()).or_default() += 1;
+            }
+        }
+    }
+    let most_common = |counts: HashMap<usize, u64>| counts.into_iter().max_by_key(|&(size, n)| (n, std::cmp::Reverse(size))).map_or(0, |(size, _)| size);
+    (most_common(data), most_common(actions))
+}
+
+fn summarise(transitions: &[Transition], drops: DropCounts, time_range: TimeRange, files: Vec<FileRead>) -> Summary {
+    let ended = ended_episodes(transitions);
+    let mut episode_returns: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
+    for &(env_id, episode_return) in &ended {
+        episode_returns.entry(env_id).or_default().push(episode_return);
+    }
+    let return_mean = (!ended.is_empty()).then(|| ended.iter().map(|(_, r)| r).sum::<f64>() / ended.len() as f64);
+    Summary {
+        transitions: transitions.len() as u64,
+        episodes: ended.len() as u64,
+        episode_returns,
+        return_mean,
+        return_last: ended.last().map(|&(_, r)| r),
+        drops,
+        time_range,
+        files,
+    }
+}
+
+/// (env_id, return) of every episode that starts and ends in `transitions`, in the order they
+/// end. An episode starts at a step-0 transition (a restarted sim counts its episodes anew).
+fn ended_episodes(transitions: &[Transition]) -> Vec<(u32, f64)> {
+    // Per env: the episode under way, and its return so far if its start was seen.
+    let mut running: HashMap<u32, (u64, Option<f64>)> = HashMap::new();
+    let mut out = Vec::new();
+    for t in transitions {
+        let current = running.entry(t.env_id).or_insert((t.episode, None));
+        if t.step == 0 {
+            *current = (t.episode, Some(0.0));
+        } else if current.0 != t.episode {
+            *current = (t.episode, None);
+        }
+        if let Some(sum) = current.1.as_mut() {
+            *sum += t.reward;
+        }
+        if t.terminated || t.truncated {
+            out.extend(current.1.map(|sum| (t.env_id, sum)));
+            running.remove(&t.env_id);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn t(env_id: u32, episode: u64, step: u32, reward: f64, end: bool) -> Transition {
+        Transition { env_id, episode, step, observation: vec![0.0], action: vec![0.0], reward, next_observation: vec![0.0], terminated: end, truncated: false }
+    }
+
+    #[test]
+    fn episodes_count_from_their_start_to_their_end_per_env() {
+        let transitions = [
+            t(0, 3, 7, 100.0, false), // joined mid-episode: not counted
+            t(0, 3, 8, 100.0, true),
+            t(0, 4, 0, 1.0, false),
+            t(1, 0, 0, 10.0, true),
+            t(0, 4, 1, 2.0, true),
+            t(0, 5, 0, 1.0, false), // restarted sim: episode 0 again
+            t(0, 0, 0, 5.0, true),
+        ];
+        assert_eq!(ended_episodes(&transitions), vec![(1, 10.0), (0, 3.0), (0, 5.0)]);
+        let summary = summarise(&transitions, DropCounts::default(), TimeRange::default(), vec![]);
+        assert_eq!((summary.episodes, summary.return_last, summary.return_mean), (3, Some(5.0), Some(6.0)));
+        assert_eq!(summary.episode_returns, BTreeMap::from([(0, vec![3.0, 5.0]), (1, vec![10.0])]));
+    }
+
+    #[test]
+    fn recorded_transitions_are_checked_like_observations() {
+        let shape = (1, 1);
+        assert_eq!(check(&t(0, 0, 0, 1.0, false), shape), Ok(()));
+        let mut wide = t(0, 0, 0, 1.0, false);
+        wide.next_observation.push(0.0);
+        assert_eq!(check(&wide, shape), Err(DropReason::WrongSize));
+        assert_eq!(check(&t(0, 0, 0, f64::NAN, false), shape), Err(DropReason::NotFinite));
+    }
+}

@@ -1,0 +1,139 @@
+//! Reads one .mcap file from start to end, whole chunks only, so that a file a crash cut off
+//! yields exactly the messages of its complete chunks.
+//!
+//! The mcap crate's linear reader is driven with whole-chunk records (`emit_chunks`): a chunk
+//! is handed over only once all of its bytes are there, and its records are read (decompressed,
+//! CRC-checked) in full before any of its messages is passed on. Reading stops at the first
+//! record that is cut off or does not parse; what follows is reported as unreadable rather than
+//! guessed at. The file is streamed: memory holds one chunk at a time.
+
+use anyhow::{Context, Result, bail};
+use mcap::records::Record;
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use serde::Serialize;
+use std::collections::HashMap;
+use std::io::Read;
+use std::path::Path;
+
+/// A channel as a file declares it: its topic and what its messages are.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Channel {
+    pub topic: String,
+    /// The schema's name ("dac_msgs/msg/Transition"); empty for a channel without a schema.
+    pub schema_name: String,
+    /// "cdr" for ROS 2.
+    pub message_encoding: String,
+}
+
+/// One message: its channel, its log time (ns) and its serialised bytes.
+pub struct Message<'a> {
+    pub channel: &'a Channel,
+    pub log_time: u64,
+    pub data: &'a [u8],
+}
+
+/// Where a file stops being readable, and why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Truncation {
+    /// Bytes up to the end of the last complete record.
+    pub readable_bytes: u64,
+    pub unreadable_bytes: u64,
+    /// What the reader met there (e.g. a record longer than what is left of the file).
+    pub reason: String,
+}
+
+/// What a scan read.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scanned {
+    pub messages: u64,
+    pub truncation: Option<Truncation>,
+}
+
+/// Calls `on_message` for each message of the file at `path` in file order, up to the end of
+/// its data section or its first unreadable record. A file that is not MCAP at all is an error;
+/// one that is MCAP but cut off (or damaged further on) is read as far as it goes.
+pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> Result<Scanned> {
+    let mut file = std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
+    let size = file.metadata().with_context(|| format!("cannot stat {}", path.display()))?.len();
+    if !has_magic(&mut file, path)? {
+        let reason = "cut off within the MCAP magic".to_string();
+        return Ok(Scanned { messages: 0, truncation: Some(Truncation { readable_bytes: 0, unreadable_bytes: size, reason }) });
+    }
+    let limit = usize::try_from(size).unwrap_or(usize::MAX);
+    let mut reader = LinearReader::new_with_options(LinearReaderOptions::default().with_emit_chunks(true).with_skip_start_magic(true).with_record_length_limit(limit));
+    let mut schemas: HashMap<u16, String> = HashMap::new();
+    let mut channels: HashMap<u16, Channel> = HashMap::new();
+    // Bytes handed to the reader; it asks for exactly what the next record needs, so after a
+    // record this is where that record ends.
+    let mut fed = mcap::MAGIC.len() as u64;
+    let mut readable = fed;
+    let mut messages = 0;
+    let failure = loop {
+        let event = match reader.next_event() {
+            None => break None,
+            Some(Err(e)) => break Some(e.to_string()),
+            Some(Ok(event)) => event,
+        };
+        let (opcode, data) = match event {
+            LinearReadEvent::ReadRequest(need) => {
+                let buffer = reader.insert(need);
+                let read = file.read(buffer).with_context(|| format!("cannot read {}", path.display()))?;
+                reader.notify_read(read);
+                fed += read as u64;
+                continue;
+            }
+            LinearReadEvent::Record { opcode, data } => (opcode, data),
+        };
+        let records = match mcap::parse_record(opcode, data).and_then(|record| expand(record)) {
+            Ok(records) => records,
+            Err(e) => break Some(e.to_string()),
+        };
+        readable = fed;
+        let mut end_of_data = false;
+        for record in records {
+            match record {
+                Record::Schema { header, .. } => {
+                    schemas.insert(header.id, header.name);
+                }
+                Record::Channel(c) => {
+                    let schema_name = schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                    channels.insert(c.id, Channel { topic: c.topic, schema_name, message_encoding: c.message_encoding });
+                }
+                Record::Message { header, data } => {
+                    let Some(channel) = channels.get(&header.channel_id) else {
+                        bail!("{}: message {} names channel {}, which the file never declared", path.display(), header.sequence, header.channel_id);
+                    };
+                    messages += 1;
+                    on_message(Message { channel, log_time: header.log_time, data: &data })?;
+                }
+                Record::DataEnd(_) => end_of_data = true,
+                _ => {}
+            }
+        }
+        if end_of_data {
+            // The summary only repeats what the data section said.
+            break None;
+        }
+    };
+    let truncation = failure.map(|reason| Truncation { readable_bytes: readable, unreadable_bytes: size - readable, reason });
+    Ok(Scanned { messages, truncation })
+}
+
+/// A record, or the records inside it for a chunk; all or nothing.
+fn expand(record: Record<'_>) -> mcap::McapResult<Vec<Record<'static>>> {
+    match record {
+        Record::Chunk { header, data } => mcap::read::ChunkReader::new(header, &data)?.map(|r| r.map(Record::into_owned)).collect(),
+        other => Ok(vec![other.into_owned()]),
+    }
+}
+
+/// Whether the file starts with the MCAP magic; an error if it does not. A file too short to
+/// hold the magic but matching as far as it goes is one a crash cut right at its start (false).
+fn has_magic(file: &mut std::fs::File, path: &Path) -> Result<bool> {
+    let mut start = Vec::with_capacity(mcap::MAGIC.len());
+    file.by_ref().take(mcap::MAGIC.len() as u64).read_to_end(&mut start).with_context(|| format!("cannot read {}", path.display()))?;
+    if !mcap::MAGIC.starts_with(&start) {
+        bail!("{} is not an MCAP file (it does not start with the MCAP magic)", path.display());
+    }
+    Ok(start.len() == mcap::MAGIC.len())
+}
