@@ -170,17 +170,18 @@ fn a_file_cut_anywhere_yields_exactly_the_transitions_of_its_complete_chunks() {
         let cut_dir = scratch(&format!("cut-{compression:?}-copy"));
         std::fs::create_dir_all(&cut_dir).unwrap();
         let cut_file = cut_dir.join("cut.mcap");
-        // Every offset around the first chunks and the data end, and a stride elsewhere.
-        let offsets = (0..(ends[2] as usize + 5)).chain((0..bytes.len()).step_by(13)).chain(ends.last().map(|&e| e as usize - 2..bytes.len()).unwrap());
+        // Every offset over the first chunks, around the last one and at the end, a stride
+        // elsewhere (the summary included).
+        let last = *ends.last().unwrap() as usize;
+        let offsets = (0..(ends[2] as usize + 5)).chain((0..bytes.len()).step_by(29)).chain(last - 2..last + 40).chain(bytes.len() - 3..=bytes.len());
         for cut in offsets {
             std::fs::write(&cut_file, &bytes[..cut]).unwrap();
             let rebuilt = record::rebuild(std::slice::from_ref(&cut_file), false).unwrap_or_else(|e| panic!("cut at {cut}: {e:#}"));
             let complete = ends.iter().filter(|&&end| end <= cut as u64).count();
             assert_eq!(bits(&rebuilt.transitions), bits(&written[..complete]), "{compression:?} cut at {cut} of {}", bytes.len());
-            let truncation = rebuilt.summary.files[0].truncation.clone();
-            if complete < 40 {
-                let t = truncation.unwrap_or_else(|| panic!("cut at {cut} is reported"));
-                assert_eq!(t.readable_bytes + t.unreadable_bytes, cut as u64);
+            match rebuilt.summary.files[0].truncation.clone() {
+                Some(t) => assert_eq!(t.readable_bytes + t.unreadable_bytes, cut as u64),
+                None => assert_eq!(cut, bytes.len(), "a cut at {cut} is reported, even one in the summary"),
             }
         }
     }
@@ -377,4 +378,48 @@ fn a_recorder_refuses_a_folder_in_use_and_a_topic_twice() {
     recorder.finish().unwrap();
     let info = record::info(&[dir]).unwrap();
     assert_eq!((info.messages, info.truncated), (0, false));
+}
+
+#[test]
+fn the_sample_bag_reads_the_same_from_either_source() {
+    let bag = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("bags/pendulum_random");
+    let from_transitions = record::rebuild(std::slice::from_ref(&bag), false).unwrap();
+    let from_topics = record::rebuild(std::slice::from_ref(&bag), true).unwrap();
+    assert_eq!(bits(&from_transitions.transitions), bits(&from_topics.transitions));
+    let s = &from_transitions.summary;
+    assert_eq!((s.transitions, s.episodes, s.drops.total(), s.truncated_files().count()), (22, 5, 0, 0));
+    assert_eq!(s.episode_returns[&0], vec![2.0, 4.0, 2.0, 4.0, 5.0]);
+    let info = record::info(&[bag]).unwrap();
+    assert_eq!(info.topics.iter().map(|t| (t.name.as_str(), t.messages)).collect::<Vec<_>>(), [("/dac/env_info", 1), ("/dac/observation", 27), ("/dac/action", 22), ("/dac/reward", 22), ("/dac/transitions", 22)]);
+}
+
+#[test]
+fn the_commands_read_a_cut_bag_and_refuse_what_is_not_one() {
+    let dac = |args: &[&str]| std::process::Command::new(env!("CARGO_BIN_EXE_dac")).args(args).output().unwrap();
+    let cut = scratch("cli-cut");
+    std::fs::create_dir_all(&cut).unwrap();
+    let sample = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("bags/pendulum_random");
+    std::fs::copy(sample.join("metadata.yaml"), cut.join("metadata.yaml")).unwrap();
+    let bytes = std::fs::read(sample.join("pendulum_random_0.mcap")).unwrap();
+    // Inside the one chunk the play's messages filled: nothing is left to read.
+    std::fs::write(cut.join("pendulum_random_0.mcap"), &bytes[..200]).unwrap();
+    let cut = cut.to_str().unwrap();
+
+    let out = dac(&["replay", "--bag", cut]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success() && text.starts_with("0 transitions") && text.contains("TRUNCATED after"), "{text}");
+    let info = dac(&["bag", "info", cut, "--json"]);
+    let info: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    assert_eq!(info["truncated"], true);
+    assert_eq!(info["files"][0]["unreadable_messages"], 94, "metadata.yaml tells how many were lost");
+
+    for (args, message) in [
+        (vec!["replay", "--bag", "/nonexistent/bag"], "does not exist"),
+        (vec!["replay", "--bag", env!("CARGO_MANIFEST_DIR")], "holds no .mcap file"),
+        (vec!["bag", "info", concat!(env!("CARGO_MANIFEST_DIR"), "/Cargo.toml")], "not an MCAP file"),
+    ] {
+        let out = dac(&args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && stderr.contains(message) && !stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
 }

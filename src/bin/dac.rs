@@ -419,8 +419,9 @@ fn bag_info_text(info: &dac::record::BagInfo) -> String {
 }
 
 fn time_text(range: &dac::record::TimeRange) -> String {
+    let seconds = |ns: u64| format!("{}.{:09}", ns / 1_000_000_000, ns % 1_000_000_000);
     match range.0 {
-        Some((first, last)) => format!("log time {:.9} to {:.9} s since the epoch ({:.3} s)\n", first as f64 / 1e9, last as f64 / 1e9, (last - first) as f64 / 1e9),
+        Some((first, last)) => format!("log time {} to {} s since the epoch ({:.3} s)\n", seconds(first), seconds(last), range.duration_ns() as f64 / 1e9),
         None => "no messages\n".to_string(),
     }
 }

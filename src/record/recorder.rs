@@ -164,10 +164,10 @@ impl Recorder {
         if self.split_due(log_time)? {
             self.split()?;
         }
-        let data = cdr::encode(message).with_context(|| format!("{} on {}", M::NAME, self.topics[topic.index].name))?;
-        let state = &mut self.topics[topic.index];
+        let state = self.topics.get_mut(topic.index).context("a topic of another recorder")?;
+        let data = cdr::encode(message).with_context(|| format!("{} on {}", M::NAME, state.name))?;
         let open = self.open.as_mut().context("the recorder is finished")?;
-        let (channel_id, count) = &mut open.channels[topic.index];
+        let (channel_id, count) = open.channels.get_mut(topic.index).context("a topic of another recorder")?;
         let header = mcap::records::MessageHeader { channel_id: *channel_id, sequence: state.sequence, log_time, publish_time: stamp_ns(message.header()) };
         open.writer.write_to_known_channel(&header, &data).with_context(|| format!("cannot write to {}", open.entry.path))?;
         state.sequence = state.sequence.wrapping_add(1);

@@ -49,9 +49,10 @@ pub struct Scanned {
     pub truncation: Option<Truncation>,
 }
 
-/// Calls `on_message` for each message of the file at `path` in file order, up to the end of
-/// its data section or its first unreadable record. A file that is not MCAP at all is an error;
-/// one that is MCAP but cut off (or damaged further on) is read as far as it goes.
+/// Calls `on_message` for each message of the file at `path` in file order, up to its first
+/// unreadable record. A file that is not MCAP at all is an error; one that is MCAP but cut off
+/// (or damaged further on) is read as far as it goes, and one cut in its summary has every
+/// message read and still counts as truncated.
 pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> Result<Scanned> {
     let mut file = std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
     let size = file.metadata().with_context(|| format!("cannot stat {}", path.display()))?.len();
@@ -68,6 +69,7 @@ pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> R
     let mut fed = mcap::MAGIC.len() as u64;
     let mut readable = fed;
     let mut messages = 0;
+    let mut past_data_end = false;
     let failure = loop {
         let event = match reader.next_event() {
             None => break None,
@@ -89,7 +91,10 @@ pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> R
             Err(e) => break Some(e.to_string()),
         };
         readable = fed;
-        let mut end_of_data = false;
+        if past_data_end {
+            // The summary only repeats what the data section said; read on to check the end.
+            continue;
+        }
         for record in records {
             match record {
                 Record::Schema { header, .. } => {
@@ -106,13 +111,9 @@ pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> R
                     messages += 1;
                     on_message(Message { channel, log_time: header.log_time, data: &data })?;
                 }
-                Record::DataEnd(_) => end_of_data = true,
+                Record::DataEnd(_) => past_data_end = true,
                 _ => {}
             }
-        }
-        if end_of_data {
-            // The summary only repeats what the data section said.
-            break None;
         }
     };
     let truncation = failure.map(|reason| Truncation { readable_bytes: readable, unreadable_bytes: size - readable, reason });

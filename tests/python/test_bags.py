@@ -15,7 +15,8 @@ import subprocess
 
 import numpy as np
 import pytest
-from mcap_ros2.reader import read_ros2_messages
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -51,7 +52,7 @@ def rosbags_messages(bag):
     """(topic, log time, decoded message) of every message, through rosbags' reader."""
     store = typestore()
     with Reader(bag) as reader:
-        return [(c.topic, t, store.deserialize_cdr(raw, c.msgtype)) for c, t, raw in reader.messages()], reader.connections
+        return [(c.topic, t, store.deserialize_cdr(raw, c.msgtype)) for c, t, raw in reader.messages()], list(reader.connections)
 
 
 def floats(values):
@@ -94,9 +95,11 @@ def test_mcap_ros2_support_decodes_every_message_to_the_same_values(played):
     via_mcap = []
     for path in sorted(bag.glob("*.mcap")):
         with path.open("rb") as f:
-            for m in read_ros2_messages(f, log_time_order=False):
-                assert m.publish_time_ns == m.ros_msg.header.stamp.sec * 10**9 + m.ros_msg.header.stamp.nanosec
-                via_mcap.append((m.channel.topic, m.log_time_ns, m.ros_msg))
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+                assert (schema.encoding, channel.message_encoding, message.data[:4]) == ("ros2msg", "cdr", b"\x00\x01\x00\x00")
+                assert message.publish_time == decoded.header.stamp.sec * 10**9 + decoded.header.stamp.nanosec
+                via_mcap.append((channel.topic, message.log_time, decoded))
     assert len(via_mcap) == len(via_rosbags)
     by_topic = lambda ms: {topic: [(t, m) for tp, t, m in ms if tp == topic] for topic in {tp for tp, _, _ in ms}}
     rosbags_by_topic, mcap_by_topic = by_topic(via_rosbags), by_topic(via_mcap)
@@ -203,3 +206,9 @@ def test_bad_input_is_a_clear_error(tmp_path):
         out = subprocess.run([dac_binary(), *args], capture_output=True, text=True, timeout=60)
         assert out.returncode != 0 and message in out.stderr, (args, out.stderr)
         assert "panicked" not in out.stderr
+
+
+def test_the_sample_bag_opens_in_rosbags():
+    messages, connections = rosbags_messages(ROOT / "bags" / "pendulum_random")
+    assert {c.topic for c in connections} == {"/dac/env_info", "/dac/observation", "/dac/action", "/dac/reward", "/dac/transitions"}
+    assert len(messages) == 94
