@@ -55,8 +55,10 @@ fn record(dir: &Path, options: RecorderOptions, ts: &[Transition]) -> record::Ba
     recorder.finish().unwrap()
 }
 
-/// Every field, floats by their bits.
-fn bits(ts: &[Transition]) -> Vec<(u32, u64, u32, Vec<u32>, Vec<u32>, u64, Vec<u32>, bool, bool)> {
+/// A transition's fields, floats by their bits.
+type Bits = (u32, u64, u32, Vec<u32>, Vec<u32>, u64, Vec<u32>, bool, bool);
+
+fn bits(ts: &[Transition]) -> Vec<Bits> {
     let b = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     ts.iter().map(|t| (t.env_id, t.episode, t.step, b(&t.observation), b(&t.action), t.reward.to_bits(), b(&t.next_observation), t.terminated, t.truncated)).collect()
 }
@@ -322,7 +324,7 @@ fn malformed_input_is_an_error_or_a_counted_drop() {
     std::fs::create_dir_all(&dir).unwrap();
     let err = |paths: &[PathBuf]| format!("{:#}", record::rebuild(paths, false).unwrap_err());
     assert!(err(&[dir.join("missing")]).contains("does not exist"));
-    assert!(err(&[dir.clone()]).contains("holds no .mcap file"));
+    assert!(err(std::slice::from_ref(&dir)).contains("holds no .mcap file"));
     std::fs::write(dir.join("notes.txt"), "not a bag at all").unwrap();
     assert!(err(&[dir.join("notes.txt")]).contains("not an MCAP file"));
     assert!(format!("{:#}", record::info(&[dir.join("notes.txt")]).unwrap_err()).contains("not an MCAP file"));

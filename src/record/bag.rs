@@ -107,9 +107,9 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("dac-bagfiles-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         assert!(files(&[dir.join("nope")]).unwrap_err().to_string().contains("does not exist"));
-        assert!(files(&[dir.clone()]).unwrap_err().to_string().contains("holds no .mcap file"));
+        assert!(files(std::slice::from_ref(&dir)).unwrap_err().to_string().contains("holds no .mcap file"));
         std::fs::write(dir.join("metadata.yaml"), "rosbag2_bagfile_information:\n  relative_file_paths: [x_0.mcap]\n").unwrap();
-        assert!(files(&[dir.clone()]).unwrap_err().to_string().contains("which is missing"));
+        assert!(files(std::slice::from_ref(&dir)).unwrap_err().to_string().contains("which is missing"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -4,8 +4,9 @@
 //! The mcap crate's linear reader is driven with whole-chunk records (`emit_chunks`): a chunk
 //! is handed over only once all of its bytes are there, and its records are read (decompressed,
 //! CRC-checked) in full before any of its messages is passed on. Reading stops at the first
-//! record that is cut off or does not parse; what follows is reported as unreadable rather than
-//! guessed at. The file is streamed: memory holds one chunk at a time.
+//! record that is cut off, does not parse or holds a message of an undeclared channel; what
+//! follows is reported as unreadable rather than guessed at. The file is streamed: memory holds
+//! one chunk at a time.
 
 use anyhow::{Context, Result, bail};
 use mcap::records::Record;
@@ -90,26 +91,37 @@ pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> R
             Ok(records) => records,
             Err(e) => break Some(e.to_string()),
         };
-        readable = fed;
         if past_data_end {
             // The summary only repeats what the data section said; read on to check the end.
+            readable = fed;
             continue;
         }
-        for record in records {
+        for record in &records {
             match record {
                 Record::Schema { header, .. } => {
-                    schemas.insert(header.id, header.name);
+                    schemas.insert(header.id, header.name.clone());
                 }
                 Record::Channel(c) => {
                     let schema_name = schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                    channels.insert(c.id, Channel { topic: c.topic, schema_name, message_encoding: c.message_encoding });
+                    channels.insert(c.id, Channel { topic: c.topic.clone(), schema_name, message_encoding: c.message_encoding.clone() });
                 }
+                _ => {}
+            }
+        }
+        // Checked before any message is passed on: a chunk is taken whole or not at all.
+        let undeclared = records.iter().find_map(|r| match r {
+            Record::Message { header, .. } if !channels.contains_key(&header.channel_id) => Some(header.channel_id),
+            _ => None,
+        });
+        if let Some(id) = undeclared {
+            break Some(format!("a message names channel {id}, which the file never declared"));
+        }
+        readable = fed;
+        for record in records {
+            match record {
                 Record::Message { header, data } => {
-                    let Some(channel) = channels.get(&header.channel_id) else {
-                        bail!("{}: message {} names channel {}, which the file never declared", path.display(), header.sequence, header.channel_id);
-                    };
                     messages += 1;
-                    on_message(Message { channel, log_time: header.log_time, data: &data })?;
+                    on_message(Message { channel: &channels[&header.channel_id], log_time: header.log_time, data: &data })?;
                 }
                 Record::DataEnd(_) => past_data_end = true,
                 _ => {}
