@@ -2,8 +2,7 @@
 //!
 //! Layout: [`env`] holds the tasks and [`dac`] the learner, neither knowing of the other (nor of
 //! ROS); [`replay`] and [`transition`] are shared by everything that learns; [`record`] writes
-//! and reads MCAP bags; [`rollout`],
-//! [`play`] and [`bench`] are command-line tools built on them.
+//! and reads MCAP bags; [`rollout`], [`play`] and [`bench`] are command-line tools built on them.
 
 pub mod bench;
 pub mod dac;

@@ -141,6 +141,7 @@ impl Recorder {
         Ok(recorder)
     }
 
+    /// The bag folder.
     pub fn dir(&self) -> &Path {
         &self.dir
     }
@@ -150,10 +151,10 @@ impl Recorder {
         if self.topics.iter().any(|t| t.name == name) {
             bail!("topic {name} is already recorded");
         }
-        self.topics.push(TopicState { name: name.into(), type_name: M::NAME, schema: schema::ros2msg(M::NAME)?, qos_yaml: qos.to_rosbag2_yaml(), finished_count: 0, sequence: 0 });
+        let topic = TopicState { name: name.into(), type_name: M::NAME, schema: schema::ros2msg(M::NAME)?, qos_yaml: qos.to_rosbag2_yaml(), finished_count: 0, sequence: 0 };
         let open = self.open.as_mut().context("the recorder is finished")?;
-        let channel = add_channel(&mut open.writer, self.topics.last().expect("just pushed"))?;
-        open.channels.push((channel, 0));
+        open.channels.push((add_channel(&mut open.writer, &topic)?, 0));
+        self.topics.push(topic);
         Ok(Topic { index: self.topics.len() - 1, message: PhantomData })
     }
 
