@@ -30,6 +30,8 @@ pub struct Learner {
     sample_rng: ChaCha8Rng,
     /// The statistics of the latest update.
     pub last_stats: UpdateStats,
+    /// Transitions stored over the whole run (the buffer keeps the latest `replay_capacity`).
+    pub stored_total: u64,
 }
 
 /// What a checkpoint keeps beside the learner's networks and the buffer.
@@ -37,6 +39,8 @@ pub struct Learner {
 struct ScheduleState {
     sample_rng: ChaCha8Rng,
     last_stats: UpdateStats,
+    #[serde(default)]
+    stored_total: u64,
 }
 
 impl Learner {
@@ -50,12 +54,14 @@ impl Learner {
             batch_size: config.dac.batch_size,
             sample_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x7361_6d70),
             last_stats: UpdateStats::default(),
+            stored_total: 0,
         })
     }
 
     /// Stores a transition; returns the updates it schedules.
     pub fn store(&mut self, transition: &Transition) -> Result<u32> {
         self.replay.push(transition)?;
+        self.stored_total += 1;
         Ok(if self.replay.len() as u64 >= self.learning_starts { self.updates_per_step } else { 0 })
     }
 
@@ -79,7 +85,7 @@ impl Learner {
     pub fn save(&self, dir: &Path) -> Result<()> {
         self.dac.save(dir)?;
         self.replay.save(&dir.join(REPLAY_FILE))?;
-        write_json(&dir.join(SCHEDULE_FILE), &ScheduleState { sample_rng: self.sample_rng.clone(), last_stats: self.last_stats.clone() })
+        write_json(&dir.join(SCHEDULE_FILE), &ScheduleState { sample_rng: self.sample_rng.clone(), last_stats: self.last_stats.clone(), stored_total: self.stored_total })
     }
 
     /// Restores what [`Learner::save`] wrote, under the schedule of `config`.
@@ -89,7 +95,7 @@ impl Learner {
         learner.dac = dac;
         learner.replay = ReplayBuffer::load(&dir.join(REPLAY_FILE), config.train.replay_capacity)?;
         let state: ScheduleState = read_json(&dir.join(SCHEDULE_FILE))?;
-        (learner.sample_rng, learner.last_stats) = (state.sample_rng, state.last_stats);
+        (learner.sample_rng, learner.last_stats, learner.stored_total) = (state.sample_rng, state.last_stats, state.stored_total);
         Ok(learner)
     }
 }

@@ -24,7 +24,7 @@ fn malformed_messages_are_counted_and_valid_steps_still_answered() {
     // SAFETY: set before any thread of this test process reads the environment.
     unsafe { std::env::set_var("ROS_DOMAIN_ID", &domain) };
     let learner = Command::new(env!("CARGO_BIN_EXE_dac"))
-        .args(["learner", "--steps", "3", "--json", "--checkpoint"])
+        .args(["learner", "--steps", "3", "--json", "--out"])
         .arg(std::env::temp_dir().join(format!("dac-malformed-{}", std::process::id())))
         .args(["--ros-args", "-p", "task:=InvertedPendulum-v5"])
         .stdout(Stdio::piped())

@@ -93,10 +93,14 @@ enum Command {
         /// Act deterministically with this checkpoint's policy; store and train nothing.
         #[arg(long)]
         eval: Option<PathBuf>,
-        /// Where checkpoints go (default runs/learner/checkpoint): every checkpoint_interval
-        /// transitions and when the node stops (limits, SIGINT, SIGTERM).
+        /// The run's folder (default runs/learner): checkpoint/ (every checkpoint_interval
+        /// transitions and when the node stops: limits, SIGINT, SIGTERM) and bags/.
+        #[arg(long, conflicts_with = "resume")]
+        out: Option<PathBuf>,
+        /// Continue the run in this folder: its checkpoint, then the transitions its bags
+        /// recorded after it.
         #[arg(long)]
-        checkpoint: Option<PathBuf>,
+        resume: Option<PathBuf>,
         /// Stop after this many transitions (default: run until stopped).
         #[arg(long)]
         steps: Option<u64>,
@@ -122,6 +126,40 @@ enum Command {
         /// With --json: every transition too, in recorded order.
         #[arg(long, requires = "json")]
         transitions: bool,
+        /// Draw the training episodes' returns over the transitions stored (a learning curve)
+        /// into this PNG.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+    },
+    /// Train DAC from the transitions rebuilt from bags (no env but for evaluation).
+    TrainOffline {
+        #[arg(long, required = true, num_args = 1..)]
+        bag: Vec<PathBuf>,
+        /// Rebuild from the raw observation and reward topics instead of the transitions topic.
+        #[arg(long)]
+        from_topics: bool,
+        #[arg(long)]
+        updates: u64,
+        /// The task the bags were recorded on (for the shapes, its defaults and evaluation).
+        #[arg(long)]
+        task: Option<String>,
+        /// A number in [0, 1] or "adaptive".
+        #[arg(long)]
+        alpha: Option<String>,
+        #[arg(long)]
+        seed: Option<u64>,
+        /// TOML file with [train] and [dac] tables.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Where the checkpoint goes (OUT/checkpoint).
+        #[arg(long, default_value = "runs/offline")]
+        out: PathBuf,
+        /// Deterministic evaluation episodes before and after training (0: none).
+        #[arg(long, default_value_t = 5)]
+        eval_episodes: u32,
+        /// Print one JSON object instead of the summary.
+        #[arg(long)]
+        json: bool,
     },
     /// Bags: what they hold.
     Bag {
@@ -277,11 +315,12 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 );
             }
         }
-        Command::Learner { config, task, pacing, eval, checkpoint, steps, episodes, json } => {
+        Command::Learner { config, task, pacing, eval, out, resume, steps, episodes, json } => {
             use dac::ros::args::Param;
             let path_param = |p: Option<PathBuf>| p.map(|p| Param::String(p.display().to_string()));
             let pacing = pacing.map(|p| Param::String(if p == dac::ros::learner_node::Pacing::Realtime { "realtime" } else { "lockstep" }.into()));
-            let flags = [("task", task.map(Param::String)), ("pacing", pacing), ("eval", path_param(eval)), ("checkpoint", path_param(checkpoint))];
+            let resuming = resume.is_some().then_some(Param::Bool(true));
+            let flags = [("task", task.map(Param::String)), ("pacing", pacing), ("eval", path_param(eval)), ("out", path_param(out.or(resume))), ("resume", resuming)];
             let (node_name, namespace) = ros_args.node_identity("dac_learner", dac::ros::node::DEFAULT_NAMESPACE);
             let file = match &config {
                 Some(path) => toml::from_str(&std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read config {}: {e}", path.display()))?)?,
@@ -295,6 +334,9 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
                 println!("{} transitions, {} updates, {} episodes, {} dropped", summary.transitions, summary.updates, summary.episodes, summary.drops.total());
+                if let Some(bag) = &summary.bag {
+                    println!("recorded {} messages into {}", summary.recorded, bag.display());
+                }
             }
         }
         Command::Env { command: EnvCommand::List } => {
@@ -344,8 +386,27 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 );
             }
         }
-        Command::Replay { bag, from_topics, json, transitions } => {
+        Command::TrainOffline { bag, from_topics, updates, task, alpha, seed, config, out, eval_episodes, json } => {
+            let overrides = dac::train::config::Overrides { task, steps: None, seed, alpha: alpha.map(|a| a.parse()).transpose().map_err(anyhow::Error::msg)?, sac: false };
+            let options = dac::train::offline::Options { bags: bag, from_topics, updates, config_file: config, overrides, out, eval_episodes };
+            let summary = dac::train::offline::train_offline(&options)?;
+            if json {
+                println!("{}", serde_json::to_string(&summary)?);
+            } else {
+                let fmt = |v: Option<f64>| v.map(|r| format!("{r:.1}")).unwrap_or_else(|| "-".into());
+                println!(
+                    "{}: {} transitions, {} updates ({:.0}/s); evaluation return {} before, {} after; checkpoint {}",
+                    summary.task, summary.transitions, summary.updates, summary.updates_per_s, fmt(summary.eval_return_before), fmt(summary.eval_return_after), summary.checkpoint.display()
+                );
+            }
+        }
+        Command::Replay { bag, from_topics, json, transitions, plot } => {
             let rebuilt = dac::record::rebuild(&bag, from_topics)?;
+            if let Some(path) = &plot {
+                let points: Vec<(f64, f64)> = dac::record::ended_episodes(&rebuilt.transitions).iter().map(|e| (e.ended_at as f64, e.episode_return)).collect();
+                let title = format!("{}: training episodes", bag.iter().map(|b| b.display().to_string()).collect::<Vec<_>>().join(", "));
+                dac::train::plots::episode_returns(path, &title, &points, 20)?;
+            }
             if json {
                 let mut object = serde_json::to_value(&rebuilt.summary)?;
                 if transitions {

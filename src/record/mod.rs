@@ -29,7 +29,7 @@ pub use convert::transition_message;
 pub use info::{BagInfo, TopicInfo, info};
 pub use metadata::{BagMetadata, FileEntry, TopicEntry};
 pub use qos::Qos;
-pub use rebuild::{Rebuilt, Summary, rebuild};
+pub use rebuild::{EndedEpisode, Rebuilt, Summary, ended_episodes, rebuild};
 pub use recorder::{Compression, Recorder, RecorderOptions, Stamped, Topic};
 pub use scan::Truncation;
 pub use time::{TimeRange, now_ns};

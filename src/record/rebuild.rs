@@ -173,29 +173,38 @@ fn inferred_shapes(steps: &[(u64, Step)]) -> (usize, usize) {
 fn summarise(transitions: &[Transition], drops: DropCounts, time_range: TimeRange, files: Vec<FileRead>) -> Summary {
     let ended = ended_episodes(transitions);
     let mut episode_returns: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
-    for &(env_id, episode_return) in &ended {
-        episode_returns.entry(env_id).or_default().push(episode_return);
+    for e in &ended {
+        episode_returns.entry(e.env_id).or_default().push(e.episode_return);
     }
-    let return_mean = (!ended.is_empty()).then(|| ended.iter().map(|(_, r)| r).sum::<f64>() / ended.len() as f64);
+    let return_mean = (!ended.is_empty()).then(|| ended.iter().map(|e| e.episode_return).sum::<f64>() / ended.len() as f64);
     Summary {
         transitions: transitions.len() as u64,
         episodes: ended.len() as u64,
         episode_returns,
         return_mean,
-        return_last: ended.last().map(|&(_, r)| r),
+        return_last: ended.last().map(|e| e.episode_return),
         drops,
         time_range,
         files,
     }
 }
 
-/// (env_id, return) of every episode that starts and ends in `transitions`, in the order they
-/// end. An episode starts at a step-0 transition (a restarted sim counts its episodes anew).
-fn ended_episodes(transitions: &[Transition]) -> Vec<(u32, f64)> {
+/// An episode that started and ended in a bag.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EndedEpisode {
+    pub env_id: u32,
+    /// Transitions in the bag up to and including its last one.
+    pub ended_at: u64,
+    pub episode_return: f64,
+}
+
+/// Every episode that starts and ends in `transitions`, in the order they end. An episode
+/// starts at a step-0 transition (a restarted sim counts its episodes anew).
+pub fn ended_episodes(transitions: &[Transition]) -> Vec<EndedEpisode> {
     // Per env: the episode under way, and its return so far if its start was seen.
     let mut running: HashMap<u32, (u64, Option<f64>)> = HashMap::new();
     let mut out = Vec::new();
-    for t in transitions {
+    for (i, t) in transitions.iter().enumerate() {
         let current = running.entry(t.env_id).or_insert((t.episode, None));
         if t.step == 0 {
             *current = (t.episode, Some(0.0));
@@ -206,7 +215,7 @@ fn ended_episodes(transitions: &[Transition]) -> Vec<(u32, f64)> {
             *sum += t.reward;
         }
         if t.terminated || t.truncated {
-            out.extend(current.1.map(|sum| (t.env_id, sum)));
+            out.extend(current.1.map(|sum| EndedEpisode { env_id: t.env_id, ended_at: i as u64 + 1, episode_return: sum }));
             running.remove(&t.env_id);
         }
     }
@@ -232,7 +241,8 @@ mod tests {
             t(0, 5, 0, 1.0, false), // restarted sim: episode 0 again
             t(0, 0, 0, 5.0, true),
         ];
-        assert_eq!(ended_episodes(&transitions), vec![(1, 10.0), (0, 3.0), (0, 5.0)]);
+        let ended: Vec<(u32, u64, f64)> = ended_episodes(&transitions).iter().map(|e| (e.env_id, e.ended_at, e.episode_return)).collect();
+        assert_eq!(ended, vec![(1, 4, 10.0), (0, 5, 3.0), (0, 7, 5.0)]);
         let summary = summarise(&transitions, DropCounts::default(), TimeRange::default(), vec![]);
         assert_eq!((summary.episodes, summary.return_last, summary.return_mean), (3, Some(5.0), Some(6.0)));
         assert_eq!(summary.episode_returns, BTreeMap::from([(0, vec![3.0, 5.0]), (1, vec![10.0])]));

@@ -127,6 +127,11 @@ impl Joiner {
         Self { observation_size, action_size, envs: HashMap::new(), drops: DropCounts::default() }
     }
 
+    /// (observation size, action size): what every message is checked against.
+    pub fn sizes(&self) -> (usize, usize) {
+        (self.observation_size, self.action_size)
+    }
+
     pub fn on_observation(&mut self, obs: &Observation) -> Joined {
         let joined = self.join_observation(obs);
         self.tally(joined)

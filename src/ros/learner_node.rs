@@ -10,9 +10,11 @@
 
 use super::args::{declared, to_table, Param, RosArgs};
 use super::join::{DropCounts, DropReason, Joiner};
-use super::msgs::{Action, EnvInfo, LearnerStats, Observation, Reward};
+use super::msgs::{self, Action, EnvInfo, Header, LearnerStats, Observation, Reward};
 use super::node::{latched, publish, reliable, RosNode};
-use super::learning::{Counters, LearningPlan, Policy, StatsTicker};
+use super::learning::{Counters, LearningPlan, Policy, Resumed, StatsTicker};
+use super::recording::{Recording, TopicNames};
+use crate::record::RecorderOptions;
 use super::robot::{Interface, RobotCounts, RobotSettings};
 use crate::dac::UpdateStats;
 use crate::env;
@@ -23,7 +25,7 @@ use ros2_client::{Publisher, Subscription};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 /// Deep enough that several sims bursting at once lose nothing (an unkeyed topic's keep-last
@@ -46,8 +48,23 @@ pub struct NodeSettings {
     pub pacing: Pacing,
     /// A checkpoint to evaluate: deterministic actions, nothing stored or trained ("": learn).
     pub eval: String,
-    /// Where checkpoints go: every `checkpoint_interval` transitions and when the node stops.
-    pub checkpoint: String,
+    /// The run's folder: checkpoint/ (every `checkpoint_interval` transitions and when the node
+    /// stops) and bags/ (one bag a start).
+    pub out: String,
+    /// Continue the run in `out`: its checkpoint, and the transitions its bags hold after it.
+    pub resume: bool,
+    /// Record every stored transition (with LearnerStats and EnvInfo) into out/bags/.
+    pub record: bool,
+    /// Record the observation, reward and action messages too.
+    pub record_raw: bool,
+    /// Start a new bag file past this many bytes (0: never).
+    pub max_bag_size: u64,
+    /// Start a new bag file after this many seconds (0: never).
+    pub max_bag_duration: f64,
+    /// Seconds between flushes of the recording: at most this much is lost in a crash.
+    pub flush_interval: f64,
+    /// Also publish every stored transition live on `transitions`.
+    pub publish_transitions: bool,
     /// While true, transitions are stored but no updates run (may change at run time).
     pub pause_learning: bool,
     /// Stamp messages with /clock's time (may change at run time).
@@ -58,7 +75,22 @@ pub struct NodeSettings {
 
 impl Default for NodeSettings {
     fn default() -> Self {
-        Self { interface: Interface::Dac, pacing: Pacing::Lockstep, eval: String::new(), checkpoint: "runs/learner/checkpoint".into(), pause_learning: false, use_sim_time: false, train_threads: 0 }
+        Self {
+            interface: Interface::Dac,
+            pacing: Pacing::Lockstep,
+            eval: String::new(),
+            out: "runs/learner".into(),
+            resume: false,
+            record: true,
+            record_raw: false,
+            max_bag_size: 0,
+            max_bag_duration: 0.0,
+            flush_interval: 1.0,
+            publish_transitions: false,
+            pause_learning: false,
+            use_sim_time: false,
+            train_threads: 0,
+        }
     }
 }
 
@@ -115,6 +147,52 @@ impl Options {
     pub(super) fn eval(&self) -> Option<PathBuf> {
         (!self.node.eval.is_empty()).then(|| PathBuf::from(&self.node.eval))
     }
+
+    pub fn checkpoint_dir(&self) -> PathBuf {
+        Path::new(&self.node.out).join("checkpoint")
+    }
+
+    fn bags_dir(&self) -> PathBuf {
+        Path::new(&self.node.out).join("bags")
+    }
+
+    pub(super) fn learning_plan(&self, lockstep: bool, random_warmup: bool) -> LearningPlan {
+        LearningPlan {
+            checkpoint: self.checkpoint_dir(),
+            train_threads: self.node.train_threads as usize,
+            lockstep,
+            random_warmup,
+            resume_from_bags: self.node.resume.then(|| self.bags_dir()),
+        }
+    }
+
+    /// A new bag under out/bags/ (bag_000, bag_001, ... in the order of the starts), unless
+    /// recording is off or the node evaluates.
+    pub(super) fn start_recording(&self, node: &RosNode) -> Result<Option<Recording>> {
+        if !self.node.record || self.eval().is_some() {
+            return Ok(None);
+        }
+        let bags = self.bags_dir();
+        let taken = std::fs::read_dir(&bags).map_or(0, |entries| entries.count());
+        let dir = (taken..).map(|i| bags.join(format!("bag_{i:03}"))).find(|d| !d.exists()).expect("a free name");
+        let seconds = |s: f64| (s > 0.0).then(|| Duration::from_secs_f64(s));
+        let options = RecorderOptions {
+            max_bag_size: (self.node.max_bag_size > 0).then_some(self.node.max_bag_size),
+            max_bag_duration: seconds(self.node.max_bag_duration),
+            flush_interval: seconds(self.node.flush_interval).context("flush_interval must be positive seconds")?,
+            ..RecorderOptions::default()
+        };
+        let names = TopicNames {
+            transitions: node.topic_name("transitions"),
+            stats: node.topic_name("stats"),
+            env_info: node.topic_name("env_info"),
+            observation: node.topic_name("observation"),
+            reward: node.topic_name("reward"),
+            action: node.topic_name("action"),
+        };
+        node.info(&format!("recording into {}", dir.display()));
+        Ok(Some(Recording::start(&dir, options, names, self.node.record_raw)?))
+    }
 }
 
 /// The settings of type `T` among `params` (those named like its fields), and the others.
@@ -138,6 +216,11 @@ pub struct Summary {
     /// Robot-stack mode's tick counts.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub robot: Option<RobotCounts>,
+    /// The bag this start recorded into, and how many messages it holds.
+    pub bag: Option<PathBuf>,
+    pub recorded: u64,
+    /// What `resume` restored.
+    pub resumed: Option<Resumed>,
 }
 
 struct State {
@@ -151,6 +234,9 @@ struct State {
     /// The last action sent to each env, sent again when a sim re-publishes its observation.
     last_action: HashMap<u32, Action>,
     pacing: Pacing,
+    recording: Option<Recording>,
+    /// Publishes the stored transitions live, on request.
+    live: Option<Publisher<msgs::Transition>>,
 }
 
 pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
@@ -164,17 +250,16 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     let actions: Publisher<Action> = node.publisher("action", "dac_msgs/Action", reliable(10))?;
     let stats: Publisher<LearnerStats> = node.publisher("stats", "dac_msgs/LearnerStats", reliable(10))?;
     super::shutdown::install();
-    let Some((observation_size, action_size, adopted)) = shapes(options, &env_info, &node)? else {
+    let live = if options.node.publish_transitions { Some(node.publisher("transitions", "dac_msgs/Transition", reliable(100))?) } else { None };
+    let Some(((observation_size, action_size), adopted, first_info)) = shapes(options, &env_info, &node)? else {
         return Ok(Summary::default());
     };
     let options = adopted.as_ref().unwrap_or(options);
-    let plan = LearningPlan {
-        checkpoint: PathBuf::from(&options.node.checkpoint),
-        train_threads: options.node.train_threads as usize,
-        lockstep: options.node.pacing == Pacing::Lockstep,
-        random_warmup: true,
-    };
-    let policy = Policy::start(&options.config, observation_size, action_size, options.eval().as_deref(), &plan)?;
+    let (policy, resumed) = Policy::start(&options.config, observation_size, action_size, options.eval().as_deref(), &options.learning_plan(options.node.pacing == Pacing::Lockstep, true))?;
+    let recording = options.start_recording(&node)?;
+    if let (Some(recording), Some(info)) = (&recording, &first_info) {
+        recording.env_info(info)?;
+    }
     let mut state = State {
         policy,
         joiner: Joiner::new(observation_size, action_size),
@@ -183,15 +268,19 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         returns: HashMap::new(),
         last_action: HashMap::new(),
         pacing: options.node.pacing,
+        recording,
+        live,
     };
-    let mut ticker = StatsTicker::new();
+    state.summary.resumed = resumed;
+    let mut ticker = StatsTicker::new(options.steps);
     let done = |s: &Summary| options.steps.is_some_and(|n| s.transitions >= n) || options.episodes.is_some_and(|n| s.episodes >= n);
     while !done(&state.summary) && !super::shutdown::requested() {
         let got_observations = drain(&observations, &mut state, &done, |state, obs| state.on_observation(obs, &actions))?;
         let got_rewards = drain(&rewards, &mut state, &done, |state, reward| state.on_reward(&reward))?;
         state.answer(&actions, &node)?;
+        state.follow_env_info(&env_info, &node)?;
         state.policy.set_paused(node.parameter("pause_learning") == Some(Param::Bool(true)));
-        ticker.tick(&node, &stats, state.counters(), &state.policy)?;
+        ticker.tick(&node, &stats, state.counters(), &state.policy, state.recording.as_ref())?;
         if !got_observations && !got_rewards {
             std::thread::sleep(Duration::from_micros(50));
         }
@@ -200,16 +289,17 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     state.answer(&actions, &node)?;
     state.summary.drops = state.joiner.drops.clone();
     (state.summary.updates, state.summary.last_stats) = state.policy.finish()?;
+    (state.summary.bag, state.summary.recorded) = finish_recording(state.recording.take())?;
     Ok(state.summary)
 }
 
 /// (observation size, action size): the config task's, or the first EnvInfo's with the
 /// settings for its task (declared anew) when that is a task id; None when stopped before an
 /// EnvInfo came.
-fn shapes(options: &Options, env_info: &Subscription<EnvInfo>, node: &RosNode) -> Result<Option<(usize, usize, Option<Options>)>> {
+fn shapes(options: &Options, env_info: &Subscription<EnvInfo>, node: &RosNode) -> Result<Option<((usize, usize), Option<Options>, Option<EnvInfo>)>> {
     if !options.shapes_from_env_info {
         let spec = env::make(&options.config.train.task, options.config.train.seed)?.spec().clone();
-        return Ok(Some((spec.observation_size, spec.action_size, None)));
+        return Ok(Some(((spec.observation_size, spec.action_size), None, None)));
     }
     while !super::shutdown::requested() {
         match env_info.take() {
@@ -224,13 +314,21 @@ fn shapes(options: &Options, env_info: &Subscription<EnvInfo>, node: &RosNode) -
                         None
                     }
                 };
-                return Ok(Some((info.observation_size as usize, info.action_size as usize, adopted)));
+                return Ok(Some(((info.observation_size as usize, info.action_size as usize), adopted, Some(info))));
             }
             Ok(None) => std::thread::sleep(Duration::from_millis(10)),
             Err(e) => bail!("unreadable EnvInfo: {e:?}"),
         }
     }
     Ok(None)
+}
+
+/// Finishes the bag: its folder and message count.
+pub(super) fn finish_recording(recording: Option<Recording>) -> Result<(Option<PathBuf>, u64)> {
+    let Some(recording) = recording else { return Ok((None, 0)) };
+    let dir = recording.dir().to_path_buf();
+    let metadata = recording.finish()?;
+    Ok((Some(dir), metadata.files.iter().map(|f| f.message_count).sum()))
 }
 
 /// Hands the waiting messages to `handle` one by one (so that the limits are exact with several
@@ -256,9 +354,12 @@ fn drain<M: DeserializeOwned + 'static>(
 
 impl State {
     fn on_observation(&mut self, obs: Observation, actions: &Publisher<Action>) -> Result<()> {
+        if let Some(recording) = &self.recording {
+            recording.observation(&obs)?;
+        }
         let joined = self.joiner.on_observation(&obs);
         if let Some(transition) = joined.transition {
-            self.store(transition)?;
+            self.store(transition, &obs.header)?;
         }
         let ends = obs.terminated || obs.truncated;
         match joined.dropped {
@@ -276,13 +377,38 @@ impl State {
     }
 
     fn on_reward(&mut self, reward: &Reward) -> Result<()> {
+        if let Some(recording) = &self.recording {
+            recording.reward(reward)?;
+        }
         if let Some(transition) = self.joiner.on_reward(reward).transition {
-            self.store(transition)?;
+            self.store(transition, &reward.header)?;
         }
         Ok(())
     }
 
-    fn store(&mut self, transition: Transition) -> Result<()> {
+    /// Records every EnvInfo (a sim's shapes, for the bag's readers); warns of one whose shapes
+    /// are not this learner's (its messages will be dropped as wrong-sized).
+    fn follow_env_info(&mut self, env_info: &Subscription<EnvInfo>, node: &RosNode) -> Result<()> {
+        while let Ok(Some((info, _))) = env_info.take() {
+            if (info.observation_size as usize, info.action_size as usize) != self.joiner.sizes() {
+                node.warn(&format!("sim {} ({}) has {} observation and {} action values, this learner {:?}", info.env_id, info.task, info.observation_size, info.action_size, self.joiner.sizes()));
+            }
+            if let Some(recording) = &self.recording {
+                recording.env_info(&info)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Stores a transition: to training, the bag and (on request) the transitions topic,
+    /// stamped with the step's time (`header` of the message that completed it).
+    fn store(&mut self, transition: Transition, header: &Header) -> Result<()> {
+        if let Some(recording) = &self.recording {
+            recording.transition(&transition, header.clone())?;
+        }
+        if let Some(live) = &self.live {
+            publish(live, crate::record::transition_message(&transition, header.clone()))?;
+        }
         self.summary.transitions += 1;
         let episode_return = self.returns.entry(transition.env_id).or_default();
         *episode_return += transition.reward;
@@ -315,6 +441,9 @@ impl State {
             self.summary.actions += 1;
             let action = Action { header: node.header(), env_id: obs.env_id, episode: obs.episode, step: obs.step, data };
             publish(actions, action.clone())?;
+            if let Some(recording) = &self.recording {
+                recording.action(&action)?;
+            }
             self.last_action.insert(obs.env_id, action);
         }
         Ok(())

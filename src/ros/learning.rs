@@ -19,30 +19,51 @@ pub enum Policy {
     Evaluating { actor: Actor },
 }
 
-/// How a node learns: where checkpoints go, the training threads, and whether warm-up
-/// actions are uniform random (robots may refuse them).
+/// How a node learns: where checkpoints go, the training threads, whether warm-up actions are
+/// uniform random (robots may refuse them), and whether it resumes a run.
 pub struct LearningPlan {
     pub checkpoint: PathBuf,
     pub train_threads: usize,
     pub lockstep: bool,
     pub random_warmup: bool,
+    /// Resume from the checkpoint and the bags in this folder (the run's recordings).
+    pub resume_from_bags: Option<PathBuf>,
+}
+
+/// What a resumed run restored.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct Resumed {
+    pub from_checkpoint: u64,
+    /// Transitions recorded after the checkpoint, rebuilt from the bags.
+    pub from_bags: u64,
+    pub bags: usize,
 }
 
 impl Policy {
-    /// Learns from scratch, or evaluates the checkpoint `eval` when given.
-    pub fn start(config: &Resolved, observation_size: usize, action_size: usize, eval: Option<&Path>, plan: &LearningPlan) -> Result<Self> {
+    /// Learns from scratch (or resumes, as `plan` says), or evaluates the checkpoint `eval` when
+    /// given; what a resume restored.
+    pub fn start(config: &Resolved, observation_size: usize, action_size: usize, eval: Option<&Path>, plan: &LearningPlan) -> Result<(Self, Option<Resumed>)> {
         if let Some(dir) = eval {
             let dac = Dac::load(dir)?;
             if (dac.obs_size(), dac.action_size()) != (observation_size, action_size) {
                 bail!("the checkpoint {} acts on {} observation and {} action values, the task has {observation_size} and {action_size}", dir.display(), dac.obs_size(), dac.action_size());
             }
-            return Ok(Policy::Evaluating { actor: Actor::new(&dac, config.train.seed) });
+            return Ok((Policy::Evaluating { actor: Actor::new(&dac, config.train.seed) }, None));
         }
-        let learner = Learner::new(config, observation_size, action_size)?;
+        let (learner, resumed) = match &plan.resume_from_bags {
+            Some(bags) => {
+                let (learner, resumed) = resume(config, &plan.checkpoint, bags)?;
+                (learner, Some(resumed))
+            }
+            None => (Learner::new(config, observation_size, action_size)?, None),
+        };
+        if (learner.dac.obs_size(), learner.dac.action_size()) != (observation_size, action_size) {
+            bail!("the run resumed acts on {} observation and {} action values, the task has {observation_size} and {action_size}", learner.dac.obs_size(), learner.dac.action_size());
+        }
         let acting = Acting::new(&learner.dac, config);
         let checkpoints = CheckpointPlan { dir: plan.checkpoint.clone(), interval: config.train.checkpoint_interval };
         let training = Training::start(learner, plan.lockstep, checkpoints, plan.train_threads)?;
-        Ok(Policy::Learning { training, acting, lockstep: plan.lockstep, warmup: plan.random_warmup })
+        Ok((Policy::Learning { training, acting, lockstep: plan.lockstep, warmup: plan.random_warmup }, resumed))
     }
 
     /// The action in [-1, 1] for the `answered`-th observation answered.
@@ -104,6 +125,27 @@ impl Policy {
     }
 }
 
+/// The learner of `checkpoint`, with the transitions the run recorded after it (in the bags
+/// under `bags`, in their order) stored again. What differs from a run that never stopped: the
+/// updates those transitions would have scheduled are not run, what the crash lost (at most the
+/// last flush interval of the recording, and the observation in flight) is gone, and the acting
+/// noise starts afresh.
+fn resume(config: &Resolved, checkpoint: &Path, bags: &Path) -> Result<(Learner, Resumed)> {
+    let mut learner = Learner::load(checkpoint, config)?;
+    let mut folders: Vec<PathBuf> = match std::fs::read_dir(bags) {
+        Ok(entries) => entries.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_dir()).collect(),
+        Err(_) => Vec::new(),
+    };
+    folders.sort();
+    let from_checkpoint = learner.stored_total;
+    let rebuilt = if folders.is_empty() { Vec::new() } else { crate::record::rebuild(&folders, false)?.transitions };
+    let after: Vec<Transition> = rebuilt.into_iter().skip(from_checkpoint as usize).collect();
+    for transition in &after {
+        learner.store(transition)?;
+    }
+    Ok((learner, Resumed { from_checkpoint, from_bags: after.len() as u64, bags: folders.len() }))
+}
+
 /// The counters LearnerStats carries beside the learning figures.
 pub struct Counters<'a> {
     pub env_steps: u64,
@@ -141,19 +183,29 @@ pub fn stats_message(header: Header, counters: Counters, policy: &Policy, update
     }
 }
 
-/// Publishes LearnerStats once a second and logs new drops.
+/// Publishes LearnerStats once a second, logs new drops, and shows the figures on a progress
+/// line (on a terminal only).
 pub struct StatsTicker {
     next: std::time::Instant,
     updates_at_last: u64,
     drops_logged: u64,
+    bar: indicatif::ProgressBar,
 }
 
 impl StatsTicker {
-    pub fn new() -> Self {
-        Self { next: std::time::Instant::now() + std::time::Duration::from_secs(1), updates_at_last: 0, drops_logged: 0 }
+    /// `steps`: the transitions the node stops at, if it does.
+    pub fn new(steps: Option<u64>) -> Self {
+        let bar = match steps {
+            Some(n) => indicatif::ProgressBar::new(n).with_style(
+                indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} transitions  eta {eta}  {msg}").expect("a valid template"),
+            ),
+            None => indicatif::ProgressBar::new_spinner().with_style(indicatif::ProgressStyle::with_template("{spinner} {pos} transitions  {msg}").expect("a valid template")),
+        };
+        Self { next: std::time::Instant::now() + std::time::Duration::from_secs(1), updates_at_last: 0, drops_logged: 0, bar }
     }
 
-    pub fn tick(&mut self, node: &super::node::RosNode, stats: &ros2_client::Publisher<LearnerStats>, counters: Counters, policy: &Policy) -> Result<()> {
+    /// Publishes (and records) LearnerStats if a second has passed.
+    pub fn tick(&mut self, node: &super::node::RosNode, stats: &ros2_client::Publisher<LearnerStats>, counters: Counters, policy: &Policy, recording: Option<&super::recording::Recording>) -> Result<()> {
         if std::time::Instant::now() < self.next {
             return Ok(());
         }
@@ -163,8 +215,21 @@ impl StatsTicker {
             node.warn(&format!("dropped {drops} messages so far: {:?}", counters.drops));
             self.drops_logged = drops;
         }
-        super::node::publish(stats, stats_message(node.header(), counters, policy, (updates - self.updates_at_last) as f64))?;
+        let message = stats_message(node.header(), counters, policy, (updates - self.updates_at_last) as f64);
+        self.bar.set_position(message.env_steps);
+        let last = if message.last_episode_return.is_nan() { "-".to_string() } else { format!("{:.1}", message.last_episode_return) };
+        self.bar.set_message(format!("{} episodes, last return {last}, {} updates ({:.0}/s), {drops} dropped", message.episodes, message.updates, message.updates_per_s));
+        if let Some(recording) = recording {
+            recording.stats(&message)?;
+        }
+        super::node::publish(stats, message)?;
         (self.next, self.updates_at_last) = (self.next + std::time::Duration::from_secs(1), updates);
         Ok(())
+    }
+}
+
+impl Drop for StatsTicker {
+    fn drop(&mut self) {
+        self.bar.finish_and_clear();
     }
 }

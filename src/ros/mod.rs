@@ -8,6 +8,7 @@ pub mod learner_node;
 pub mod learning;
 pub mod msgs;
 pub mod node;
+pub mod recording;
 pub mod robot;
 pub mod shutdown;
 pub mod sim;

@@ -139,6 +139,12 @@ impl RosNode {
         rosout!(self.node, LogLevel::Warn, "{message}");
     }
 
+    /// The absolute name a topic of this node has, after the remap rules.
+    pub fn topic_name(&self, name: &str) -> String {
+        let remapped = self.args.remap_topic(&self.name, name);
+        if remapped.starts_with('/') { remapped } else { format!("{}/{remapped}", self.node.namespace().trim_end_matches('/')) }
+    }
+
     fn topic(&mut self, name: &str, type_name: &str, qos: &QosProfile) -> Result<rustdds::Topic> {
         let remapped = self.args.remap_topic(&self.name, name);
         let topic_name = match remapped.rsplit_once('/') {

@@ -14,9 +14,10 @@
 //! taken, however the ticks fall between them. Training never makes a tick wait.
 
 use super::join::{DropCounts, DropReason};
-use super::learning::{Counters, LearningPlan, Policy, StatsTicker};
-use super::learner_node::{Options, Summary};
-use super::msgs::{Bool, Float64, Float64MultiArray, JointState, LearnerStats};
+use super::learning::{Counters, Policy, StatsTicker};
+use super::learner_node::{finish_recording, Options, Summary};
+use super::msgs::{Bool, Float64, Float64MultiArray, Header, JointState, LearnerStats};
+use super::recording::Recording;
 use super::node::{publish, reliable, RosNode};
 use super::args::{Param, RosArgs};
 use crate::transition::Transition;
@@ -24,7 +25,6 @@ use anyhow::{ensure, Result};
 use ros2_client::{Publisher, Subscription};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
-use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -165,6 +165,7 @@ struct Robot<'a> {
     /// to the step that observation ends, however the ticks fall between them.
     reward_since_observation: f64,
     done_since_observation: bool,
+    recording: Option<Recording>,
 }
 
 pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
@@ -178,8 +179,9 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     let dones = node.subscription::<Bool>("robot_done", "std_msgs/Bool", reliable(10))?;
     let commands: Publisher<Float64MultiArray> = node.publisher("robot_command", "std_msgs/Float64MultiArray", reliable(10))?;
     let stats: Publisher<LearnerStats> = node.publisher("stats", "dac_msgs/LearnerStats", reliable(10))?;
-    let plan = LearningPlan { checkpoint: PathBuf::from(&options.node.checkpoint), train_threads: options.node.train_threads as usize, lockstep: false, random_warmup: settings.random_warmup };
-    let policy = Policy::start(&options.config, settings.observation_size(interface), settings.action_low.len(), options.eval().as_deref(), &plan)?;
+    let plan = options.learning_plan(false, settings.random_warmup);
+    let (policy, resumed) = Policy::start(&options.config, settings.observation_size(interface), settings.action_low.len(), options.eval().as_deref(), &plan)?;
+    let recording = options.start_recording(&node)?;
     let mut robot = Robot {
         settings,
         interface,
@@ -196,11 +198,13 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         tripped: false,
         reward_since_observation: 0.0,
         done_since_observation: false,
+        recording,
     };
+    robot.summary.resumed = resumed;
     node.info(&format!("robot-stack mode: {:?} observations at {} Hz, commands on robot_command", interface, settings.control_rate));
     super::shutdown::install();
     let period = Duration::from_secs_f64(1.0 / settings.control_rate);
-    let (mut next_tick, mut ticker) = (Instant::now() + period, StatsTicker::new());
+    let (mut next_tick, mut ticker) = (Instant::now() + period, StatsTicker::new(options.steps));
     let done = |s: &Summary| options.steps.is_some_and(|n| s.transitions >= n) || options.episodes.is_some_and(|n| s.episodes >= n);
     while !done(&robot.summary) && !super::shutdown::requested() {
         let now = Instant::now();
@@ -236,10 +240,11 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
             publish(&commands, Float64MultiArray { data: command, ..Default::default() })?;
         }
         let counters = Counters { env_steps: robot.summary.transitions, episodes: robot.summary.episodes, last_episode_return: robot.summary.last_episode_return, drops: &robot.drops };
-        ticker.tick(&node, &stats, counters, &robot.policy)?;
+        ticker.tick(&node, &stats, counters, &robot.policy, robot.recording.as_ref())?;
     }
     robot.summary.drops = robot.drops.clone();
     (robot.summary.updates, robot.summary.last_stats) = robot.policy.finish()?;
+    (robot.summary.bag, robot.summary.recorded) = finish_recording(robot.recording.take())?;
     robot.summary.robot = Some(robot.counts);
     Ok(robot.summary)
 }
@@ -295,7 +300,7 @@ impl Robot<'_> {
         }
         if let Some(previous) = self.previous.take() {
             let truncated = !done && self.settings.max_episode_steps > 0 && self.episode_step + 1 >= self.settings.max_episode_steps;
-            self.store(previous, reward, obs.clone(), done, truncated)?;
+            self.store(previous, reward, obs.clone(), done, truncated, node.header())?;
             if done || truncated {
                 // The robot (or its operator) resets; the next observation starts the episode.
                 return Ok(None);
@@ -309,7 +314,7 @@ impl Robot<'_> {
         Ok(Some(command))
     }
 
-    fn store(&mut self, previous: Previous, reward: f64, next_observation: Vec<f32>, terminated: bool, truncated: bool) -> Result<()> {
+    fn store(&mut self, previous: Previous, reward: f64, next_observation: Vec<f32>, terminated: bool, truncated: bool, header: Header) -> Result<()> {
         let transition = Transition {
             env_id: 0,
             episode: self.episode,
@@ -321,6 +326,9 @@ impl Robot<'_> {
             terminated,
             truncated,
         };
+        if let Some(recording) = &self.recording {
+            recording.transition(&transition, header)?;
+        }
         self.policy.store(transition)?;
         self.summary.transitions += 1;
         self.episode_return += reward;

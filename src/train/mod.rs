@@ -6,6 +6,7 @@
 pub mod checkpoint;
 pub mod config;
 pub mod metrics;
+pub mod offline;
 pub mod plots;
 pub mod run;
 
@@ -119,22 +120,28 @@ impl Trainer {
     /// One episode with the deterministic policy on the evaluation env; its return.
     pub fn evaluate(&mut self) -> Result<f64> {
         self.acting.actor.sync(&self.learner.dac);
-        let mut obs = self.eval_env.reset(None);
-        let mut total = 0.0;
-        loop {
-            let action = self.acting.actor.act(&to_f32(&obs), true)?;
-            let step = self.eval_env.step(&rescale(&action, self.eval_env.spec()))?;
-            total += step.reward;
-            if step.terminated || step.truncated {
-                self.progress.last_eval_return = Some(total);
-                return Ok(total);
-            }
-            obs = step.observation;
-        }
+        let total = evaluation_episode(self.eval_env.as_mut(), &mut self.acting.actor)?;
+        self.progress.last_eval_return = Some(total);
+        Ok(total)
     }
 
     pub fn last_stats(&self) -> &UpdateStats {
         &self.learner.last_stats
+    }
+}
+
+/// The return of one episode of `env` with `actor`'s deterministic policy (tanh of the mean).
+pub fn evaluation_episode(env: &mut dyn Env, actor: &mut crate::dac::actor::Actor) -> Result<f64> {
+    let mut obs = env.reset(None);
+    let mut total = 0.0;
+    loop {
+        let action = actor.act(&to_f32(&obs), true)?;
+        let step = env.step(&rescale(&action, env.spec()))?;
+        total += step.reward;
+        if step.terminated || step.truncated {
+            return Ok(total);
+        }
+        obs = step.observation;
     }
 }
 

@@ -58,6 +58,45 @@ pub fn learning_curve(path: &Path, task: &str, rows: &[MetricsRow]) -> Result<()
     Ok(())
 }
 
+/// Training episodes' returns at the env step each ended (several envs' episodes interleaved
+/// in the order they ended), with their running mean over `window` episodes: a learning curve
+/// from what a learner recorded.
+pub fn episode_returns(path: &Path, title: &str, points: &[(f64, f64)], window: usize) -> Result<()> {
+    register_font();
+    let root = BitMapBackend::new(path, (900, 540)).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_error)?;
+    let max_step = points.last().map_or(1.0, |p| p.0).max(1.0);
+    let (lo, hi) = points.iter().fold((0.0f64, 1.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+    let pad = (hi - lo) * 0.05;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..max_step, (lo - pad)..(hi + pad))
+        .map_err(draw_error)?;
+    chart.configure_mesh().x_desc("env steps").y_desc("episode return").label_style(("sans-serif", 14)).draw().map_err(draw_error)?;
+    chart
+        .draw_series(points.iter().map(|&p| Circle::new(p, 2, RED.mix(0.4).filled())))
+        .map_err(draw_error)?
+        .label("training episode")
+        .legend(|(x, y)| Circle::new((x + 10, y), 3, RED.mix(0.4).filled()));
+    let mean: Vec<(f64, f64)> = (0..points.len())
+        .map(|i| {
+            let from = (i + 1).saturating_sub(window);
+            (points[i].0, points[from..=i].iter().map(|p| p.1).sum::<f64>() / (i + 1 - from) as f64)
+        })
+        .collect();
+    chart
+        .draw_series(LineSeries::new(mean, BLUE.stroke_width(2)))
+        .map_err(draw_error)?
+        .label(format!("mean of the last {window}"))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+    chart.configure_series_labels().position(SeriesLabelPosition::UpperLeft).background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).draw().map_err(draw_error)?;
+    root.present().map_err(draw_error)?;
+    Ok(())
+}
+
 /// Visits per 1 x 1 cell on a log colour scale, walls in black.
 pub fn maze_heatmap(path: &Path, title: &str, visits: &CellVisits) -> Result<()> {
     register_font();

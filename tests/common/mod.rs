@@ -54,11 +54,13 @@ pub fn spawn(domain: &str, args: &[String]) -> Guard {
     Guard(Some(Command::new(BIN).args(args).env("ROS_DOMAIN_ID", domain).stdout(Stdio::piped()).spawn().unwrap()))
 }
 
-/// `dac learner --json` with `flags`, writing its checkpoint under a scratch folder, and the
+/// `dac learner --json` with `flags`, its run folder a scratch folder of `domain`'s, and the
 /// ROS parameters `task` (when given) and SMALL_CONFIG plus `params`.
 pub fn learner(domain: &str, flags: &[&str], task: Option<&str>, params: &[(&str, &str)]) -> Guard {
-    let mut args: Vec<String> = ["learner", "--json", "--checkpoint"].iter().map(|s| s.to_string()).collect();
-    args.push(checkpoint_dir(domain).display().to_string());
+    let mut args: Vec<String> = ["learner", "--json"].iter().map(|s| s.to_string()).collect();
+    if !flags.contains(&"--resume") {
+        args.extend(["--out".to_string(), run_dir(domain).display().to_string()]);
+    }
     args.extend(flags.iter().map(|s| s.to_string()));
     args.push("--ros-args".into());
     let task = task.map(|t| ("task", t));
@@ -68,9 +70,14 @@ pub fn learner(domain: &str, flags: &[&str], task: Option<&str>, params: &[(&str
     spawn(domain, &args)
 }
 
+/// The run folder of `learner` in `domain`.
+pub fn run_dir(domain: &str) -> PathBuf {
+    scratch(&format!("learner-{domain}"))
+}
+
 /// Where `learner` in `domain` writes its checkpoint.
 pub fn checkpoint_dir(domain: &str) -> PathBuf {
-    scratch(&format!("learner-{domain}")).join("checkpoint")
+    run_dir(domain).join("checkpoint")
 }
 
 /// `dac sim --json` on `task` with seed 4, a generous action timeout, and `extra` flags.

@@ -44,7 +44,7 @@ SMALL_LEARNER = ["-p", "warmup_steps:=100", "-p", "learning_starts:=100", "-p", 
 def start_learner(domain, checkpoint, *, steps=None, params=(), stderr=None):
     """`dac learner --json` on `domain` with no task (so that its shapes come from EnvInfo),
     the SMALL_LEARNER parameters and `params`; stdout is a pipe (the JSON summary)."""
-    command = [dac_binary(), "learner", "--checkpoint", str(checkpoint), "--json"]
+    command = [dac_binary(), "learner", "--out", str(checkpoint.parent), "--json"]
     if steps is not None:
         command += ["--steps", str(steps)]
     command += ["--ros-args", *SMALL_LEARNER, *params]

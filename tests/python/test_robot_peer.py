@@ -91,7 +91,7 @@ class Learner:
     """`dac learner` in robot-stack mode as a child process; its log goes to a file."""
 
     def __init__(self, domain, checkpoint, params, steps=None):
-        args = [dac_binary(), "learner", "--checkpoint", str(checkpoint), "--json"]
+        args = [dac_binary(), "learner", "--out", str(checkpoint.parent), "--json"]
         if steps is not None:
             args += ["--steps", str(steps)]
         args += ["--ros-args"] + [a for p in LEARNER_PARAMS + params for a in ("-p", p)]

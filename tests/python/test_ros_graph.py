@@ -62,7 +62,7 @@ def graph(tmp_path_factory):
     checkpoint = tmp_path_factory.mktemp("learner") / "checkpoint"
     nodes = {}
     try:
-        nodes["learner"] = subprocess.Popen([dac_binary(), "learner", "--checkpoint", str(checkpoint), "--ros-args", *LEARNER_ROS_ARGS],
+        nodes["learner"] = subprocess.Popen([dac_binary(), "learner", "--out", str(checkpoint.parent), "--ros-args", *LEARNER_ROS_ARGS],
                                             env=env, stdout=subprocess.DEVNULL)
         nodes["sim"] = subprocess.Popen([dac_binary(), "sim", "--task", TASK], env=env, stdout=subprocess.DEVNULL)
         yield participant, nodes
