@@ -3,4 +3,5 @@
 pub mod env;
 pub mod learner;
 pub mod python_helper;
+pub mod ros_loop;
 pub mod trace;

@@ -185,6 +185,39 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// The sim-learner loop over loopback DDS (real-time latency, lockstep throughput, several
+    /// sims, each node its own process) vs Cyclone's ddsperf ping-pong.
+    Loop {
+        #[arg(long, default_value = "InvertedPendulum-v5")]
+        task: String,
+        /// Steps per second of the real-time rows (the sim's and ddsperf's rate).
+        #[arg(long, default_value_t = 1000.0)]
+        rate: f64,
+        /// Steps of each real-time row.
+        #[arg(long, default_value_t = 15_000)]
+        realtime_steps: u64,
+        /// Steps of the lockstep row with updates off.
+        #[arg(long, default_value_t = 100_000)]
+        lockstep_steps: u64,
+        /// Steps of the lockstep row with one update per step.
+        #[arg(long, default_value_t = 10_000)]
+        training_steps: u64,
+        /// Sims of the several-sims row (lockstep, updates off).
+        #[arg(long, default_value_t = 8)]
+        sims: u32,
+        /// Steps of each sim in the several-sims row.
+        #[arg(long, default_value_t = 2000)]
+        sim_steps: u64,
+        /// Seconds of ddsperf ping.
+        #[arg(long, default_value_t = 5)]
+        ddsperf_seconds: u64,
+        /// ROS domain of the first scenario; the others and ddsperf take the next ones.
+        #[arg(long, default_value_t = 160)]
+        domain: u16,
+        /// Print one JSON object instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Write a few updates' weights, batches, noise, losses, gradients and parameters, for
     /// cross-checking against another implementation (tests/python/test_dac_crosscheck.py).
     Trace {
@@ -327,6 +360,18 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 println!("{}", serde_json::json!({ "bench": "learner", "rounds": options.rounds, "updates_per_round": options.updates_per_round, "figures": figures }));
             } else {
                 print!("{}", bench::learner::table(&figures));
+            }
+        }
+        Command::Bench { command: BenchCommand::Loop { task, rate, realtime_steps, lockstep_steps, training_steps, sims, sim_steps, ddsperf_seconds, domain, json } } => {
+            anyhow::ensure!(rate > 0.0 && rate.is_finite(), "--rate must be a positive number of steps per second");
+            let options = bench::ros_loop::Options { task, rate, realtime_steps, lockstep_steps, training_steps, sims: sims.max(1), steps_per_sim: sim_steps, ddsperf_seconds, first_domain: domain };
+            let report = bench::ros_loop::run(&options)?;
+            if json {
+                let mut value = serde_json::to_value(&report)?;
+                value["bench"] = "loop".into();
+                println!("{value}");
+            } else {
+                print!("{}", bench::ros_loop::table(&report));
             }
         }
         Command::Bench { command: BenchCommand::Trace { out, alpha, policy_q, updates, seed } } => {
