@@ -160,7 +160,7 @@ pub fn run(options: &Options) -> Result<Report> {
         .zip(options.first_domain..)
         .map(|(scenario, domain)| measure(scenario, &options.task, domain, &scratch).with_context(|| format!("scenario '{}'", scenario.name)))
         .collect();
-    let _ = std::fs::remove_dir_all(&scratch); // the learners' checkpoints
+    let _ = std::fs::remove_dir_all(&scratch); // the learners' run folders
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     Ok(Report { task: options.task.clone(), cores, scenarios: rows?, ddsperf, ddsperf_note })
 }
@@ -206,13 +206,18 @@ impl Scenario {
         Instant::now() + STARTUP + Duration::from_secs_f64(per_step * self.total_steps() as f64)
     }
 
-    fn learner_args(&self, task: &str, checkpoint: &Path) -> Vec<String> {
+    fn learner_args(&self, task: &str, run: &Path) -> Vec<String> {
         let pacing = if self.rate > 0.0 { "realtime" } else { "lockstep" };
         let steps = self.total_steps().to_string();
         let mut args = ["learner", "--task", task, "--pacing", pacing, "--steps", &steps, "--json"].map(String::from).to_vec();
-        args.extend(["--checkpoint".into(), checkpoint.display().to_string()]);
-        // One training thread, so that acting, the sims and DDS keep a core on a 2-core machine.
-        let params: &[&str] = if self.training { &["train_threads:=1", "warmup_steps:=1000", "learning_starts:=1000"] } else { &["train_threads:=1", "updates_per_step:=0"] };
+        args.extend(["--out".into(), run.display().to_string()]);
+        // One training thread, so that acting, the sims and DDS keep a core on a 2-core machine;
+        // no recording (`dac bench record` measures what it costs).
+        let params: &[&str] = if self.training {
+            &["train_threads:=1", "warmup_steps:=1000", "learning_starts:=1000", "record:=false"]
+        } else {
+            &["train_threads:=1", "updates_per_step:=0", "record:=false"]
+        };
         args.push("--ros-args".into());
         args.extend(params.iter().flat_map(|p| ["-p".to_string(), p.to_string()]));
         args
@@ -244,8 +249,8 @@ impl Target {
 
 /// Runs one scenario in `domain`: the learner, then the sims, until all have stopped.
 fn measure(scenario: &Scenario, task: &str, domain: u16, scratch: &Path) -> Result<Row> {
-    let checkpoint = scratch.join(format!("checkpoint-{domain}"));
-    let mut learner = Process::spawn("dac learner", node_command(domain, &scenario.learner_args(task, &checkpoint))?)?;
+    let run = scratch.join(format!("run-{domain}"));
+    let mut learner = Process::spawn("dac learner", node_command(domain, &scenario.learner_args(task, &run))?)?;
     let sims = (0..scenario.sims)
         .map(|id| Process::spawn(&format!("dac sim {id}"), node_command(domain, &scenario.sim_args(task, id))?))
         .collect::<Result<Vec<_>>>()?;

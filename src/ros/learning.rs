@@ -15,7 +15,9 @@ use anyhow::{bail, Result};
 use std::path::{Path, PathBuf};
 
 pub enum Policy {
-    Learning { training: Training, acting: Acting, lockstep: bool, warmup: bool },
+    /// `steps_before`: the env steps of the run before this start (a resumed run's warm-up is
+    /// over when the run's is).
+    Learning { training: Training, acting: Acting, lockstep: bool, warmup: bool, steps_before: u64 },
     Evaluating { actor: Actor },
 }
 
@@ -61,17 +63,18 @@ impl Policy {
             bail!("the run resumed acts on {} observation and {} action values, the task has {observation_size} and {action_size}", learner.dac.obs_size(), learner.dac.action_size());
         }
         let acting = Acting::new(&learner.dac, config);
+        let steps_before = learner.stored_total;
         let checkpoints = CheckpointPlan { dir: plan.checkpoint.clone(), interval: config.train.checkpoint_interval };
         let training = Training::start(learner, plan.lockstep, checkpoints, plan.train_threads)?;
-        Ok((Policy::Learning { training, acting, lockstep: plan.lockstep, warmup: plan.random_warmup }, resumed))
+        Ok((Policy::Learning { training, acting, lockstep: plan.lockstep, warmup: plan.random_warmup, steps_before }, resumed))
     }
 
     /// The action in [-1, 1] for the `answered`-th observation answered.
     pub fn act(&mut self, obs: &[f32], answered: u64) -> Result<Vec<f32>> {
         match self {
-            Policy::Learning { training, acting, warmup, .. } => {
+            Policy::Learning { training, acting, warmup, steps_before, .. } => {
                 training.sync(&mut acting.actor);
-                if *warmup { acting.act(obs, answered) } else { acting.actor.act(obs, false) }
+                if *warmup { acting.act(obs, *steps_before + answered) } else { acting.actor.act(obs, false) }
             }
             Policy::Evaluating { actor } => actor.act(obs, true),
         }

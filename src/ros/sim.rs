@@ -119,7 +119,9 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     let mut sim = Sim {
         observation: node.publisher("observation", "dac_msgs/Observation", reliable(10))?,
         reward: node.publisher("reward", "dac_msgs/Reward", reliable(10))?,
-        action: node.subscription("action", "dac_msgs/Action", reliable(100))?,
+        // The action topic is shared by every sim and keep-last is per topic: deep enough that
+        // a sim held up for a while does not lose its action under the others'.
+        action: node.subscription("action", "dac_msgs/Action", reliable(1000))?,
         clock: if settings.publish_clock == Some(true) { Some(node.publisher("/clock", "rosgraph_msgs/Clock", clock_qos())?) } else { None },
         env,
         spec: spec.clone(),
@@ -253,7 +255,13 @@ impl Sim {
             if next.terminated || next.truncated {
                 return Ok(true);
             }
-            if max_steps.is_some_and(|n| self.summary.steps >= n) || super::shutdown::requested() {
+            if super::shutdown::requested() {
+                return Ok(false);
+            }
+            if max_steps.is_some_and(|n| self.summary.steps >= n) {
+                // The answer proves the learner has the last observation and its reward (it
+                // answers once the step is stored): then they need not outlive this process.
+                self.wait_for_answer(&next);
                 return Ok(false);
             }
             pending = next;
@@ -283,6 +291,17 @@ impl Sim {
             }
         }
         Ok(None)
+    }
+
+    /// Waits (up to the action timeout) for the answer to `last`, without stepping.
+    fn wait_for_answer(&mut self, last: &Observation) {
+        let deadline = Instant::now() + Duration::from_secs_f64(self.settings.action_timeout);
+        while Instant::now() < deadline && !super::shutdown::requested() {
+            match self.take_action(last.episode, last.step) {
+                Some(action) if action.step == last.step => return,
+                _ => std::thread::sleep(Duration::from_micros(200)),
+            }
+        }
     }
 
     /// One real-time episode: a step every period with the newest action held; false when it

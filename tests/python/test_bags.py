@@ -212,3 +212,24 @@ def test_the_sample_bag_opens_in_rosbags():
     messages, connections = rosbags_messages(ROOT / "bags" / "pendulum_random")
     assert {c.topic for c in connections} == {"/dac/env_info", "/dac/observation", "/dac/action", "/dac/reward", "/dac/transitions"}
     assert len(messages) == 94
+
+
+def test_the_learner_sample_bag_opens_in_both_readers_and_replays_from_either_source():
+    """bags/learner_pendulum is what `dac learner` records (bags/make_learner_sample.sh): rosbags
+    and mcap-ros2-support decode every message of it, and its transitions topic and the join of
+    its raw topics give the same 300 transitions."""
+    bag = ROOT / "bags" / "learner_pendulum"
+    messages, connections = rosbags_messages(bag)
+    counts = {c.topic: c.msgcount for c in connections}
+    assert {"/dac/transitions", "/dac/stats", "/dac/env_info", "/dac/observation", "/dac/reward", "/dac/action"} <= counts.keys(), counts
+    assert counts["/dac/transitions"] == 300 and len(messages) == sum(counts.values())
+    decoded = 0
+    for path in sorted(bag.glob("*.mcap")):
+        with path.open("rb") as f:
+            decoded += sum(1 for _ in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages())
+    assert decoded == len(messages)
+    recorded = json.loads(dac("replay", "--bag", str(bag), "--json", "--transitions"))
+    joined = json.loads(dac("replay", "--bag", str(bag), "--from-topics", "--json", "--transitions"))
+    assert recorded["transitions"] == 300 and recorded["transition_list"] == joined["transition_list"]
+    stored = [m for topic, _, m in messages if topic == "/dac/transitions"]
+    assert [floats(t.observation) for t in stored] == [floats(t["observation"]) for t in recorded["transition_list"]]
