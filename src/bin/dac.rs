@@ -32,14 +32,8 @@ enum Command {
         /// dac (default) or sac (alpha = 1).
         #[arg(long, value_parser = ["dac", "sac"])]
         algo: Option<String>,
-        /// A number in [0, 1] or "adaptive".
-        #[arg(long)]
-        alpha: Option<String>,
-        #[arg(long)]
-        seed: Option<u64>,
-        /// TOML file with [train] and [dac] tables.
-        #[arg(long)]
-        config: Option<PathBuf>,
+        #[command(flatten)]
+        learner: LearnerArgs,
         /// Run folder: config.toml, metrics.csv, checkpoint/ (default: the --resume folder, else
         /// runs/train; the last one given counts).
         #[arg(long, overrides_with = "out")]
@@ -143,14 +137,8 @@ enum Command {
         /// The task the bags were recorded on (for the shapes, its defaults and evaluation).
         #[arg(long)]
         task: Option<String>,
-        /// A number in [0, 1] or "adaptive".
-        #[arg(long)]
-        alpha: Option<String>,
-        #[arg(long)]
-        seed: Option<u64>,
-        /// TOML file with [train] and [dac] tables.
-        #[arg(long)]
-        config: Option<PathBuf>,
+        #[command(flatten)]
+        learner: LearnerArgs,
         /// Where the checkpoint goes (OUT/checkpoint).
         #[arg(long, default_value = "runs/offline")]
         out: PathBuf,
@@ -171,6 +159,26 @@ enum Command {
         #[command(subcommand)]
         command: BenchCommand,
     },
+}
+
+/// The learner's settings that `dac train` and `dac train-offline` take as flags.
+#[derive(clap::Args)]
+struct LearnerArgs {
+    /// A number in [0, 1] or "adaptive".
+    #[arg(long)]
+    alpha: Option<String>,
+    #[arg(long)]
+    seed: Option<u64>,
+    /// TOML file with [train] and [dac] tables.
+    #[arg(long)]
+    config: Option<PathBuf>,
+}
+
+impl LearnerArgs {
+    fn overrides(&self, task: Option<String>, steps: Option<u64>, sac: bool) -> Result<dac::train::config::Overrides> {
+        let alpha = self.alpha.as_deref().map(str::parse).transpose().map_err(anyhow::Error::msg)?;
+        Ok(dac::train::config::Overrides { task, steps, seed: self.seed, alpha, sac })
+    }
 }
 
 #[derive(Subcommand)]
@@ -393,14 +401,9 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 println!("{}", serde_json::json!({ "task": task, "seed": seed, "episodes": played }));
             }
         }
-        Command::Train { task, steps, algo, alpha, seed, config, out, resume, print_config, json } => {
-            let overrides = dac::train::config::Overrides {
-                task,
-                steps,
-                seed,
-                alpha: alpha.map(|a| a.parse()).transpose().map_err(anyhow::Error::msg)?,
-                sac: algo.as_deref() == Some("sac"),
-            };
+        Command::Train { task, steps, algo, learner, out, resume, print_config, json } => {
+            let overrides = learner.overrides(task, steps, algo.as_deref() == Some("sac"))?;
+            let config = learner.config;
             if print_config {
                 print!("{}", dac::train::config::resolve(config.as_deref(), &overrides)?.to_toml());
                 return Ok(());
@@ -419,9 +422,9 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 );
             }
         }
-        Command::TrainOffline { bag, from_topics, updates, task, alpha, seed, config, out, eval_episodes, json } => {
-            let overrides = dac::train::config::Overrides { task, steps: None, seed, alpha: alpha.map(|a| a.parse()).transpose().map_err(anyhow::Error::msg)?, sac: false };
-            let options = dac::train::offline::Options { bags: bag, from_topics, updates, config_file: config, overrides, out, eval_episodes };
+        Command::TrainOffline { bag, from_topics, updates, task, learner, out, eval_episodes, json } => {
+            let overrides = learner.overrides(task, None, false)?;
+            let options = dac::train::offline::Options { bags: bag, from_topics, updates, config_file: learner.config, overrides, out, eval_episodes };
             let summary = dac::train::offline::train_offline(&options)?;
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
