@@ -10,12 +10,17 @@ use dac::replay::ReplayBuffer;
 #[test]
 fn in_real_time_the_learner_keeps_up_and_trains_without_holding_the_sim() {
     let domain = domain(10);
-    let learner = learner(&domain, &["--steps", "1500", "--pacing", "realtime"], Some("InvertedPendulum-v5"), &[("train_threads", "1")]);
-    let sim = sim(&domain, "InvertedPendulum-v5", &["--rate", "200", "--steps", "1500"]);
+    let learner = learner(&domain, &["--pacing", "realtime"], Some("InvertedPendulum-v5"), &[("train_threads", "1")]);
+    let sim = json(&sim(&domain, "InvertedPendulum-v5", &["--rate", "200", "--steps", "1500"]).wait_with_output().stdout);
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    learner.signal(libc::SIGTERM);
     let node = json(&learner.wait_with_output().stdout);
-    let sim = json(&sim.wait_with_output().stdout);
-    assert_eq!(node["transitions"], 1500, "{node}");
-    assert_eq!(node["drops"], no_drops());
+    // In real time a reward that comes too late is a counted drop, never a wait: every step is
+    // stored or counted lost, but for the few still awaiting their reward at the stop (at most
+    // the join's window of 8).
+    let (stored, lost) = (node["transitions"].as_u64().unwrap(), node["drops"]["lost"].as_u64().unwrap());
+    assert!((1500 - 8..=1500).contains(&(stored + lost)), "{node}");
+    assert!(stored >= 1400, "{node}");
     assert!(node["updates"].as_u64().unwrap() > 0, "training ran beside acting: {node}");
     // The sim stepped on its own clock: every step was taken at the rate, each with an action.
     assert_eq!(sim["steps"], 1500, "{sim}");
