@@ -414,11 +414,10 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
-                let fmt = |v: Option<f64>| v.map(|r| format!("{r:.1}")).unwrap_or_else(|| "-".into());
                 println!(
                     "{}: {} steps, {} episodes, {} updates ({:.0}/s); eval return {} (best {}); run folder {}",
                     summary.task, summary.env_steps, summary.episodes, summary.updates, summary.updates_per_s,
-                    fmt(summary.final_eval_return), fmt(summary.best_eval_return), summary.out.display()
+                    fmt_return(summary.final_eval_return), fmt_return(summary.best_eval_return), summary.out.display()
                 );
             }
         }
@@ -429,10 +428,9 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
-                let fmt = |v: Option<f64>| v.map(|r| format!("{r:.1}")).unwrap_or_else(|| "-".into());
                 println!(
                     "{}: {} transitions, {} updates ({:.0}/s); evaluation return {} before, {} after; checkpoint {}",
-                    summary.task, summary.transitions, summary.updates, summary.updates_per_s, fmt(summary.eval_return_before), fmt(summary.eval_return_after), summary.checkpoint.display()
+                    summary.task, summary.transitions, summary.updates, summary.updates_per_s, fmt_return(summary.eval_return_before), fmt_return(summary.eval_return_after), summary.checkpoint.display()
                 );
             }
         }
@@ -546,4 +544,9 @@ fn files_text(files: &[dac::record::FileRead]) -> String {
         text.push('\n');
     }
     text
+}
+
+/// A return for the human summaries ("-" before there is one).
+fn fmt_return(value: Option<f64>) -> String {
+    value.map_or_else(|| "-".into(), |r| format!("{r:.1}"))
 }
