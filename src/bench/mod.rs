@@ -3,5 +3,6 @@
 pub mod env;
 pub mod learner;
 pub mod python_helper;
+pub mod record;
 pub mod ros_loop;
 pub mod trace;

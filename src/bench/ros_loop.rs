@@ -158,7 +158,7 @@ pub fn run(options: &Options) -> Result<Report> {
     let rows: Result<Vec<Row>> = scenarios
         .iter()
         .zip(options.first_domain..)
-        .map(|(scenario, domain)| measure(scenario, &options.task, domain, &scratch).with_context(|| format!("scenario '{}'", scenario.name)))
+        .map(|(scenario, domain)| measure(scenario, &options.task, domain, &scratch.join(format!("run-{domain}"))).with_context(|| format!("scenario '{}'", scenario.name)))
         .collect();
     let _ = std::fs::remove_dir_all(&scratch); // the learners' run folders
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -166,13 +166,15 @@ pub fn run(options: &Options) -> Result<Report> {
 }
 
 /// One loop to run: `sims` sims of `steps` steps each at `rate` (0: lockstep) against one
-/// learner paced alike, training (from 1000 steps on, one update per step) or with updates off.
+/// learner paced alike, training (from 1000 steps on, one update per step) or with updates off,
+/// recording its bag or not.
 struct Scenario {
     name: String,
     sims: u32,
     steps: u64,
     rate: f64,
     training: bool,
+    record: bool,
     target: Target,
 }
 
@@ -183,7 +185,8 @@ enum Target {
 }
 
 fn scenarios(o: &Options) -> Vec<Scenario> {
-    let scenario = |name: String, sims, steps, rate, training, target| Scenario { name, sims, steps, rate, training, target };
+    // No recording: `dac bench record` measures what it costs.
+    let scenario = |name: String, sims, steps, rate, training, target| Scenario { name, sims, steps, rate, training, record: false, target };
     let realtime = format!("real time {} Hz", o.rate);
     vec![
         scenario(format!("{realtime}, training"), 1, o.realtime_steps, o.rate, true, Target::P99AtMost(P99_TARGET_US)),
@@ -211,15 +214,13 @@ impl Scenario {
         let steps = self.total_steps().to_string();
         let mut args = ["learner", "--task", task, "--pacing", pacing, "--steps", &steps, "--json"].map(String::from).to_vec();
         args.extend(["--out".into(), run.display().to_string()]);
-        // One training thread, so that acting, the sims and DDS keep a core on a 2-core machine;
-        // no recording (`dac bench record` measures what it costs).
-        let params: &[&str] = if self.training {
-            &["train_threads:=1", "warmup_steps:=1000", "learning_starts:=1000", "record:=false"]
-        } else {
-            &["train_threads:=1", "updates_per_step:=0", "record:=false"]
-        };
+        // One training thread, so that acting, the sims and DDS keep a core on a 2-core machine.
+        let updates: &[&str] = if self.training { &["warmup_steps:=1000", "learning_starts:=1000"] } else { &["updates_per_step:=0"] };
+        let record = format!("record:={}", self.record);
         args.push("--ros-args".into());
-        args.extend(params.iter().flat_map(|p| ["-p".to_string(), p.to_string()]));
+        for param in ["train_threads:=1", &record].iter().chain(updates) {
+            args.extend(["-p".to_string(), param.to_string()]);
+        }
         args
     }
 
@@ -247,10 +248,18 @@ impl Target {
     }
 }
 
-/// Runs one scenario in `domain`: the learner, then the sims, until all have stopped.
-fn measure(scenario: &Scenario, task: &str, domain: u16, scratch: &Path) -> Result<Row> {
-    let run = scratch.join(format!("run-{domain}"));
-    let mut learner = Process::spawn("dac learner", node_command(domain, &scenario.learner_args(task, &run))?)?;
+/// One sim at `rate` against a learner training on it (as the first real-time scenario), in
+/// `domain`, recording or not; the learner's run folder is `run`.
+pub(super) fn realtime_run(task: &str, rate: f64, steps: u64, record: bool, domain: u16, run: &Path) -> Result<Row> {
+    let name = format!("real time {rate} Hz, training, {}recording", if record { "" } else { "no " });
+    let scenario = Scenario { name, sims: 1, steps, rate, training: true, record, target: Target::P99AtMost(P99_TARGET_US) };
+    measure(&scenario, task, domain, run)
+}
+
+/// Runs one scenario in `domain`: the learner (its run folder `run`), then the sims, until all
+/// have stopped.
+fn measure(scenario: &Scenario, task: &str, domain: u16, run: &Path) -> Result<Row> {
+    let mut learner = Process::spawn("dac learner", node_command(domain, &scenario.learner_args(task, run))?)?;
     let sims = (0..scenario.sims)
         .map(|id| Process::spawn(&format!("dac sim {id}"), node_command(domain, &scenario.sim_args(task, id))?))
         .collect::<Result<Vec<_>>>()?;

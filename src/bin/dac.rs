@@ -301,6 +301,39 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Transitions per second recorded and rebuilt vs mcap-ros2-support, bytes per transition,
+    /// and the real-time act path's p99 with recording and without.
+    Record {
+        /// HalfCheetah-sized transitions written and rebuilt per round.
+        #[arg(long, default_value_t = 200_000)]
+        transitions: usize,
+        /// Rounds per figure (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        rounds: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Leave out the mcap-ros2-support reference.
+        #[arg(long)]
+        skip_python: bool,
+        /// Task of the act-path runs (sim and learner as child processes).
+        #[arg(long, default_value = "InvertedPendulum-v5")]
+        task: String,
+        /// The sim's steps per second in the act-path runs.
+        #[arg(long, default_value_t = 1000.0)]
+        rate: f64,
+        /// Steps of each act-path run.
+        #[arg(long, default_value_t = 15_000)]
+        act_steps: u64,
+        /// Pairs of act-path runs (one recording, one not); 0 leaves them out.
+        #[arg(long, default_value_t = 3)]
+        pairs: usize,
+        /// ROS domain of the first act-path run; the others take the next ones.
+        #[arg(long, default_value_t = 170)]
+        domain: u16,
+        /// Print one JSON object instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Write a few updates' weights, batches, noise, losses, gradients and parameters, for
     /// cross-checking against another implementation (tests/python/test_dac_crosscheck.py).
     Trace {
@@ -491,6 +524,19 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 println!("{value}");
             } else {
                 print!("{}", bench::ros_loop::table(&report));
+            }
+        }
+        Command::Bench { command: BenchCommand::Record { transitions, rounds, seed, skip_python, task, rate, act_steps, pairs, domain, json } } => {
+            anyhow::ensure!(rate > 0.0 && rate.is_finite(), "--rate must be a positive number of steps per second");
+            anyhow::ensure!(usize::from(domain) + 2 * pairs <= 233, "domains {domain} and up: Cyclone refuses 233 and up");
+            let act_path = (pairs > 0).then(|| bench::record::ActPathOptions { task, rate, steps: act_steps, pairs, first_domain: domain });
+            let report = bench::record::run(&bench::record::Options { transitions, rounds: rounds.max(1), seed, skip_python, act_path })?;
+            if json {
+                let mut value = serde_json::to_value(&report)?;
+                value["bench"] = "record".into();
+                println!("{value}");
+            } else {
+                print!("{}", bench::record::table(&report));
             }
         }
         Command::Bench { command: BenchCommand::Trace { out, alpha, policy_q, updates, seed } } => {

@@ -14,6 +14,7 @@
 
 mod bag;
 mod cdr;
+mod chunk;
 mod convert;
 mod info;
 mod metadata;

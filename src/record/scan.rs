@@ -3,11 +3,12 @@
 //!
 //! The mcap crate's linear reader is driven with whole-chunk records (`emit_chunks`): a chunk
 //! is handed over only once all of its bytes are there, and its records are read (decompressed,
-//! CRC-checked) in full before any of its messages is passed on. Reading stops at the first
+//! CRC-checked: [`ChunkReader`]) in full before any of its messages is passed on. Reading stops at the first
 //! record that is cut off, does not parse or holds a message of an undeclared channel; what
 //! follows is reported as unreadable rather than guessed at. The file is streamed: memory holds
 //! one chunk at a time.
 
+use super::chunk::ChunkReader;
 use anyhow::{Context, Result, bail};
 use mcap::records::Record;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
@@ -63,6 +64,7 @@ pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> R
     }
     let limit = usize::try_from(size).unwrap_or(usize::MAX);
     let mut reader = LinearReader::new_with_options(LinearReaderOptions::default().with_emit_chunks(true).with_skip_start_magic(true).with_record_length_limit(limit));
+    let mut chunks = ChunkReader::new().context("cannot start a zstd decompressor")?;
     let mut schemas: HashMap<u16, String> = HashMap::new();
     let mut channels: HashMap<u16, Channel> = HashMap::new();
     // Bytes handed to the reader; it asks for exactly what the next record needs, so after a
@@ -87,9 +89,17 @@ pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> R
             }
             LinearReadEvent::Record { opcode, data } => (opcode, data),
         };
-        let records = match mcap::parse_record(opcode, data).and_then(|record| expand(record)) {
-            Ok(records) => records,
+        let record = match mcap::parse_record(opcode, data) {
+            Ok(record) => record,
             Err(e) => break Some(e.to_string()),
+        };
+        let records = if let Record::Chunk { header, data } = &record {
+            match chunks.records(header, data) {
+                Ok(records) => records,
+                Err(reason) => break Some(reason),
+            }
+        } else {
+            vec![record]
         };
         if past_data_end {
             // The summary only repeats what the data section said; read on to check the end.
@@ -130,14 +140,6 @@ pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> R
     };
     let truncation = failure.map(|reason| Truncation { readable_bytes: readable, unreadable_bytes: size - readable, reason });
     Ok(Scanned { messages, truncation })
-}
-
-/// A record, or the records inside it for a chunk; all or nothing.
-fn expand(record: Record<'_>) -> mcap::McapResult<Vec<Record<'static>>> {
-    match record {
-        Record::Chunk { header, data } => mcap::read::ChunkReader::new(header, &data)?.map(|r| r.map(Record::into_owned)).collect(),
-        other => Ok(vec![other.into_owned()]),
-    }
 }
 
 /// Whether the file starts with the MCAP magic; an error if it does not. A file too short to

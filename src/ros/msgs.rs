@@ -3,7 +3,9 @@
 //! format). Each struct is declared through [`ros_message!`], which also records every field's
 //! ROS type from its Rust type, so that a test can compare the structs with the .msg files.
 
+use serde::de::{Deserializer, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
 
 /// The ROS interface type a Rust type serialises as.
 pub trait RosType {
@@ -32,6 +34,35 @@ impl<T: RosType> RosType for Vec<T> {
 pub trait RosMessage {
     const NAME: &'static str;
     fn fields() -> Vec<(&'static str, String)>;
+}
+
+thread_local! {
+    static FLOATS: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+}
+
+/// A float32[] field, read into a Vec of exactly its length. A CDR sequence gives serde no
+/// length hint, so a plain Vec would grow value by value (four reallocations for 17 values:
+/// a third of a bag's rebuild); the values are gathered in a buffer each thread keeps instead.
+fn float32_sequence<'de, D: Deserializer<'de>>(deserializer: D) -> Result<Vec<f32>, D::Error> {
+    struct Floats;
+    impl<'de> Visitor<'de> for Floats {
+        type Value = Vec<f32>;
+
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a sequence of float32")
+        }
+
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<f32>, A::Error> {
+            FLOATS.with_borrow_mut(|values| {
+                values.clear();
+                while let Some(value) = seq.next_element()? {
+                    values.push(value);
+                }
+                Ok(values.as_slice().to_vec())
+            })
+        }
+    }
+    deserializer.deserialize_seq(Floats)
 }
 
 macro_rules! ros_message {
@@ -110,8 +141,10 @@ ros_message!(
         env_id: u32,
         episode: u64,
         step: u32,
+        #[serde(deserialize_with = "float32_sequence")]
         data: Vec<f32>,
         /// In [-1, 1]: the action applied to reach this observation; empty at step 0.
+        #[serde(deserialize_with = "float32_sequence")]
         applied_action: Vec<f32>,
         terminated: bool,
         truncated: bool,
@@ -125,7 +158,7 @@ ros_message!(
 
 ros_message!(
     /// The learner's answer to an observation, in [-1, 1].
-    Action = "dac_msgs/msg/Action" { header: Header, env_id: u32, episode: u64, step: u32, data: Vec<f32> }
+    Action = "dac_msgs/msg/Action" { header: Header, env_id: u32, episode: u64, step: u32, #[serde(deserialize_with = "float32_sequence")] data: Vec<f32> }
 );
 
 ros_message!(
@@ -135,9 +168,12 @@ ros_message!(
         env_id: u32,
         episode: u64,
         step: u32,
+        #[serde(deserialize_with = "float32_sequence")]
         observation: Vec<f32>,
+        #[serde(deserialize_with = "float32_sequence")]
         action: Vec<f32>,
         reward: f64,
+        #[serde(deserialize_with = "float32_sequence")]
         next_observation: Vec<f32>,
         terminated: bool,
         truncated: bool,
@@ -192,6 +228,18 @@ ros_message!(
 mod tests {
     use super::*;
     use std::path::Path;
+
+    #[test]
+    fn float_sequences_of_any_length_decode_whole_one_after_another() {
+        for (n, m) in [(17, 6), (0, 0), (1, 200), (3, 1)] {
+            let values = |k: usize, offset: f32| (0..k).map(|i| i as f32 * 0.5 - offset).collect::<Vec<f32>>();
+            let t = Transition { observation: values(n, 1.0), action: values(m, 2.0), next_observation: values(n, 3.0), reward: 0.25, ..Transition::default() };
+            let bytes = cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&t).unwrap();
+            assert_eq!(cdr_encoding::from_bytes::<Transition, byteorder::LittleEndian>(&bytes).unwrap(), (t.clone(), bytes.len()));
+            let json = serde_json::to_string(&t).unwrap();
+            assert_eq!(serde_json::from_str::<Transition>(&json).unwrap(), t);
+        }
+    }
 
     /// (name, type) of every field of a .msg file, comments and blank lines skipped.
     fn msg_fields(name: &str) -> Vec<(String, String)> {
