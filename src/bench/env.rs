@@ -9,7 +9,8 @@
 //! time on both sides (Python's `time.thread_time`), so that other processes on a shared machine
 //! do not count.
 
-use super::python_helper::{median, PythonHelper};
+use super::python_helper::PythonHelper;
+use super::timing::{median, thread_cpu_seconds};
 use crate::env::{self, Env, MujocoEnv};
 use anyhow::Result;
 use rand::{Rng, SeedableRng};
@@ -130,15 +131,6 @@ fn time_physics(physics: &mut MujocoEnv, actions: &[Vec<f32>], episode_ends: &[u
         }
     }
     controls.len() as f64 / (thread_cpu_seconds() - start)
-}
-
-/// CPU time consumed by the calling thread.
-fn thread_cpu_seconds() -> f64 {
-    let mut now = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: `now` is a valid timespec to write; CLOCK_THREAD_CPUTIME_ID exists on Linux.
-    let status = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut now) };
-    assert_eq!(status, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
-    now.tv_sec as f64 + now.tv_nsec as f64 * 1e-9
 }
 
 #[derive(Deserialize)]

@@ -7,7 +7,8 @@
 //! ratio is the median of per-round ratios. Time is wall-clock, since both sides may use two
 //! threads.
 
-use super::python_helper::{median, PythonHelper};
+use super::python_helper::PythonHelper;
+use super::timing::median;
 use crate::dac::{Alpha, Batch, Dac, DacConfig};
 use anyhow::{Context, Result};
 use rand::{Rng, SeedableRng};

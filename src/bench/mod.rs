@@ -5,4 +5,5 @@ pub mod learner;
 pub mod python_helper;
 pub mod record;
 pub mod ros_loop;
+pub mod timing;
 pub mod trace;

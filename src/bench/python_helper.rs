@@ -63,14 +63,3 @@ impl Drop for PythonHelper {
         let _ = self.child.wait();
     }
 }
-
-/// The median, or None for no values.
-pub fn median(values: &mut [f64]) -> Option<f64> {
-    values.sort_by(f64::total_cmp);
-    let mid = values.len() / 2;
-    match values.len() {
-        0 => None,
-        n if n % 2 == 1 => Some(values[mid]),
-        _ => Some((values[mid - 1] + values[mid]) / 2.0),
-    }
-}

@@ -6,8 +6,10 @@
 //!   does; and the bag's bytes per transition.
 //! - Rebuilding: [`rebuild`] of that bag, checked equal to what was written, next to
 //!   mcap-ros2-support decoding the same bag in the same run (tests/python/mcap_decode_reference.py,
-//!   a helper process whose rounds interleave with ours). Figures are medians over rounds, the
-//!   ratio the median of per-round ratios; time is wall-clock on both sides, both single-threaded.
+//!   a helper process whose rounds interleave with ours). Figures are medians, the ratio the
+//!   median of per-round ratios. Time is the thread's CPU time on both sides (both are
+//!   single-threaded; the file is in the page cache after the writes), so that other tenants of a
+//!   shared machine do not count; wall-clock rates varied ±40% from round to round here.
 //! - The act path: the real-time loop of `dac bench loop` (sim and learner as child processes,
 //!   training on) with recording on and off, in alternating pairs (on-off, then off-on, ...)
 //!   so that drift in the machine's load hits both alike; the sim's answer-latency p99 of each,
@@ -16,10 +18,13 @@
 //! Targets (printed, never asserted): recording adds under 5% to the act-path p99; rebuilding is
 //! at least 20x the Python decoder and at least 1M transitions per second.
 
-use super::python_helper::{median, PythonHelper};
+use super::python_helper::PythonHelper;
+use super::timing::{median, thread_cpu_seconds};
 use super::ros_loop::{self, Latency};
 use crate::record::{rebuild, transition_message, Recorder, RecorderOptions, Qos};
 use crate::ros::msgs::{Header, Time};
+use crate::ros::recording::{Recording, TopicNames};
+use crate::ros::sim::latency;
 use crate::transition::Transition;
 use anyhow::{ensure, Context, Result};
 use rand::{Rng, SeedableRng};
@@ -27,7 +32,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// HalfCheetah-v5's sizes and episode length.
 const OBS_SIZE: usize = 17;
@@ -35,6 +40,12 @@ const ACTION_SIZE: usize = 6;
 const EPISODE_STEPS: u32 = 1000;
 /// Where the log times of the written transitions start (2026-01-01), one each millisecond.
 const FIRST_LOG_TIME_NS: u64 = 1_767_225_600_000_000_000;
+/// Our side is quick: several rebuilds a round (the round's median goes into its ratio) make
+/// its figure robust to a slow one on a shared machine.
+const REBUILDS_PER_ROUND: usize = 5;
+/// Transitions handed to a live recording thread, one per HANDOVER_PACE, to time the calls.
+const HANDOVER_CALLS: usize = 20_000;
+const HANDOVER_PACE: Duration = Duration::from_micros(100);
 const TARGET_ACT_PATH_INCREASE: f64 = 0.05;
 const TARGET_VS_PYTHON: f64 = 20.0;
 const TARGET_REBUILD_PER_S: f64 = 1e6;
@@ -74,6 +85,7 @@ pub struct Report {
     pub python_per_s: Option<f64>,
     pub rebuild_vs_python: Option<f64>,
     pub python_note: Option<String>,
+    pub handover: Handover,
     pub act_path: Option<ActPath>,
     pub targets: Targets,
 }
@@ -103,6 +115,14 @@ pub struct ActPathRun {
     pub drops: u64,
 }
 
+/// What handing a transition to the recording thread costs the acting thread, call by call
+/// (microseconds), next to only making its message.
+#[derive(Debug, Clone, Serialize)]
+pub struct Handover {
+    pub queued: Latency,
+    pub made_only: Latency,
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct Targets {
     pub rebuild_per_s: bool,
@@ -130,9 +150,9 @@ fn measure(options: &Options, scratch: &Path) -> Result<Report> {
     let mut bag = PathBuf::new();
     for round in 0..options.rounds {
         bag = scratch.join(format!("bag_{round}"));
-        let start = Instant::now();
+        let start = thread_cpu_seconds();
         write(&bag, &transitions)?;
-        write_rates.push(transitions.len() as f64 / start.elapsed().as_secs_f64());
+        write_rates.push(transitions.len() as f64 / (thread_cpu_seconds() - start));
     }
     let bag_bytes = mcap_bytes(&bag)?;
 
@@ -145,11 +165,9 @@ fn measure(options: &Options, scratch: &Path) -> Result<Report> {
     };
     let (mut rebuild_rates, mut python_rates, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..options.rounds {
-        let start = Instant::now();
-        let rebuilt = rebuild(std::slice::from_ref(&bag), false)?;
-        let rate = rebuilt.transitions.len() as f64 / start.elapsed().as_secs_f64();
-        drop(rebuilt);
-        rebuild_rates.push(rate);
+        let mut round: Vec<f64> = (0..REBUILDS_PER_ROUND).map(|_| rebuild_rate(&bag)).collect::<Result<_>>()?;
+        let rate = median(&mut round).unwrap_or(f64::NAN);
+        rebuild_rates.extend(round);
         if let Ok(helper) = python.as_mut() {
             let reply: PythonReply = helper.round()?;
             ensure!(reply.messages == transitions.len() as u64, "mcap-ros2-support decoded {} messages of {}", reply.messages, transitions.len());
@@ -158,6 +176,9 @@ fn measure(options: &Options, scratch: &Path) -> Result<Report> {
             ratios.push(rate / python_rate);
         }
     }
+    let python_note = python.as_ref().err().cloned();
+    drop(python); // and its decoded messages
+    let handover = handover(&transitions[..transitions.len().min(HANDOVER_CALLS)], &scratch.join("handover"))?;
     let act_path = options.act_path.as_ref().map(|o| act_path(o, scratch)).transpose()?;
 
     let rebuild_per_s = median(&mut rebuild_rates).unwrap_or(f64::NAN);
@@ -176,10 +197,18 @@ fn measure(options: &Options, scratch: &Path) -> Result<Report> {
         rebuild_per_s,
         python_per_s: median(&mut python_rates),
         rebuild_vs_python,
-        python_note: python.err(),
+        python_note,
+        handover,
         act_path,
         targets,
     })
+}
+
+/// Transitions per second of CPU time rebuilt from `bag` (kept until counted, then dropped).
+fn rebuild_rate(bag: &Path) -> Result<f64> {
+    let start = thread_cpu_seconds();
+    let rebuilt = rebuild(&[bag.to_path_buf()], false)?;
+    Ok(rebuilt.transitions.len() as f64 / (thread_cpu_seconds() - start))
 }
 
 /// `count` transitions shaped like HalfCheetah's: standard-normal observations and rewards,
@@ -233,6 +262,38 @@ fn mcap_bytes(dir: &Path) -> Result<u64> {
     Ok(bytes)
 }
 
+/// Times the acting thread's part of recording: the learner node's `Recording::transition` call
+/// (the message made, stamped and queued), paced so that the recording thread works beside it
+/// as it does in a run; interleaved call by call with the reference, the same message made and
+/// dropped, so that what the machine does to short timings shows in both.
+fn handover(transitions: &[Transition], bag: &Path) -> Result<Handover> {
+    let name = |topic: &str| format!("/dac/{topic}");
+    let names = TopicNames {
+        transitions: name("transitions"),
+        stats: name("stats"),
+        env_info: name("env_info"),
+        observation: name("observation"),
+        reward: name("reward"),
+        action: name("action"),
+    };
+    let recording = Recording::start(bag, RecorderOptions::default(), names, false)?;
+    let (mut queued, mut made) = (Vec::with_capacity(transitions.len()), Vec::with_capacity(transitions.len()));
+    for (i, t) in transitions.iter().enumerate() {
+        let header = Header { stamp: Time { sec: i as i32, nanosec: 0 }, frame_id: String::new() };
+        let start = Instant::now();
+        std::hint::black_box(transition_message(t, header.clone()));
+        made.push(start.elapsed().as_secs_f64() * 1e6);
+        std::thread::sleep(HANDOVER_PACE);
+        let start = Instant::now();
+        recording.transition(t, header)?;
+        queued.push(start.elapsed().as_secs_f64() * 1e6);
+        std::thread::sleep(HANDOVER_PACE);
+    }
+    let recorded: u64 = recording.finish()?.topics.iter().map(|t| t.message_count).sum();
+    ensure!(recorded == transitions.len() as u64, "the recording thread wrote {recorded} of {} transitions", transitions.len());
+    Ok(Handover { queued: latency(&mut queued), made_only: latency(&mut made) })
+}
+
 /// The real-time loop with recording on and off, in alternating pairs.
 fn act_path(options: &ActPathOptions, scratch: &Path) -> Result<ActPath> {
     let mut runs = Vec::new();
@@ -283,6 +344,10 @@ pub fn table(report: &Report) -> String {
             out += &format!("rebuild vs mcap-ros2-support: {ratio:.1}x   target >= 20x: {}\n", met(ratio_met));
         }
         _ => out += &format!("mcap-ros2-support: none ({})\n", report.python_note.as_deref().unwrap_or("no rounds")),
+    }
+    out += &format!("\nthe acting thread's part, {} calls each (us):   p50     p99     max\n", report.handover.queued.count);
+    for (what, l) in [("message made and queued (Recording)", &report.handover.queued), ("message made only (reference)", &report.handover.made_only)] {
+        out += &format!("{what:<40} {:>7.2} {:>7.2} {:>7.0}\n", l.p50_us, l.p99_us, l.max_us);
     }
     if let Some(a) = &report.act_path {
         out += &format!("\nact path: {} at {} Hz with training, {} steps a run; latency (us): observation published -> action received, at the sim\n", a.task, a.rate, a.steps);

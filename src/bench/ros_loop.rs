@@ -12,8 +12,9 @@
 //! nodes' own summaries; the bench adds only the wall-clock step rate. It asserts no time: the
 //! targets are printed beside the figures.
 
-use super::python_helper::median;
+use super::timing::median;
 use crate::ros::join::DropCounts;
+pub use crate::ros::sim::Latency;
 use anyhow::{bail, Context, Result};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -102,15 +103,6 @@ pub struct Row {
     pub learner_stopped: bool,
     pub target: String,
     pub met: bool,
-}
-
-/// The sim's answer latency in microseconds, as its summary has it.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-pub struct Latency {
-    pub count: usize,
-    pub p50_us: f64,
-    pub p99_us: f64,
-    pub max_us: f64,
 }
 
 /// ddsperf ping's round trip. It reports percentiles per one-second window only, so these are

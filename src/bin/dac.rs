@@ -517,33 +517,33 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
         Command::Bench { command: BenchCommand::Loop { task, rate, realtime_steps, lockstep_steps, training_steps, sims, sim_steps, ddsperf_seconds, domain, json } } => {
             anyhow::ensure!(rate > 0.0 && rate.is_finite(), "--rate must be a positive number of steps per second");
             let options = bench::ros_loop::Options { task, rate, realtime_steps, lockstep_steps, training_steps, sims: sims.max(1), steps_per_sim: sim_steps, ddsperf_seconds, first_domain: domain };
-            let report = bench::ros_loop::run(&options)?;
-            if json {
-                let mut value = serde_json::to_value(&report)?;
-                value["bench"] = "loop".into();
-                println!("{value}");
-            } else {
-                print!("{}", bench::ros_loop::table(&report));
-            }
+            print_report(json, "loop", &bench::ros_loop::run(&options)?, bench::ros_loop::table)?;
         }
         Command::Bench { command: BenchCommand::Record { transitions, rounds, seed, skip_python, task, rate, act_steps, pairs, domain, json } } => {
             anyhow::ensure!(rate > 0.0 && rate.is_finite(), "--rate must be a positive number of steps per second");
-            anyhow::ensure!(usize::from(domain) + 2 * pairs <= 233, "domains {domain} and up: Cyclone refuses 233 and up");
+            let last_domain = usize::from(domain) + 2 * pairs;
+            anyhow::ensure!(last_domain <= 233, "domains {domain}-{}: Cyclone refuses 233 and up", last_domain - 1);
             let act_path = (pairs > 0).then(|| bench::record::ActPathOptions { task, rate, steps: act_steps, pairs, first_domain: domain });
             let report = bench::record::run(&bench::record::Options { transitions, rounds: rounds.max(1), seed, skip_python, act_path })?;
-            if json {
-                let mut value = serde_json::to_value(&report)?;
-                value["bench"] = "record".into();
-                println!("{value}");
-            } else {
-                print!("{}", bench::record::table(&report));
-            }
+            print_report(json, "record", &report, bench::record::table)?;
         }
         Command::Bench { command: BenchCommand::Trace { out, alpha, policy_q, updates, seed } } => {
             let policy_q = serde_json::from_value(serde_json::Value::String(policy_q.clone()))
                 .map_err(|_| anyhow::anyhow!("--policy-q must be min or q1, got '{policy_q}'"))?;
             bench::trace::write(&out, &bench::trace::Options { alpha, policy_q, updates, seed })?;
         }
+    }
+    Ok(())
+}
+
+/// A bench's report: its table, or with `json` one object naming the bench.
+fn print_report<R: serde::Serialize>(json: bool, bench: &str, report: &R, table: fn(&R) -> String) -> Result<()> {
+    if json {
+        let mut value = serde_json::to_value(report)?;
+        value["bench"] = bench.into();
+        println!("{value}");
+    } else {
+        print!("{}", table(report));
     }
     Ok(())
 }

@@ -1,17 +1,22 @@
 //! The learner node's recording thread: every transition the learner stores goes into a bag as
 //! dac_msgs/Transition on `transitions`, with LearnerStats and the sims' EnvInfo, and with
 //! `record_raw` the observation, reward and action messages too. Writing, compressing and
-//! flushing happen on this thread, off the act path; the open chunk reaches the disk at least
-//! every `flush_interval`, and the bag is finished when the node stops.
+//! flushing happen on this thread, off the act path, which only queues the messages (about
+//! 1 us: `dac bench record`); the thread takes them in batches, so that it does not wake (and
+//! take a core from acting) once a message. The open chunk reaches the disk at least every
+//! `flush_interval`, and the bag is finished when the node stops.
 
 use super::msgs::{self, Action, EnvInfo, Header, LearnerStats, Observation, Reward};
 use crate::record::{now_ns, transition_message, BagMetadata, Qos, Recorder, RecorderOptions, Stamped, Topic};
 use crate::transition::Transition;
 use anyhow::{anyhow, Result};
 use std::path::Path;
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
 use std::thread::JoinHandle;
 use std::time::Duration;
+
+/// How often the recording thread takes what was handed over.
+const BATCH_PERIOD: Duration = Duration::from_millis(20);
 
 /// What the node hands over, with the time it received or made it.
 enum Item {
@@ -109,11 +114,17 @@ struct BagTopics {
 }
 
 fn record(mut recorder: Recorder, topics: BagTopics, receiver: Receiver<(Item, u64)>, flush_interval: Duration) -> Result<BagMetadata> {
+    // Polled, not waited on: a send never has to wake this thread, which wakes once a
+    // BATCH_PERIOD rather than once a message.
+    let period = BATCH_PERIOD.min(flush_interval / 4);
     loop {
-        match receiver.recv_timeout(flush_interval / 4) {
+        match receiver.try_recv() {
             Ok((item, time)) => write(&mut recorder, &topics, item, time)?,
-            Err(RecvTimeoutError::Timeout) => recorder.tick()?,
-            Err(RecvTimeoutError::Disconnected) => return recorder.finish(),
+            Err(TryRecvError::Empty) => {
+                recorder.tick()?;
+                std::thread::sleep(period);
+            }
+            Err(TryRecvError::Disconnected) => return recorder.finish(),
         }
     }
 }

@@ -81,7 +81,7 @@ pub struct Summary {
 }
 
 /// Round-trip latency percentiles in microseconds.
-#[derive(Debug, Default, Clone, Serialize)]
+#[derive(Debug, Default, Clone, Serialize, Deserialize)]
 pub struct Latency {
     pub count: usize,
     pub p50_us: f64,
@@ -356,7 +356,8 @@ fn to_f32(values: &[f64]) -> Vec<f32> {
     values.iter().map(|&x| x as f32).collect()
 }
 
-fn latency(samples: &mut [f64]) -> Latency {
+/// The percentiles of `samples` (microseconds; sorted in place).
+pub fn latency(samples: &mut [f64]) -> Latency {
     if samples.is_empty() {
         return Latency::default();
     }

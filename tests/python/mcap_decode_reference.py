@@ -3,8 +3,8 @@
 Runs as a helper process so that its rounds interleave with the Rust rebuild's: it prints
 {"ready": true}, then for every "round" line on stdin decodes every message of every .mcap file
 of the bag folder (in file order, as `dac replay` reads them) and prints
-{"messages": n, "seconds": s}. Time is wall-clock, as on the Rust side; the decoded messages are
-kept until the round ends, as the rebuild keeps its transitions.
+{"messages": n, "seconds": s}. Time is the thread's CPU time, as on the Rust side; the decoded
+messages are kept until the round ends, as the rebuild keeps its transitions.
 """
 
 import argparse
@@ -38,9 +38,9 @@ def main():
     for line in sys.stdin:
         if line.strip() != "round":
             break
-        start = time.perf_counter()
+        start = time.thread_time()
         decoded = decode_all(files)
-        seconds = time.perf_counter() - start
+        seconds = time.thread_time() - start
         print(json.dumps({"messages": len(decoded), "seconds": seconds}), flush=True)
 
 
