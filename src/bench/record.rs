@@ -7,10 +7,12 @@
 //! - Rebuilding: [`rebuild`] of that bag, checked equal to what was written, next to
 //!   mcap-ros2-support decoding the same bag in the same run (tests/python/mcap_decode_reference.py,
 //!   a helper process whose rounds interleave with ours). Figures are medians, the ratio the
-//!   median of per-round ratios. Time is the thread's CPU time on both sides (both are
-//!   single-threaded; the file is in the page cache after the writes), so that other tenants of a
-//!   shared machine do not count; wall-clock rates varied ±40% from round to round here.
-//! - The act path: the real-time loop of `dac bench loop` (sim and learner as child processes,
+//!   median of per-round ratios. Time, here and for writing, is the thread's CPU time (both
+//!   sides are single-threaded; the file is in the page cache after the writes), so that other
+//!   tenants of a shared machine do not count; wall-clock rates varied ±40% from round to round.
+//! - The act path's own part: the learner's hand-over of a transition to its recording thread,
+//!   timed call by call next to a reference (the message made, not queued).
+//! - The act path end to end: the real-time loop of `dac bench loop` (sim and learner as child processes,
 //!   training on) with recording on and off, in alternating pairs (on-off, then off-on, ...)
 //!   so that drift in the machine's load hits both alike; the sim's answer-latency p99 of each,
 //!   medians over the pairs and the median of per-pair increases.
@@ -18,9 +20,10 @@
 //! Targets (printed, never asserted): recording adds under 5% to the act-path p99; rebuilding is
 //! at least 20x the Python decoder and at least 1M transitions per second.
 
+use super::learner::{ACTION_SIZE, OBS_SIZE};
 use super::python_helper::PythonHelper;
-use super::timing::{median, thread_cpu_seconds};
 use super::ros_loop::{self, Latency};
+use super::timing::{median, thread_cpu_seconds};
 use crate::record::{rebuild, transition_message, Recorder, RecorderOptions, Qos};
 use crate::ros::msgs::{Header, Time};
 use crate::ros::recording::{Recording, TopicNames};
@@ -34,9 +37,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-/// HalfCheetah-v5's sizes and episode length.
-const OBS_SIZE: usize = 17;
-const ACTION_SIZE: usize = 6;
+/// HalfCheetah-v5's episode length.
 const EPISODE_STEPS: u32 = 1000;
 /// Where the log times of the written transitions start (2026-01-01), one each millisecond.
 const FIRST_LOG_TIME_NS: u64 = 1_767_225_600_000_000_000;
