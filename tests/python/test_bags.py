@@ -233,3 +233,16 @@ def test_the_learner_sample_bag_opens_in_both_readers_and_replays_from_either_so
     assert recorded["transitions"] == 300 and recorded["transition_list"] == joined["transition_list"]
     stored = [m for topic, _, m in messages if topic == "/dac/transitions"]
     assert [floats(t.observation) for t in stored] == [floats(t["observation"]) for t in recorded["transition_list"]]
+
+
+def test_bench_record_reads_back_what_it_wrote_in_both_readers():
+    """`dac bench record` fails unless its bag rebuilds into exactly the transitions it wrote and
+    mcap-ros2-support (its reference, run as the bench runs it) decodes every message; and the
+    hand-over it times is the learner's recording thread writing every transition."""
+    report = json.loads(dac("bench", "record", "--pairs", "0", "--transitions", "3000", "--rounds", "1", "--json"))
+    assert report["bench"] == "record" and report["transitions"] == 3000
+    assert report["python_note"] is None and report["python_per_s"] > 0 and report["rebuild_vs_python"] > 0
+    assert report["handover"]["queued"]["count"] == report["handover"]["made_only"]["count"] == 3000
+    assert report["act_path"] is None and report["targets"]["act_path_p99_increase"] is None
+    # A Transition of these sizes is ~215 bytes of CDR; zstd keeps about 60% of random floats.
+    assert 100 < report["bytes_per_transition"] < 200, report["bytes_per_transition"]
