@@ -3,9 +3,9 @@
 //!
 //! The mcap crate's linear reader is driven with whole-chunk records (`emit_chunks`): a chunk
 //! is handed over only once all of its bytes are there, and its records are read (decompressed,
-//! CRC-checked: [`ChunkReader`]) in full before any of its messages is passed on. Reading stops at the first
-//! record that is cut off, does not parse or holds a message of an undeclared channel; what
-//! follows is reported as unreadable rather than guessed at. The file is streamed: memory holds
+//! CRC-checked: [`ChunkReader`]) in full before any of its messages is passed on. Reading stops
+//! at the first record that is cut off, does not parse or holds a message of an undeclared
+//! channel; what follows is reported as unreadable rather than guessed at. The file is streamed: memory holds
 //! one chunk at a time.
 
 use super::chunk::ChunkReader;
