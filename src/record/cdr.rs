@@ -2,6 +2,7 @@
 //! plain CDR. Serialised with cdr-encoding, the crate ros2-client itself uses, so that a bag
 //! holds exactly the bytes that go on the wire.
 
+use crate::ros::msgs::{Header, Time, Transition};
 use anyhow::{Context, Result, bail};
 use byteorder::{BigEndian, LittleEndian};
 use serde::{Serialize, de::DeserializeOwned};
@@ -35,6 +36,78 @@ pub fn decode<M: DeserializeOwned>(data: &[u8]) -> Result<M> {
     Ok(message)
 }
 
+/// A dac_msgs/Transition, as [`decode`] reads it, read straight from the bytes: the message
+/// every rebuild reads by the million, for which going through serde field by field and value
+/// by value was a third of the time. The fast path takes only what it can read in full (little
+/// endian, NUL-terminated UTF-8 frame_id, bools 0 or 1); anything else, error or not, goes to
+/// [`decode`], so the two accept exactly the same bytes (tested).
+pub fn decode_transition(data: &[u8]) -> Result<Transition> {
+    match data.split_first_chunk::<4>() {
+        Some((&[0x00, 0x01, _, _], body)) => read_transition(&mut Body { bytes: body, at: 0 }).map_or_else(|| decode(data), Ok),
+        _ => decode(data),
+    }
+}
+
+fn read_transition(b: &mut Body) -> Option<Transition> {
+    let header = Header { stamp: Time { sec: i32::from_le_bytes(b.take::<4>()?), nanosec: u32::from_le_bytes(b.take::<4>()?) }, frame_id: b.string()? };
+    let t = Transition {
+        header,
+        env_id: u32::from_le_bytes(b.take::<4>()?),
+        episode: u64::from_le_bytes(b.take::<8>()?),
+        step: u32::from_le_bytes(b.take::<4>()?),
+        observation: b.floats()?,
+        action: b.floats()?,
+        reward: f64::from_le_bytes(b.take::<8>()?),
+        next_observation: b.floats()?,
+        terminated: b.bool()?,
+        truncated: b.bool()?,
+    };
+    // As in decode: up to 3 zero bytes of padding may follow.
+    let rest = &b.bytes[b.at..];
+    (rest.len() <= 3 && rest.iter().all(|&x| x == 0)).then_some(t)
+}
+
+/// A little-endian CDR body being read; CDR aligns each N-byte primitive to N bytes from the
+/// body's start.
+struct Body<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl Body<'_> {
+    fn next(&mut self, n: usize) -> Option<&[u8]> {
+        let slice = self.bytes.get(self.at..self.at.checked_add(n)?)?;
+        self.at += n;
+        Some(slice)
+    }
+
+    /// An N-byte primitive, aligned.
+    fn take<const N: usize>(&mut self) -> Option<[u8; N]> {
+        self.next(self.at.next_multiple_of(N) - self.at)?;
+        self.next(N)?.try_into().ok()
+    }
+
+    fn string(&mut self) -> Option<String> {
+        let length = u32::from_le_bytes(self.take::<4>()?) as usize;
+        let (&nul, text) = self.next(length)?.split_last()?;
+        (nul == 0).then(|| std::str::from_utf8(text).ok().map(str::to_owned))?
+    }
+
+    fn floats(&mut self) -> Option<Vec<f32>> {
+        let count = u32::from_le_bytes(self.take::<4>()?) as usize;
+        let bytes = self.next(count.checked_mul(4)?)?;
+        Some(bytes.chunks_exact(4).map(|v| f32::from_le_bytes(v.try_into().expect("4 bytes"))).collect())
+    }
+
+    fn bool(&mut self) -> Option<bool> {
+        match self.next(1)? {
+            [0] => Some(false),
+            [1] => Some(true),
+            _ => None,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -60,5 +133,62 @@ mod tests {
         assert!(decode::<Reward>(&padded).is_ok());
         padded.extend([0, 0]);
         assert!(decode::<Reward>(&padded).is_err());
+    }
+
+    /// Transitions with every field set, odd sizes and awkward values, little endian.
+    fn transitions() -> Vec<Transition> {
+        let special = [0.0, -0.0, f32::MIN_POSITIVE / 2.0, f32::MAX, f32::NEG_INFINITY, f32::NAN, 1.5];
+        [(0, 0, ""), (1, 1, "base_link"), (17, 6, "é"), (4, 3, "xy")]
+            .iter()
+            .enumerate()
+            .map(|(k, &(n, m, frame))| Transition {
+                header: Header { stamp: Time { sec: -(k as i32), nanosec: 999_999_999 }, frame_id: frame.into() },
+                env_id: k as u32 * 7,
+                episode: u64::MAX - k as u64,
+                step: 3 + k as u32,
+                observation: (0..n).map(|i| special[i % special.len()]).collect(),
+                action: (0..m).map(|i| i as f32 - 1.0).collect(),
+                reward: f64::MIN_POSITIVE * k as f64 - 2.5,
+                next_observation: (0..n).map(|i| -special[(i + k) % special.len()]).collect(),
+                terminated: k % 2 == 1,
+                truncated: k >= 2,
+            })
+            .collect()
+    }
+
+    /// What a decoder made of `data`, as bytes (NaN compares equal to itself there).
+    fn read_as(decoded: Result<Transition>) -> Option<Vec<u8>> {
+        decoded.ok().map(|t| encode(&t).unwrap())
+    }
+
+    #[test]
+    fn the_fast_transition_path_reads_what_serde_reads() {
+        for t in transitions() {
+            let bytes = encode(&t).unwrap();
+            assert!(read_transition(&mut Body { bytes: &bytes[4..], at: 0 }).is_some(), "the fast path takes {:?}", t.header.frame_id);
+            assert_eq!(read_as(decode_transition(&bytes)), Some(bytes.clone()));
+            let big = [CDR_BE.as_slice(), &cdr_encoding::to_vec::<_, BigEndian>(&t).unwrap()].concat();
+            assert_eq!(read_as(decode_transition(&big)), Some(bytes.clone()), "big endian goes the general way");
+        }
+    }
+
+    #[test]
+    fn the_fast_transition_path_accepts_exactly_what_serde_accepts() {
+        // Every cut, and every byte set to values that break lengths, bools, UTF-8 and padding.
+        for t in transitions() {
+            let bytes = encode(&t).unwrap();
+            let mut variants: Vec<Vec<u8>> = (0..bytes.len()).map(|n| bytes[..n].to_vec()).collect();
+            variants.extend([[bytes.as_slice(), &[0]].concat(), [bytes.as_slice(), &[0, 0, 0, 0]].concat(), [bytes.as_slice(), &[1]].concat()]);
+            for at in 0..bytes.len() {
+                for value in [0x00, 0x01, 0x02, 0x7f, 0x80, 0xff] {
+                    let mut changed = bytes.clone();
+                    changed[at] = value;
+                    variants.push(changed);
+                }
+            }
+            for v in &variants {
+                assert_eq!(read_as(decode_transition(v)), read_as(decode::<Transition>(v)), "{v:02x?}");
+            }
+        }
     }
 }

@@ -62,11 +62,16 @@ pub fn rebuild(paths: &[PathBuf], from_topics: bool) -> Result<Rebuilt> {
 
 type Parts = (Vec<Transition>, DropCounts, TimeRange, Vec<FileRead>);
 
-fn decode<M: RosMessage + DeserializeOwned>(message: &Message) -> Result<M> {
+/// The CDR bytes of a message of type M.
+fn cdr_payload<'a, M: RosMessage>(message: &Message<'a>) -> Result<&'a [u8]> {
     if message.channel.message_encoding != "cdr" {
         bail!("{} on {} is encoded as '{}', not cdr", M::NAME, message.channel.topic, message.channel.message_encoding);
     }
-    cdr::decode(message.data)
+    Ok(message.data)
+}
+
+fn decode<M: RosMessage + DeserializeOwned>(message: &Message) -> Result<M> {
+    cdr::decode(cdr_payload::<M>(message)?)
 }
 
 fn from_transitions_topic(paths: &[PathBuf]) -> Result<Parts> {
@@ -78,7 +83,7 @@ fn from_transitions_topic(paths: &[PathBuf]) -> Result<Parts> {
     let files = bag::read(paths, |message| {
         times.add(message.log_time);
         if message.channel.schema_name == msgs::Transition::NAME {
-            match decode::<msgs::Transition>(&message).map(Transition::from) {
+            match cdr_payload::<msgs::Transition>(&message).and_then(cdr::decode_transition).map(Transition::from) {
                 Ok(t) => match check(&t, *shape.get_or_insert((t.observation.len(), t.action.len()))) {
                     Ok(()) => transitions.push(t),
                     Err(reason) => drops.count(reason),
