@@ -5,7 +5,7 @@
 //! after. The node runs the two on separate threads; `dac train` runs them in turn.
 
 use crate::dac::actor::{Actor, ActorState};
-use crate::dac::{Batch, Dac, UpdateStats};
+use crate::dac::{Batch, Dac, UpdateError, UpdateStats};
 use crate::replay::ReplayBuffer;
 use crate::train::config::Resolved;
 use crate::transition::Transition;
@@ -32,6 +32,36 @@ pub struct Learner {
     pub last_stats: UpdateStats,
     /// Transitions stored over the whole run (the buffer keeps the latest `replay_capacity`).
     pub stored_total: u64,
+    pub health: Health,
+}
+
+/// Updates a run could not apply, and what was done about them.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Health {
+    /// Updates refused because their results were not finite.
+    pub discarded_updates: u64,
+    /// Transitions removed from the buffer for making an update non-finite.
+    pub removed_transitions: u64,
+    /// Refused updates since the last one applied.
+    pub discarded_in_a_row: u32,
+}
+
+/// Refused updates in a row after which learning stops for the run (acting goes on with the
+/// last finite policy): something other than a few bad transitions is wrong.
+pub const MAX_DISCARDED_IN_A_ROW: u32 = 10;
+
+impl Health {
+    /// Whether learning has stopped.
+    pub fn halted(&self) -> bool {
+        self.discarded_in_a_row >= MAX_DISCARDED_IN_A_ROW
+    }
+}
+
+/// Whether the learner can take `transition`: every value finite in the float32 form the
+/// updates read, the reward after scaling by `reward_scale` included.
+pub fn learnable(transition: &Transition, reward_scale: f64) -> bool {
+    let finite = |v: &[f32]| v.iter().all(|x| x.is_finite());
+    finite(&transition.observation) && finite(&transition.action) && finite(&transition.next_observation) && (transition.reward as f32 * reward_scale as f32).is_finite()
 }
 
 /// What a checkpoint keeps beside the learner's networks and the buffer.
@@ -41,6 +71,8 @@ struct ScheduleState {
     last_stats: UpdateStats,
     #[serde(default)]
     stored_total: u64,
+    #[serde(default)]
+    health: Health,
 }
 
 impl Learner {
@@ -55,6 +87,7 @@ impl Learner {
             sample_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x7361_6d70),
             last_stats: UpdateStats::default(),
             stored_total: 0,
+            health: Health::default(),
         })
     }
 
@@ -65,12 +98,31 @@ impl Learner {
         Ok(if self.replay.len() as u64 >= self.learning_starts { self.updates_per_step } else { 0 })
     }
 
-    /// One update on a minibatch drawn from the buffer.
-    pub fn update(&mut self) -> Result<()> {
+    /// One update on a minibatch drawn from the buffer; whether it was applied. One whose
+    /// results are not finite changes nothing, and the transitions it can blame leave the
+    /// buffer; after [`MAX_DISCARDED_IN_A_ROW`] such updates, learning stops ([`Health`]).
+    pub fn update(&mut self) -> Result<bool> {
+        // Removals can empty the buffer below what the schedule counted on.
+        if self.health.halted() || self.replay.is_empty() {
+            return Ok(false);
+        }
         let sample = self.replay.sample(self.batch_size, &mut self.sample_rng);
         let batch = Batch::from_rows(sample.obs, sample.actions, sample.rewards, sample.next_obs, sample.terminated)?;
-        self.last_stats = self.dac.update(&batch)?;
-        Ok(())
+        match self.dac.update(&batch) {
+            Ok(stats) => {
+                self.last_stats = stats;
+                self.health.discarded_in_a_row = 0;
+                Ok(true)
+            }
+            Err(UpdateError::NonFinite { rows }) => {
+                let blamed: Vec<usize> = rows.iter().map(|&row| sample.indices[row]).collect();
+                self.health.removed_transitions += self.replay.remove(&blamed) as u64;
+                self.health.discarded_updates += 1;
+                self.health.discarded_in_a_row += 1;
+                Ok(false)
+            }
+            Err(e) => Err(e.into()),
+        }
     }
 
     /// Stores a transition and runs the updates it schedules.
@@ -85,7 +137,8 @@ impl Learner {
     pub fn save(&self, dir: &Path) -> Result<()> {
         self.dac.save(dir)?;
         self.replay.save(&dir.join(REPLAY_FILE))?;
-        write_json(&dir.join(SCHEDULE_FILE), &ScheduleState { sample_rng: self.sample_rng.clone(), last_stats: self.last_stats.clone(), stored_total: self.stored_total })
+        let state = ScheduleState { sample_rng: self.sample_rng.clone(), last_stats: self.last_stats.clone(), stored_total: self.stored_total, health: self.health.clone() };
+        write_json(&dir.join(SCHEDULE_FILE), &state)
     }
 
     /// Restores what [`Learner::save`] wrote, under the schedule of `config`.
@@ -95,7 +148,7 @@ impl Learner {
         learner.dac = dac;
         learner.replay = ReplayBuffer::load(&dir.join(REPLAY_FILE), config.train.replay_capacity)?;
         let state: ScheduleState = read_json(&dir.join(SCHEDULE_FILE))?;
-        (learner.sample_rng, learner.last_stats, learner.stored_total) = (state.sample_rng, state.last_stats, state.stored_total);
+        (learner.sample_rng, learner.last_stats, learner.stored_total, learner.health) = (state.sample_rng, state.last_stats, state.stored_total, state.health);
         Ok(learner)
     }
 }
@@ -162,4 +215,68 @@ fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
 fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     serde_json::from_str(&text).with_context(|| format!("{} is not what a checkpoint writes there", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dac::DacConfig;
+    use crate::train::config::TrainConfig;
+
+    fn learner(batch_size: usize) -> Learner {
+        let config = Resolved {
+            train: TrainConfig { replay_capacity: 1000, learning_starts: 1, ..TrainConfig::default() },
+            dac: DacConfig { hidden: vec![16, 16], batch_size, ..DacConfig::default() },
+        };
+        Learner::new(&config, 2, 1).unwrap()
+    }
+
+    fn transition(k: u32, reward: f64) -> Transition {
+        let x = k as f32 / 100.0;
+        Transition { env_id: 0, episode: 0, step: k, observation: vec![x, -x], action: vec![0.5 - x], reward, next_observation: vec![x, x], terminated: false, truncated: false }
+    }
+
+    #[test]
+    fn learnable_means_finite_as_float32_after_scaling() {
+        assert!(learnable(&transition(1, 3e38), 1.0));
+        assert!(!learnable(&transition(1, 3e38), 2.0));
+        assert!(!learnable(&transition(1, 1e300), 1.0));
+        assert!(!learnable(&transition(1, f64::NAN), 1.0));
+        let mut t = transition(1, 0.0);
+        t.next_observation[1] = f32::INFINITY;
+        assert!(!learnable(&t, 1.0));
+    }
+
+    /// A transition whose reward overflows the Q loss is removed by the first update that
+    /// draws it; every other stays, the updates go on, the policy stays finite.
+    #[test]
+    fn a_transition_that_makes_updates_non_finite_leaves_the_buffer() {
+        let mut learner = learner(64);
+        for k in 0..100 {
+            learner.store(&transition(k, if k == 42 { 1e30 } else { 0.1 })).unwrap();
+        }
+        let applied = (0..40).filter(|_| learner.update().unwrap()).count();
+        assert_eq!(learner.health.removed_transitions, 1);
+        assert_eq!((learner.health.discarded_updates as usize, applied), (1, 39));
+        assert_eq!(learner.replay.len(), 99);
+        assert!((0..99).all(|i| learner.replay.get(i).unwrap().step != 42));
+        assert!(learner.dac.named_params().iter().all(|(_, m)| m.data.iter().all(|v| v.is_finite())));
+    }
+
+    /// When updates keep failing, learning stops after MAX_DISCARDED_IN_A_ROW and changes
+    /// nothing more.
+    #[test]
+    fn learning_halts_after_too_many_refused_updates_in_a_row() {
+        let mut learner = learner(2);
+        for k in 0..500 {
+            learner.store(&transition(k, 1e30)).unwrap();
+        }
+        for _ in 0..MAX_DISCARDED_IN_A_ROW + 5 {
+            assert!(!learner.update().unwrap());
+        }
+        assert!(learner.health.halted());
+        assert_eq!(learner.health.discarded_updates, u64::from(MAX_DISCARDED_IN_A_ROW));
+        assert_eq!(learner.dac.updates(), 0);
+        assert_eq!(learner.replay.len() as u64, 500 - learner.health.removed_transitions);
+    }
 }

@@ -33,6 +33,8 @@ pub struct Sample {
     pub next_obs: Vec<f32>,
     /// 1.0 where terminated, else 0.0.
     pub terminated: Vec<f32>,
+    /// Each row's age index in the buffer (0 = oldest), for [`ReplayBuffer::remove`].
+    pub indices: Vec<usize>,
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -69,8 +71,9 @@ impl ReplayBuffer {
         self.len == 0
     }
 
-    /// Stores a transition, overwriting the oldest when full. Wrong sizes and non-finite values
-    /// are refused (nothing is written).
+    /// Stores a transition, overwriting the oldest when full. Wrong sizes and values that are
+    /// not finite are refused (nothing is written); the reward counts as not finite when its
+    /// float32 form, which the updates read, is not.
     pub fn push(&mut self, t: &Transition) -> Result<(), ReplayError> {
         let check = |field, expected, got| if expected == got { Ok(()) } else { Err(ReplayError::WrongSize { field, expected, got }) };
         check("observation", self.obs_size, t.observation.len())?;
@@ -81,7 +84,7 @@ impl ReplayBuffer {
             ("observation", finite(&t.observation)),
             ("action", finite(&t.action)),
             ("next_observation", finite(&t.next_observation)),
-            ("reward", t.reward.is_finite()),
+            ("reward", (t.reward as f32).is_finite()),
         ] {
             if !ok {
                 return Err(ReplayError::NotFinite(name));
@@ -136,11 +139,14 @@ impl ReplayBuffer {
             rewards: Vec::with_capacity(batch),
             next_obs: Vec::with_capacity(batch * o),
             terminated: Vec::with_capacity(batch),
+            indices: Vec::with_capacity(batch),
         };
         for _ in 0..batch {
             // Drawn by age, not slot, so that a buffer saved and reloaded oldest-first samples
             // the same transitions.
-            let i = self.slot(rng.random_range(0..self.len));
+            let index = rng.random_range(0..self.len);
+            out.indices.push(index);
+            let i = self.slot(index);
             out.obs.extend_from_slice(&self.obs[i * o..(i + 1) * o]);
             out.actions.extend_from_slice(&self.actions[i * a..(i + 1) * a]);
             out.rewards.push(self.rewards[i] as f32);
@@ -148,6 +154,39 @@ impl ReplayBuffer {
             out.terminated.push(if self.terminated[i] { 1.0 } else { 0.0 });
         }
         out
+    }
+}
+
+impl ReplayBuffer {
+    /// Removes the transitions at these age indices (repeats allowed); returns how many went.
+    /// Each place is filled by the newest transition, so the others keep their slots; the
+    /// newest then counts as older than it was (it is overwritten sooner), which sampling,
+    /// being uniform, does not notice.
+    pub fn remove(&mut self, indices: &[usize]) -> usize {
+        let mut indices: Vec<usize> = indices.iter().copied().filter(|&i| i < self.len).collect();
+        indices.sort_unstable();
+        indices.dedup();
+        // Highest first: the newest is moved only once nothing above it is still to go.
+        for &index in indices.iter().rev() {
+            let (hole, newest) = (self.slot(index), self.slot(self.len - 1));
+            if hole != newest {
+                self.move_slot(newest, hole);
+            }
+            self.head = (self.head + self.capacity - 1) % self.capacity;
+            self.len -= 1;
+        }
+        indices.len()
+    }
+
+    fn move_slot(&mut self, from: usize, to: usize) {
+        let (o, a) = (self.obs_size, self.action_size);
+        self.obs.copy_within(from * o..(from + 1) * o, to * o);
+        self.actions.copy_within(from * a..(from + 1) * a, to * a);
+        self.next_obs.copy_within(from * o..(from + 1) * o, to * o);
+        self.rewards[to] = self.rewards[from];
+        self.origin[to] = self.origin[from];
+        self.terminated[to] = self.terminated[from];
+        self.truncated[to] = self.truncated[from];
     }
 }
 
@@ -290,9 +329,36 @@ mod tests {
         let mut t = transition(1.0);
         t.action.push(0.0);
         assert_eq!(buffer.push(&t), Err(ReplayError::WrongSize { field: "action", expected: 1, got: 2 }));
-        let mut t = transition(1.0);
-        t.reward = f64::NAN;
-        assert_eq!(buffer.push(&t), Err(ReplayError::NotFinite("reward")));
+        for reward in [f64::NAN, f64::INFINITY, 1e300, -4e38] {
+            let mut t = transition(1.0);
+            t.reward = reward;
+            assert_eq!(buffer.push(&t), Err(ReplayError::NotFinite("reward")), "{reward}");
+        }
         assert!(buffer.is_empty());
+    }
+
+    #[test]
+    fn removal_keeps_every_other_transition_whole() {
+        for (pushed, remove) in [(3, vec![0]), (3, vec![2]), (4, vec![1, 1, 3]), (9, vec![0, 3, 2]), (9, vec![3, 2, 1, 0]), (9, vec![7])] {
+            let mut buffer = ReplayBuffer::new(4, 2, 1);
+            for k in 0..pushed {
+                buffer.push(&transition(k as f32)).unwrap();
+            }
+            let before: Vec<Transition> = (0..buffer.len()).filter_map(|i| buffer.get(i)).collect();
+            let removed = buffer.remove(&remove);
+            let mut want: Vec<Transition> = before.iter().enumerate().filter(|(i, _)| !remove.contains(i)).map(|(_, t)| t.clone()).collect();
+            let mut got: Vec<Transition> = (0..buffer.len()).filter_map(|i| buffer.get(i)).collect();
+            assert_eq!(removed, before.len() - want.len(), "{pushed} {remove:?}");
+            let key = |t: &Transition| (t.episode, t.step);
+            want.sort_by_key(key);
+            got.sort_by_key(key);
+            assert_eq!(got, want, "{pushed} pushed, {remove:?} removed");
+            // The freed places are written next, and the buffer still wraps correctly.
+            for k in 100..106 {
+                buffer.push(&transition(k as f32)).unwrap();
+            }
+            let held: Vec<Transition> = (0..4).filter_map(|i| buffer.get(i)).collect();
+            assert_eq!(held, (102..106).map(|k| transition(k as f32)).collect::<Vec<_>>());
+        }
     }
 }

@@ -22,3 +22,9 @@ uint64 dropped_duplicate
 uint64 dropped_stale
 uint64 dropped_wrong_size
 uint64 dropped_not_finite
+# Updates refused because their results were not finite (they changed nothing), the
+# transitions removed from the replay buffer for causing them, and whether learning has
+# stopped after too many refusals in a row (acting goes on with the last finite policy).
+uint64 updates_discarded
+uint64 transitions_removed
+bool learning_halted

@@ -113,10 +113,45 @@ pub struct Dac {
     noise_rng: ChaCha8Rng,
 }
 
-/// One update's losses and every trained network's gradients, in [`Dac::trained_nets`] order.
+impl UpdateStats {
+    fn is_finite(&self) -> bool {
+        [self.q1_loss, self.q2_loss, self.v_loss, self.policy_loss, self.ratio_loss, self.alpha_loss, self.alpha, self.js_divergence, self.policy_entropy]
+            .iter()
+            .all(|v| v.is_finite())
+    }
+}
+
+/// Why an update was not applied.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum UpdateError {
+    #[error("{0}")]
+    Shape(String),
+    /// A loss or gradient was not finite (or a gradient so large that Adam's second moment
+    /// would overflow): nothing was changed. `rows`: the batch rows whose own values were
+    /// not finite, the transitions to blame where they can be told.
+    #[error("the update was not finite (batch rows {rows:?}); nothing was changed")]
+    NonFinite { rows: Vec<usize> },
+}
+
+/// The largest gradient value an update applies: its square, which Adam's second moment
+/// accumulates, must stay finite in float32.
+const MAX_GRADIENT: f32 = 1e19;
+
+/// One update's losses and every trained network's gradients, in [`Dac::trained_nets`] order,
+/// and the batch rows whose per-row values (targets, errors, log-probabilities) were not finite.
 struct Gradients {
     stats: UpdateStats,
     grads: Vec<Vec<Matrix>>,
+    bad_rows: Vec<usize>,
+}
+
+impl Gradients {
+    /// Whether stepping with these gradients keeps every parameter and moment finite.
+    fn applicable(&self) -> bool {
+        // `&` rather than `&&`: no branch per value, so the loop vectorises.
+        let within = |m: &Matrix| m.data.iter().fold(true, |ok, g| ok & (g.abs() <= MAX_GRADIENT));
+        self.bad_rows.is_empty() && self.stats.is_finite() && self.grads.iter().flatten().all(within)
+    }
 }
 
 impl Dac {
@@ -189,21 +224,21 @@ impl Dac {
     /// (for cross-checks against other implementations).
     pub fn named_gradients(&self, batch: &Batch, eps: &Matrix) -> Result<(UpdateStats, Vec<(String, Matrix)>)> {
         self.check_shapes(batch, eps)?;
-        let Gradients { stats, grads } = self.gradients(batch, eps);
+        let Gradients { stats, grads, .. } = self.gradients(batch, eps);
         let names = self.trained_nets().into_iter().flat_map(|n| n.param_names());
         Ok((stats, names.zip(grads.into_iter().flatten()).collect()))
     }
 
-    fn check_shapes(&self, batch: &Batch, eps: &Matrix) -> Result<()> {
-        ensure!(
-            batch.obs.cols == self.obs_size && batch.action.cols == self.action_size,
-            "batch has {} observation and {} action values per row, the learner takes {} and {}",
-            batch.obs.cols,
-            batch.action.cols,
-            self.obs_size,
-            self.action_size
-        );
-        ensure!(eps.rows == batch.len() && eps.cols == self.action_size, "noise is {}x{}, the batch needs {}x{}", eps.rows, eps.cols, batch.len(), self.action_size);
+    fn check_shapes(&self, batch: &Batch, eps: &Matrix) -> Result<(), UpdateError> {
+        if batch.obs.cols != self.obs_size || batch.action.cols != self.action_size {
+            return Err(UpdateError::Shape(format!(
+                "batch has {} observation and {} action values per row, the learner takes {} and {}",
+                batch.obs.cols, batch.action.cols, self.obs_size, self.action_size
+            )));
+        }
+        if eps.rows != batch.len() || eps.cols != self.action_size {
+            return Err(UpdateError::Shape(format!("noise is {}x{}, the batch needs {}x{}", eps.rows, eps.cols, batch.len(), self.action_size)));
+        }
         Ok(())
     }
 
@@ -214,7 +249,7 @@ impl Dac {
     }
 
     /// One DAC update on `batch` with noise from the learner's generator.
-    pub fn update(&mut self, batch: &Batch) -> Result<UpdateStats> {
+    pub fn update(&mut self, batch: &Batch) -> Result<UpdateStats, UpdateError> {
         let eps = self.noise(batch.len());
         self.update_with_noise(batch, &eps)
     }
@@ -222,9 +257,15 @@ impl Dac {
     /// One DAC update with the policy noise given (B, |A|) (for cross-checks against other
     /// implementations). Follows the paper's Algorithm 1 and the authors' losses: every loss
     /// from the same forward pass, each stepping only its own network, then the target-V EMA.
-    pub fn update_with_noise(&mut self, batch: &Batch, eps: &Matrix) -> Result<UpdateStats> {
+    /// An update whose losses or gradients are not finite changes nothing
+    /// ([`UpdateError::NonFinite`]): the parameters stay finite whatever the batch holds.
+    pub fn update_with_noise(&mut self, batch: &Batch, eps: &Matrix) -> Result<UpdateStats, UpdateError> {
         self.check_shapes(batch, eps)?;
-        let Gradients { stats, grads } = self.gradients(batch, eps);
+        let gradients = self.gradients(batch, eps);
+        if !gradients.applicable() {
+            return Err(UpdateError::NonFinite { rows: gradients.bad_rows });
+        }
+        let Gradients { stats, grads, .. } = gradients;
         let (adam, nets) = self.optimiser_and_trained_nets();
         adam.step(nets.into_iter().flat_map(|n| n.params_mut().iter_mut()), grads.iter().flatten());
         ema_update(&mut self.v_target, &self.v, self.config.tau);
@@ -317,6 +358,14 @@ impl Dac {
         };
         let (v_loss, v_grad) = half_mse(&buffer.v.output.data, &v_target);
         stats.v_loss = v_loss;
+        let squared = |a: f32, b: f32| (a - b) * (a - b);
+        let bad_rows = (0..rows)
+            .filter(|&i| {
+                let q = squared(buffer.q1.output.data[i], y[i]) + squared(buffer.q2.output.data[i], y[i]);
+                let v = squared(buffer.v.output.data[i], v_target[i]);
+                !(q + v + policy_rows[i] - q_for_policy[i] + log_pi[i] + log_pi_d[i]).is_finite()
+            })
+            .collect();
 
         let mut grads: Vec<Vec<Matrix>> = self.trained_nets().iter().map(|n| n.zero_grads()).collect();
         let [policy_g, q1_g, q2_g, v_g, extra @ ..] = grads.as_mut_slice() else { unreachable!("four networks at least") };
@@ -348,7 +397,7 @@ impl Dac {
                 );
             },
         );
-        Gradients { stats, grads }
+        Gradients { stats, grads, bad_rows }
     }
 
     /// The forward passes that start from the policy: pi at s, its sample, and Q1, Q2 and R
@@ -515,6 +564,30 @@ mod tests {
             let actions: Vec<f32> = (0..10).map(|i| actor.act(&[0.2 * i as f32 - 1.0, 0.3], true).unwrap()[0]).collect();
             // An untrained policy acts near 0 (0.6 away); the learned one must be 6x closer.
             assert!(actions.iter().all(|a| (a - 0.6).abs() < 0.1), "{alpha:?}: {actions:?}");
+        }
+        Ok(())
+    }
+
+    /// A reward whose square overflows float32 makes the update non-finite: it is refused
+    /// whole (every parameter and the optimiser as they were), the row is named, and the
+    /// same batch without it updates normally.
+    #[test]
+    fn a_non_finite_update_changes_nothing_and_names_its_rows() -> Result<()> {
+        for alpha in [Alpha::Fixed(0.5), Alpha::Fixed(1.0), Alpha::Adaptive] {
+            let config = DacConfig { alpha, hidden: vec![16, 16], ..DacConfig::default() };
+            let mut dac = Dac::new(config, 2, 1, 5)?;
+            let mut rng = ChaCha8Rng::seed_from_u64(6);
+            dac.update(&bandit_batch(&mut rng, 32))?;
+            let params = |dac: &Dac| dac.named_params().into_iter().map(|(n, m)| (n, m.data.clone())).collect::<Vec<_>>();
+            let before = (params(&dac), dac.updates());
+            let good = bandit_batch(&mut rng, 32);
+            let mut rewards = good.reward.clone();
+            (rewards[3], rewards[17]) = (1e30, -3e38);
+            let bad = Batch::from_rows(good.obs.data.clone(), good.action.data.clone(), rewards, good.next_obs.data.clone(), good.terminated.clone())?;
+            assert_eq!(dac.update(&bad), Err(UpdateError::NonFinite { rows: vec![3, 17] }), "{alpha:?}");
+            assert_eq!((params(&dac), dac.updates()), before, "{alpha:?}: a refused update changed the learner");
+            let stats = dac.update(&good)?;
+            assert!(stats.is_finite() && dac.updates() == before.1 + 1, "{alpha:?}");
         }
         Ok(())
     }

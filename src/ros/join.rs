@@ -25,7 +25,7 @@ pub enum DropReason {
     Stale,
     /// Data of the wrong length for the env's shapes, or a message that does not decode.
     WrongSize,
-    /// NaN or infinite data.
+    /// NaN or infinite data, or data that overflows float32 (or the learner's reward scale).
     NotFinite,
 }
 
@@ -215,7 +215,8 @@ impl Joiner {
     }
 
     fn join_reward(&mut self, reward: &Reward) -> Result<Option<Transition>, DropReason> {
-        if !reward.reward.is_finite() {
+        // The learner reads rewards as float32: 1e300 is finite only as a float64.
+        if !(reward.reward as f32).is_finite() {
             return Err(DropReason::NotFinite);
         }
         let key = (reward.episode, reward.step);
@@ -354,11 +355,14 @@ mod tests {
             O(nan),
             O(infinite_action),
             R(reward(0, 0, 1, f64::NAN)),
+            // Finite as float64, not as the float32 the learner reads.
+            R(reward(0, 0, 1, 1e300)),
+            R(reward(0, 0, 1, -4e38)),
             O(obs(0, 0, 1, 2.0)),
             R(reward(0, 0, 1, 0.5)),
         ]);
         assert_eq!(keys(&t), vec![(0, 0, 0, 0.5)], "the valid messages still join");
-        assert_eq!(drops, DropCounts { wrong_size: 3, not_finite: 3, ..DropCounts::default() });
+        assert_eq!(drops, DropCounts { wrong_size: 3, not_finite: 5, ..DropCounts::default() });
     }
 
     #[test]
@@ -420,5 +424,54 @@ mod tests {
         assert!(!joiner.awaits_reward(1, 1, 0), "other envs are not held up");
         joiner.on_reward(&reward(0, 0, 1, 0.5));
         assert!(!joiner.awaits_reward(0, 0, 1) && !joiner.awaits_reward(0, 1, 0));
+    }
+
+    /// Bytes from the network into the join (CDR decode of Observation and Reward, then the
+    /// join): random bytes and valid messages overwritten, cut, or holding NaN, infinities and
+    /// values past float32 never panic, and every transition that comes out is finite as the
+    /// learner reads it.
+    #[test]
+    fn no_bytes_from_the_network_panic_the_join_or_reach_it_not_finite() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let specials = [f64::NAN, f64::INFINITY, 1e300, -4e38, 3e38, 0.0];
+        let mut joiner = Joiner::new(2, 1);
+        let (mut joined, mut decoded) = (0, 0);
+        let mutate = |mut bytes: Vec<u8>, rng: &mut rand_chacha::ChaCha8Rng| {
+            // One message in four damaged: the others keep episodes going, so that joins happen.
+            match rng.random_range(0..12) {
+                0 => bytes = (0..rng.random_range(0..120)).map(|_| rng.random()).collect(),
+                1 => bytes.truncate(rng.random_range(0..bytes.len())),
+                2 => {
+                    let at = rng.random_range(0..bytes.len());
+                    bytes[at] = rng.random();
+                }
+                _ => {}
+            }
+            bytes
+        };
+        for i in 0..40_000u32 {
+            let (episode, step) = (u64::from(i / 50), i % 50);
+            let value = |rng: &mut rand_chacha::ChaCha8Rng| if rng.random_bool(0.1) { specials[rng.random_range(0..specials.len())] } else { rng.random_range(-5.0..5.0) };
+            let mut o = obs(0, episode, step, value(&mut rng) as f32);
+            o.data[1] = value(&mut rng) as f32;
+            let r = reward(0, episode, step, value(&mut rng));
+            let o_bytes = mutate(cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&o).unwrap(), &mut rng);
+            let r_bytes = mutate(cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&r).unwrap(), &mut rng);
+            let mut out = Vec::new();
+            if let Ok((o, _)) = cdr_encoding::from_bytes::<Observation, byteorder::LittleEndian>(&o_bytes) {
+                decoded += 1;
+                out.extend(joiner.on_observation(&o).transition);
+            }
+            if let Ok((r, _)) = cdr_encoding::from_bytes::<Reward, byteorder::LittleEndian>(&r_bytes) {
+                decoded += 1;
+                out.extend(joiner.on_reward(&r).transition);
+            }
+            for t in out {
+                joined += 1;
+                assert!(crate::learner::learnable(&t, 1.0), "{t:?}");
+            }
+        }
+        assert!(joined > 5_000 && decoded > 60_000 && joiner.drops.not_finite > 1_000, "{joined} joined, {decoded} decoded, {:?}", joiner.drops);
     }
 }

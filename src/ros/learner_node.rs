@@ -11,7 +11,7 @@
 use super::args::{declared, to_table, Param, RosArgs};
 use super::join::{DropCounts, DropReason, Joiner};
 use super::msgs::{self, Action, EnvInfo, Header, LearnerStats, Observation, Reward};
-use super::node::{latched, publish, reliable, RosNode};
+use super::node::{check_qos_override, latched, publish, reliable, RosNode, QOS_OVERRIDES};
 use super::learning::{Counters, LearningPlan, Policy, Resumed, StatsTicker};
 use super::recording::{Recording, TopicNames};
 use crate::record::RecorderOptions;
@@ -98,6 +98,8 @@ pub struct Options {
     pub config: Resolved,
     pub node: NodeSettings,
     pub robot: RobotSettings,
+    /// `qos_overrides.*` parameters, declared as given (the node reads them back per topic).
+    qos_overrides: Vec<(String, Param)>,
     /// Take the task and its shapes from the first EnvInfo: no task was configured.
     pub shapes_from_env_info: bool,
     /// The config file's tree and the parameters all this came from.
@@ -113,12 +115,16 @@ impl Options {
     /// (which override it); unknown names and wrong types are errors.
     pub fn from_parameters(file: toml::Table, params: &[(String, Param)]) -> Result<Self> {
         let sources = (file.clone(), params.to_vec());
-        let (node, rest) = settings_from::<NodeSettings>(params.to_vec())?;
+        let (qos_overrides, params): (Vec<_>, Vec<_>) = params.iter().cloned().partition(|(k, _)| k.starts_with(QOS_OVERRIDES));
+        for (key, value) in &qos_overrides {
+            check_qos_override(key, value)?;
+        }
+        let (node, rest) = settings_from::<NodeSettings>(params)?;
         let (robot, config_keys) = settings_from::<RobotSettings>(rest)?;
         let task_given = config_keys.iter().any(|(k, _)| k == "task") || file.get("train").and_then(|t| t.get("task")).is_some();
         let table = set_keys(file, config_keys.into_iter().map(|(k, v)| (k, v.to_toml())).collect())?;
         let config = resolve_table(table, "config and parameters", &Default::default())?;
-        Ok(Self { config, node, robot, shapes_from_env_info: !task_given, sources, steps: None, episodes: None })
+        Ok(Self { config, node, robot, qos_overrides, shapes_from_env_info: !task_given, sources, steps: None, episodes: None })
     }
 
     /// These settings, stopping after `steps` transitions or `episodes` episodes.
@@ -141,6 +147,7 @@ impl Options {
         }
         params.extend(declared(&self.config.train)?);
         params.extend(declared(&self.config.dac)?);
+        params.extend(self.qos_overrides.iter().cloned());
         Ok(params)
     }
 
@@ -274,23 +281,32 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     state.summary.resumed = resumed;
     let mut ticker = StatsTicker::new(options.steps);
     let done = |s: &Summary| options.steps.is_some_and(|n| s.transitions >= n) || options.episodes.is_some_and(|n| s.episodes >= n);
-    while !done(&state.summary) && !super::shutdown::requested() {
-        let got_observations = drain(&observations, &mut state, &done, |state, obs| state.on_observation(obs, &actions))?;
-        let got_rewards = drain(&rewards, &mut state, &done, |state, reward| state.on_reward(&reward))?;
-        state.answer(&actions, &node)?;
-        state.follow_env_info(&env_info, &node)?;
-        state.policy.set_paused(node.parameter("pause_learning") == Some(Param::Bool(true)));
-        ticker.tick(&node, &stats, state.counters(), &state.policy, state.recording.as_ref())?;
-        if !got_observations && !got_rewards {
-            std::thread::sleep(Duration::from_micros(50));
+    let mut serve = || -> Result<()> {
+        while !done(&state.summary) && !super::shutdown::requested() {
+            let got_observations = drain(&observations, &mut state, &done, |state, obs| state.on_observation(obs, &actions))?;
+            let got_rewards = drain(&rewards, &mut state, &done, |state, reward| state.on_reward(&reward))?;
+            state.answer(&actions, &node)?;
+            state.follow_env_info(&env_info, &node)?;
+            state.policy.set_paused(node.parameter("pause_learning") == Some(Param::Bool(true)));
+            ticker.tick(&node, &stats, state.counters(), &state.policy, state.recording.as_ref())?;
+            if !got_observations && !got_rewards {
+                std::thread::sleep(Duration::from_micros(50));
+            }
         }
+        // The sim waits on the last observation: answer what can be answered before leaving.
+        state.answer(&actions, &node)
+    };
+    let served = serve();
+    if let Err(e) = &served {
+        node.error(&format!("stopping: {e:#}"));
     }
-    // The sim waits on the last observation: answer what can be answered before leaving.
-    state.answer(&actions, &node)?;
-    state.summary.drops = state.joiner.drops.clone();
-    (state.summary.updates, state.summary.last_stats) = state.policy.finish()?;
-    (state.summary.bag, state.summary.recorded) = finish_recording(state.recording.take())?;
-    Ok(state.summary)
+    // Whatever ended the loop, the checkpoint and the bag are written.
+    let State { policy, joiner, mut summary, recording, .. } = state;
+    summary.drops = joiner.drops;
+    let trained = policy.finish().map(|(updates, stats)| (summary.updates, summary.last_stats) = (updates, stats));
+    let recorded = finish_recording(recording).map(|(bag, recorded)| (summary.bag, summary.recorded) = (bag, recorded));
+    served.and(trained).and(recorded)?;
+    Ok(summary)
 }
 
 /// (observation size, action size): the config task's, or the first EnvInfo's with the
@@ -401,8 +417,13 @@ impl State {
     }
 
     /// Stores a transition: to training, the bag and (on request) the transitions topic,
-    /// stamped with the step's time (`header` of the message that completed it).
+    /// stamped with the step's time (`header` of the message that completed it). One the
+    /// learner cannot take (its reward overflows once scaled) is dropped as not finite.
     fn store(&mut self, transition: Transition, header: &Header) -> Result<()> {
+        if !self.policy.accepts(&transition) {
+            self.joiner.drops.count(DropReason::NotFinite);
+            return Ok(());
+        }
         if let Some(recording) = &self.recording {
             recording.transition(&transition, header.clone())?;
         }
@@ -437,7 +458,10 @@ impl State {
         }
         self.policy.catch_up()?;
         for obs in ready {
-            let data = self.policy.act(&obs.data, self.summary.actions)?;
+            let Some(data) = self.policy.act(&obs.data, self.summary.actions)? else {
+                node.warn(&format!("the policy gave an action that is not finite for env {} step {}: not sent", obs.env_id, obs.step));
+                continue;
+            };
             self.summary.actions += 1;
             let action = Action { header: node.header(), env_id: obs.env_id, episode: obs.episode, step: obs.step, data };
             publish(actions, action.clone())?;

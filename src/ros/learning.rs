@@ -8,7 +8,7 @@ use super::msgs::{Header, LearnerStats};
 use super::training::{CheckpointPlan, Training};
 use crate::dac::actor::Actor;
 use crate::dac::{Dac, UpdateStats};
-use crate::learner::{Acting, Learner};
+use crate::learner::{learnable, Acting, Health, Learner};
 use crate::train::config::Resolved;
 use crate::transition::Transition;
 use anyhow::{bail, Result};
@@ -17,7 +17,9 @@ use std::path::{Path, PathBuf};
 pub enum Policy {
     /// `steps_before`: the env steps of the run before this start (a resumed run's warm-up is
     /// over when the run's is).
-    Learning { training: Training, acting: Acting, lockstep: bool, warmup: bool, steps_before: u64 },
+    /// `reward_scale`: what the updates multiply rewards by (a transition must stay finite
+    /// after it).
+    Learning { training: Training, acting: Acting, lockstep: bool, warmup: bool, steps_before: u64, reward_scale: f64 },
     Evaluating { actor: Actor },
 }
 
@@ -66,21 +68,34 @@ impl Policy {
         let steps_before = learner.stored_total;
         let checkpoints = CheckpointPlan { dir: plan.checkpoint.clone(), interval: config.train.checkpoint_interval };
         let training = Training::start(learner, plan.lockstep, checkpoints, plan.train_threads)?;
-        Ok((Policy::Learning { training, acting, lockstep: plan.lockstep, warmup: plan.random_warmup, steps_before }, resumed))
+        let reward_scale = config.dac.reward_scale;
+        Ok((Policy::Learning { training, acting, lockstep: plan.lockstep, warmup: plan.random_warmup, steps_before, reward_scale }, resumed))
     }
 
-    /// The action in [-1, 1] for the `answered`-th observation answered.
-    pub fn act(&mut self, obs: &[f32], answered: u64) -> Result<Vec<f32>> {
-        match self {
+    /// The action in [-1, 1] for the `answered`-th observation answered; None if the policy
+    /// gave one that is not finite (its parameters are, but its activations can overflow),
+    /// which must not be sent.
+    pub fn act(&mut self, obs: &[f32], answered: u64) -> Result<Option<Vec<f32>>> {
+        let action = match self {
             Policy::Learning { training, acting, warmup, steps_before, .. } => {
                 training.sync(&mut acting.actor);
-                if *warmup { acting.act(obs, *steps_before + answered) } else { acting.actor.act(obs, false) }
+                if *warmup { acting.act(obs, *steps_before + answered)? } else { acting.actor.act(obs, false)? }
             }
-            Policy::Evaluating { actor } => actor.act(obs, true),
+            Policy::Evaluating { actor } => actor.act(obs, true)?,
+        };
+        Ok(action.iter().all(|a| a.is_finite()).then_some(action))
+    }
+
+    /// Whether `transition` can be learned from ([`learnable`]); one that cannot must be
+    /// dropped as not finite, neither stored nor recorded.
+    pub fn accepts(&self, transition: &Transition) -> bool {
+        match self {
+            Policy::Learning { reward_scale, .. } => learnable(transition, *reward_scale),
+            Policy::Evaluating { .. } => true,
         }
     }
 
-    /// Hands a transition to training (evaluation stores nothing).
+    /// Hands a transition that [`Policy::accepts`] to training (evaluation stores nothing).
     pub fn store(&mut self, transition: Transition) -> Result<()> {
         match self {
             Policy::Learning { training, .. } => training.send(transition),
@@ -113,6 +128,13 @@ impl Policy {
         match self {
             Policy::Learning { training, .. } => training.last_stats(),
             Policy::Evaluating { .. } => UpdateStats::default(),
+        }
+    }
+
+    pub fn health(&self) -> Health {
+        match self {
+            Policy::Learning { training, .. } => training.health(),
+            Policy::Evaluating { .. } => Health::default(),
         }
     }
 
@@ -160,6 +182,7 @@ pub struct Counters<'a> {
 /// LearnerStats, with the updates made over the last second.
 pub fn stats_message(header: Header, counters: Counters, policy: &Policy, updates_per_s: f64) -> LearnerStats {
     let s = policy.last_stats();
+    let health = policy.health();
     let d = counters.drops;
     LearnerStats {
         header,
@@ -183,6 +206,9 @@ pub fn stats_message(header: Header, counters: Counters, policy: &Policy, update
         dropped_stale: d.stale,
         dropped_wrong_size: d.wrong_size,
         dropped_not_finite: d.not_finite,
+        updates_discarded: health.discarded_updates,
+        transitions_removed: health.removed_transitions,
+        learning_halted: health.halted(),
     }
 }
 
@@ -192,6 +218,7 @@ pub struct StatsTicker {
     next: std::time::Instant,
     updates_at_last: u64,
     drops_logged: u64,
+    discarded_logged: u64,
     bar: indicatif::ProgressBar,
 }
 
@@ -204,7 +231,7 @@ impl StatsTicker {
             ),
             None => indicatif::ProgressBar::new_spinner().with_style(indicatif::ProgressStyle::with_template("{spinner} {pos} transitions  {msg}").expect("a valid template")),
         };
-        Self { next: std::time::Instant::now() + std::time::Duration::from_secs(1), updates_at_last: 0, drops_logged: 0, bar }
+        Self { next: std::time::Instant::now() + std::time::Duration::from_secs(1), updates_at_last: 0, drops_logged: 0, discarded_logged: 0, bar }
     }
 
     /// Publishes (and records) LearnerStats if a second has passed.
@@ -219,6 +246,15 @@ impl StatsTicker {
             self.drops_logged = drops;
         }
         let message = stats_message(node.header(), counters, policy, (updates - self.updates_at_last) as f64);
+        if message.updates_discarded > self.discarded_logged {
+            let what = format!("{} updates refused as not finite so far, {} transitions removed for them", message.updates_discarded, message.transitions_removed);
+            if message.learning_halted {
+                node.error(&format!("learning has stopped: {what}; acting goes on with the last finite policy"));
+            } else {
+                node.warn(&what);
+            }
+            self.discarded_logged = message.updates_discarded;
+        }
         self.bar.set_position(message.env_steps);
         let last = if message.last_episode_return.is_nan() { "-".to_string() } else { format!("{:.1}", message.last_episode_return) };
         self.bar.set_message(format!("{} episodes, last return {last}, {} updates ({:.0}/s), {drops} dropped", message.episodes, message.updates, message.updates_per_s));

@@ -3,6 +3,7 @@
 //! standard `--ros-args` command-line section.
 
 pub mod args;
+pub mod command;
 pub mod join;
 pub mod learner_node;
 pub mod learning;

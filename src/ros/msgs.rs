@@ -221,6 +221,9 @@ ros_message!(
         dropped_stale: u64,
         dropped_wrong_size: u64,
         dropped_not_finite: u64,
+        updates_discarded: u64,
+        transitions_removed: u64,
+        learning_halted: bool,
     }
 );
 

@@ -24,7 +24,11 @@ pub const DEFAULT_NAMESPACE: &str = "/dac";
 const LINGER: Duration = Duration::from_millis(300);
 
 /// Parameters that may change while a node runs; the others are read at start.
-const RUN_TIME_PARAMETERS: [&str; 2] = ["use_sim_time", "pause_learning"];
+const RUN_TIME_PARAMETERS: [&str; 3] = ["use_sim_time", "pause_learning", "enable_commands"];
+
+/// The prefix of rclcpp's QoS override parameters:
+/// `qos_overrides.<fully qualified topic>.<publisher|subscription>.<policy>`.
+pub const QOS_OVERRIDES: &str = "qos_overrides.";
 
 pub struct RosNode {
     pub node: Node,
@@ -139,6 +143,11 @@ impl RosNode {
         rosout!(self.node, LogLevel::Warn, "{message}");
     }
 
+    pub fn error(&self, message: &str) {
+        eprintln!("[{}] error: {message}", self.name);
+        rosout!(self.node, LogLevel::Error, "{message}");
+    }
+
     /// The absolute name a topic of this node has, after the remap rules.
     pub fn topic_name(&self, name: &str) -> String {
         let remapped = self.args.remap_topic(&self.name, name);
@@ -156,14 +165,31 @@ impl RosNode {
         self.node.create_topic(&topic_name, MessageTypeName::new(package, ty), qos).map_err(|e| anyhow::anyhow!("topic {remapped}: {e:?}"))
     }
 
+    /// A publisher with `qos`, or what the node's `qos_overrides.<topic>.publisher.*`
+    /// parameters make of it.
     pub fn publisher<M: Serialize>(&mut self, name: &str, type_name: &str, qos: QosProfile) -> Result<Publisher<M>> {
+        let qos = self.overridden(name, "publisher", qos)?;
         let topic = self.topic(name, type_name, &qos)?;
         self.node.create_publisher(&topic, Some(qos)).map_err(|e| anyhow::anyhow!("publisher {name}: {e:?}"))
     }
 
+    /// A subscription likewise (`qos_overrides.<topic>.subscription.*`).
     pub fn subscription<M: DeserializeOwned + 'static>(&mut self, name: &str, type_name: &str, qos: QosProfile) -> Result<Subscription<M>> {
+        let qos = self.overridden(name, "subscription", qos)?;
         let topic = self.topic(name, type_name, &qos)?;
         self.node.create_subscription(&topic, Some(qos)).map_err(|e| anyhow::anyhow!("subscription {name}: {e:?}"))
+    }
+
+    /// `qos` after the override parameters of the topic `name` (fully qualified, as rclcpp
+    /// names them) for `endpoint` ("publisher" or "subscription").
+    fn overridden(&self, name: &str, endpoint: &str, mut qos: QosProfile) -> Result<QosProfile> {
+        let prefix = format!("{QOS_OVERRIDES}{}.{endpoint}.", self.topic_name(name));
+        for policy in QOS_POLICIES {
+            if let Some(value) = self.parameter(&format!("{prefix}{policy}")) {
+                qos = apply_qos(qos, policy, &value).with_context(|| format!("parameter {prefix}{policy}"))?;
+            }
+        }
+        Ok(qos)
     }
 }
 
@@ -191,6 +217,47 @@ pub fn publish<M: Serialize + Clone>(publisher: &Publisher<M>, message: M) -> Re
         }
     }
     anyhow::bail!("cannot publish: the DDS writer stays blocked")
+}
+
+/// The policies a QoS override may set.
+const QOS_POLICIES: [&str; 4] = ["reliability", "durability", "history", "depth"];
+
+/// Whether `key` names a QoS override rclcpp would read: `qos_overrides.<topic>.<publisher |
+/// subscription>.<policy>`, with a value that policy takes.
+pub fn check_qos_override(key: &str, value: &Param) -> Result<()> {
+    let rest = key.strip_prefix(QOS_OVERRIDES).context("not a QoS override")?;
+    let (topic_and_endpoint, policy) = rest.rsplit_once('.').with_context(|| format!("{key}: expected {QOS_OVERRIDES}<topic>.<publisher|subscription>.<policy>"))?;
+    let endpoint_ok = topic_and_endpoint.ends_with(".publisher") || topic_and_endpoint.ends_with(".subscription");
+    if !endpoint_ok || !topic_and_endpoint.starts_with('/') {
+        bail!("{key}: expected {QOS_OVERRIDES}</fully/qualified/topic>.<publisher|subscription>.<policy>");
+    }
+    if !QOS_POLICIES.contains(&policy) {
+        bail!("{key}: the policies that can be overridden are {}", QOS_POLICIES.join(", "));
+    }
+    apply_qos(reliable(10), policy, value).with_context(|| key.to_string()).map(|_| ())
+}
+
+fn apply_qos(qos: QosProfile, policy: &str, value: &Param) -> Result<QosProfile> {
+    use ros2_client::qos::WhenFull;
+    Ok(match (policy, value) {
+        ("reliability", Param::String(v)) if v == "reliable" => qos.reliability_reliable(WhenFull::DEFAULT),
+        ("reliability", Param::String(v)) if v == "best_effort" => qos.reliability_best_effort(),
+        ("durability", Param::String(v)) if v == "volatile" => qos.durability(Durability::Volatile),
+        ("durability", Param::String(v)) if v == "transient_local" => qos.durability(Durability::TransientLocal),
+        ("history", Param::String(v)) if v == "keep_all" => qos.history(History::KeepAll),
+        ("history", Param::String(v)) if v == "keep_last" => {
+            let depth = match qos.history {
+                History::KeepLast { depth } => depth,
+                History::KeepAll => 10,
+            };
+            qos.history(History::KeepLast { depth })
+        }
+        ("depth", Param::Integer(d)) if *d > 0 => qos.history(History::KeepLast { depth: *d as usize }),
+        ("reliability", _) => bail!("reliability takes reliable or best_effort"),
+        ("durability", _) => bail!("durability takes volatile or transient_local"),
+        ("history", _) => bail!("history takes keep_last or keep_all"),
+        _ => bail!("depth takes a positive integer"),
+    })
 }
 
 fn wall_time() -> Time {

@@ -106,6 +106,17 @@ impl Recording {
     }
 }
 
+impl Drop for Recording {
+    /// Finishes the bag as [`Recording::finish`] does, so that a node that stops by an error
+    /// still leaves a finished bag.
+    fn drop(&mut self) {
+        drop(self.sender.take());
+        if let Some(handle) = self.handle.take() {
+            let _ = handle.join();
+        }
+    }
+}
+
 struct BagTopics {
     transitions: Topic<msgs::Transition>,
     stats: Topic<LearnerStats>,

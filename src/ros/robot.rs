@@ -1,30 +1,39 @@
 //! Robot-stack mode of the learner, for ros2_control-style stacks: at each control tick it takes
-//! the latest observation (sensor_msgs/JointState, positions then velocities in `joint_names`
-//! order whatever order the message uses, or std_msgs/Float64MultiArray), the reward received
-//! since the last tick (std_msgs/Float64, summed), and an optional done flag (std_msgs/Bool);
-//! stores the transition, and commands the next action as std_msgs/Float64MultiArray in native
-//! units.
+//! the latest observation (sensor_msgs/JointState, the fields `joint_fields` names in
+//! `joint_names` order whatever order the message uses, or std_msgs/Float64MultiArray), the
+//! reward received since the last tick (std_msgs/Float64, summed), and an optional done flag
+//! (std_msgs/Bool); stores the transition, and commands the next action as
+//! std_msgs/Float64MultiArray in native units.
 //!
-//! Safety first, for real hardware: the policy acts from the first tick (uniform random
-//! warm-up only with `random_warmup`), commands are clipped to [action_low, action_high] and
-//! may change by at most `max_action_change` per tick, and a watchdog, armed by the first
-//! observation, holds the command (or brings it to zero, within the rate limit) while
-//! observations stop, ending the episode (counted). What is stored is the action actually
-//! commanded, after the limits. Rewards and done flags count towards the next observation
-//! taken, however the ticks fall between them. Training never makes a tick wait.
+//! Safety first, for real hardware. The node will not start without `command_interface`
+//! (position, velocity, effort) and a `safe_command` that suits it ([`super::command`]). Every
+//! command goes through the limiter: finite, within [action_low, action_high], and within
+//! `max_action_change` of the one before, from a start point (`command_start`: the measured
+//! position, zero, or the last command seen on the command topic). The safe command, approached
+//! within the rate limit, goes out while the watchdog holds (no observation for
+//! `watchdog_timeout`: the episode is cut, recorded as truncated), from the tick that ends an
+//! episode until the next one's first action, and while `enable_commands` is false; on every
+//! exit path, errors and panics included, it is sent at once before the checkpoint and the bag
+//! are finished. The policy acts from the first tick (uniform random warm-up only with
+//! `random_warmup`); what is stored is the action actually commanded, after the limits. The
+//! newest transition is held back one tick, so that an episode cut by the watchdog or a stop
+//! ends with a transition marked truncated. Rewards and done flags count towards the next
+//! observation taken, however the ticks fall between them. Training never makes a tick wait.
 
-use super::join::{DropCounts, DropReason};
-use super::learning::{Counters, Policy, StatsTicker};
-use super::learner_node::{finish_recording, Options, Summary};
-use super::msgs::{Bool, Float64, Float64MultiArray, Header, JointState, LearnerStats};
-use super::recording::Recording;
-use super::node::{publish, reliable, RosNode};
 use super::args::{Param, RosArgs};
+use super::command::{check_safe_command, CommandInterface, CommandStart, Commander, Limits, SafeCommand, SAFE_COMMAND_CHOICES};
+use super::join::{DropCounts, DropReason};
+use super::learner_node::{finish_recording, Options, Summary};
+use super::learning::{Counters, Policy, StatsTicker};
+use super::msgs::{Bool, Float64, Float64MultiArray, Header, JointState, LearnerStats};
+use super::node::{publish, reliable, RosNode};
+use super::recording::Recording;
 use crate::transition::Transition;
-use anyhow::{ensure, Result};
+use anyhow::{anyhow, bail, Result};
 use ros2_client::{Publisher, Subscription};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
+use std::panic::AssertUnwindSafe;
 use std::time::{Duration, Instant};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -38,14 +47,28 @@ pub enum Interface {
     Array,
 }
 
+/// The JointState fields an observation is made of, each in `joint_names` order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Watchdog {
-    /// Keep commanding the last command.
-    Hold,
-    /// Command zeros.
-    Zero,
+#[serde(rename_all = "snake_case")]
+pub enum JointFields {
+    Positions,
+    PositionsVelocities,
+    PositionsVelocitiesEfforts,
 }
+
+impl JointFields {
+    fn count(self) -> usize {
+        match self {
+            JointFields::Positions => 1,
+            JointFields::PositionsVelocities => 2,
+            JointFields::PositionsVelocitiesEfforts => 3,
+        }
+    }
+}
+
+/// Seconds after the start at which topics nobody publishes (or, for commands, nobody
+/// subscribes) are warned about.
+const UNMATCHED_WARNING: Duration = Duration::from_secs(5);
 
 /// Robot-stack settings, each a ROS parameter.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -55,6 +78,8 @@ pub struct RobotSettings {
     pub control_rate: f64,
     /// The joints observed, in observation order (JointState interface).
     pub joint_names: Vec<String>,
+    /// The JointState fields observed.
+    pub joint_fields: JointFields,
     /// Values per observation (Float64MultiArray interface).
     pub observation_size: u32,
     /// Native command bounds, one per action dimension.
@@ -66,9 +91,19 @@ pub struct RobotSettings {
     pub max_episode_steps: u32,
     /// Seconds without an observation before the watchdog takes over.
     pub watchdog_timeout: f64,
-    pub watchdog: Watchdog,
     /// Uniform random actions during warm-up (off by default on a robot).
     pub random_warmup: bool,
+    /// What the robot's controller takes (required).
+    pub command_interface: Option<CommandInterface>,
+    /// What is sent when the policy must not act (required).
+    pub safe_command: Option<SafeCommand>,
+    /// Where the first command ramps from (default: measured for position, zero otherwise).
+    pub command_start: Option<CommandStart>,
+    /// The joints commanded, in command order, for the measured positions (default:
+    /// joint_names when there is one per action dimension).
+    pub command_joints: Vec<String>,
+    /// false: send the safe command and store nothing (may change at run time).
+    pub enable_commands: bool,
 }
 
 impl Default for RobotSettings {
@@ -76,59 +111,70 @@ impl Default for RobotSettings {
         Self {
             control_rate: 50.0,
             joint_names: Vec::new(),
+            joint_fields: JointFields::PositionsVelocities,
             observation_size: 0,
             action_low: Vec::new(),
             action_high: Vec::new(),
             max_action_change: 0.0,
             max_episode_steps: 1000,
             watchdog_timeout: 0.5,
-            watchdog: Watchdog::Hold,
             random_warmup: false,
+            command_interface: None,
+            safe_command: None,
+            command_start: None,
+            command_joints: Vec::new(),
+            enable_commands: true,
         }
     }
 }
 
 impl RobotSettings {
-    fn check(&self, interface: Interface) -> Result<()> {
-        ensure!(self.control_rate > 0.0 && self.control_rate.is_finite(), "control_rate must be a positive number of ticks per second");
-        ensure!(!self.action_low.is_empty() && self.action_low.len() == self.action_high.len(), "action_low and action_high must give the same number (> 0) of bounds");
-        ensure!(self.action_low.iter().zip(&self.action_high).all(|(l, h)| l < h && l.is_finite() && h.is_finite()), "every action_low must be below its action_high");
-        ensure!(self.max_action_change >= 0.0 && self.watchdog_timeout > 0.0, "max_action_change must be >= 0 and watchdog_timeout > 0");
-        match interface {
-            Interface::JointState => ensure!(!self.joint_names.is_empty(), "the joint_state interface needs joint_names"),
-            Interface::Array => ensure!(self.observation_size > 0, "the array interface needs observation_size"),
-            Interface::Dac => {}
+    /// The commander these settings describe, or why they are refused.
+    fn commander(&self, interface: Interface) -> Result<Commander> {
+        let rate_ok = self.control_rate > 0.0 && self.control_rate.is_finite();
+        let watchdog_ok = self.watchdog_timeout > 0.0 && self.watchdog_timeout.is_finite();
+        if !rate_ok || !watchdog_ok {
+            bail!("control_rate must be a positive number of ticks per second and watchdog_timeout positive seconds");
         }
-        Ok(())
+        match interface {
+            Interface::JointState if self.joint_names.is_empty() => bail!("the joint_state interface needs joint_names"),
+            Interface::Array if self.observation_size == 0 => bail!("the array interface needs observation_size"),
+            _ => {}
+        }
+        let limits = Limits::new(self.action_low.clone(), self.action_high.clone(), self.max_action_change).map_err(anyhow::Error::msg)?;
+        let Some(command_interface) = self.command_interface else {
+            bail!("robot-stack mode needs command_interface: position, velocity or effort (what the robot's controller takes)");
+        };
+        let Some(safe) = self.safe_command.clone() else {
+            bail!("robot-stack mode needs safe_command, what is sent when the policy must not act: {SAFE_COMMAND_CHOICES}");
+        };
+        let measured = self.measured_joints(interface, limits.size())?.is_some();
+        check_safe_command(command_interface, &safe, &limits, measured).map_err(anyhow::Error::msg)?;
+        let start = self.command_start.unwrap_or(CommandStart::default_for(command_interface));
+        if start == CommandStart::Measured && !measured {
+            bail!("command_start measured needs the measured positions of the commanded joints (the joint_state interface with command_joints, or joint_names, one per action dimension); or choose zero or command_topic");
+        }
+        Ok(Commander::new(limits, safe, start))
+    }
+
+    /// The indices in `joint_names` of the commanded joints, when known.
+    fn measured_joints(&self, interface: Interface, action_size: usize) -> Result<Option<Vec<usize>>> {
+        if interface != Interface::JointState {
+            return Ok(None);
+        }
+        let joints = if self.command_joints.is_empty() { &self.joint_names } else { &self.command_joints };
+        if joints.len() != action_size {
+            if self.command_joints.is_empty() {
+                return Ok(None);
+            }
+            bail!("command_joints names {} joints for {action_size} action dimensions", joints.len());
+        }
+        let index = |j: &String| self.joint_names.iter().position(|n| n == j).ok_or_else(|| anyhow!("command joint '{j}' is not among joint_names"));
+        Ok(Some(joints.iter().map(index).collect::<Result<_>>()?))
     }
 
     fn observation_size(&self, interface: Interface) -> usize {
-        if interface == Interface::JointState { 2 * self.joint_names.len() } else { self.observation_size as usize }
-    }
-
-    /// A command in native units from an action in [-1, 1].
-    fn to_native(&self, action: &[f32]) -> Vec<f64> {
-        action.iter().zip(self.action_low.iter().zip(&self.action_high)).map(|(&a, (l, h))| l + (f64::from(a) + 1.0) * 0.5 * (h - l)).collect()
-    }
-
-    /// The action in [-1, 1] a native command corresponds to.
-    fn to_normalised(&self, command: &[f64]) -> Vec<f32> {
-        command.iter().zip(self.action_low.iter().zip(&self.action_high)).map(|(c, (l, h))| (2.0 * (c - l) / (h - l) - 1.0) as f32).collect()
-    }
-
-    /// `desired` clipped to the bounds and to `max_action_change` from `last`.
-    fn limit(&self, desired: &[f64], last: Option<&[f64]>) -> Vec<f64> {
-        desired
-            .iter()
-            .enumerate()
-            .map(|(i, &d)| {
-                let d = match last {
-                    Some(last) if self.max_action_change > 0.0 => d.clamp(last[i] - self.max_action_change, last[i] + self.max_action_change),
-                    _ => d,
-                };
-                d.clamp(self.action_low[i], self.action_high[i])
-            })
-            .collect()
+        if interface == Interface::JointState { self.joint_fields.count() * self.joint_names.len() } else { self.observation_size as usize }
     }
 }
 
@@ -138,17 +184,26 @@ pub struct RobotCounts {
     /// Ticks with no new observation.
     pub idle_ticks: u64,
     pub watchdog_trips: u64,
+    /// Ticks on which the safe command went out.
+    pub safe_commands: u64,
 }
 
-/// The previous tick's observation and the command sent for it.
+/// The previous tick's observation and the command sent for it (as an action in [-1, 1]).
 struct Previous {
     obs: Vec<f32>,
     action: Vec<f32>,
 }
 
+/// What one tick took in.
+struct Input {
+    obs: Vec<f32>,
+    /// The measured positions of the commanded joints.
+    measured: Option<Vec<f64>>,
+}
+
 struct Robot<'a> {
     settings: &'a RobotSettings,
-    interface: Interface,
+    commander: Commander,
     policy: Policy,
     summary: Summary,
     counts: RobotCounts,
@@ -157,7 +212,14 @@ struct Robot<'a> {
     episode_step: u32,
     episode_return: f64,
     previous: Option<Previous>,
-    last_command: Option<Vec<f64>>,
+    /// The newest transition, stored once the next observation shows the episode goes on
+    /// (or, marked truncated, once the episode is cut), with its stamp.
+    held: Option<(Transition, Header)>,
+    /// Transitions formed (stored or held).
+    formed: u64,
+    /// The safe command goes out (an episode ended, the watchdog holds, commands are off)
+    /// until the policy's next action.
+    safe_phase: bool,
     /// When the latest observation came (the watchdog is armed by the first).
     last_observation_at: Option<Instant>,
     tripped: bool,
@@ -168,45 +230,89 @@ struct Robot<'a> {
     recording: Option<Recording>,
 }
 
+/// The robot's topics.
+struct Topics {
+    joint_states: Subscription<JointState>,
+    arrays: Subscription<Float64MultiArray>,
+    rewards: Subscription<Float64>,
+    dones: Subscription<Bool>,
+    /// The command topic read back, for `command_start: command_topic`.
+    commands_seen: Option<Subscription<Float64MultiArray>>,
+    commands: Publisher<Float64MultiArray>,
+    stats: Publisher<LearnerStats>,
+}
+
 pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     let settings = &options.robot;
     let interface = options.node.interface;
-    settings.check(interface)?;
+    let commander = settings.commander(interface)?;
+    let measured_joints = settings.measured_joints(interface, commander.limits.size())?;
     let mut node = RosNode::open("dac_learner", args, &options.declared()?)?;
-    let joint_states = node.subscription::<JointState>("joint_states", "sensor_msgs/JointState", reliable(10))?;
-    let arrays = node.subscription::<Float64MultiArray>("observation_array", "std_msgs/Float64MultiArray", reliable(10))?;
-    let rewards = node.subscription::<Float64>("robot_reward", "std_msgs/Float64", reliable(100))?;
-    let dones = node.subscription::<Bool>("robot_done", "std_msgs/Bool", reliable(10))?;
-    let commands: Publisher<Float64MultiArray> = node.publisher("robot_command", "std_msgs/Float64MultiArray", reliable(10))?;
-    let stats: Publisher<LearnerStats> = node.publisher("stats", "dac_msgs/LearnerStats", reliable(10))?;
+    // Sensor data best effort (which matches publishers of either kind), rewards and done
+    // flags reliable (a lost done corrupts an episode); qos_overrides.* parameters change them.
+    let sensor = reliable(10).reliability_best_effort();
+    let topics = Topics {
+        joint_states: node.subscription("joint_states", "sensor_msgs/JointState", sensor.clone())?,
+        arrays: node.subscription("observation_array", "std_msgs/Float64MultiArray", sensor)?,
+        rewards: node.subscription("robot_reward", "std_msgs/Float64", reliable(100))?,
+        dones: node.subscription("robot_done", "std_msgs/Bool", reliable(10))?,
+        commands_seen: match commander_start(settings) {
+            Some(CommandStart::CommandTopic) => Some(node.subscription("robot_command", "std_msgs/Float64MultiArray", reliable(10))?),
+            _ => None,
+        },
+        commands: node.publisher("robot_command", "std_msgs/Float64MultiArray", reliable(10))?,
+        stats: node.publisher("stats", "dac_msgs/LearnerStats", reliable(10))?,
+    };
     let plan = options.learning_plan(false, settings.random_warmup);
-    let (policy, resumed) = Policy::start(&options.config, settings.observation_size(interface), settings.action_low.len(), options.eval().as_deref(), &plan)?;
+    let (policy, resumed) = Policy::start(&options.config, settings.observation_size(interface), commander.limits.size(), options.eval().as_deref(), &plan)?;
     let recording = options.start_recording(&node)?;
     let mut robot = Robot {
         settings,
-        interface,
+        commander,
         policy,
-        summary: Summary::default(),
+        summary: Summary { resumed, ..Summary::default() },
         counts: RobotCounts::default(),
         drops: DropCounts::default(),
         episode: 0,
         episode_step: 0,
         episode_return: 0.0,
         previous: None,
-        last_command: None,
+        held: None,
+        formed: 0,
+        safe_phase: false,
         last_observation_at: None,
         tripped: false,
         reward_since_observation: 0.0,
         done_since_observation: false,
         recording,
     };
-    robot.summary.resumed = resumed;
-    node.info(&format!("robot-stack mode: {:?} observations at {} Hz, commands on robot_command", interface, settings.control_rate));
+    node.info(&format!("robot-stack mode: {interface:?} observations at {} Hz, {:?} commands on robot_command", settings.control_rate, settings.command_interface));
     super::shutdown::install();
+    let control = std::panic::catch_unwind(AssertUnwindSafe(|| control_loop(&mut robot, &topics, &node, options, interface, measured_joints.as_deref())));
+    // Whatever ended the loop, the robot gets its safe command first, at once.
+    if let Some(command) = robot.commander.exit_command() {
+        let _ = topics.commands.publish(Float64MultiArray { data: command, ..Default::default() });
+        robot.counts.safe_commands += 1;
+    }
+    let control = control.unwrap_or_else(|_| Err(anyhow!("the control loop panicked")));
+    if let Err(e) = &control {
+        node.error(&format!("stopping: {e:#}"));
+    }
+    let finished = robot.finish();
+    control.and(finished)
+}
+
+fn commander_start(settings: &RobotSettings) -> Option<CommandStart> {
+    settings.command_start.or(settings.command_interface.map(CommandStart::default_for))
+}
+
+fn control_loop(robot: &mut Robot, topics: &Topics, node: &RosNode, options: &Options, interface: Interface, measured_joints: Option<&[usize]>) -> Result<()> {
+    let settings = robot.settings;
     let period = Duration::from_secs_f64(1.0 / settings.control_rate);
-    let (mut next_tick, mut ticker) = (Instant::now() + period, StatsTicker::new(options.steps));
-    let done = |s: &Summary| options.steps.is_some_and(|n| s.transitions >= n) || options.episodes.is_some_and(|n| s.episodes >= n);
-    while !done(&robot.summary) && !super::shutdown::requested() {
+    let started = Instant::now();
+    let (mut next_tick, mut ticker, mut unmatched_checked) = (started + period, StatsTicker::new(options.steps), false);
+    let done = |r: &Robot| options.steps.is_some_and(|n| r.formed >= n) || options.episodes.is_some_and(|n| r.summary.episodes >= n);
+    while !done(robot) && !super::shutdown::requested() {
         let now = Instant::now();
         if now < next_tick {
             std::thread::sleep((next_tick - now).min(Duration::from_micros(500)));
@@ -216,16 +322,27 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         if Instant::now() > next_tick {
             next_tick = Instant::now() + period;
         }
-        for reward in take_all(&rewards, &mut robot.drops) {
-            if reward.data.is_finite() { robot.reward_since_observation += reward.data } else { robot.drops.count(DropReason::NotFinite) }
+        if !unmatched_checked && started.elapsed() >= UNMATCHED_WARNING {
+            unmatched_checked = true;
+            warn_unmatched(topics, node, interface);
         }
-        robot.done_since_observation |= take_all(&dones, &mut robot.drops).iter().any(|d| d.data);
-        let observation = match interface {
-            Interface::JointState => take_all(&joint_states, &mut robot.drops).last().map(|m| joint_observation(m, &settings.joint_names)),
-            _ => take_all(&arrays, &mut robot.drops).last().map(|m| Ok(m.data.iter().map(|&v| v as f32).collect())),
+        for reward in take_all(&topics.rewards, &mut robot.drops) {
+            // float32 is what the learner reads: a reward beyond it is not finite there.
+            if (reward.data as f32).is_finite() { robot.reward_since_observation += reward.data } else { robot.drops.count(DropReason::NotFinite) }
+        }
+        robot.done_since_observation |= take_all(&topics.dones, &mut robot.drops).iter().any(|d| d.data);
+        if let Some(seen) = &topics.commands_seen {
+            if let Some(command) = take_all(seen, &mut robot.drops).pop() {
+                robot.commander.seen(command.data);
+            }
+        }
+        let input = match interface {
+            Interface::JointState => take_all(&topics.joint_states, &mut robot.drops).last().map(|m| joint_observation(m, &settings.joint_names, settings.joint_fields, measured_joints)),
+            _ => take_all(&topics.arrays, &mut robot.drops).last().map(|m| Ok(Input { obs: m.data.iter().map(|&v| v as f32).collect(), measured: None })),
         };
-        let observation = match observation {
-            Some(Ok(obs)) => robot.checked(obs),
+        let size = settings.observation_size(interface);
+        let input = match input.map(|input| input.and_then(|input| checked(input, size))) {
+            Some(Ok(input)) => Some(input),
             Some(Err(reason)) => {
                 robot.drops.count(reason);
                 None
@@ -233,20 +350,32 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
             None => None,
         };
         robot.policy.set_paused(node.parameter("pause_learning") == Some(Param::Bool(true)));
+        let enabled = node.parameter("enable_commands") != Some(Param::Bool(false));
         // Commands nobody receives yet are not sent: the robot would wait for them forever.
-        let listened = commands.get_subscription_count(&node.node) > 0;
-        let command = robot.tick(observation.filter(|_| listened), &node)?;
-        if let Some(command) = command {
-            publish(&commands, Float64MultiArray { data: command, ..Default::default() })?;
+        let listened = topics.commands.get_subscription_count(&node.node) > 0;
+        if let Some(command) = robot.tick(input.filter(|_| listened), enabled, node)? {
+            publish(&topics.commands, Float64MultiArray { data: command, ..Default::default() })?;
         }
-        let counters = Counters { env_steps: robot.summary.transitions, episodes: robot.summary.episodes, last_episode_return: robot.summary.last_episode_return, drops: &robot.drops };
-        ticker.tick(&node, &stats, counters, &robot.policy, robot.recording.as_ref())?;
+        let counters = Counters { env_steps: robot.formed, episodes: robot.summary.episodes, last_episode_return: robot.summary.last_episode_return, drops: &robot.drops };
+        ticker.tick(node, &topics.stats, counters, &robot.policy, robot.recording.as_ref())?;
     }
-    robot.summary.drops = robot.drops.clone();
-    (robot.summary.updates, robot.summary.last_stats) = robot.policy.finish()?;
-    (robot.summary.bag, robot.summary.recorded) = finish_recording(robot.recording.take())?;
-    robot.summary.robot = Some(robot.counts);
-    Ok(robot.summary)
+    Ok(())
+}
+
+/// Warns of each topic the robot side should be matched on but is not (a publisher with
+/// incompatible QoS never matches: a reliable subscription and a best-effort publisher).
+fn warn_unmatched(topics: &Topics, node: &RosNode, interface: Interface) {
+    let observation = match interface {
+        Interface::JointState => ("joint_states", topics.joint_states.get_publisher_count(&node.node)),
+        _ => ("observation_array", topics.arrays.get_publisher_count(&node.node)),
+    };
+    let subscribed = [observation, ("robot_reward", topics.rewards.get_publisher_count(&node.node))];
+    for (name, count) in subscribed.into_iter().filter(|(_, count)| *count == 0) {
+        node.warn(&format!("no publisher on {} after {} s: {count} matched (check the topic name and its QoS)", node.topic_name(name), UNMATCHED_WARNING.as_secs()));
+    }
+    if topics.commands.get_subscription_count(&node.node) == 0 {
+        node.warn(&format!("nobody subscribes {} after {} s: no command is sent until someone does", node.topic_name("robot_command"), UNMATCHED_WARNING.as_secs()));
+    }
 }
 
 /// Every message waiting; undecodable ones are counted as wrong-sized.
@@ -261,117 +390,185 @@ fn take_all<M: DeserializeOwned + 'static>(subscription: &Subscription<M>, drops
     }
 }
 
-/// Positions then velocities of `joints`, looked up by name.
-fn joint_observation(message: &JointState, joints: &[String]) -> Result<Vec<f32>, DropReason> {
-    let index = |joint: &String| message.name.iter().position(|n| n == joint).ok_or(DropReason::WrongSize);
-    let indices = joints.iter().map(index).collect::<Result<Vec<usize>, _>>()?;
-    let pick = |values: &[f64]| indices.iter().map(|&i| values.get(i).map(|&v| v as f32).ok_or(DropReason::WrongSize)).collect::<Result<Vec<f32>, _>>();
-    let mut obs = pick(&message.position)?;
-    obs.extend(pick(&message.velocity)?);
-    Ok(obs)
+/// The observation (`fields` of `joints`, looked up by name) and the measured positions of the
+/// commanded joints (`measured`: their indices in `joints`).
+fn joint_observation(message: &JointState, joints: &[String], fields: JointFields, measured: Option<&[usize]>) -> Result<Input, DropReason> {
+    let mut indices = Vec::with_capacity(joints.len());
+    for joint in joints {
+        let mut named = message.name.iter().enumerate().filter(|(_, n)| *n == joint).map(|(i, _)| i);
+        match (named.next(), named.next()) {
+            (Some(i), None) => indices.push(i),
+            // Missing, or named twice: which value is the joint's cannot be told.
+            _ => return Err(DropReason::WrongSize),
+        }
+    }
+    let pick = |values: &[f64]| indices.iter().map(|&i| values.get(i).copied().ok_or(DropReason::WrongSize)).collect::<Result<Vec<f64>, _>>();
+    let positions = pick(&message.position)?;
+    let mut obs: Vec<f32> = positions.iter().map(|&v| v as f32).collect();
+    if fields != JointFields::Positions {
+        obs.extend(pick(&message.velocity)?.iter().map(|&v| v as f32));
+    }
+    if fields == JointFields::PositionsVelocitiesEfforts {
+        obs.extend(pick(&message.effort)?.iter().map(|&v| v as f32));
+    }
+    let measured = measured.map(|m| m.iter().map(|&i| positions[i]).collect());
+    Ok(Input { obs, measured })
+}
+
+/// The input if its observation has `size` values, all finite as float32.
+fn checked(input: Input, size: usize) -> Result<Input, DropReason> {
+    if input.obs.len() != size {
+        Err(DropReason::WrongSize)
+    } else if !input.obs.iter().all(|v| v.is_finite()) {
+        Err(DropReason::NotFinite)
+    } else {
+        Ok(input)
+    }
 }
 
 impl Robot<'_> {
-    /// The observation if it has the configured size and finite values; else counted.
-    fn checked(&mut self, obs: Vec<f32>) -> Option<Vec<f32>> {
-        if obs.len() != self.settings.observation_size(self.interface) {
-            self.drops.count(DropReason::WrongSize);
-            None
-        } else if !obs.iter().all(|v| v.is_finite()) {
-            self.drops.count(DropReason::NotFinite);
-            None
-        } else {
-            Some(obs)
-        }
-    }
 
     /// One control tick: the command to send, if any.
-    fn tick(&mut self, observation: Option<Vec<f32>>, node: &RosNode) -> Result<Option<Vec<f64>>> {
+    fn tick(&mut self, input: Option<Input>, enabled: bool, node: &RosNode) -> Result<Option<Vec<f64>>> {
         self.counts.ticks += 1;
-        let Some(obs) = observation else {
+        let Some(input) = input else {
             self.counts.idle_ticks += 1;
-            return Ok(self.watch(node));
+            self.watch(node)?;
+            // Nothing goes out before the robot is heard from.
+            let heard = self.last_observation_at.is_some();
+            return Ok(if heard && (self.safe_phase || !enabled) { self.safe_command() } else { None });
         };
         self.last_observation_at = Some(Instant::now());
-        let reward = std::mem::take(&mut self.reward_since_observation);
-        let done = std::mem::take(&mut self.done_since_observation);
+        if let Some(measured) = input.measured {
+            self.commander.measured(measured);
+        }
         if std::mem::take(&mut self.tripped) {
             node.info("observations are back; a new episode starts");
         }
+        let reward = std::mem::take(&mut self.reward_since_observation);
+        let done = std::mem::take(&mut self.done_since_observation);
+        if !enabled {
+            // Observing goes on; the episode in progress is cut and nothing is stored.
+            self.cut()?;
+            self.safe_phase = true;
+            return Ok(self.safe_command());
+        }
         if let Some(previous) = self.previous.take() {
             let truncated = !done && self.settings.max_episode_steps > 0 && self.episode_step + 1 >= self.settings.max_episode_steps;
-            self.store(previous, reward, obs.clone(), done, truncated, node.header())?;
+            let transition = Transition {
+                env_id: 0,
+                episode: self.episode,
+                step: self.episode_step,
+                observation: previous.obs,
+                action: previous.action,
+                reward,
+                next_observation: input.obs.clone(),
+                terminated: done,
+                truncated,
+            };
+            self.form(transition, node.header())?;
             if done || truncated {
                 // The robot (or its operator) resets; the next observation starts the episode.
-                return Ok(None);
+                self.safe_phase = true;
+                return Ok(self.safe_command());
             }
         }
-        let action = self.policy.act(&obs, self.summary.actions)?;
+        let command = match self.policy.act(&input.obs, self.summary.actions)? {
+            Some(action) => self.commander.act(&action),
+            None => {
+                node.warn("the policy gave an action that is not finite: the safe command goes out instead");
+                None
+            }
+        };
+        let Some(command) = command else {
+            // No start point yet (or no finite action): nothing is stored for this observation.
+            return Ok(self.safe_command());
+        };
         self.summary.actions += 1;
-        let command = self.settings.limit(&self.settings.to_native(&action), self.last_command.as_deref());
-        self.previous = Some(Previous { obs, action: self.settings.to_normalised(&command) });
-        self.last_command = Some(command.clone());
+        self.safe_phase = false;
+        self.previous = Some(Previous { obs: input.obs, action: self.commander.last_as_action().expect("a command was just made") });
         Ok(Some(command))
     }
 
-    fn store(&mut self, previous: Previous, reward: f64, next_observation: Vec<f32>, terminated: bool, truncated: bool, header: Header) -> Result<()> {
-        let transition = Transition {
-            env_id: 0,
-            episode: self.episode,
-            step: self.episode_step,
-            observation: previous.obs,
-            action: previous.action,
-            reward,
-            next_observation,
-            terminated,
-            truncated,
-        };
-        if let Some(recording) = &self.recording {
-            recording.transition(&transition, header)?;
+    fn safe_command(&mut self) -> Option<Vec<f64>> {
+        let command = self.commander.safe();
+        self.counts.safe_commands += u64::from(command.is_some());
+        command
+    }
+
+    /// A new transition: the one held before it is stored (its episode goes on), and this one
+    /// is stored at once if it ends its episode, else held.
+    fn form(&mut self, transition: Transition, header: Header) -> Result<()> {
+        self.formed += 1;
+        if let Some((held, header)) = self.held.take() {
+            self.store(held, header)?;
         }
-        self.policy.store(transition)?;
-        self.summary.transitions += 1;
+        if transition.terminated || transition.truncated {
+            self.store(transition, header)
+        } else {
+            self.held = Some((transition, header));
+            Ok(())
+        }
+    }
+
+    /// Ends the episode in progress as cut: its held transition is stored marked truncated.
+    fn cut(&mut self) -> Result<()> {
+        self.previous = None;
+        match self.held.take() {
+            Some((held, header)) => self.store(Transition { truncated: true, ..held }, header),
+            None => Ok(()),
+        }
+    }
+
+    fn store(&mut self, transition: Transition, header: Header) -> Result<()> {
+        let ends = transition.terminated || transition.truncated;
+        let reward = transition.reward;
+        if !self.policy.accepts(&transition) {
+            self.drops.count(DropReason::NotFinite);
+        } else {
+            if let Some(recording) = &self.recording {
+                recording.transition(&transition, header)?;
+            }
+            self.policy.store(transition)?;
+            self.summary.transitions += 1;
+        }
         self.episode_return += reward;
         self.episode_step += 1;
-        if terminated || truncated {
-            self.end_episode();
+        if ends {
+            self.summary.last_episode_return = Some(std::mem::take(&mut self.episode_return));
+            self.summary.episodes += 1;
+            self.episode += 1;
+            self.episode_step = 0;
         }
         Ok(())
     }
 
-    fn end_episode(&mut self) {
-        self.summary.last_episode_return = Some(std::mem::take(&mut self.episode_return));
-        self.summary.episodes += 1;
-        self.episode += 1;
-        self.episode_step = 0;
-    }
-
-    /// With no new observation: after the timeout the watchdog holds or zeroes the command and
-    /// the episode in progress is abandoned (nothing is stored across the gap).
-    fn watch(&mut self, node: &RosNode) -> Option<Vec<f64>> {
+    /// With no new observation: after the timeout the watchdog trips once, cutting the episode
+    /// in progress (its last transition is stored as truncated) until observations return.
+    fn watch(&mut self, node: &RosNode) -> Result<()> {
         let silent = self.last_observation_at.is_some_and(|at| at.elapsed().as_secs_f64() >= self.settings.watchdog_timeout);
-        if !silent {
-            return None;
-        }
-        if !self.tripped {
+        if silent && !self.tripped {
             self.tripped = true;
+            self.safe_phase = true;
             self.counts.watchdog_trips += 1;
-            node.warn(&format!("no observation for {} s: {} the command", self.settings.watchdog_timeout, if self.settings.watchdog == Watchdog::Hold { "holding" } else { "zeroing" }));
-            // Its stored transitions stand; its last step never came.
-            if self.previous.take().is_some() && self.episode_step > 0 {
-                self.end_episode();
-            }
+            node.warn(&format!("no observation for {} s: the safe command goes out and the episode is cut", self.settings.watchdog_timeout));
+            self.cut()?;
             (self.reward_since_observation, self.done_since_observation) = (0.0, false);
         }
-        match self.settings.watchdog {
-            Watchdog::Hold => self.last_command.clone(),
-            // Towards zero within the bounds, as fast as the rate limit allows.
-            Watchdog::Zero => {
-                let zero = self.settings.limit(&vec![0.0; self.settings.action_low.len()], self.last_command.as_deref());
-                self.last_command = Some(zero.clone());
-                Some(zero)
-            }
-        }
+        Ok(())
+    }
+
+    /// Stores what is held (the run stops mid-episode: cut), stops training after its final
+    /// checkpoint and finishes the bag.
+    fn finish(mut self) -> Result<Summary> {
+        let cut = self.cut();
+        let Robot { policy, recording, mut summary, counts, drops, .. } = self;
+        summary.drops = drops;
+        summary.robot = Some(counts);
+        let trained = policy.finish().map(|(updates, stats)| (summary.updates, summary.last_stats) = (updates, stats));
+        let recorded = finish_recording(recording).map(|(bag, recorded)| (summary.bag, summary.recorded) = (bag, recorded));
+        cut.and(trained).and(recorded)?;
+        Ok(summary)
     }
 }
 
@@ -379,34 +576,130 @@ impl Robot<'_> {
 mod tests {
     use super::*;
 
-    fn settings() -> RobotSettings {
-        RobotSettings { action_low: vec![-2.0, 0.0], action_high: vec![2.0, 10.0], max_action_change: 1.0, ..RobotSettings::default() }
-    }
-
-    #[test]
-    fn commands_are_native_clipped_and_rate_limited() {
-        let s = settings();
-        assert_eq!(s.to_native(&[-1.0, 1.0]), vec![-2.0, 10.0]);
-        assert_eq!(s.to_native(&[0.0, 0.0]), vec![0.0, 5.0]);
-        assert_eq!(s.to_normalised(&[1.0, 2.5]), vec![0.5, -0.5]);
-        // From (0, 5), at most 1 unit a tick.
-        assert_eq!(s.limit(&[2.0, 0.0], Some(&[0.0, 5.0])), vec![1.0, 4.0]);
-        // Bounds hold even when the last command was outside them.
-        assert_eq!(s.limit(&[3.0, 12.0], Some(&[2.5, 11.5])), vec![2.0, 10.0]);
-        assert_eq!(s.limit(&[3.0, -1.0], None), vec![2.0, 0.0]);
+    fn message() -> JointState {
+        JointState {
+            name: vec!["b".into(), "a".into()],
+            position: vec![2.0, 1.0],
+            velocity: vec![20.0, 10.0],
+            effort: vec![200.0, 100.0],
+            ..JointState::default()
+        }
     }
 
     #[test]
     fn joints_are_read_by_name_whatever_their_order() {
-        let message = JointState {
-            name: vec!["b".into(), "a".into()],
-            position: vec![2.0, 1.0],
-            velocity: vec![20.0, 10.0],
-            ..JointState::default()
-        };
-        assert_eq!(joint_observation(&message, &["a".into(), "b".into()]), Ok(vec![1.0, 2.0, 10.0, 20.0]));
-        assert_eq!(joint_observation(&message, &["a".into(), "c".into()]), Err(DropReason::WrongSize));
-        let no_velocity = JointState { velocity: vec![], ..message };
-        assert_eq!(joint_observation(&no_velocity, &["a".into()]), Err(DropReason::WrongSize));
+        let joints = ["a".to_string(), "b".to_string()];
+        let read = |m: &JointState, fields| joint_observation(m, &joints, fields, Some(&[1])).map(|i| (i.obs, i.measured));
+        assert_eq!(read(&message(), JointFields::PositionsVelocities), Ok((vec![1.0, 2.0, 10.0, 20.0], Some(vec![2.0]))));
+        assert_eq!(read(&message(), JointFields::Positions), Ok((vec![1.0, 2.0], Some(vec![2.0]))));
+        assert_eq!(read(&message(), JointFields::PositionsVelocitiesEfforts), Ok((vec![1.0, 2.0, 10.0, 20.0, 100.0, 200.0], Some(vec![2.0]))));
+        // Positions only: fine when only positions are observed, short otherwise.
+        let positions_only = JointState { velocity: vec![], effort: vec![], ..message() };
+        assert_eq!(read(&positions_only, JointFields::Positions), Ok((vec![1.0, 2.0], Some(vec![2.0]))));
+        assert_eq!(read(&positions_only, JointFields::PositionsVelocities), Err(DropReason::WrongSize));
+    }
+
+    #[test]
+    fn missing_and_twice_named_joints_are_dropped() {
+        let joints = ["a".to_string(), "c".to_string()];
+        assert_eq!(joint_observation(&message(), &joints, JointFields::Positions, None).map(|i| i.obs), Err(DropReason::WrongSize));
+        let twice = JointState { name: vec!["a".into(), "a".into()], ..message() };
+        assert_eq!(joint_observation(&twice, &["a".to_string()], JointFields::Positions, None).map(|i| i.obs), Err(DropReason::WrongSize));
+    }
+
+    fn settings(interface: CommandInterface, safe: SafeCommand) -> RobotSettings {
+        RobotSettings {
+            joint_names: vec!["slider".into(), "hinge".into()],
+            action_low: vec![-3.0],
+            action_high: vec![3.0],
+            command_interface: Some(interface),
+            safe_command: Some(safe),
+            ..RobotSettings::default()
+        }
+    }
+
+    #[test]
+    fn the_node_refuses_to_start_without_a_safe_setup() {
+        let error = |s: &RobotSettings, interface| s.commander(interface).map(|_| ()).unwrap_err().to_string();
+        let none = RobotSettings { command_interface: None, ..settings(CommandInterface::Effort, SafeCommand::Zero) };
+        assert!(error(&none, Interface::JointState).contains("position, velocity or effort"));
+        let no_safe = RobotSettings { safe_command: None, ..settings(CommandInterface::Effort, SafeCommand::Zero) };
+        assert!(error(&no_safe, Interface::JointState).contains("hold_measured (position"));
+        assert!(error(&settings(CommandInterface::Effort, SafeCommand::HoldLast), Interface::JointState).contains("keeps pushing"));
+        // hold_measured needs to know which joint is commanded: two joints, one action.
+        let position = settings(CommandInterface::Position, SafeCommand::HoldMeasured);
+        assert!(error(&position, Interface::JointState).contains("not known"));
+        let named = RobotSettings { command_joints: vec!["slider".into()], ..position.clone() };
+        assert!(named.commander(Interface::JointState).is_ok());
+        let unknown = RobotSettings { command_joints: vec!["elbow".into()], ..position };
+        assert!(error(&unknown, Interface::JointState).contains("not among joint_names"));
+        // Array observations carry no measured positions: a position start must be chosen.
+        let array = RobotSettings { observation_size: 4, ..settings(CommandInterface::Position, SafeCommand::HoldLast) };
+        assert!(error(&array, Interface::Array).contains("command_start measured"));
+        let array = RobotSettings { command_start: Some(CommandStart::CommandTopic), ..array };
+        assert!(array.commander(Interface::Array).is_ok());
+        assert!(settings(CommandInterface::Velocity, SafeCommand::Zero).commander(Interface::JointState).is_ok());
+    }
+
+    /// Bytes from the network, down the path a robot's observation takes (CDR decode, the
+    /// JointState read, the checks, the limiter, with an action made of the observation so
+    /// that whatever got through reaches the commander): nothing panics, and every command is
+    /// finite, in bounds and within the rate limit. Inputs: random bytes, and valid messages
+    /// with random bytes overwritten, cut, or special values (NaN, infinities, 1e300).
+    #[test]
+    fn no_bytes_from_the_network_panic_or_make_a_bad_command() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let joints = ["a".to_string(), "b".to_string()];
+        let limits = Limits::new(vec![-1.0, 0.0], vec![1.0, 2.0], 0.1).unwrap();
+        let specials = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300, 3.5e38, 0.0];
+        let (mut commands, mut dropped) = (0, 0);
+        for fields in [JointFields::Positions, JointFields::PositionsVelocities, JointFields::PositionsVelocitiesEfforts] {
+            let mut commander = Commander::new(limits.clone(), SafeCommand::HoldMeasured, CommandStart::Measured);
+            let mut last: Option<Vec<f64>> = None;
+            for _ in 0..20_000 {
+                let mut value = || if rng.random_bool(0.2) { specials[rng.random_range(0..specials.len())] } else { rng.random_range(-5.0..5.0) };
+                let valid = JointState {
+                    name: vec!["b".into(), "a".into()],
+                    position: vec![value(), value()],
+                    velocity: vec![value(), value()],
+                    effort: vec![value(), value()],
+                    ..JointState::default()
+                };
+                let mut bytes = cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&valid).unwrap();
+                match rng.random_range(0..4) {
+                    0 => bytes = (0..rng.random_range(0..200)).map(|_| rng.random()).collect(),
+                    1 => bytes.truncate(rng.random_range(0..bytes.len())),
+                    2 => {
+                        for _ in 0..rng.random_range(1..6) {
+                            let at = rng.random_range(0..bytes.len());
+                            bytes[at] = rng.random();
+                        }
+                    }
+                    _ => {}
+                }
+                let Ok((message, _)) = cdr_encoding::from_bytes::<JointState, byteorder::LittleEndian>(&bytes) else {
+                    dropped += 1;
+                    continue;
+                };
+                let input = joint_observation(&message, &joints, fields, Some(&[0, 1])).and_then(|input| checked(input, fields.count() * 2));
+                let Ok(input) = input else {
+                    dropped += 1;
+                    continue;
+                };
+                commander.measured(input.measured.unwrap());
+                let action: Vec<f32> = input.obs[..2].iter().map(|v| v / 3.0).collect();
+                let command = if rng.random_bool(0.1) { commander.safe() } else { commander.act(&action) };
+                let Some(command) = command else { continue };
+                commands += 1;
+                for (i, v) in command.iter().enumerate() {
+                    assert!(v.is_finite() && limits.low[i] <= *v && *v <= limits.high[i], "{command:?}");
+                    assert!(last.as_ref().is_none_or(|l| (v - l[i]).abs() <= 0.1 + 1e-12), "{last:?} -> {command:?}");
+                }
+                last = Some(command);
+            }
+        }
+        // Both paths were taken many times.
+        assert!(commands > 10_000 && dropped > 10_000, "{commands} commands, {dropped} dropped");
     }
 }

@@ -7,10 +7,15 @@
 //! done ([`Training::wait_caught_up`]), so the schedule is exactly `dac train`'s. Real time: the
 //! acting side never waits; the thread runs the updates owed as fast as it can, so the ratio is
 //! a ceiling (the figures say how close it stays).
+//!
+//! An update whose results are not finite is refused by the learner ([`Health`]); the acting
+//! side keeps the last policy published, which is always finite. Dropping a [`Training`]
+//! without [`Training::finish`] (an error or a panic on the acting side) still stops the
+//! thread after its final checkpoint.
 
 use crate::dac::actor::{Actor, PolicySnapshot};
 use crate::dac::UpdateStats;
-use crate::learner::{save_checkpoint, Learner};
+use crate::learner::{save_checkpoint, Health, Learner};
 use crate::transition::Transition;
 use anyhow::{anyhow, Result};
 use std::path::PathBuf;
@@ -42,6 +47,7 @@ struct Shared {
     processed: Mutex<u64>,
     processed_changed: Condvar,
     last_stats: Mutex<UpdateStats>,
+    health: Mutex<Health>,
     paused: AtomicBool,
     /// Set when the thread ends, by error or not.
     finished: AtomicBool,
@@ -57,6 +63,7 @@ impl Training {
             processed: Mutex::new(0),
             processed_changed: Condvar::new(),
             last_stats: Mutex::new(learner.last_stats.clone()),
+            health: Mutex::new(learner.health.clone()),
             paused: AtomicBool::new(false),
             finished: AtomicBool::new(false),
         });
@@ -109,6 +116,10 @@ impl Training {
         self.shared.last_stats.lock().expect("stats lock").clone()
     }
 
+    pub fn health(&self) -> Health {
+        self.shared.health.lock().expect("health lock").clone()
+    }
+
     /// While paused, transitions are stored but schedule no updates.
     pub fn set_paused(&self, paused: bool) {
         self.shared.paused.store(paused, Ordering::SeqCst);
@@ -126,6 +137,17 @@ impl Training {
         match self.handle.take().map(|h| h.join()) {
             Some(Ok(Err(e))) => e.context("training stopped"),
             _ => anyhow!("the training thread stopped"),
+        }
+    }
+}
+
+impl Drop for Training {
+    /// Stops the thread as [`Training::finish`] does, so that a run that ends by an error
+    /// still leaves its final checkpoint.
+    fn drop(&mut self) {
+        drop(self.sender.take());
+        if let Some(handle) = self.handle.take() {
+            let _ = handle.join();
         }
     }
 }
@@ -180,6 +202,7 @@ fn train(mut learner: Learner, receiver: Receiver<Transition>, shared: &Shared, 
 
 /// Hands the new policy and statistics to the acting side.
 fn publish(learner: &Learner, snapshot: &mut PolicySnapshot, shared: &Shared) {
+    *shared.health.lock().expect("health lock") = learner.health.clone();
     if learner.dac.updates() == snapshot.updates {
         return;
     }

@@ -29,10 +29,14 @@ between them (the last test sends them three ticks ahead of their state).
   tick, no command may come for a terminal (or truncated) state, and every command within the
   bounds. Once with the brief's max_episode_steps of 1000, once with 8 so that the learner cuts
   episodes as truncated too (the robot's gymnasium time limit is the same).
-- The watchdog: with watchdog:=zero and a 0.2 s timeout the robot answers some states and then
-  goes silent: after the timeout the learner must command 0.0 every tick until stopped, and count
-  the trip; with max_action_change:=0.5 no two successive commands of the learner's policy may
-  differ by more than 0.5, and what is stored must still be what was commanded.
+- The watchdog: with safe_command:=zero and a 0.2 s timeout the robot answers some states and
+  then goes silent: after the timeout the learner must command 0.0 every tick until stopped, and
+  count the trip; with max_action_change:=0.5 no two successive commands may differ by more than
+  0.5 (the first ramps from 0.0, the safe command sent while the robot resets ramps towards 0.0),
+  and what is stored must still be what was commanded.
+
+An episode the learner cuts (its watchdog trips, or it stops mid-episode) ends with its last
+transition stored as truncated: the robot's log is compared with that flag set.
 """
 
 import json
@@ -67,6 +71,9 @@ LEARNER_PARAMS = [
     f"control_rate:={CONTROL_RATE}", "hidden:=[32,32]", "batch_size:=32", "learning_starts:=50",
     # One training thread: the learner leaves a core to the robot (and to its own ticks).
     "train_threads:=1",
+    # The slider is driven by a motor (an effort); this robot resets itself after an episode,
+    # so the learner sends nothing from the tick that ends one (the watchdog test overrides it).
+    "command_interface:=effort", "safe_command:=none",
 ]
 # The effort cost of a command c, published as a second reward: -EFFORT_COST * c^2.
 EFFORT_COST = 0.01
@@ -132,7 +139,7 @@ class Robot:
     `log` holds the robot's own view of every step, as the learner should store it; `commands`
     every command received, with its arrival time."""
 
-    def __init__(self, domain, max_episode_steps, reward_lead_s=0.0):
+    def __init__(self, domain, max_episode_steps, reward_lead_s=0.0, safe_command=None):
         self.reward_lead_s = reward_lead_s
         os.environ["CYCLONEDDS_URI"] = LOOPBACK
         self.participant = p = DomainParticipant(domain)
@@ -150,6 +157,8 @@ class Robot:
         self.env.reset(seed=SEED)
         self.rng = np.random.default_rng(SEED)
         self.log, self.commands, self.stats = [], [], []
+        # With a safe command, what came while the robot reset after each episode.
+        self.safe_command, self.reset_commands = safe_command, []
         self.states_published = 0
         self.episode, self.step_in_episode = 0, 0
         self.state = None
@@ -179,10 +188,23 @@ class Robot:
             time.sleep(0.01)
 
     def next_command(self, learner, what, timeout=5.0):
-        """The one command the learner sends for the state just published."""
+        """The one command the learner sends for the state just published. With a safe
+        command, safe commands from the ticks before the state was taken may come first: the
+        answer is the last command before the learner falls quiet for three ticks (it sends
+        nothing on the ticks of an episode in progress that bring no new state)."""
         deadline = time.time() + timeout
         while True:
             commands = self.take_commands()
+            if commands and self.safe_command is not None:
+                quiet_until = time.time() + 3 / CONTROL_RATE
+                while time.time() < quiet_until:
+                    more = self.take_commands()
+                    if more:
+                        commands += more
+                        quiet_until = time.time() + 3 / CONTROL_RATE
+                    time.sleep(0.002)
+                self.reset_commands.append(commands[:-1])
+                return commands[-1]
             if commands:
                 assert len(commands) == 1, f"{len(commands)} commands for {what}: {commands}"
                 return commands[0]
@@ -266,7 +288,11 @@ class Robot:
 
     def reset(self, learner):
         time.sleep(RESET_S)
-        assert self.take_commands() == [], "a command came for a terminal or truncated state"
+        if self.safe_command is None:
+            assert self.take_commands() == [], "a command came for a terminal or truncated state"
+        else:
+            # The safe command, every tick since the episode ended.
+            self.reset_commands.append(self.take_commands())
         self.env.reset()
         self.episode, self.step_in_episode = self.episode + 1, 0
         self.publish_state()
@@ -306,6 +332,14 @@ def bits(values, dtype):
     """Values as raw bits, so that equality is bit for bit (-0.0 differs from 0.0, NaN equals itself)."""
     a = np.ascontiguousarray(np.asarray(values, dtype=dtype))
     return a.view({4: np.uint32, 8: np.uint64}[a.dtype.itemsize])
+
+
+def cut_at_the_end(log):
+    """The robot's log as a learner that cut the last episode stores it: its last transition
+    marked truncated, unless it ended the episode anyway."""
+    if log and not (log[-1]["terminated"] or log[-1]["truncated"]):
+        log = log[:-1] + [dict(log[-1], truncated=True)]
+    return log
 
 
 def assert_replay_is_the_robots_log(checkpoint, log):
@@ -360,11 +394,12 @@ def test_the_learner_stores_what_the_robot_did_and_trains(tmp_path, max_episode_
     duration_s = time.time() - started
 
     assert summary["transitions"] == steps, summary
-    assert_replay_is_the_robots_log(tmp_path / "checkpoint", robot.log)
+    # The learner stopped in the middle of an episode: it cut it.
+    assert_replay_is_the_robots_log(tmp_path / "checkpoint", cut_at_the_end(robot.log))
     assert summary["updates"] > 0, summary
     assert_nothing_dropped(summary)
     ends = [t for t in robot.log if t["terminated"] or t["truncated"]]
-    assert summary["episodes"] == len(ends), summary
+    assert summary["episodes"] == sum(t["terminated"] or t["truncated"] for t in cut_at_the_end(robot.log)), summary
     if max_episode_steps == 8:
         assert any(t["truncated"] for t in robot.log) and any(t["terminated"] for t in robot.log), "both kinds of episode end"
     assert summary["robot"]["watchdog_trips"] == 0, summary
@@ -379,8 +414,8 @@ def test_the_learner_stores_what_the_robot_did_and_trains(tmp_path, max_episode_
 
 def test_the_watchdog_zeroes_the_command_when_the_robot_goes_silent(tmp_path):
     steps, timeout, max_change, silence_s = 40, 0.2, 0.5, 1.0
-    params = ["max_episode_steps:=1000", "watchdog:=zero", f"watchdog_timeout:={timeout}", f"max_action_change:={max_change}"]
-    robot = Robot(DOMAINS["watchdog"], 1000)
+    params = ["max_episode_steps:=1000", "safe_command:=zero", f"watchdog_timeout:={timeout}", f"max_action_change:={max_change}"]
+    robot = Robot(DOMAINS["watchdog"], 1000, safe_command=[0.0])
     learner = Learner(DOMAINS["watchdog"], tmp_path / "checkpoint", params)
     try:
         # The watchdog is armed by the first state: before it, nothing is commanded.
@@ -401,32 +436,34 @@ def test_the_watchdog_zeroes_the_command_when_the_robot_goes_silent(tmp_path):
 
     assert all(LOW <= c[0] <= HIGH for _, c in robot.commands)
     assert robot.first_answer == 0, "no command before the first state"
-    last_ended = robot.log[-1]["terminated"] or robot.log[-1]["truncated"]
-    during = [c for t, c in robot.commands[robot.first_answer:] if t < silent_at]
-    after = [(t, c) for t, c in robot.commands[robot.first_answer:] if t >= silent_at]
-    # While states came, one command for each (but those ending an episode), and never a change
-    # of more than max_action_change from the one before.
-    # After the last state, its answer (unless it ended the episode).
-    answered = during + ([] if last_ended else [after.pop(0)[1]])
-    assert len(answered) == robot.states_published - sum(t["terminated"] or t["truncated"] for t in robot.log)
-    # (The first command has none before it to be limited against.)
-    changes = np.abs(np.diff([c[0] for c in answered]))
+    # Every command within max_action_change of the one before, the first of 0.0 (where an
+    # effort command starts), the exit command aside (sent at once).
+    stream = [0.0] + [c[0] for _, c in robot.commands]
+    changes = np.abs(np.diff(stream[:-1]))
     assert changes.max() <= max_change + 1e-12, changes.max()
-    # Then, once the timeout passed, every tick until the learner stopped: towards 0.0 no faster
-    # than max_action_change a tick, then 0.0.
-    watchdog = after
-    assert watchdog and watchdog[0][0] - silent_at >= timeout - 0.01, watchdog[:1]
-    ramp = [answered[-1][0]] + [c[0] for _, c in watchdog]
-    assert all(abs(b) <= abs(a) and abs(a - b) <= max_change + 1e-12 for a, b in zip(ramp, ramp[1:])), ramp
-    assert watchdog[-1][1] == [0.0], ramp
+    assert robot.commands[-1][1] == [0.0], "the exit command is the safe command"
+    # While the robot reset, the safe command: towards 0.0.
+    for ramp in robot.reset_commands:
+        assert all(abs(b[0]) <= abs(a[0]) for a, b in zip(ramp, ramp[1:])), ramp
+    last_ended = robot.log[-1]["terminated"] or robot.log[-1]["truncated"]
+    after = [(t, c) for t, c in robot.commands if t >= silent_at]
+    # After the last state, its answer (unless it ended the episode); then, once the timeout
+    # passed, every tick until the learner stopped: towards 0.0 no faster than
+    # max_action_change a tick, then 0.0.
+    if not last_ended:
+        after.pop(0)
+        assert all(t >= silent_at + timeout - 0.01 for t, _ in after), "a command in the middle of an episode without a new state"
+    watchdog = [(t, c) for t, c in after if t >= silent_at + timeout - 0.01]
+    assert watchdog and all(abs(b[1][0]) <= abs(a[1][0]) for a, b in zip(watchdog, watchdog[1:])), watchdog
+    assert watchdog[-1][1] == [0.0], watchdog[-5:]
     assert len(watchdog) >= 0.5 * (silence_s - timeout) * CONTROL_RATE, len(watchdog)
     assert watchdog[-1][0] > silent_at + silence_s - 0.1, "the watchdog's commands stopped before the learner did"
 
     assert summary["transitions"] == steps, summary
-    assert_replay_is_the_robots_log(tmp_path / "checkpoint", robot.log)
+    # The silence cut the episode in progress: its last transition is truncated.
+    assert_replay_is_the_robots_log(tmp_path / "checkpoint", cut_at_the_end(robot.log))
     assert_nothing_dropped(summary)
     assert summary["robot"]["watchdog_trips"] == 1, summary
-    # The silence ended the episode in progress (if it had a transition stored).
     ended = sum(t["terminated"] or t["truncated"] for t in robot.log)
     assert summary["episodes"] == ended + (not last_ended), summary
 
