@@ -18,7 +18,8 @@
 //! `random_warmup`); what is stored is the action actually commanded, after the limits. The
 //! newest transition is held back one tick, so that an episode cut by the watchdog or a stop
 //! ends with a transition marked truncated. Rewards and done flags count towards the next
-//! observation taken, however the ticks fall between them. Training never makes a tick wait.
+//! observation taken, however the ticks fall between them; observations a newer one in the same
+//! tick supersedes are counted as stale. Training never makes a tick wait.
 
 use super::args::{Param, RosArgs};
 use super::command::{check_safe_command, CommandInterface, CommandStart, Commander, Limits, SafeCommand, SAFE_COMMAND_CHOICES};
@@ -93,17 +94,41 @@ pub struct RobotSettings {
     pub watchdog_timeout: f64,
     /// Uniform random actions during warm-up (off by default on a robot).
     pub random_warmup: bool,
-    /// What the robot's controller takes (required).
+    /// What the robot's controller takes (required; "" while not given).
+    #[serde(with = "empty_is_none")]
     pub command_interface: Option<CommandInterface>,
-    /// What is sent when the policy must not act (required).
+    /// What is sent when the policy must not act (required; "" while not given).
+    #[serde(with = "empty_is_none")]
     pub safe_command: Option<SafeCommand>,
-    /// Where the first command ramps from (default: measured for position, zero otherwise).
+    /// Where the first command ramps from ("": measured for position, zero otherwise).
+    #[serde(with = "empty_is_none")]
     pub command_start: Option<CommandStart>,
     /// The joints commanded, in command order, for the measured positions (default:
     /// joint_names when there is one per action dimension).
     pub command_joints: Vec<String>,
     /// false: send the safe command and store nothing (may change at run time).
     pub enable_commands: bool,
+}
+
+/// An optional setting as a parameter: "" while it is not given, so that the node still
+/// declares it (and `ros2 param list` shows it).
+mod empty_is_none {
+    use serde::{de::DeserializeOwned, Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<T: Serialize, S: Serializer>(value: &Option<T>, serializer: S) -> Result<S::Ok, S::Error> {
+        match value {
+            Some(value) => value.serialize(serializer),
+            None => serializer.serialize_str(""),
+        }
+    }
+
+    pub fn deserialize<'de, T: DeserializeOwned, D: Deserializer<'de>>(deserializer: D) -> Result<Option<T>, D::Error> {
+        let value = toml::Value::deserialize(deserializer)?;
+        if value.as_str() == Some("") {
+            return Ok(None);
+        }
+        value.try_into().map(Some).map_err(serde::de::Error::custom)
+    }
 }
 
 impl Default for RobotSettings {
@@ -337,8 +362,8 @@ fn control_loop(robot: &mut Robot, topics: &Topics, node: &RosNode, options: &Op
             }
         }
         let input = match interface {
-            Interface::JointState => take_all(&topics.joint_states, &mut robot.drops).last().map(|m| joint_observation(m, &settings.joint_names, settings.joint_fields, measured_joints)),
-            _ => take_all(&topics.arrays, &mut robot.drops).last().map(|m| Ok(Input { obs: m.data.iter().map(|&v| v as f32).collect(), measured: None })),
+            Interface::JointState => newest(take_all(&topics.joint_states, &mut robot.drops), &mut robot.drops).map(|m| joint_observation(&m, &settings.joint_names, settings.joint_fields, measured_joints)),
+            _ => newest(take_all(&topics.arrays, &mut robot.drops), &mut robot.drops).map(|m| Ok(Input { obs: m.data.iter().map(|&v| v as f32).collect(), measured: None })),
         };
         let size = settings.observation_size(interface);
         let input = match input.map(|input| input.and_then(|input| checked(input, size))) {
@@ -388,6 +413,15 @@ fn take_all<M: DeserializeOwned + 'static>(subscription: &Subscription<M>, drops
             Err(_) => drops.count(DropReason::WrongSize),
         }
     }
+}
+
+/// The newest of a tick's observations; those it supersedes are counted as stale.
+fn newest<M>(mut messages: Vec<M>, drops: &mut DropCounts) -> Option<M> {
+    let newest = messages.pop();
+    for _ in messages {
+        drops.count(DropReason::Stale);
+    }
+    newest
 }
 
 /// The observation (`fields` of `joints`, looked up by name) and the measured positions of the
@@ -500,10 +534,13 @@ impl Robot<'_> {
     /// is stored at once if it ends its episode, else held.
     fn form(&mut self, transition: Transition, header: Header) -> Result<()> {
         self.formed += 1;
+        self.episode_step += 1;
+        self.episode_return += transition.reward;
         if let Some((held, header)) = self.held.take() {
             self.store(held, header)?;
         }
         if transition.terminated || transition.truncated {
+            self.end_episode();
             self.store(transition, header)
         } else {
             self.held = Some((transition, header));
@@ -515,31 +552,33 @@ impl Robot<'_> {
     fn cut(&mut self) -> Result<()> {
         self.previous = None;
         match self.held.take() {
-            Some((held, header)) => self.store(Transition { truncated: true, ..held }, header),
+            Some((held, header)) => {
+                self.end_episode();
+                self.store(Transition { truncated: true, ..held }, header)
+            }
             None => Ok(()),
         }
     }
 
+    fn end_episode(&mut self) {
+        self.summary.last_episode_return = Some(std::mem::take(&mut self.episode_return));
+        self.summary.episodes += 1;
+        self.episode += 1;
+        self.episode_step = 0;
+    }
+
+    /// Hands a transition to training and the bag; one the learner cannot take (its reward
+    /// overflows once scaled) is dropped as not finite.
     fn store(&mut self, transition: Transition, header: Header) -> Result<()> {
-        let ends = transition.terminated || transition.truncated;
-        let reward = transition.reward;
         if !self.policy.accepts(&transition) {
             self.drops.count(DropReason::NotFinite);
-        } else {
-            if let Some(recording) = &self.recording {
-                recording.transition(&transition, header)?;
-            }
-            self.policy.store(transition)?;
-            self.summary.transitions += 1;
+            return Ok(());
         }
-        self.episode_return += reward;
-        self.episode_step += 1;
-        if ends {
-            self.summary.last_episode_return = Some(std::mem::take(&mut self.episode_return));
-            self.summary.episodes += 1;
-            self.episode += 1;
-            self.episode_step = 0;
+        if let Some(recording) = &self.recording {
+            recording.transition(&transition, header)?;
         }
+        self.policy.store(transition)?;
+        self.summary.transitions += 1;
         Ok(())
     }
 

@@ -84,7 +84,7 @@ RESET_S = 0.1
 # A domain per test. The Rust tests take 100-199 by process id, test_dds_peer.py 150-189,
 # ros_malformed.rs 200-229 and test_ros_graph.py 230-232 (Cyclone refuses ids past 232).
 DOMAINS = {"learning-1000": 190 + os.getpid() % 2, "learning-8": 192 + os.getpid() % 2, "watchdog": 194 + os.getpid() % 2,
-           "lead": 196 + os.getpid() % 2}
+           "lead": 196 + os.getpid() % 2, "bad-input": 198 + os.getpid() % 2}
 DEADLINE_S = 30
 
 
@@ -488,3 +488,98 @@ def test_rewards_and_done_a_few_ticks_ahead_of_their_state_still_count(tmp_path)
     assert_replay_is_the_robots_log(tmp_path / "checkpoint", robot.log)
     assert after_the_end == [], "a command came for the terminal state"
     assert summary["transitions"] == len(robot.log) and summary["episodes"] == 1, summary
+
+
+def test_bad_input_is_counted_and_never_reaches_the_robot(tmp_path):
+    """What a broken driver or reward node can send, one message at a time, each followed by a
+    wait until LearnerStats shows it counted under its reason (so that no two share a tick):
+    NaN, infinite and beyond-float32 positions and velocities, the wrong joint count, a missing
+    and a twice-named joint, positions only; rewards of 1e300, -1e300, NaN and inf; fifty done
+    flags at once; stamps of 0 and far in the future; a burst of ten states in one tick. Every
+    command stays finite, in bounds and within max_action_change of the one before, the node
+    answers every good state, and exits cleanly."""
+    max_change = 0.5
+    params = ["max_episode_steps:=1000", "safe_command:=zero", "watchdog_timeout:=5.0", f"max_action_change:={max_change}"]
+    robot = Robot(DOMAINS["bad-input"], 1000, safe_command=[0.0])
+    learner = Learner(DOMAINS["bad-input"], tmp_path / "checkpoint", params)
+    counted = {}
+
+    def drops():
+        latest = robot.stats[-1] if robot.stats else None
+        return {k: getattr(latest, f"dropped_{k}", 0) for k in ("not_finite", "wrong_size", "stale")}
+
+    def expect(reason, n=1):
+        want = counted[reason] = counted.get(reason, 0) + n
+        robot.wait_for(f"{want} dropped as {reason}", learner, lambda: robot.take_commands() is not None and drops()[reason] >= want, timeout=10)
+
+    def answered(message, what):
+        robot.publish_state(message)
+        return robot.next_command(learner, what)
+
+    def state(**change):
+        message, _ = robot.state_message()
+        for name, values in change.items():
+            setattr(message, name, values)
+        return message
+
+    def spoiled(field, value):
+        message = state()
+        values = list(getattr(message, field))
+        values[message.name.index("hinge")] = value
+        setattr(message, field, values)
+        return message
+
+    try:
+        robot.connect(learner, lambda: robot.take_commands() or robot.stats)
+        robot.first_command(learner)
+        for field, value in [("position", float("nan")), ("velocity", float("inf")), ("position", 1e300), ("velocity", -4e38)]:
+            robot.publish_state(spoiled(field, value))
+            expect("not_finite")
+            answered(None, f"the good state after a {field} of {value}")
+        message = state()
+        for wrong in [dict(name=message.name[:1], position=message.position[:1], velocity=message.velocity[:1], effort=message.effort[:1]),
+                      dict(name=["slider", "elbow", "camera_tilt"]),
+                      dict(name=["slider", "slider", "hinge"]),
+                      dict(velocity=[])]:
+            robot.publish_state(state(**wrong))
+            expect("wrong_size")
+            answered(None, f"the good state after {wrong}")
+        for reward in [1e300, -1e300, float("nan"), float("inf")]:
+            robot.rewards.write(std.Float64(data=reward))
+            expect("not_finite")
+        answered(None, "the state after the bad rewards")
+        for _ in range(50):
+            robot.dones.write(std.Bool(data=True))
+        robot.publish_state()
+        time.sleep(5 / CONTROL_RATE)
+        safe = robot.take_commands()
+        assert safe and all(abs(b[0]) <= abs(a[0]) for a, b in zip(safe, safe[1:])), f"after done: {safe}"
+        for stamp in [std.Time(sec=0, nanosec=0), std.Time(sec=2**31 - 1, nanosec=999_999_999)]:
+            message = state()
+            message.header.stamp = stamp
+            answered(message, f"a state stamped {stamp}")
+        stale_before = drops()["stale"]
+        burst = [state() for _ in range(10)]
+        for message in burst:
+            robot.joint_states.write(message)
+        time.sleep(5 / CONTROL_RATE)
+        burst_answers = robot.take_commands()
+        robot.wait_for("the burst counted", learner, lambda: robot.take_commands() is not None and drops()["stale"] + len(burst_answers) - stale_before >= 10, timeout=10)
+        assert 1 <= len(burst_answers) <= 3 and drops()["stale"] - stale_before + len(burst_answers) == 10, (burst_answers, drops())
+        answered(None, "a state after the burst")
+        summary = learner.summary(stop=True)
+        robot.take_commands()
+    finally:
+        learner.kill()
+        robot.close()
+
+    commands = [c[0] for _, c in robot.commands]
+    assert all(np.isfinite(c) and LOW <= c <= HIGH for c in commands), commands
+    # From 0.0 (an effort's start), within the rate limit, but for the exit command.
+    changes = np.abs(np.diff([0.0] + commands[:-1]))
+    assert changes.max() <= max_change + 1e-12, changes.max()
+    assert commands[-1] == 0.0, "the exit command is the safe command"
+    assert summary["drops"]["not_finite"] == counted["not_finite"] == 8, summary["drops"]
+    assert summary["drops"]["wrong_size"] == counted["wrong_size"] == 4, summary["drops"]
+    # The fifty done flags ended one episode.
+    assert summary["episodes"] == 2, summary
