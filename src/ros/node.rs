@@ -48,9 +48,8 @@ pub fn reliable(depth: usize) -> QosProfile {
     QosProfile::publisher_default().history(History::KeepLast { depth })
 }
 
-/// /clock's QoS, as rclcpp's and rclpy's time sources subscribe: best effort, keep-last 1. (A
-/// reliable /clock writer also stalls here: ros2-client's spinner subscribes /clock under
-/// another type name and never acknowledges, so the writer's send window fills.)
+/// /clock's QoS, as rclcpp's and rclpy's time sources subscribe (and ros2-client's spinner,
+/// whose /clock reader is best effort too): best effort, keep-last 1.
 pub fn clock_qos() -> QosProfile {
     reliable(1).reliability_best_effort()
 }

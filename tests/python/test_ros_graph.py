@@ -111,6 +111,20 @@ def test_the_graph_shows_both_nodes_with_their_endpoints(graph):
     assert writer.qos[Policy.Durability] == Policy.Durability.TransientLocal
     assert isinstance(writer.qos[Policy.Reliability], Policy.Reliability.Reliable)
 
+    # One type per topic (ROS tools refuse a topic of two): /clock's writer (the sim's) and
+    # every node's readers (ros2-client's spinner reads /clock in every process).
+    def clock_writer_seen():
+        learner_listed_whole()  # takes the endpoints discovered since
+        return any(topic == "rt/clock" for _, topic in writers_of)
+
+    wait_for("the sim's /clock writer", clock_writer_seen, nodes)
+    types = {}
+    for endpoints in (writers_of, readers_of):
+        for (_, topic), e in endpoints.items():
+            types.setdefault(topic, set()).add(e.type_name)
+    assert types["rt/clock"] == {"rosgraph_msgs::msg::dds_::Clock_"}, types["rt/clock"]
+    assert all(len(names) == 1 for names in types.values()), {t: n for t, n in types.items() if len(n) > 1}
+
 
 class Service:
     """A client of one of the learner's services (the only client: replies go to every reader)."""
