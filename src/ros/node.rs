@@ -75,7 +75,10 @@ impl RosNode {
         let context = Context::from_domain_participant(participant.build().context("cannot start DDS")?).context("cannot start ROS 2")?;
         let (name, namespace) = args.node_identity(default_name, DEFAULT_NAMESPACE);
         let node_name = NodeName::new(&namespace, &name).map_err(|e| anyhow::anyhow!("node name {namespace}/{name}: {e:?}"))?;
-        let options = declared.iter().fold(NodeOptions::new().enable_rosout(true), |o, (key, value)| o.declare_parameter(key, parameter_value(value)));
+        let options = declared.iter().fold(NodeOptions::new().enable_rosout(true), |o, (key, value)| {
+            let o = o.declare_parameter(key, parameter_value(value));
+            if RUN_TIME_PARAMETERS.contains(&key.as_str()) { o } else { o.read_only_parameter(key) }
+        });
         // Declaring goes through the validator too: it refuses only once the node runs.
         let running = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let validator_running = running.clone();

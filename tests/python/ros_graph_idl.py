@@ -99,11 +99,48 @@ class ListParameters_Response(IdlStruct, typename="rcl_interfaces::srv::dds_::Li
     result: ListParametersResult = field(default_factory=ListParametersResult)
 
 
+@dataclass
+class FloatingPointRange(IdlStruct, typename="rcl_interfaces::msg::dds_::FloatingPointRange_"):
+    from_value: t.float64 = 0.0
+    to_value: t.float64 = 0.0
+    step: t.float64 = 0.0
+
+
+@dataclass
+class IntegerRange(IdlStruct, typename="rcl_interfaces::msg::dds_::IntegerRange_"):
+    from_value: t.int64 = 0
+    to_value: t.int64 = 0
+    step: t.uint64 = 0
+
+
+@dataclass
+class ParameterDescriptor(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterDescriptor_"):
+    name: str = ""
+    type: t.uint8 = PARAMETER_NOT_SET
+    description: str = ""
+    additional_constraints: str = ""
+    read_only: bool = False
+    dynamic_typing: bool = False
+    floating_point_range: t.sequence[FloatingPointRange, 1] = field(default_factory=list)
+    integer_range: t.sequence[IntegerRange, 1] = field(default_factory=list)
+
+
+@dataclass
+class DescribeParameters_Request(IdlStruct, typename="rcl_interfaces::srv::dds_::DescribeParameters_Request_"):
+    names: t.sequence[str] = field(default_factory=list)
+
+
+@dataclass
+class DescribeParameters_Response(IdlStruct, typename="rcl_interfaces::srv::dds_::DescribeParameters_Response_"):
+    descriptors: t.sequence[ParameterDescriptor] = field(default_factory=list)
+
+
 # Service name -> (request, response) types.
 SERVICES = {
     "get_parameters": (GetParameters_Request, GetParameters_Response),
     "set_parameters": (SetParameters_Request, SetParameters_Response),
     "list_parameters": (ListParameters_Request, ListParameters_Response),
+    "describe_parameters": (DescribeParameters_Request, DescribeParameters_Response),
 }
 
 

@@ -12,7 +12,10 @@ while `dac learner` and `dac sim` run against each other.
   so a plain DataWriter/DataReader pair is a client while it is the only one. Every parameter
   in RUN_TIME and READ_AT_START must be listed and read back with its start value and type; a
   run-time one takes a new value of its type and refuses a value of another type; one read at
-  start refuses any change, with a reason.
+  start refuses any change, with a reason, and describe_parameters (`ros2 param describe`) says
+  read_only for it, and only for it.
+- One type per topic: ROS tools refuse a topic announced with two (/clock in particular, which
+  every ros2-client process reads).
 """
 
 import os
@@ -173,6 +176,15 @@ def services(graph):
 def test_list_parameters_names_every_parameter(services):
     listed = services("list_parameters", idl.ListParameters_Request(prefixes=[], depth=0)).result.names
     assert {name for name, *_ in RUN_TIME + READ_AT_START} <= set(listed), listed
+
+
+def test_parameters_are_described_read_only_unless_they_change_at_run_time(services):
+    names = [name for name, *_ in RUN_TIME + READ_AT_START]
+    described = services("describe_parameters", idl.DescribeParameters_Request(names=names)).descriptors
+    assert [d.name for d in described] == names
+    read_only = {d.name: d.read_only for d in described}
+    run_time = {n for n, *_ in RUN_TIME}
+    assert read_only == {name: name not in run_time for name in names}, read_only
 
 
 def getter_and_setter(services, name):
