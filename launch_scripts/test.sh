@@ -4,8 +4,9 @@
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-bash launch_scripts/setup.sh --with-torch
+bash launch_scripts/setup.sh --with-torch --with-ros
 cargo test --locked
 # tests/python drives the dev build of `dac` that cargo test just made.
 cargo build --locked --bin dac
-.venv/bin/python -m pytest -q tests/python
+# The rclpy peer tests must run here, not skip for want of ROS 2 (setup installed it).
+DAC_REQUIRE_RCLPY=1 .venv/bin/python -m pytest -q tests/python

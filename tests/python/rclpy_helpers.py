@@ -145,6 +145,8 @@ def finish_peer(peer, log_path, timeout):
     lines = out.strip().splitlines()
     if peer.returncode != 0 or not lines:
         raise AssertionError(f"the rclpy peer failed ({peer.returncode}); its log:\n{_tail(log_path)}")
+    # Kept beside the log, to look at after a failure.
+    pathlib.Path(log_path).with_suffix(".json").write_text(lines[-1])
     return json.loads(lines[-1])
 
 
@@ -209,7 +211,8 @@ def _graph(node):
                 endpoints.setdefault(topic, []).append(dict(
                     kind=kind, node=f"{info.node_namespace.rstrip('/')}/{info.node_name}", type=info.topic_type,
                     reliable=info.qos_profile.reliability == ReliabilityPolicy.RELIABLE,
-                    transient_local=info.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL))
+                    transient_local=info.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL,
+                    type_hash=str(getattr(info, "topic_type_hash", ""))))
     by_node = {}
     for name, namespace in nodes:
         full = f"{namespace.rstrip('/')}/{name}"
@@ -285,8 +288,14 @@ def scenario_params(node, args):
     from rclpy.parameter import Parameter, parameter_value_to_python
     from rclpy.parameter_client import AsyncParameterClient
 
+    from rcl_interfaces.msg import ParameterEvent
+
+    events = []
+    node.create_subscription(ParameterEvent, "/parameter_events", lambda e: events.append(dict(
+        node=e.node, new=[p.name for p in e.new_parameters], changed=[[p.name, parameter_value_to_python(p.value)] for p in e.changed_parameters],
+        deleted=[p.name for p in e.deleted_parameters])), _qos(depth=1000))
     client = AsyncParameterClient(node, args["node"])
-    out = dict(services_ready=client.wait_for_services(timeout_sec=args.get("deadline_s", 30)))
+    out = dict(services_ready=client.wait_for_services(timeout_sec=args.get("deadline_s", 30)), events=events)
     if not out["services_ready"]:
         return out
 
@@ -326,6 +335,11 @@ def scenario_params(node, args):
     out["set_atomically_alpha"] = atomically.get("error") or dict(successful=atomically["result"].result.successful,
                                                                  reason=atomically["result"].result.reason)
     out["parameter_type_ids"] = {k: getattr(ParameterType, k) for k in dir(ParameterType) if k.startswith("PARAMETER_")}
+    import rclpy
+
+    until = time.monotonic() + 0.5  # the last events
+    while time.monotonic() < until:
+        rclpy.spin_once(node, timeout_sec=0.01)
     return out
 
 
@@ -369,7 +383,7 @@ def scenario_sim(node, args):
         publish_pending(Observation(header=header(), env_id=0, episode=episode, step=0, data=data.tolist()), data)
 
     def on_action(a):
-        nonlocal sim_ns, episode
+        nonlocal sim_ns, episode, pending, pending_data, pending_since
         data = np.asarray(a.data, dtype=np.float32)
         log["actions"].append(dict(key=[a.env_id, a.episode, a.step], data=_floats(data), stamp_ns=_stamp_ns(a.header),
                                    frame_id=a.header.frame_id, t=time.monotonic()))
@@ -390,7 +404,7 @@ def scenario_sim(node, args):
             episode += 1
             reset(None)
         else:
-            publish_pending(msg, nxt)
+            pending, pending_data, pending_since = msg, nxt, time.monotonic()
 
     node.create_subscription(Action, "/dac/action", on_action, _qos(depth=1000))
     node.create_subscription(Transition, "/dac/transitions", lambda t: log["live"].append(dict(
@@ -424,26 +438,35 @@ def scenario_sim(node, args):
         return ("/dac", "dac_learner") in {(ns, n) for n, ns in node.get_node_names_and_namespaces()}
 
     assert learner_listed(), "dac_learner is not in the graph before SIGTERM"
+    def learner_exited():
+        # A zombie once it exited (its parent, the test, reaps it later), or gone.
+        try:
+            return pathlib.Path(f"/proc/{args['learner_pid']}/stat").read_text().rsplit(")", 1)[1].split()[0] in "ZX"
+        except OSError:
+            return True
+
     os.kill(args["learner_pid"], signal.SIGTERM)
     signalled = time.monotonic()
-    gone = None
-    while time.monotonic() < signalled + args.get("leave_deadline_s", 30):
-        rclpy.spin_once(node, timeout_sec=0.005)
-        if not learner_listed():
+    gone = exited = None
+    while time.monotonic() < signalled + args.get("leave_deadline_s", 30) and (gone is None or exited is None):
+        rclpy.spin_once(node, timeout_sec=0.002)
+        if gone is None and not learner_listed():
             gone = time.monotonic() - signalled
-            break
+        if exited is None and learner_exited():
+            exited = time.monotonic() - signalled
     # The learner's last Transitions may come after it left the graph's list: take a little more.
     until = time.monotonic() + 0.5
     while time.monotonic() < until:
         rclpy.spin_once(node, timeout_sec=0.01)
-    log["left_graph_s"] = gone
+    log["left_graph_s"], log["exited_s"] = gone, exited
     log["pending"] = [pending.episode, pending.step]
     return log
 
 
 def scenario_learner(node, args):
     """Plays the LEARNER against `dac sim`: takes its EnvInfo (transient-local), answers every
-    Observation that does not end an episode with the action args["action"], and logs every
+    Observation that does not end an episode with the action args["actions"][step % its length],
+    and logs every
     Observation, Reward and /clock (best effort) it receives, until `args["episodes"]` episodes
     ended (or `dac sim` stopped publishing for two seconds)."""
     import rclpy
@@ -460,7 +483,7 @@ def scenario_learner(node, args):
         log["observations"].append(dict(key=[o.env_id, o.episode, o.step], data=_floats(o.data), applied_action=_floats(o.applied_action),
                                         terminated=o.terminated, truncated=o.truncated, stamp_ns=_stamp_ns(o.header), frame_id=o.header.frame_id))
         if not (o.terminated or o.truncated):
-            actions.publish(Action(header=Header(stamp=o.header.stamp), env_id=o.env_id, episode=o.episode, step=o.step, data=args["action"]))
+            actions.publish(Action(header=Header(stamp=o.header.stamp), env_id=o.env_id, episode=o.episode, step=o.step, data=args["actions"][o.step % len(args["actions"])]))
 
     node.create_subscription(EnvInfo, "/dac/env_info", lambda m: log["env_info"].append(dict(
         task=m.task, env_id=m.env_id, observation_size=m.observation_size, action_size=m.action_size,
