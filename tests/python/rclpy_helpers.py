@@ -28,7 +28,6 @@ interactive rclpy: `.venv/bin/python tests/python/rclpy_helpers.py run -- .venv/
 """
 
 import json
-import math
 import os
 import pathlib
 import signal

@@ -16,7 +16,7 @@ import subprocess
 
 import pytest
 
-from conftest import dac_binary, node_env, stop, wait_for
+from conftest import dac_binary, node_env, stop
 from rclpy_helpers import NetNamespace, require_rclpy, run_peer
 
 require_rclpy()

@@ -17,7 +17,6 @@ import json
 import math
 import struct
 import subprocess
-import time
 
 import pytest
 
@@ -58,7 +57,8 @@ def sim_run(tmp_path_factory):
                               tmp / "peer.log")
             result = finish_peer(peer, tmp / "peer.log", timeout=120)
             code = learner.wait(timeout=30)
-            summary = json.loads(learner.stdout.read())
+            out = learner.stdout.read()
+            summary = json.loads(out) if code == 0 else dict(failed=code, stdout=out)
             (tmp / "summary.json").write_text(json.dumps(summary))
         finally:
             stop(learner)
