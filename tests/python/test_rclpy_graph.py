@@ -95,9 +95,9 @@ def test_clock_has_exactly_one_type(graph):
     assert graph["topics"]["/clock"] == ["rosgraph_msgs/msg/Clock"]
 
 
-@pytest.mark.xfail(strict=True, reason="ros2-client 0.12's spinner's builtin_interfaces/msg/Time reader on /clock (one in "
-                                       "each of our processes) is listed in no node's ros_discovery_info entry: rclpy reports "
-                                       "its node as _NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_ (`ros2 topic info -v /clock`)")
+@pytest.mark.xfail(strict=True, reason="ros2-client 0.12's spinner's own /clock reader (one in each of our processes) is "
+                                       "listed in no node's ros_discovery_info entry: rclpy reports its node as "
+                                       "_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_ (`ros2 topic info -v /clock`)")
 def test_every_clock_endpoint_belongs_to_a_node(graph):
     assert all("_UNKNOWN_" not in e["node"] for e in graph["endpoints"]["/clock"]), graph["endpoints"]["/clock"]
 
