@@ -88,10 +88,9 @@ def test_every_topic_but_clock_has_exactly_one_type(graph):
     assert not several, several
 
 
-@pytest.mark.xfail(strict=True, reason="ros2-client 0.12's spinner creates a /clock reader typed builtin_interfaces/msg/Time "
-                                       "in every node, beside the sim's rosgraph_msgs/msg/Clock writer and our own Clock reader: "
-                                       "rclpy lists /clock with both types")
 def test_clock_has_exactly_one_type(graph):
+    # ros2-client 0.12.1's spinner announced its /clock reader as builtin_interfaces/msg/Time;
+    # vendor/ros2-client announces it as rosgraph_msgs/msg/Clock (vendor/README.md).
     assert graph["topics"]["/clock"] == ["rosgraph_msgs/msg/Clock"]
 
 
