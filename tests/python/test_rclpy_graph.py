@@ -94,15 +94,11 @@ def test_clock_has_exactly_one_type(graph):
     assert graph["topics"]["/clock"] == ["rosgraph_msgs/msg/Clock"]
 
 
-@pytest.mark.xfail(strict=True, reason="ros2-client 0.12's spinner's own /clock reader (one in each of our processes) is "
-                                       "listed in no node's ros_discovery_info entry: rclpy reports its node as "
-                                       "_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_ (`ros2 topic info -v /clock`)")
-def test_every_clock_endpoint_belongs_to_a_node(graph):
-    assert all("_UNKNOWN_" not in e["node"] for e in graph["endpoints"]["/clock"]), graph["endpoints"]["/clock"]
-
-
-def test_every_other_endpoint_belongs_to_a_node(graph):
-    unknown = [(t, e) for t, es in graph["endpoints"].items() if t != "/clock" for e in es if "_UNKNOWN_" in e["node"]]
+def test_every_endpoint_belongs_to_a_node(graph):
+    # ros2-client 0.12.1's spinner created its /clock reader outside the node, so it was in no
+    # node's ros_discovery_info entry (rclpy showed _NODE_NAME_UNKNOWN_); vendor/ros2-client
+    # creates it as the node's (vendor/README.md).
+    unknown = [(t, e) for t, es in graph["endpoints"].items() for e in es if "_UNKNOWN_" in e["node"]]
     assert not unknown, unknown
 
 
@@ -231,10 +227,6 @@ def test_rclpy_describes_the_parameters(params):
 READ_AT_START = ["task", "seed", "alpha", "hidden", "pacing", "gamma", "batch_size"]
 
 
-@pytest.mark.xfail(strict=True, reason="ros2-client 0.12 describes every parameter with read_only false and the description "
-                                       "'(description missing, not implemented)' (ParameterDescriptor::from_value), though the "
-                                       "learner refuses any change to those read at start: `ros2 param describe` says "
-                                       "'Read only: false' for alpha")
 def test_rclpy_describes_the_parameters_read_at_start_as_read_only(params):
     described = params["describe"]
     assert all(described[name]["read_only"] for name in READ_AT_START), described
