@@ -6,7 +6,8 @@
 #                 reference; PyPI's Linux wheel brings ~6 GB of CUDA libraries, used on CPU).
 #   --with-ros    also installs ROS 2 Jazzy's wheels (rclpy, rmw_fastrtps_cpp, colcon) into the
 #                 venv and builds msg/ (dac_msgs) with colcon into .deps/ros_ws/install, for the
-#                 rclpy peer tests (their environment: tests/python/rclpy_helpers.py).
+#                 rclpy peer tests (their environment: tests/python/rclpy_helpers.py), and
+#                 cargo-ament-build into .deps/cargo, for `colcon build` of the repository.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -89,6 +90,15 @@ for f in (pathlib.Path(sys.prefix) / "share").glob("*/cmake/*__rosidl_generator_
         f.write_text(fixed)
 PY
   echo "$ros_want" > "$venv/.ros-stamp"
+fi
+
+# cargo-ament-build from crates.io, for `colcon build` of the repository root (package.xml,
+# build type ament_cargo): colcon-ros-cargo runs `cargo ament-build`.
+ament_build_version=0.1.11
+if [ "$with_ros" = 1 ] && [ "$(cat "$deps/cargo/.stamp" 2>/dev/null)" != "$ament_build_version" ]; then
+  echo "setup: building cargo-ament-build $ament_build_version into $deps/cargo (about a minute, once)" >&2
+  cargo install --quiet --locked --root "$deps/cargo" "cargo-ament-build@$ament_build_version"
+  echo "$ament_build_version" > "$deps/cargo/.stamp"
 fi
 
 # dac_msgs for rclpy: msg/ built with colcon (ament_cmake, rosidl's C, C++ and Python generators).
