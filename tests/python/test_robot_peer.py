@@ -82,9 +82,10 @@ EFFORT_COST = 0.01
 # state of the next episode must come in a later tick, or the learner would see only the newest.
 RESET_S = 0.1
 # A domain per test. The Rust tests take 100-199 by process id, test_dds_peer.py 150-189,
-# ros_malformed.rs 200-229 and test_ros_graph.py 230-232 (Cyclone refuses ids past 232).
+# ros_malformed.rs 200-229, test_ros_graph.py 230-232 (Cyclone refuses ids past 232), the rclpy
+# tests 60-69; "disabled" 70-71.
 DOMAINS = {"learning-1000": 190 + os.getpid() % 2, "learning-8": 192 + os.getpid() % 2, "watchdog": 194 + os.getpid() % 2,
-           "lead": 196 + os.getpid() % 2, "bad-input": 198 + os.getpid() % 2}
+           "lead": 196 + os.getpid() % 2, "bad-input": 198 + os.getpid() % 2, "disabled": 70 + os.getpid() % 2}
 DEADLINE_S = 30
 
 
@@ -583,3 +584,55 @@ def test_bad_input_is_counted_and_never_reaches_the_robot(tmp_path):
     assert summary["drops"]["wrong_size"] == counted["wrong_size"] == 4, summary["drops"]
     # The fifty done flags ended one episode.
     assert summary["episodes"] == 2, summary
+
+
+def learner_subscriptions(participant, learner, topics):
+    """The learner's DDS readers on `topics` (DDS names), as discovery announces them."""
+    from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsSubscription
+
+    builtin = BuiltinDataReader(participant, BuiltinTopicDcpsSubscription)
+    found = {}
+
+    def all_seen():
+        for e in builtin.take(N=100):
+            if getattr(e, "topic_name", None) in topics:
+                found[e.topic_name] = e
+        learner.alive("the learner's readers")
+        return len(found) == len(topics)
+
+    deadline = time.time() + DEADLINE_S
+    while not all_seen():
+        assert time.time() < deadline, f"the learner's readers on {topics}: only {sorted(found)}"
+        time.sleep(0.02)
+    return found
+
+
+@pytest.mark.parametrize("override", [False, True], ids=["default-qos", "qos-override"])
+def test_commands_disabled_send_the_safe_command_and_sensors_are_best_effort(tmp_path, override):
+    """With enable_commands false the learner keeps observing but only ever sends the safe
+    command, and stores nothing. Its sensor subscriptions are best effort, its reward and done
+    subscriptions reliable, unless a qos_overrides parameter says otherwise."""
+    params = ["safe_command:=[0.25]", "enable_commands:=false", "watchdog_timeout:=5.0"]
+    if override:
+        params.append("qos_overrides./dac/joint_states.subscription.reliability:=reliable")
+    robot = Robot(DOMAINS["disabled"], 1000, safe_command=[0.25])
+    learner = Learner(DOMAINS["disabled"], tmp_path / "checkpoint", params)
+    try:
+        readers = learner_subscriptions(robot.participant, learner, {"rt/dac/joint_states", "rt/dac/robot_reward", "rt/dac/robot_done"})
+        robot.connect(learner, lambda: robot.take_commands() or robot.stats)
+        for _ in range(20):
+            robot.publish_state()
+            time.sleep(2 / CONTROL_RATE)
+            robot.take_commands()
+        summary = learner.summary(stop=True)
+        robot.take_commands()
+    finally:
+        learner.kill()
+        robot.close()
+    reliable = {topic: isinstance(e.qos[Policy.Reliability], Policy.Reliability.Reliable) for topic, e in readers.items()}
+    assert reliable == {"rt/dac/joint_states": override, "rt/dac/robot_reward": True, "rt/dac/robot_done": True}, reliable
+    commands = [c for _, c in robot.commands]
+    # Ramping from 0.0 (an effort's start) to 0.25 needs no rate limit here: all 0.25.
+    assert commands and all(c == [0.25] for c in commands), commands
+    assert summary["transitions"] == 0 and summary["actions"] == 0, summary
+    assert summary["robot"]["safe_commands"] >= 20, summary
