@@ -118,7 +118,7 @@ impl Limits {
         if !low.iter().zip(&high).all(|(l, h)| l.is_finite() && h.is_finite() && l < h) {
             return Err("every action_low must be finite and below its action_high".into());
         }
-        if !(max_change >= 0.0) {
+        if max_change.is_nan() || max_change < 0.0 {
             return Err("max_action_change must be >= 0".into());
         }
         Ok(Self { low, high, max_change })

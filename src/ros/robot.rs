@@ -356,10 +356,8 @@ fn control_loop(robot: &mut Robot, topics: &Topics, node: &RosNode, options: &Op
             if (reward.data as f32).is_finite() { robot.reward_since_observation += reward.data } else { robot.drops.count(DropReason::NotFinite) }
         }
         robot.done_since_observation |= take_all(&topics.dones, &mut robot.drops).iter().any(|d| d.data);
-        if let Some(seen) = &topics.commands_seen {
-            if let Some(command) = take_all(seen, &mut robot.drops).pop() {
-                robot.commander.seen(command.data);
-            }
+        if let Some(command) = topics.commands_seen.as_ref().and_then(|seen| take_all(seen, &mut robot.drops).pop()) {
+            robot.commander.seen(command.data);
         }
         let input = match interface {
             Interface::JointState => newest(take_all(&topics.joint_states, &mut robot.drops), &mut robot.drops).map(|m| joint_observation(&m, &settings.joint_names, settings.joint_fields, measured_joints)),
