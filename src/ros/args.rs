@@ -9,7 +9,7 @@
 //!
 //! Parameters apply in command-line order, later ones winning, files included.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use std::path::PathBuf;
 use yaml_rust2::{Yaml, YamlLoader};
 
@@ -60,7 +60,9 @@ impl Param {
                 Value::Boolean(_) => Param::BoolArray(all(items, Value::as_bool)?),
                 Value::Integer(_) => Param::IntegerArray(all(items, Value::as_integer)?),
                 Value::Float(_) => Param::DoubleArray(all(items, Value::as_float)?),
-                Value::String(_) => Param::StringArray(all(items, |v| v.as_str().map(String::from))?),
+                Value::String(_) => {
+                    Param::StringArray(all(items, |v| v.as_str().map(String::from))?)
+                }
                 _ => return None,
             },
             _ => return None,
@@ -70,18 +72,28 @@ impl Param {
 
 /// Parameters as a TOML table, to deserialise a node's typed settings from.
 pub fn to_table(params: &[(String, Param)]) -> toml::Table {
-    params.iter().map(|(k, v)| (k.clone(), v.to_toml())).collect()
+    params
+        .iter()
+        .map(|(k, v)| (k.clone(), v.to_toml()))
+        .collect()
 }
 
 /// A settings struct's fields as the parameters a node declares.
 pub fn declared(settings: &impl serde::Serialize) -> Result<Vec<(String, Param)>> {
     let table = toml::Table::try_from(settings).context("settings are a table")?;
-    Ok(table.iter().filter_map(|(k, v)| Some((k.clone(), Param::from_toml(v)?))).collect())
+    Ok(table
+        .iter()
+        .filter_map(|(k, v)| Some((k.clone(), Param::from_toml(v)?)))
+        .collect())
 }
 
 #[derive(Debug, Clone, PartialEq)]
 enum ParamSource {
-    Assignment { node: Option<String>, name: String, value: Param },
+    Assignment {
+        node: Option<String>,
+        name: String,
+        value: Param,
+    },
     File(PathBuf),
 }
 
@@ -120,24 +132,45 @@ impl RosArgs {
         let mut parsed = Self::default();
         let mut args = args.iter();
         while let Some(flag) = args.next() {
-            let mut operand = || args.next().with_context(|| format!("--ros-args: {flag} needs an argument"));
+            let mut operand = || {
+                args.next()
+                    .with_context(|| format!("--ros-args: {flag} needs an argument"))
+            };
             match flag.as_str() {
                 "-r" | "--remap" => {
                     let (node, rule) = node_prefix(operand()?);
-                    let (from, to) = rule.split_once(":=").with_context(|| format!("--ros-args: remap '{rule}' is not from:=to"))?;
-                    parsed.remaps.push(Remap { node, from: from.to_string(), to: to.to_string() });
+                    let (from, to) = rule
+                        .split_once(":=")
+                        .with_context(|| format!("--ros-args: remap '{rule}' is not from:=to"))?;
+                    parsed.remaps.push(Remap {
+                        node,
+                        from: from.to_string(),
+                        to: to.to_string(),
+                    });
                 }
                 "-p" | "--param" => {
                     let (node, rule) = node_prefix(operand()?);
-                    let (name, text) = rule.split_once(":=").with_context(|| format!("--ros-args: parameter '{rule}' is not name:=value"))?;
-                    let value = parse_value(text).with_context(|| format!("--ros-args: parameter {name}"))?;
-                    parsed.params.push(ParamSource::Assignment { node, name: name.to_string(), value });
+                    let (name, text) = rule.split_once(":=").with_context(|| {
+                        format!("--ros-args: parameter '{rule}' is not name:=value")
+                    })?;
+                    let value = parse_value(text)
+                        .with_context(|| format!("--ros-args: parameter {name}"))?;
+                    parsed.params.push(ParamSource::Assignment {
+                        node,
+                        name: name.to_string(),
+                        value,
+                    });
                 }
-                "--params-file" => parsed.params.push(ParamSource::File(PathBuf::from(operand()?))),
+                "--params-file" => parsed
+                    .params
+                    .push(ParamSource::File(PathBuf::from(operand()?))),
                 "--log-level" | "--enclave" => {
                     operand()?;
                 }
-                "--disable-rosout-logs" | "--disable-stdout-logs" | "--enable-rosout-logs" | "--enable-stdout-logs" => {}
+                "--disable-rosout-logs"
+                | "--disable-stdout-logs"
+                | "--enable-rosout-logs"
+                | "--enable-stdout-logs" => {}
                 other => bail!("--ros-args: unknown argument '{other}'"),
             }
         }
@@ -147,7 +180,11 @@ impl RosArgs {
     /// The node's name and namespace after `__node` and `__ns` remaps.
     pub fn node_identity(&self, default_name: &str, default_namespace: &str) -> (String, String) {
         let (mut name, mut namespace) = (default_name.to_string(), default_namespace.to_string());
-        for remap in self.remaps.iter().filter(|r| r.node.as_deref().is_none_or(|n| n == default_name)) {
+        for remap in self
+            .remaps
+            .iter()
+            .filter(|r| r.node.as_deref().is_none_or(|n| n == default_name))
+        {
             match remap.from.as_str() {
                 "__node" | "__name" => name = remap.to.clone(),
                 "__ns" => namespace = remap.to.clone(),
@@ -162,7 +199,9 @@ impl RosArgs {
         self.remaps
             .iter()
             .filter(|r| !r.from.starts_with("__") && r.node.as_deref().is_none_or(|n| n == node))
-            .fold(topic.to_string(), |name, r| if name == r.from { r.to.clone() } else { name })
+            .fold(topic.to_string(), |name, r| {
+                if name == r.from { r.to.clone() } else { name }
+            })
     }
 
     /// The parameters that apply to the node `/namespace/name`, in command-line order
@@ -176,14 +215,22 @@ impl RosArgs {
         };
         for source in &self.params {
             match source {
-                ParamSource::Assignment { node, name: key, value } => {
+                ParamSource::Assignment {
+                    node,
+                    name: key,
+                    value,
+                } => {
                     if node.as_deref().is_none_or(|n| n == name) {
                         set(key.clone(), value.clone());
                     }
                 }
                 ParamSource::File(path) => {
-                    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read parameters file {}", path.display()))?;
-                    for (key, value) in params_file(&text, &fully_qualified).with_context(|| format!("parameters file {}", path.display()))? {
+                    let text = std::fs::read_to_string(path).with_context(|| {
+                        format!("cannot read parameters file {}", path.display())
+                    })?;
+                    for (key, value) in params_file(&text, &fully_qualified)
+                        .with_context(|| format!("parameters file {}", path.display()))?
+                    {
                         set(key, value);
                     }
                 }
@@ -196,14 +243,17 @@ impl RosArgs {
 /// Splits an optional `node:` prefix off a rule (`node:from:=to`). A `:=` comes later.
 fn node_prefix(rule: &str) -> (Option<String>, &str) {
     match (rule.find(':'), rule.find(":=")) {
-        (Some(colon), Some(assign)) if colon < assign => (Some(rule[..colon].to_string()), &rule[colon + 1..]),
+        (Some(colon), Some(assign)) if colon < assign => {
+            (Some(rule[..colon].to_string()), &rule[colon + 1..])
+        }
         _ => (None, rule),
     }
 }
 
 /// A parameter value as rcl reads one: YAML.
 pub fn parse_value(text: &str) -> Result<Param> {
-    let docs = YamlLoader::load_from_str(text).map_err(|e| anyhow::anyhow!("'{text}' is not a YAML value: {e}"))?;
+    let docs = YamlLoader::load_from_str(text)
+        .map_err(|e| anyhow::anyhow!("'{text}' is not a YAML value: {e}"))?;
     match docs.as_slice() {
         [] => Ok(Param::String(String::new())),
         [value] => from_yaml(value),
@@ -216,18 +266,39 @@ fn from_yaml(value: &Yaml) -> Result<Param> {
         Ok(match v {
             Yaml::Boolean(b) => Param::Bool(*b),
             Yaml::Integer(i) => Param::Integer(*i),
-            Yaml::Real(r) => Param::Double(r.parse().with_context(|| format!("'{r}' is not a number"))?),
+            Yaml::Real(r) => Param::Double(
+                r.parse()
+                    .with_context(|| format!("'{r}' is not a number"))?,
+            ),
             Yaml::String(s) => Param::String(s.clone()),
             other => bail!("{other:?} is not a parameter value"),
         })
     };
-    let Yaml::Array(items) = value else { return scalar(value) };
+    let Yaml::Array(items) = value else {
+        return scalar(value);
+    };
     let items: Vec<Param> = items.iter().map(scalar).collect::<Result<_>>()?;
     let all = |f: fn(&Param) -> bool| items.iter().all(f);
     Ok(if all(|p| matches!(p, Param::Bool(_))) {
-        Param::BoolArray(items.into_iter().map(|p| matches!(p, Param::Bool(true))).collect())
+        Param::BoolArray(
+            items
+                .into_iter()
+                .map(|p| matches!(p, Param::Bool(true)))
+                .collect(),
+        )
     } else if all(|p| matches!(p, Param::Integer(_))) {
-        Param::IntegerArray(items.into_iter().map(|p| if let Param::Integer(i) = p { i } else { unreachable!() }).collect())
+        Param::IntegerArray(
+            items
+                .into_iter()
+                .map(|p| {
+                    if let Param::Integer(i) = p {
+                        i
+                    } else {
+                        unreachable!()
+                    }
+                })
+                .collect(),
+        )
     } else if all(|p| matches!(p, Param::Integer(_) | Param::Double(_))) {
         let double = |p: Param| match p {
             Param::Integer(i) => i as f64,
@@ -236,7 +307,18 @@ fn from_yaml(value: &Yaml) -> Result<Param> {
         };
         Param::DoubleArray(items.into_iter().map(double).collect())
     } else if all(|p| matches!(p, Param::String(_))) {
-        Param::StringArray(items.into_iter().map(|p| if let Param::String(s) = p { s } else { unreachable!() }).collect())
+        Param::StringArray(
+            items
+                .into_iter()
+                .map(|p| {
+                    if let Param::String(s) = p {
+                        s
+                    } else {
+                        unreachable!()
+                    }
+                })
+                .collect(),
+        )
     } else {
         bail!("an array's items must all be of one type")
     })
@@ -246,12 +328,18 @@ fn from_yaml(value: &Yaml) -> Result<Param> {
 /// file order.
 fn params_file(text: &str, fully_qualified: &str) -> Result<Vec<(String, Param)>> {
     let docs = YamlLoader::load_from_str(text).map_err(|e| anyhow::anyhow!("not YAML: {e}"))?;
-    let Some(Yaml::Hash(nodes)) = docs.first() else { bail!("expected a mapping of node names") };
+    let Some(Yaml::Hash(nodes)) = docs.first() else {
+        bail!("expected a mapping of node names")
+    };
     let mut out = Vec::new();
     for (node, body) in nodes {
         let node = node.as_str().context("node names must be strings")?;
-        let Yaml::Hash(body) = body else { bail!("{node}: expected ros__parameters") };
-        let params = body.get(&Yaml::String("ros__parameters".into())).with_context(|| format!("{node}: no ros__parameters"))?;
+        let Yaml::Hash(body) = body else {
+            bail!("{node}: expected ros__parameters")
+        };
+        let params = body
+            .get(&Yaml::String("ros__parameters".into()))
+            .with_context(|| format!("{node}: no ros__parameters"))?;
         if node_matches(node, fully_qualified) {
             flatten(params, "", &mut out).with_context(|| node.to_string())?;
         }
@@ -264,13 +352,20 @@ fn flatten(value: &Yaml, prefix: &str, out: &mut Vec<(String, Param)>) -> Result
         Yaml::Hash(map) => {
             for (key, value) in map {
                 let key = key.as_str().context("parameter names must be strings")?;
-                let name = if prefix.is_empty() { key.to_string() } else { format!("{prefix}.{key}") };
+                let name = if prefix.is_empty() {
+                    key.to_string()
+                } else {
+                    format!("{prefix}.{key}")
+                };
                 flatten(value, &name, out)?;
             }
             Ok(())
         }
         value => {
-            out.push((prefix.to_string(), from_yaml(value).with_context(|| format!("parameter {prefix}"))?));
+            out.push((
+                prefix.to_string(),
+                from_yaml(value).with_context(|| format!("parameter {prefix}"))?,
+            ));
             Ok(())
         }
     }
@@ -285,7 +380,9 @@ fn node_matches(pattern: &str, fully_qualified: &str) -> bool {
     fn matches(pattern: &[&str], name: &[&str]) -> bool {
         match (pattern.first(), name.first()) {
             (None, None) => true,
-            (Some(&"**"), _) => matches(&pattern[1..], name) || (!name.is_empty() && matches(pattern, &name[1..])),
+            (Some(&"**"), _) => {
+                matches(&pattern[1..], name) || (!name.is_empty() && matches(pattern, &name[1..]))
+            }
             (Some(&p), Some(&n)) if p == "*" || p == n => matches(&pattern[1..], &name[1..]),
             _ => false,
         }
@@ -303,7 +400,18 @@ mod tests {
 
     #[test]
     fn the_ros_section_is_split_off_and_ends_at_a_lone_dash_dash() {
-        let (own, ros) = split(&strings(&["--config", "a.toml", "--ros-args", "-p", "seed:=3", "--", "--json", "--ros-args", "-r", "__ns:=/x"]));
+        let (own, ros) = split(&strings(&[
+            "--config",
+            "a.toml",
+            "--ros-args",
+            "-p",
+            "seed:=3",
+            "--",
+            "--json",
+            "--ros-args",
+            "-r",
+            "__ns:=/x",
+        ]));
         assert_eq!(own, strings(&["--config", "a.toml", "--json"]));
         assert_eq!(ros, strings(&["-p", "seed:=3", "-r", "__ns:=/x"]));
     }
@@ -313,20 +421,52 @@ mod tests {
         assert_eq!(parse_value("3").unwrap(), Param::Integer(3));
         assert_eq!(parse_value("0.5").unwrap(), Param::Double(0.5));
         assert_eq!(parse_value("true").unwrap(), Param::Bool(true));
-        assert_eq!(parse_value("Hopper-v5").unwrap(), Param::String("Hopper-v5".into()));
+        assert_eq!(
+            parse_value("Hopper-v5").unwrap(),
+            Param::String("Hopper-v5".into())
+        );
         assert_eq!(parse_value("'3'").unwrap(), Param::String("3".into()));
-        assert_eq!(parse_value("[256, 256]").unwrap(), Param::IntegerArray(vec![256, 256]));
-        assert_eq!(parse_value("[1, 2.5]").unwrap(), Param::DoubleArray(vec![1.0, 2.5]));
-        assert_eq!(parse_value("[a, b]").unwrap(), Param::StringArray(vec!["a".into(), "b".into()]));
+        assert_eq!(
+            parse_value("[256, 256]").unwrap(),
+            Param::IntegerArray(vec![256, 256])
+        );
+        assert_eq!(
+            parse_value("[1, 2.5]").unwrap(),
+            Param::DoubleArray(vec![1.0, 2.5])
+        );
+        assert_eq!(
+            parse_value("[a, b]").unwrap(),
+            Param::StringArray(vec!["a".into(), "b".into()])
+        );
         assert!(parse_value("[1, a]").is_err());
     }
 
     #[test]
     fn remaps_set_name_namespace_and_topics() {
-        let args = RosArgs::parse(&strings(&["-r", "__ns:=/robot", "-r", "__node:=learner_2", "-r", "observation:=/sensors/obs", "-r", "other_node:reward:=/nope"])).unwrap();
-        assert_eq!(args.node_identity("dac_learner", "/dac"), ("learner_2".into(), "/robot".into()));
-        assert_eq!(args.remap_topic("dac_learner", "observation"), "/sensors/obs");
-        assert_eq!(args.remap_topic("dac_learner", "reward"), "reward", "a rule for another node does not apply");
+        let args = RosArgs::parse(&strings(&[
+            "-r",
+            "__ns:=/robot",
+            "-r",
+            "__node:=learner_2",
+            "-r",
+            "observation:=/sensors/obs",
+            "-r",
+            "other_node:reward:=/nope",
+        ]))
+        .unwrap();
+        assert_eq!(
+            args.node_identity("dac_learner", "/dac"),
+            ("learner_2".into(), "/robot".into())
+        );
+        assert_eq!(
+            args.remap_topic("dac_learner", "observation"),
+            "/sensors/obs"
+        );
+        assert_eq!(
+            args.remap_topic("dac_learner", "reward"),
+            "reward",
+            "a rule for another node does not apply"
+        );
         assert_eq!(args.remap_topic("other_node", "reward"), "/nope");
     }
 
@@ -340,7 +480,17 @@ mod tests {
             "/**:\n  ros__parameters:\n    seed: 1\n    gamma: 0.98\n/dac/dac_learner:\n  ros__parameters:\n    task: Hopper-v5\n    hidden: [64, 64]\n    nested:\n      key: true\n/dac/dac_sim:\n  ros__parameters:\n    task: Ant-v5\n",
         )
         .unwrap();
-        let args = RosArgs::parse(&strings(&["-p", "seed:=0", "--params-file", file.to_str().unwrap(), "-p", "dac_learner:seed:=7", "-p", "dac_sim:seed:=9"])).unwrap();
+        let args = RosArgs::parse(&strings(&[
+            "-p",
+            "seed:=0",
+            "--params-file",
+            file.to_str().unwrap(),
+            "-p",
+            "dac_learner:seed:=7",
+            "-p",
+            "dac_sim:seed:=9",
+        ]))
+        .unwrap();
         let params = args.parameters("dac_learner", "/dac").unwrap();
         assert_eq!(
             params,
@@ -353,8 +503,14 @@ mod tests {
             ]
         );
         let sim = args.parameters("dac_sim", "/dac").unwrap();
-        assert_eq!(sim.iter().find(|(k, _)| k == "task").unwrap().1, Param::String("Ant-v5".into()));
-        assert_eq!(sim.iter().find(|(k, _)| k == "seed").unwrap().1, Param::Integer(9));
+        assert_eq!(
+            sim.iter().find(|(k, _)| k == "task").unwrap().1,
+            Param::String("Ant-v5".into())
+        );
+        assert_eq!(
+            sim.iter().find(|(k, _)| k == "seed").unwrap().1,
+            Param::Integer(9)
+        );
     }
 
     #[test]
@@ -376,12 +532,20 @@ mod tests {
         assert!(err(&["-r", "a=b"]).contains("not from:=to"));
         assert!(err(&["--bogus"]).contains("unknown argument '--bogus'"));
         let missing = RosArgs::parse(&strings(&["--params-file", "/nonexistent/p.yaml"])).unwrap();
-        assert!(missing.parameters("n", "/").unwrap_err().to_string().contains("cannot read parameters file"));
+        assert!(
+            missing
+                .parameters("n", "/")
+                .unwrap_err()
+                .to_string()
+                .contains("cannot read parameters file")
+        );
         let dir = std::env::temp_dir().join(format!("dac-ros-args-bad-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let bad = dir.join("bad.yaml");
         std::fs::write(&bad, "/**:\n  not_params: 1\n").unwrap();
         let args = RosArgs::parse(&strings(&["--params-file", bad.to_str().unwrap()])).unwrap();
-        assert!(format!("{:#}", args.parameters("n", "/").unwrap_err()).contains("no ros__parameters"));
+        assert!(
+            format!("{:#}", args.parameters("n", "/").unwrap_err()).contains("no ros__parameters")
+        );
     }
 }
