@@ -148,19 +148,17 @@ impl RosNode {
         rosout!(self.node, LogLevel::Error, "{message}");
     }
 
-    /// The absolute name a topic of this node has, after the remap rules.
+    /// The fully qualified name a topic of this node has, after the remap rules (as rcl
+    /// applies them: see `RosArgs::remap_topic`).
     pub fn topic_name(&self, name: &str) -> String {
-        let remapped = self.args.remap_topic(&self.name, name);
-        if remapped.starts_with('/') { remapped } else { format!("{}/{remapped}", self.node.namespace().trim_end_matches('/')) }
+        self.args.remap_topic(&self.name, self.node.namespace(), name)
     }
 
     fn topic(&mut self, name: &str, type_name: &str, qos: &QosProfile) -> Result<rustdds::Topic> {
-        let remapped = self.args.remap_topic(&self.name, name);
-        let topic_name = match remapped.rsplit_once('/') {
-            Some((namespace, base)) => Name::new(if namespace.is_empty() { "/" } else { namespace }, base),
-            None => Name::new("", &remapped),
-        }
-        .map_err(|e| anyhow::anyhow!("topic name '{remapped}': {e:?}"))?;
+        let remapped = self.topic_name(name);
+        let (namespace, base) = remapped.rsplit_once('/').expect("fully qualified");
+        let topic_name = Name::new(if namespace.is_empty() { "/" } else { namespace }, base)
+            .map_err(|e| anyhow::anyhow!("topic name '{remapped}': {e:?}"))?;
         let (package, ty) = type_name.split_once('/').expect("types are package/Name");
         self.node.create_topic(&topic_name, MessageTypeName::new(package, ty), qos).map_err(|e| anyhow::anyhow!("topic {remapped}: {e:?}"))
     }
