@@ -375,6 +375,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             use dac::ros::args::Param;
             let flags = [("task", task.map(Param::String)), ("seed", seed.map(|v| Param::Integer(v as i64))), ("env_id", env_id.map(|v| Param::Integer(v.into()))), ("rate", rate.map(Param::Double))];
             let (node_name, namespace) = ros_args.node_identity(&dac::ros::sim::node_name(env_id.unwrap_or(0)), dac::ros::node::DEFAULT_NAMESPACE);
+            dac::ros::logging::install(&ros_args, &dac::ros::logging::logger_name(&node_name, &namespace));
             let mut params = ros_args.parameters(&node_name, &namespace)?;
             params.extend(flags.into_iter().filter_map(|(k, v)| Some((k.to_string(), v?))));
             let options = dac::ros::sim::Options { settings: dac::ros::sim::Settings::from_parameters(&params)?, episodes, steps };
@@ -396,6 +397,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             let resuming = resume.is_some().then_some(Param::Bool(true));
             let flags = [("task", task.map(Param::String)), ("pacing", pacing), ("eval", path_param(eval)), ("out", path_param(out.or(resume))), ("resume", resuming)];
             let (node_name, namespace) = ros_args.node_identity("dac_learner", dac::ros::node::DEFAULT_NAMESPACE);
+            dac::ros::logging::install(&ros_args, &dac::ros::logging::logger_name(&node_name, &namespace));
             let file = match &config {
                 Some(path) => toml::from_str(&std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read config {}: {e}", path.display()))?)?,
                 None => toml::Table::new(),

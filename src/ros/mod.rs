@@ -7,6 +7,7 @@ pub mod command;
 pub mod join;
 pub mod learner_node;
 pub mod learning;
+pub mod logging;
 pub mod msgs;
 pub mod node;
 pub mod recording;

@@ -8,8 +8,9 @@
 use super::args::{Param, RosArgs};
 use super::msgs::{Clock, Header, Time};
 use anyhow::{bail, Context as _, Result};
-use ros2_client::log::LogLevel;
-use ros2_client::{rosout, Context, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription};
+use super::logging::{logger_name, NodeLog};
+use log::Level;
+use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription};
 use ros2_client::qos::{Durability, History};
 use rustdds::DomainParticipantBuilder;
 use serde::{de::DeserializeOwned, Serialize};
@@ -34,6 +35,8 @@ pub struct RosNode {
     pub node: Node,
     pub name: String,
     args: RosArgs,
+    /// The console and /rosout, under rcl's logger name for the node.
+    log: NodeLog,
     clock: Option<Subscription<Clock>>,
     sim_time: RefCell<Time>,
     /// Whether the parameter services refuse changes to start-time parameters.
@@ -76,7 +79,7 @@ impl RosNode {
         let context = Context::from_domain_participant(participant.build().context("cannot start DDS")?).context("cannot start ROS 2")?;
         let (name, namespace) = args.node_identity(default_name, DEFAULT_NAMESPACE);
         let node_name = NodeName::new(&namespace, &name).map_err(|e| anyhow::anyhow!("node name {namespace}/{name}: {e:?}"))?;
-        let options = declared.iter().fold(NodeOptions::new().enable_rosout(true), |o, (key, value)| o.declare_parameter(key, parameter_value(value)));
+        let options = declared.iter().fold(NodeOptions::new().enable_rosout(false), |o, (key, value)| o.declare_parameter(key, parameter_value(value)));
         // Declaring goes through the validator too: it refuses only once the node runs.
         let running = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let validator_running = running.clone();
@@ -88,12 +91,15 @@ impl RosNode {
             }
         }));
         let mut node = context.new_node(node_name, options).map_err(|e| anyhow::anyhow!("cannot create node {name}: {e:?}"))?;
+        // Our own /rosout writer (ros2-client's keeps 1 sample and names the node without its
+        // namespace): rcl's QoS and logger name.
+        let log = NodeLog::open(&mut node, &context, &args, logger_name(&name, &namespace))?;
         running.store(true, std::sync::atomic::Ordering::SeqCst);
         let spinner = node.spinner().map_err(|e| anyhow::anyhow!("cannot start the spinner: {e:?}"))?;
         let spinner = std::thread::Builder::new().name("ros-spinner".into()).spawn(move || {
             let _ = futures::executor::block_on(spinner.spin());
         })?;
-        let mut ros_node = Self { node, name, args, clock: None, sim_time: RefCell::new(Time::default()), running, spinner: Some(spinner), _context: context };
+        let mut ros_node = Self { node, name, args, log, clock: None, sim_time: RefCell::new(Time::default()), running, spinner: Some(spinner), _context: context };
         ros_node.clock = Some(ros_node.subscription("/clock", "rosgraph_msgs/Clock", clock_qos())?);
         Ok(ros_node)
     }
@@ -132,20 +138,20 @@ impl RosNode {
         stamped(self.now())
     }
 
-    /// Logs to /rosout and standard error.
+    /// Logs to standard error and /rosout, at the levels `--log-level` sets (ros::logging).
+    #[track_caller]
     pub fn info(&self, message: &str) {
-        eprintln!("[{}] {message}", self.name);
-        rosout!(self.node, LogLevel::Info, "{message}");
+        self.log.log(Level::Info, message);
     }
 
+    #[track_caller]
     pub fn warn(&self, message: &str) {
-        eprintln!("[{}] warning: {message}", self.name);
-        rosout!(self.node, LogLevel::Warn, "{message}");
+        self.log.log(Level::Warn, message);
     }
 
+    #[track_caller]
     pub fn error(&self, message: &str) {
-        eprintln!("[{}] error: {message}", self.name);
-        rosout!(self.node, LogLevel::Error, "{message}");
+        self.log.log(Level::Error, message);
     }
 
     /// The fully qualified name a topic of this node has, after the remap rules (as rcl
