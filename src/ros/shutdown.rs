@@ -1,19 +1,30 @@
 //! SIGINT and SIGTERM as a request to stop: the nodes finish the message at hand, checkpoint,
-//! and leave the ROS graph cleanly instead of dying mid-write.
+//! and leave the ROS graph cleanly instead of dying mid-write. A second signal, while that
+//! clean stop is under way, ends the process at once, as in rclcpp (the first requests a
+//! shutdown, the second forces it): status 128 + the signal (130 for SIGINT, 143 for SIGTERM),
+//! with nothing flushed or written.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
-static REQUESTED: AtomicBool = AtomicBool::new(false);
+/// Signals received so far.
+static SIGNALS: AtomicUsize = AtomicUsize::new(0);
 
-extern "C" fn on_signal(_: libc::c_int) {
-    // Only an atomic store: nothing else is safe inside a signal handler.
-    REQUESTED.store(true, Ordering::SeqCst);
+extern "C" fn on_signal(signal: libc::c_int) {
+    // Only an atomic and async-signal-safe calls (write, _exit): nothing else is safe here.
+    if SIGNALS.fetch_add(1, Ordering::SeqCst) > 0 {
+        const NOTE: &[u8] = b"second signal: exiting at once\n";
+        // SAFETY: write(2) and _exit(2) are async-signal-safe; NOTE is a static buffer.
+        unsafe {
+            libc::write(libc::STDERR_FILENO, NOTE.as_ptr().cast(), NOTE.len());
+            libc::_exit(128 + signal);
+        }
+    }
 }
 
-/// Routes SIGINT and SIGTERM to [`requested`].
+/// Routes SIGINT and SIGTERM to [`requested`] (a second one exits at once).
 pub fn install() {
     let handler = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    // SAFETY: the handler touches only an atomic and async-signal-safe calls.
     unsafe {
         libc::signal(libc::SIGINT, handler);
         libc::signal(libc::SIGTERM, handler);
@@ -22,5 +33,69 @@ pub fn install() {
 
 /// Whether a stop was asked for.
 pub fn requested() -> bool {
-    REQUESTED.load(Ordering::SeqCst)
+    SIGNALS.load(Ordering::SeqCst) > 0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Runs `child` in a forked copy of this process (one thread, so `raise` runs the handler
+    /// before it returns) and returns how that copy ended. The child only makes
+    /// async-signal-safe calls, as a forked child of a threaded process must.
+    fn in_child(child: impl FnOnce() -> libc::c_int) -> libc::c_int {
+        // SAFETY: the child runs `child` (signal, raise, atomics) and _exit, nothing else.
+        unsafe {
+            match libc::fork() {
+                0 => libc::_exit(child()),
+                -1 => panic!("fork failed"),
+                pid => {
+                    let mut status = 0;
+                    assert_eq!(libc::waitpid(pid, &mut status, 0), pid);
+                    assert!(
+                        libc::WIFEXITED(status),
+                        "the child ended by a signal: {status}"
+                    );
+                    libc::WEXITSTATUS(status)
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_first_signal_requests_a_stop_and_a_second_exits_at_once() {
+        for (signal, status) in [(libc::SIGINT, 130), (libc::SIGTERM, 143)] {
+            assert_eq!(
+                in_child(move || run_child(signal)),
+                status,
+                "signal {signal}"
+            );
+        }
+        // The first signal alone: the child carries on (and says it saw the request).
+        assert_eq!(
+            in_child(|| {
+                install();
+                // SAFETY: raising a signal whose handler only stores to an atomic.
+                unsafe { libc::raise(libc::SIGINT) };
+                if requested() { 7 } else { 1 }
+            }),
+            7
+        );
+    }
+
+    /// Installs the handler, raises `signal` twice, and returns what it should never get to.
+    fn run_child(signal: libc::c_int) -> libc::c_int {
+        install();
+        if requested() {
+            return 2;
+        }
+        // SAFETY: raising signals whose handler is async-signal-safe.
+        unsafe { libc::raise(signal) };
+        if !requested() {
+            return 3;
+        }
+        // SAFETY: as above; this one exits the process from the handler.
+        unsafe { libc::raise(signal) };
+        4
+    }
 }
