@@ -1629,7 +1629,10 @@ mod tests {
         assert!(error("/foo/bar:=/x/\\1").contains("backreferences are not implemented"));
         assert!(error("__ns:=/a//b").contains("unexpected '/b' after the rule"));
         assert!(error("__node:=a-b").contains("unexpected '-b' after the rule"));
-        assert_eq!(error("~:=/me"), "--ros-args: -r '~:=/me': expected a name at '~:=/me'");
+        assert_eq!(
+            error("~:=/me"),
+            "--ros-args: -r '~:=/me': expected a name at '~:=/me'"
+        );
     }
 
     // rcl/test/rcl/test_arguments.cpp, test_param_overrides and test_param_argument_multiple
