@@ -171,8 +171,6 @@ def test_rclpy_decodes_the_nodes_rosout(heard):
     assert all(log["file"].endswith(".rs") and log["line"] > 0 and log["stamp_ns"] > 1.6e18 for log in logs), logs
 
 
-@pytest.mark.xfail(strict=True, reason="ros2-client 0.12 names a node's /rosout logger by its base name ('dac_learner'); "
-                                       "rcl names it '<namespace with dots>.<name>' ('dac.dac_learner')")
 def test_the_rosout_logger_names_follow_rcl(heard):
     assert {log["name"] for log in ours(heard["logs"])} == {"dac.dac_learner", "dac.dac_sim"}
 
