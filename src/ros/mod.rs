@@ -14,3 +14,4 @@ pub mod robot;
 pub mod shutdown;
 pub mod sim;
 pub mod training;
+pub mod type_hash;
