@@ -14,4 +14,5 @@ pub mod robot;
 pub mod shutdown;
 pub mod sim;
 pub mod training;
+pub mod type_description;
 pub mod type_hash;

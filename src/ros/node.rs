@@ -7,6 +7,7 @@
 
 use super::args::{Param, RosArgs};
 use super::msgs::{Clock, Header, Time};
+use super::type_description::{NodeTypes, TypeDescriptionService};
 use anyhow::{bail, Context as _, Result};
 use ros2_client::log::LogLevel;
 use ros2_client::{rosout, Context, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription};
@@ -39,6 +40,9 @@ pub struct RosNode {
     /// Whether the parameter services refuse changes to start-time parameters.
     running: std::sync::Arc<std::sync::atomic::AtomicBool>,
     spinner: Option<std::thread::JoinHandle<()>>,
+    /// The types the node uses, served by ~/get_type_description (src/ros/type_description.rs).
+    types: NodeTypes,
+    _type_description: TypeDescriptionService,
     // Dropped last (fields drop in order): the node leaves the graph, then the participant.
     _context: Context,
 }
@@ -91,11 +95,13 @@ impl RosNode {
         }));
         let mut node = context.new_node(node_name, options).map_err(|e| anyhow::anyhow!("cannot create node {name}: {e:?}"))?;
         running.store(true, std::sync::atomic::Ordering::SeqCst);
+        let types = NodeTypes::new();
+        let type_description = TypeDescriptionService::serve(&mut node, types.clone())?;
         let spinner = node.spinner().map_err(|e| anyhow::anyhow!("cannot start the spinner: {e:?}"))?;
         let spinner = std::thread::Builder::new().name("ros-spinner".into()).spawn(move || {
             let _ = futures::executor::block_on(spinner.spin());
         })?;
-        let mut ros_node = Self { node, name, args, clock: None, sim_time: RefCell::new(Time::default()), running, spinner: Some(spinner), _context: context };
+        let mut ros_node = Self { node, name, args, clock: None, sim_time: RefCell::new(Time::default()), running, spinner: Some(spinner), types, _type_description: type_description, _context: context };
         ros_node.clock = Some(ros_node.subscription("/clock", "rosgraph_msgs/Clock", clock_qos())?);
         Ok(ros_node)
     }
@@ -164,6 +170,7 @@ impl RosNode {
         }
         .map_err(|e| anyhow::anyhow!("topic name '{remapped}': {e:?}"))?;
         let (package, ty) = type_name.split_once('/').expect("types are package/Name");
+        self.types.register(type_name);
         self.node.create_topic(&topic_name, MessageTypeName::new(package, ty), qos).map_err(|e| anyhow::anyhow!("topic {remapped}: {e:?}"))
     }
 
