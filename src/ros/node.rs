@@ -7,6 +7,7 @@
 
 use super::args::{Param, RosArgs};
 use super::msgs::{Clock, Header, Time};
+use super::type_description::{NodeTypes, TypeDescriptionService};
 use anyhow::{bail, Context as _, Result};
 use super::logging::{logger_name, NodeLog};
 use log::Level;
@@ -42,6 +43,9 @@ pub struct RosNode {
     /// Whether the parameter services refuse changes to start-time parameters.
     running: std::sync::Arc<std::sync::atomic::AtomicBool>,
     spinner: Option<std::thread::JoinHandle<()>>,
+    /// The types the node uses, served by ~/get_type_description (src/ros/type_description.rs).
+    types: NodeTypes,
+    _type_description: TypeDescriptionService,
     // Dropped last (fields drop in order): the node leaves the graph, then the participant.
     _context: Context,
 }
@@ -98,11 +102,13 @@ impl RosNode {
         // namespace): rcl's QoS and logger name.
         let log = NodeLog::open(&mut node, &context, &args, logger_name(&name, &namespace))?;
         running.store(true, std::sync::atomic::Ordering::SeqCst);
+        let types = NodeTypes::new();
+        let type_description = TypeDescriptionService::serve(&mut node, types.clone())?;
         let spinner = node.spinner().map_err(|e| anyhow::anyhow!("cannot start the spinner: {e:?}"))?;
         let spinner = std::thread::Builder::new().name("ros-spinner".into()).spawn(move || {
             let _ = futures::executor::block_on(spinner.spin());
         })?;
-        let mut ros_node = Self { node, name, args, log, clock: None, sim_time: RefCell::new(Time::default()), running, spinner: Some(spinner), _context: context };
+        let mut ros_node = Self { node, name, args, log, clock: None, sim_time: RefCell::new(Time::default()), running, spinner: Some(spinner), types, _type_description: type_description, _context: context };
         ros_node.clock = Some(ros_node.subscription("/clock", "rosgraph_msgs/Clock", clock_qos())?);
         Ok(ros_node)
     }
@@ -169,6 +175,7 @@ impl RosNode {
         let topic_name = Name::new(if namespace.is_empty() { "/" } else { namespace }, base)
             .map_err(|e| anyhow::anyhow!("topic name '{remapped}': {e:?}"))?;
         let (package, ty) = type_name.split_once('/').expect("types are package/Name");
+        self.types.register(type_name);
         self.node.create_topic(&topic_name, MessageTypeName::new(package, ty), qos).map_err(|e| anyhow::anyhow!("topic {remapped}: {e:?}"))
     }
 
