@@ -508,7 +508,76 @@ def scenario_learner(node, args):
     return log
 
 
-SCENARIOS = {"graph": scenario_graph, "listen": scenario_listen, "params": scenario_params, "sim": scenario_sim, "learner": scenario_learner}
+def _endpoints_of(node, prefixes):
+    """Every endpoint in rclpy's graph (any topic) whose GUID starts with one of `prefixes`
+    (participant GUID prefixes, hex): (topic, kind, node) triples."""
+    found = []
+    for topic, _ in node.get_topic_names_and_types():
+        for kind, infos in (("publisher", node.get_publishers_info_by_topic(topic)), ("subscription", node.get_subscriptions_info_by_topic(topic))):
+            for info in infos:
+                if bytes(info.endpoint_gid[:12]).hex() in prefixes:
+                    found.append([topic, kind, f"{info.node_namespace.rstrip('/')}/{info.node_name}"])
+    return found
+
+
+def scenario_shutdown(node, args):
+    """Waits until `args["node"]` ([namespace, name]) is in the graph with an endpoint on each of
+    `args["topics"]`, takes the participant GUID prefixes of that node's endpoints, sends SIGTERM
+    to `args["pid"]`, and reports how long after it the node left the graph's node list
+    (`node_gone_s`), the process exited (`exited_s`) and the last endpoint of its participant
+    left the graph (`endpoints_gone_s`), each None if not within `args["leave_deadline_s"]`."""
+    import rclpy
+
+    namespace, name = args["node"]
+    full = f"{namespace.rstrip('/')}/{name}"
+    prefixes = set()
+
+    def ready():
+        for topic in args["topics"]:
+            infos = [*node.get_publishers_info_by_topic(topic), *node.get_subscriptions_info_by_topic(topic)]
+            ours = [i for i in infos if f"{i.node_namespace.rstrip('/')}/{i.node_name}" == full]
+            if not ours:
+                return False
+            prefixes.update(bytes(i.endpoint_gid[:12]).hex() for i in ours)
+        return True
+
+    _spin_until(node, f"{full} with endpoints on {args['topics']}", ready, args.get("deadline_s", 30))
+    before = _endpoints_of(node, prefixes)
+    _log("participant", sorted(prefixes), len(before), "endpoints; SIGTERM")
+
+    def exited():
+        try:
+            return pathlib.Path(f"/proc/{args['pid']}/stat").read_text().rsplit(")", 1)[1].split()[0] in "ZX"
+        except OSError:
+            return True
+
+    def listed():
+        return (namespace, name) in {(ns, n) for n, ns in node.get_node_names_and_namespaces()}
+
+    os.kill(args["pid"], signal.SIGTERM)
+    signalled = time.monotonic()
+    out = dict(prefixes=sorted(prefixes), endpoints_before=before, node_gone_s=None, exited_s=None, endpoints_gone_s=None, left=[])
+    while time.monotonic() < signalled + args.get("leave_deadline_s", 10):
+        rclpy.spin_once(node, timeout_sec=0.005)
+        now = time.monotonic() - signalled
+        if out["exited_s"] is None and exited():
+            out["exited_s"] = now
+        if out["node_gone_s"] is None and not listed():
+            out["node_gone_s"] = now
+        if out["endpoints_gone_s"] is None:
+            left = _endpoints_of(node, prefixes)
+            if not left:
+                out["endpoints_gone_s"] = now
+            elif len(left) != len(out["left"][-1][1] if out["left"] else before):
+                out["left"].append([now, left])
+        if None not in (out["exited_s"], out["node_gone_s"], out["endpoints_gone_s"]):
+            break
+    out["endpoints_after"] = _endpoints_of(node, prefixes)
+    return out
+
+
+SCENARIOS = {"graph": scenario_graph, "listen": scenario_listen, "params": scenario_params, "sim": scenario_sim, "learner": scenario_learner,
+             "shutdown": scenario_shutdown}
 
 
 def peer_main(scenario, args):
