@@ -131,6 +131,9 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         awaiting: None,
         latencies_us: Vec::new(),
     };
+    // SIGTERM from here on is a request to stop, also while waiting for a learner (else it
+    // killed the process, and peers kept the sim's endpoints until its lease ran out).
+    super::shutdown::install();
     // Wait for the learner's endpoints, so that the first observation is not published into
     // the void.
     while (sim.action.get_publisher_count(&node.node) == 0 || sim.observation.get_subscription_count(&node.node) == 0) && !super::shutdown::requested() {
@@ -150,7 +153,6 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     publish(&info_pub, info)?;
     node.info(&format!("stepping {} as env {} ({})", spec.task, sim.settings.env_id, if sim.settings.rate > 0.0 { format!("{} Hz", sim.settings.rate) } else { "lockstep".into() }));
 
-    super::shutdown::install();
     let more = |s: &Summary| options.episodes.is_none_or(|n| s.episodes < n) && options.steps.is_none_or(|n| s.steps < n) && !super::shutdown::requested();
     while more(&sim.summary) {
         let episode = sim.summary.episodes;
