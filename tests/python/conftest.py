@@ -67,3 +67,46 @@ def stop(proc, timeout=30):
     except subprocess.TimeoutExpired:
         proc.kill()
         return proc.wait()
+
+
+class ServiceClient:
+    """A client of a node's service `name` (e.g. "dac/dac_learner/list_parameters") over ROS's
+    Enhanced request-id mapping, with `request` and `response` its IDL types. The only client:
+    replies go to every reader."""
+
+    def __init__(self, participant, name, request, response):
+        from cyclonedds.core import Policy, Qos
+        from cyclonedds.pub import DataWriter
+        from cyclonedds.sub import DataReader
+        from cyclonedds.topic import Topic
+        from cyclonedds.util import duration
+
+        qos = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.Volatile, Policy.History.KeepLast(1))
+        self.requests = DataWriter(participant, Topic(participant, f"rq/{name}Request", request), qos=qos)
+        self.replies = DataReader(participant, Topic(participant, f"rr/{name}Reply", response), qos=qos)
+        self.response = response
+
+    def call(self, request, nodes):
+        wait_for("match with the service", lambda: self.requests.get_publication_matched_status().current_count
+                 and self.replies.get_subscription_matched_status().current_count, nodes)
+        self.replies.take(N=10)
+        # Right after the match a request or its reply can still be lost (each side discovers
+        # the other on its own, and volatile samples are not replayed): ask again after a while.
+        # The requests are idempotent, but every request sent may be answered: the replies to
+        # the copies are collected too, so that none is taken for the next call's.
+        sent, replies, resend_at = 0, [], 0
+
+        def reply():
+            nonlocal sent, resend_at
+            if time.time() >= resend_at:
+                self.requests.write(request)
+                sent, resend_at = sent + 1, time.time() + 2
+            replies.extend(r for r in self.replies.take(N=10) if isinstance(r, self.response))
+            return replies
+
+        first = wait_for(f"reply to {request}", reply, nodes)[0]
+        copies_until = time.time() + 3
+        while len(replies) < sent and time.time() < copies_until:
+            replies.extend(r for r in self.replies.take(N=10) if isinstance(r, self.response))
+            time.sleep(0.02)
+        return first

@@ -33,7 +33,7 @@ from cyclonedds.util import duration
 
 import dac_msgs_idl
 import ros_graph_idl as idl
-from conftest import dac_binary, loopback_participant, node_env, stop, wait_for
+from conftest import ServiceClient, dac_binary, loopback_participant, node_env, stop, wait_for
 
 # Other tests use 100-229; DDS's port mapping stops at domain 232 (ports past 65535 beyond it).
 DOMAIN = 230 + os.getpid() % 3
@@ -129,41 +129,9 @@ def test_the_graph_shows_both_nodes_with_their_endpoints(graph):
     assert all(len(names) == 1 for names in types.values()), {t: n for t, n in types.items() if len(n) > 1}
 
 
-class Service:
-    """A client of one of the learner's services (the only client: replies go to every reader)."""
-
-    def __init__(self, participant, name):
-        request, response = idl.SERVICES[name]
-        base = f"dac/dac_learner/{name}"
-        qos = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.Volatile, Policy.History.KeepLast(1))
-        self.requests = DataWriter(participant, Topic(participant, f"rq/{base}Request", request), qos=qos)
-        self.replies = DataReader(participant, Topic(participant, f"rr/{base}Reply", response), qos=qos)
-        self.response = response
-
-    def call(self, request, nodes):
-        wait_for("match with the service", lambda: self.requests.get_publication_matched_status().current_count
-                 and self.replies.get_subscription_matched_status().current_count, nodes)
-        self.replies.take(N=10)
-        # Right after the match a request or its reply can still be lost (each side discovers
-        # the other on its own, and volatile samples are not replayed): ask again after a while.
-        # The requests are idempotent, but every request sent may be answered: the replies to
-        # the copies are collected too, so that none is taken for the next call's.
-        sent, replies, resend_at = 0, [], 0
-
-        def reply():
-            nonlocal sent, resend_at
-            if time.time() >= resend_at:
-                self.requests.write(request)
-                sent, resend_at = sent + 1, time.time() + 2
-            replies.extend(r for r in self.replies.take(N=10) if isinstance(r, self.response))
-            return replies
-
-        first = wait_for(f"reply to {request}", reply, nodes)[0]
-        copies_until = time.time() + 3
-        while len(replies) < sent and time.time() < copies_until:
-            replies.extend(r for r in self.replies.take(N=10) if isinstance(r, self.response))
-            time.sleep(0.02)
-        return first
+def Service(participant, name):
+    """A client of one of the learner's parameter services."""
+    return ServiceClient(participant, f"dac/dac_learner/{name}", *idl.SERVICES[name])
 
 
 @pytest.fixture(scope="module")

@@ -18,19 +18,13 @@ import signal
 import subprocess
 import sys
 import tempfile
-import time
 from dataclasses import dataclass, field
 
 import pytest
-from cyclonedds.core import Policy, Qos
 from cyclonedds.idl import IdlStruct
-from cyclonedds.pub import DataWriter
-from cyclonedds.sub import DataReader
-from cyclonedds.topic import Topic
-from cyclonedds.util import duration
 import cyclonedds.idl.types as t
 
-from conftest import ROOT, dac_binary, loopback_participant, node_env, stop, wait_for
+from conftest import ROOT, ServiceClient, dac_binary, loopback_participant, node_env, stop, wait_for
 
 # Other tests use domains 100 and up; this one takes 97-99.
 DOMAIN = 97 + os.getpid() % 3
@@ -131,36 +125,9 @@ def rosidl_hash():
     return calculate_type_hash(extract_full_type_description(TYPE, types))
 
 
-class Client:
-    """A client of the learner's ~/get_type_description (the only client: replies go to every reader)."""
-
-    def __init__(self, participant):
-        base = "dac/dac_learner/get_type_description"
-        qos = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.Volatile, Policy.History.KeepLast(1))
-        self.requests = DataWriter(participant, Topic(participant, f"rq/{base}Request", GetTypeDescription_Request), qos=qos)
-        self.replies = DataReader(participant, Topic(participant, f"rr/{base}Reply", GetTypeDescription_Response), qos=qos)
-
-    def call(self, request, nodes):
-        """The first reply, asking again every 2 s (a request right after the match can be lost);
-        the replies to the copies are waited for and dropped."""
-        wait_for("match with the service", lambda: self.requests.get_publication_matched_status().current_count
-                 and self.replies.get_subscription_matched_status().current_count, nodes)
-        sent, replies, resend_at = 0, [], 0
-
-        def reply():
-            nonlocal sent, resend_at
-            if time.time() >= resend_at:
-                self.requests.write(request)
-                sent, resend_at = sent + 1, time.time() + 2
-            replies.extend(r for r in self.replies.take(N=10) if isinstance(r, GetTypeDescription_Response))
-            return replies
-
-        first = wait_for(f"reply to {request}", reply, nodes)[0]
-        copies_until = time.time() + 3
-        while len(replies) < sent and time.time() < copies_until:
-            replies.extend(r for r in self.replies.take(N=10) if isinstance(r, GetTypeDescription_Response))
-            time.sleep(0.02)
-        return first
+def Client(participant):
+    """A client of the learner's ~/get_type_description."""
+    return ServiceClient(participant, "dac/dac_learner/get_type_description", GetTypeDescription_Request, GetTypeDescription_Response)
 
 
 @pytest.fixture(scope="module")
