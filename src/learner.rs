@@ -61,7 +61,10 @@ impl Health {
 /// updates read, the reward after scaling by `reward_scale` included.
 pub fn learnable(transition: &Transition, reward_scale: f64) -> bool {
     let finite = |v: &[f32]| v.iter().all(|x| x.is_finite());
-    finite(&transition.observation) && finite(&transition.action) && finite(&transition.next_observation) && (transition.reward as f32 * reward_scale as f32).is_finite()
+    finite(&transition.observation)
+        && finite(&transition.action)
+        && finite(&transition.next_observation)
+        && (transition.reward as f32 * reward_scale as f32).is_finite()
 }
 
 /// What a checkpoint keeps beside the learner's networks and the buffer.
@@ -95,7 +98,11 @@ impl Learner {
     pub fn store(&mut self, transition: &Transition) -> Result<u32> {
         self.replay.push(transition)?;
         self.stored_total += 1;
-        Ok(if self.replay.len() as u64 >= self.learning_starts { self.updates_per_step } else { 0 })
+        Ok(if self.replay.len() as u64 >= self.learning_starts {
+            self.updates_per_step
+        } else {
+            0
+        })
     }
 
     /// One update on a minibatch drawn from the buffer; whether it was applied. One whose
@@ -107,7 +114,13 @@ impl Learner {
             return Ok(false);
         }
         let sample = self.replay.sample(self.batch_size, &mut self.sample_rng);
-        let batch = Batch::from_rows(sample.obs, sample.actions, sample.rewards, sample.next_obs, sample.terminated)?;
+        let batch = Batch::from_rows(
+            sample.obs,
+            sample.actions,
+            sample.rewards,
+            sample.next_obs,
+            sample.terminated,
+        )?;
         match self.dac.update(&batch) {
             Ok(stats) => {
                 self.last_stats = stats;
@@ -137,7 +150,12 @@ impl Learner {
     pub fn save(&self, dir: &Path) -> Result<()> {
         self.dac.save(dir)?;
         self.replay.save(&dir.join(REPLAY_FILE))?;
-        let state = ScheduleState { sample_rng: self.sample_rng.clone(), last_stats: self.last_stats.clone(), stored_total: self.stored_total, health: self.health.clone() };
+        let state = ScheduleState {
+            sample_rng: self.sample_rng.clone(),
+            last_stats: self.last_stats.clone(),
+            stored_total: self.stored_total,
+            health: self.health.clone(),
+        };
         write_json(&dir.join(SCHEDULE_FILE), &state)
     }
 
@@ -148,7 +166,17 @@ impl Learner {
         learner.dac = dac;
         learner.replay = ReplayBuffer::load(&dir.join(REPLAY_FILE), config.train.replay_capacity)?;
         let state: ScheduleState = read_json(&dir.join(SCHEDULE_FILE))?;
-        (learner.sample_rng, learner.last_stats, learner.stored_total, learner.health) = (state.sample_rng, state.last_stats, state.stored_total, state.health);
+        (
+            learner.sample_rng,
+            learner.last_stats,
+            learner.stored_total,
+            learner.health,
+        ) = (
+            state.sample_rng,
+            state.last_stats,
+            state.stored_total,
+            state.health,
+        );
         Ok(learner)
     }
 }
@@ -169,14 +197,20 @@ impl Acting {
     /// Acts with `dac`'s policy, with generators seeded from the config's seed.
     pub fn new(dac: &Dac, config: &Resolved) -> Self {
         let seed = config.train.seed;
-        Self { actor: Actor::new(dac, seed), warmup_steps: config.train.warmup(), warmup_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x7761_726d) }
+        Self {
+            actor: Actor::new(dac, seed),
+            warmup_steps: config.train.warmup(),
+            warmup_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x7761_726d),
+        }
     }
 
     /// The action in [-1, 1] for `obs`, the `env_step`-th observation answered: uniform random
     /// during warm-up, a sample of the policy after.
     pub fn act(&mut self, obs: &[f32], env_step: u64) -> Result<Vec<f32>> {
         if env_step < self.warmup_steps {
-            Ok((0..self.actor.action_size()).map(|_| self.warmup_rng.random_range(-1.0f32..=1.0)).collect())
+            Ok((0..self.actor.action_size())
+                .map(|_| self.warmup_rng.random_range(-1.0f32..=1.0))
+                .collect())
         } else {
             self.actor.act(obs, false)
         }
@@ -184,7 +218,13 @@ impl Acting {
 
     /// Writes the generators' state into `dir` (the policy is the learner's).
     pub fn save(&self, dir: &Path) -> Result<()> {
-        write_json(&dir.join(ACTING_FILE), &ActingState { actor: self.actor.state(), warmup_rng: self.warmup_rng.clone() })
+        write_json(
+            &dir.join(ACTING_FILE),
+            &ActingState {
+                actor: self.actor.state(),
+                warmup_rng: self.warmup_rng.clone(),
+            },
+        )
     }
 
     /// Acting as [`Acting::save`] left it, with `dac`'s policy.
@@ -202,19 +242,24 @@ impl Acting {
 pub fn save_checkpoint(dir: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let staging = dir.with_extension("partial");
     let _ = std::fs::remove_dir_all(&staging);
-    std::fs::create_dir_all(&staging).with_context(|| format!("cannot create {}", staging.display()))?;
+    std::fs::create_dir_all(&staging)
+        .with_context(|| format!("cannot create {}", staging.display()))?;
     write(&staging)?;
     let _ = std::fs::remove_dir_all(dir);
-    std::fs::rename(&staging, dir).with_context(|| format!("cannot move the checkpoint into {}", dir.display()))
+    std::fs::rename(&staging, dir)
+        .with_context(|| format!("cannot move the checkpoint into {}", dir.display()))
 }
 
 fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
-    std::fs::write(path, serde_json::to_string(value)?).with_context(|| format!("cannot write {}", path.display()))
+    std::fs::write(path, serde_json::to_string(value)?)
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{} is not what a checkpoint writes there", path.display()))
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text)
+        .with_context(|| format!("{} is not what a checkpoint writes there", path.display()))
 }
 
 #[cfg(test)]
@@ -225,15 +270,33 @@ mod tests {
 
     fn learner(batch_size: usize) -> Learner {
         let config = Resolved {
-            train: TrainConfig { replay_capacity: 1000, learning_starts: 1, ..TrainConfig::default() },
-            dac: DacConfig { hidden: vec![16, 16], batch_size, ..DacConfig::default() },
+            train: TrainConfig {
+                replay_capacity: 1000,
+                learning_starts: 1,
+                ..TrainConfig::default()
+            },
+            dac: DacConfig {
+                hidden: vec![16, 16],
+                batch_size,
+                ..DacConfig::default()
+            },
         };
         Learner::new(&config, 2, 1).unwrap()
     }
 
     fn transition(k: u32, reward: f64) -> Transition {
         let x = k as f32 / 100.0;
-        Transition { env_id: 0, episode: 0, step: k, observation: vec![x, -x], action: vec![0.5 - x], reward, next_observation: vec![x, x], terminated: false, truncated: false }
+        Transition {
+            env_id: 0,
+            episode: 0,
+            step: k,
+            observation: vec![x, -x],
+            action: vec![0.5 - x],
+            reward,
+            next_observation: vec![x, x],
+            terminated: false,
+            truncated: false,
+        }
     }
 
     #[test]
@@ -253,14 +316,25 @@ mod tests {
     fn a_transition_that_makes_updates_non_finite_leaves_the_buffer() {
         let mut learner = learner(64);
         for k in 0..100 {
-            learner.store(&transition(k, if k == 42 { 1e30 } else { 0.1 })).unwrap();
+            learner
+                .store(&transition(k, if k == 42 { 1e30 } else { 0.1 }))
+                .unwrap();
         }
         let applied = (0..40).filter(|_| learner.update().unwrap()).count();
         assert_eq!(learner.health.removed_transitions, 1);
-        assert_eq!((learner.health.discarded_updates as usize, applied), (1, 39));
+        assert_eq!(
+            (learner.health.discarded_updates as usize, applied),
+            (1, 39)
+        );
         assert_eq!(learner.replay.len(), 99);
         assert!((0..99).all(|i| learner.replay.get(i).unwrap().step != 42));
-        assert!(learner.dac.named_params().iter().all(|(_, m)| m.data.iter().all(|v| v.is_finite())));
+        assert!(
+            learner
+                .dac
+                .named_params()
+                .iter()
+                .all(|(_, m)| m.data.iter().all(|v| v.is_finite()))
+        );
     }
 
     /// When updates keep failing, learning stops after MAX_DISCARDED_IN_A_ROW and changes
@@ -275,8 +349,14 @@ mod tests {
             assert!(!learner.update().unwrap());
         }
         assert!(learner.health.halted());
-        assert_eq!(learner.health.discarded_updates, u64::from(MAX_DISCARDED_IN_A_ROW));
+        assert_eq!(
+            learner.health.discarded_updates,
+            u64::from(MAX_DISCARDED_IN_A_ROW)
+        );
         assert_eq!(learner.dac.updates(), 0);
-        assert_eq!(learner.replay.len() as u64, 500 - learner.health.removed_transitions);
+        assert_eq!(
+            learner.replay.len() as u64,
+            500 - learner.health.removed_transitions
+        );
     }
 }

@@ -24,21 +24,41 @@ pub struct Episode {
 /// Plays `episodes` episodes with actions drawn uniformly from [-1, 1] (the learner's range)
 /// and mapped onto the native box; records them into a new bag folder `record` if given; calls
 /// `report` after each episode.
-pub fn play(task: &str, episodes: usize, seed: u64, record: Option<&Path>, mut report: impl FnMut(usize, &Episode)) -> Result<Vec<Episode>> {
+pub fn play(
+    task: &str,
+    episodes: usize,
+    seed: u64,
+    record: Option<&Path>,
+    mut report: impl FnMut(usize, &Episode),
+) -> Result<Vec<Episode>> {
     let mut env = env::make(task, seed)?;
     let spec = env.spec().clone();
-    let mut recording = record.map(|dir| Recording::create(dir, &spec)).transpose()?;
+    let mut recording = record
+        .map(|dir| Recording::create(dir, &spec))
+        .transpose()?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
     let mut out = Vec::new();
     for index in 0..episodes {
         let episode_id = index as u64;
-        let mut observation = Observation { env_id: 0, episode: episode_id, step: 0, data: to_f32(&env.reset(None)), ..Observation::default() };
+        let mut observation = Observation {
+            env_id: 0,
+            episode: episode_id,
+            step: 0,
+            data: to_f32(&env.reset(None)),
+            ..Observation::default()
+        };
         if let Some(r) = recording.as_mut() {
             r.start(&mut observation)?;
         }
-        let mut episode = Episode { steps: 0, episode_return: 0.0, terminated: false };
+        let mut episode = Episode {
+            steps: 0,
+            episode_return: 0.0,
+            terminated: false,
+        };
         loop {
-            let action: Vec<f32> = (0..spec.action_size).map(|_| rng.random_range(-1.0f32..=1.0)).collect();
+            let action: Vec<f32> = (0..spec.action_size)
+                .map(|_| rng.random_range(-1.0f32..=1.0))
+                .collect();
             let step = env.step(&crate::train::rescale(&action, &spec))?;
             episode.steps += 1;
             episode.episode_return += step.reward;
@@ -91,7 +111,14 @@ struct Recording {
 impl Recording {
     fn create(dir: &Path, spec: &env::EnvSpec) -> Result<Self> {
         let mut recorder = Recorder::create(dir, RecorderOptions::default())?;
-        let info_topic = recorder.add_topic::<EnvInfo>("/dac/env_info", Qos { transient_local: true, depth: 1, ..Qos::default() })?;
+        let info_topic = recorder.add_topic::<EnvInfo>(
+            "/dac/env_info",
+            Qos {
+                transient_local: true,
+                depth: 1,
+                ..Qos::default()
+            },
+        )?;
         let mut recording = Self {
             observation: recorder.add_topic("/dac/observation", Qos::default())?,
             reward: recorder.add_topic("/dac/reward", Qos::default())?,
@@ -120,7 +147,13 @@ impl Recording {
     /// Sim time now.
     fn header(&self) -> Header {
         let t = std::time::Duration::from_secs_f64(self.steps as f64 * self.control_period);
-        Header { stamp: Time { sec: t.as_secs() as i32, nanosec: t.subsec_nanos() }, frame_id: String::new() }
+        Header {
+            stamp: Time {
+                sec: t.as_secs() as i32,
+                nanosec: t.subsec_nanos(),
+            },
+            frame_id: String::new(),
+        }
     }
 
     fn observation(&mut self, observation: &mut Observation) -> Result<()> {
@@ -138,15 +171,34 @@ impl Recording {
     /// One step from `from`: the action the learner sent, the observation and reward the sim
     /// answered with, and the transition the learner's join made of them.
     fn step(&mut self, from: &Observation, next: &mut Observation, reward: f64) -> Result<()> {
-        let action = Action { header: self.header(), env_id: from.env_id, episode: from.episode, step: from.step, data: next.applied_action.clone() };
+        let action = Action {
+            header: self.header(),
+            env_id: from.env_id,
+            episode: from.episode,
+            step: from.step,
+            data: next.applied_action.clone(),
+        };
         self.recorder.write(self.action, &action, now_ns())?;
         self.steps += 1;
         self.observation(next)?;
-        let reward = Reward { header: next.header.clone(), env_id: next.env_id, episode: next.episode, step: next.step, reward };
+        let reward = Reward {
+            header: next.header.clone(),
+            env_id: next.env_id,
+            episode: next.episode,
+            step: next.step,
+            reward,
+        };
         self.recorder.write(self.reward, &reward, now_ns())?;
-        let joined = [self.joiner.on_observation(next), self.joiner.on_reward(&reward)];
+        let joined = [
+            self.joiner.on_observation(next),
+            self.joiner.on_reward(&reward),
+        ];
         for transition in joined.into_iter().filter_map(|j| j.transition) {
-            self.recorder.write(self.transitions, &transition_message(&transition, reward.header.clone()), now_ns())?;
+            self.recorder.write(
+                self.transitions,
+                &transition_message(&transition, reward.header.clone()),
+                now_ns(),
+            )?;
         }
         Ok(())
     }

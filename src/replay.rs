@@ -40,7 +40,11 @@ pub struct Sample {
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ReplayError {
     #[error("transition has {field} of size {got}, buffer expects {expected}")]
-    WrongSize { field: &'static str, expected: usize, got: usize },
+    WrongSize {
+        field: &'static str,
+        expected: usize,
+        got: usize,
+    },
     #[error("transition has a non-finite {0}")]
     NotFinite(&'static str),
 }
@@ -75,7 +79,17 @@ impl ReplayBuffer {
     /// not finite are refused (nothing is written); the reward counts as not finite when its
     /// float32 form, which the updates read, is not.
     pub fn push(&mut self, t: &Transition) -> Result<(), ReplayError> {
-        let check = |field, expected, got| if expected == got { Ok(()) } else { Err(ReplayError::WrongSize { field, expected, got }) };
+        let check = |field, expected, got| {
+            if expected == got {
+                Ok(())
+            } else {
+                Err(ReplayError::WrongSize {
+                    field,
+                    expected,
+                    got,
+                })
+            }
+        };
         check("observation", self.obs_size, t.observation.len())?;
         check("action", self.action_size, t.action.len())?;
         check("next_observation", self.obs_size, t.next_observation.len())?;
@@ -148,10 +162,13 @@ impl ReplayBuffer {
             out.indices.push(index);
             let i = self.slot(index);
             out.obs.extend_from_slice(&self.obs[i * o..(i + 1) * o]);
-            out.actions.extend_from_slice(&self.actions[i * a..(i + 1) * a]);
+            out.actions
+                .extend_from_slice(&self.actions[i * a..(i + 1) * a]);
             out.rewards.push(self.rewards[i] as f32);
-            out.next_obs.extend_from_slice(&self.next_obs[i * o..(i + 1) * o]);
-            out.terminated.push(if self.terminated[i] { 1.0 } else { 0.0 });
+            out.next_obs
+                .extend_from_slice(&self.next_obs[i * o..(i + 1) * o]);
+            out.terminated
+                .push(if self.terminated[i] { 1.0 } else { 0.0 });
         }
         out
     }
@@ -196,18 +213,65 @@ impl ReplayBuffer {
         use candle_core::{Device, Tensor};
         let held: Vec<Transition> = (0..self.len).filter_map(|i| self.get(i)).collect();
         let n = held.len();
-        let flat = |f: fn(&Transition) -> &[f32]| held.iter().flat_map(|t| f(t).iter().copied()).collect::<Vec<f32>>();
+        let flat = |f: fn(&Transition) -> &[f32]| {
+            held.iter()
+                .flat_map(|t| f(t).iter().copied())
+                .collect::<Vec<f32>>()
+        };
         let dev = &Device::Cpu;
         let tensors = std::collections::HashMap::from([
-            ("observation", Tensor::from_vec(flat(|t| &t.observation), (n, self.obs_size), dev)?),
-            ("action", Tensor::from_vec(flat(|t| &t.action), (n, self.action_size), dev)?),
-            ("next_observation", Tensor::from_vec(flat(|t| &t.next_observation), (n, self.obs_size), dev)?),
-            ("reward", Tensor::from_vec(held.iter().map(|t| t.reward).collect::<Vec<f64>>(), n, dev)?),
-            ("terminated", Tensor::from_vec(held.iter().map(|t| u8::from(t.terminated)).collect::<Vec<u8>>(), n, dev)?),
-            ("truncated", Tensor::from_vec(held.iter().map(|t| u8::from(t.truncated)).collect::<Vec<u8>>(), n, dev)?),
-            ("env_id", Tensor::from_vec(held.iter().map(|t| t.env_id).collect::<Vec<u32>>(), n, dev)?),
-            ("episode", Tensor::from_vec(held.iter().map(|t| t.episode as i64).collect::<Vec<i64>>(), n, dev)?),
-            ("step", Tensor::from_vec(held.iter().map(|t| t.step).collect::<Vec<u32>>(), n, dev)?),
+            (
+                "observation",
+                Tensor::from_vec(flat(|t| &t.observation), (n, self.obs_size), dev)?,
+            ),
+            (
+                "action",
+                Tensor::from_vec(flat(|t| &t.action), (n, self.action_size), dev)?,
+            ),
+            (
+                "next_observation",
+                Tensor::from_vec(flat(|t| &t.next_observation), (n, self.obs_size), dev)?,
+            ),
+            (
+                "reward",
+                Tensor::from_vec(held.iter().map(|t| t.reward).collect::<Vec<f64>>(), n, dev)?,
+            ),
+            (
+                "terminated",
+                Tensor::from_vec(
+                    held.iter()
+                        .map(|t| u8::from(t.terminated))
+                        .collect::<Vec<u8>>(),
+                    n,
+                    dev,
+                )?,
+            ),
+            (
+                "truncated",
+                Tensor::from_vec(
+                    held.iter()
+                        .map(|t| u8::from(t.truncated))
+                        .collect::<Vec<u8>>(),
+                    n,
+                    dev,
+                )?,
+            ),
+            (
+                "env_id",
+                Tensor::from_vec(held.iter().map(|t| t.env_id).collect::<Vec<u32>>(), n, dev)?,
+            ),
+            (
+                "episode",
+                Tensor::from_vec(
+                    held.iter().map(|t| t.episode as i64).collect::<Vec<i64>>(),
+                    n,
+                    dev,
+                )?,
+            ),
+            (
+                "step",
+                Tensor::from_vec(held.iter().map(|t| t.step).collect::<Vec<u32>>(), n, dev)?,
+            ),
         ]);
         candle_core::safetensors::save(&tensors, path)
     }
@@ -216,7 +280,11 @@ impl ReplayBuffer {
     pub fn load(path: &std::path::Path, capacity: usize) -> anyhow::Result<Self> {
         use anyhow::Context;
         let tensors = candle_core::safetensors::load(path, &candle_core::Device::Cpu)?;
-        let get = |name: &str| tensors.get(name).with_context(|| format!("{} lacks {name}", path.display()));
+        let get = |name: &str| {
+            tensors
+                .get(name)
+                .with_context(|| format!("{} lacks {name}", path.display()))
+        };
         let (n, obs_size) = get("observation")?.dims2()?;
         let action_size = get("action")?.dims2()?.1;
         let obs = get("observation")?.to_vec2::<f32>()?;
@@ -273,7 +341,10 @@ mod tests {
         }
         assert_eq!(buffer.len(), 4);
         let held: Vec<Transition> = (0..4).map(|i| buffer.get(i).unwrap()).collect();
-        assert_eq!(held, (6..10).map(|k| transition(k as f32)).collect::<Vec<_>>());
+        assert_eq!(
+            held,
+            (6..10).map(|k| transition(k as f32)).collect::<Vec<_>>()
+        );
         assert_eq!(buffer.get(4), None);
     }
 
@@ -283,7 +354,9 @@ mod tests {
         for k in [3.0, 5.0, 15.0] {
             buffer.push(&transition(k)).unwrap();
         }
-        let flags: Vec<(bool, bool)> = (0..3).map(|i| buffer.get(i).map(|t| (t.terminated, t.truncated)).unwrap()).collect();
+        let flags: Vec<(bool, bool)> = (0..3)
+            .map(|i| buffer.get(i).map(|t| (t.terminated, t.truncated)).unwrap())
+            .collect();
         assert_eq!(flags, vec![(true, false), (false, true), (true, true)]);
     }
 
@@ -301,7 +374,10 @@ mod tests {
         for row in big.obs.chunks(2) {
             counts[row[0] as usize] += 1;
         }
-        assert!(counts.iter().all(|&c| (800..1200).contains(&c)), "{counts:?}");
+        assert!(
+            counts.iter().all(|&c| (800..1200).contains(&c)),
+            "{counts:?}"
+        );
         // Rows stay aligned across columns.
         for (i, row) in a.obs.chunks(2).enumerate() {
             assert_eq!(a.rewards[i], row[0] * 2.0);
@@ -315,10 +391,14 @@ mod tests {
         for k in 0..13 {
             buffer.push(&transition(k as f32)).unwrap();
         }
-        let path = std::env::temp_dir().join(format!("dac-replay-{}.safetensors", std::process::id()));
+        let path =
+            std::env::temp_dir().join(format!("dac-replay-{}.safetensors", std::process::id()));
         buffer.save(&path).unwrap();
         let loaded = ReplayBuffer::load(&path, 5).unwrap();
-        assert_eq!((0..5).map(|i| loaded.get(i)).collect::<Vec<_>>(), (0..5).map(|i| buffer.get(i)).collect::<Vec<_>>());
+        assert_eq!(
+            (0..5).map(|i| loaded.get(i)).collect::<Vec<_>>(),
+            (0..5).map(|i| buffer.get(i)).collect::<Vec<_>>()
+        );
         let draw = |b: &ReplayBuffer| b.sample(32, &mut ChaCha8Rng::seed_from_u64(4));
         assert_eq!(draw(&loaded), draw(&buffer));
     }
@@ -328,26 +408,50 @@ mod tests {
         let mut buffer = ReplayBuffer::new(4, 2, 1);
         let mut t = transition(1.0);
         t.action.push(0.0);
-        assert_eq!(buffer.push(&t), Err(ReplayError::WrongSize { field: "action", expected: 1, got: 2 }));
+        assert_eq!(
+            buffer.push(&t),
+            Err(ReplayError::WrongSize {
+                field: "action",
+                expected: 1,
+                got: 2
+            })
+        );
         for reward in [f64::NAN, f64::INFINITY, 1e300, -4e38] {
             let mut t = transition(1.0);
             t.reward = reward;
-            assert_eq!(buffer.push(&t), Err(ReplayError::NotFinite("reward")), "{reward}");
+            assert_eq!(
+                buffer.push(&t),
+                Err(ReplayError::NotFinite("reward")),
+                "{reward}"
+            );
         }
         assert!(buffer.is_empty());
     }
 
     #[test]
     fn removal_keeps_every_other_transition_whole() {
-        for (pushed, remove) in [(3, vec![0]), (3, vec![2]), (4, vec![1, 1, 3]), (9, vec![0, 3, 2]), (9, vec![3, 2, 1, 0]), (9, vec![7])] {
+        for (pushed, remove) in [
+            (3, vec![0]),
+            (3, vec![2]),
+            (4, vec![1, 1, 3]),
+            (9, vec![0, 3, 2]),
+            (9, vec![3, 2, 1, 0]),
+            (9, vec![7]),
+        ] {
             let mut buffer = ReplayBuffer::new(4, 2, 1);
             for k in 0..pushed {
                 buffer.push(&transition(k as f32)).unwrap();
             }
             let before: Vec<Transition> = (0..buffer.len()).filter_map(|i| buffer.get(i)).collect();
             let removed = buffer.remove(&remove);
-            let mut want: Vec<Transition> = before.iter().enumerate().filter(|(i, _)| !remove.contains(i)).map(|(_, t)| t.clone()).collect();
-            let mut got: Vec<Transition> = (0..buffer.len()).filter_map(|i| buffer.get(i)).collect();
+            let mut want: Vec<Transition> = before
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| !remove.contains(i))
+                .map(|(_, t)| t.clone())
+                .collect();
+            let mut got: Vec<Transition> =
+                (0..buffer.len()).filter_map(|i| buffer.get(i)).collect();
             assert_eq!(removed, before.len() - want.len(), "{pushed} {remove:?}");
             let key = |t: &Transition| (t.episode, t.step);
             want.sort_by_key(key);
@@ -358,7 +462,10 @@ mod tests {
                 buffer.push(&transition(k as f32)).unwrap();
             }
             let held: Vec<Transition> = (0..4).filter_map(|i| buffer.get(i)).collect();
-            assert_eq!(held, (102..106).map(|k| transition(k as f32)).collect::<Vec<_>>());
+            assert_eq!(
+                held,
+                (102..106).map(|k| transition(k as f32)).collect::<Vec<_>>()
+            );
         }
     }
 }

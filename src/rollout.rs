@@ -3,7 +3,7 @@
 //! against Gymnasium).
 
 use crate::env::{self, Env};
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;
@@ -32,7 +32,8 @@ struct Line<'a> {
 /// Reads one action per row: comma-separated numbers, parsed as f64 and rounded to f32 (the
 /// dtype of Gymnasium's action space), never clipped. Blank lines are skipped.
 pub fn read_actions(path: &Path, action_size: usize) -> Result<Vec<Vec<f32>>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read actions file {}", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read actions file {}", path.display()))?;
     parse_actions(&text, action_size).with_context(|| format!("in actions file {}", path.display()))
 }
 
@@ -47,11 +48,17 @@ pub fn parse_actions(text: &str, action_size: usize) -> Result<Vec<Vec<f32>>> {
             .split(',')
             .map(|field| {
                 let field = field.trim();
-                field.parse::<f64>().map(|v| v as f32).map_err(|_| anyhow::anyhow!("line {line}: '{field}' is not a number"))
+                field
+                    .parse::<f64>()
+                    .map(|v| v as f32)
+                    .map_err(|_| anyhow::anyhow!("line {line}: '{field}' is not a number"))
             })
             .collect::<Result<Vec<f32>>>()?;
         if action.len() != action_size {
-            bail!("line {line}: {} values, but the task's action has {action_size}", action.len());
+            bail!(
+                "line {line}: {} values, but the task's action has {action_size}",
+                action.len()
+            );
         }
         actions.push(action);
     }
@@ -59,18 +66,41 @@ pub fn parse_actions(text: &str, action_size: usize) -> Result<Vec<Vec<f32>>> {
 }
 
 pub fn read_init_state(path: &Path) -> Result<InitState> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read init-state file {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("init-state file {} is not {{\"qpos\":[...],\"qvel\":[...]}}", path.display()))
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read init-state file {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| {
+        format!(
+            "init-state file {} is not {{\"qpos\":[...],\"qvel\":[...]}}",
+            path.display()
+        )
+    })
 }
 
 /// Plays `actions` from a reset (seeded) or from `init`, writing one JSON line per step; stops
 /// after the first terminated or truncated step.
-pub fn run(env: &mut dyn Env, seed: u64, init: Option<&InitState>, actions: &[Vec<f32>], out: &mut impl Write) -> Result<()> {
+pub fn run(
+    env: &mut dyn Env,
+    seed: u64,
+    init: Option<&InitState>,
+    actions: &[Vec<f32>],
+    out: &mut impl Write,
+) -> Result<()> {
     let mut observation = env.reset(Some(seed));
     if let Some(init) = init {
-        observation = env.set_state(&init.qpos, &init.qvel).context("init-state does not fit the task")?;
+        observation = env
+            .set_state(&init.qpos, &init.qvel)
+            .context("init-state does not fit the task")?;
     }
-    write_line(out, &Line { step: 0, obs: &observation, reward: None, terminated: None, truncated: None })?;
+    write_line(
+        out,
+        &Line {
+            step: 0,
+            obs: &observation,
+            reward: None,
+            terminated: None,
+            truncated: None,
+        },
+    )?;
     for (t, action) in (1..).zip(actions) {
         let step = env.step(action)?;
         write_line(
@@ -93,7 +123,10 @@ pub fn run(env: &mut dyn Env, seed: u64, init: Option<&InitState>, actions: &[Ve
 
 fn write_line(out: &mut impl Write, line: &Line) -> Result<()> {
     if let Some(bad) = line.obs.iter().chain(&line.reward).find(|v| !v.is_finite()) {
-        bail!("step {}: the task produced a non-finite value ({bad}); JSON cannot carry it", line.step);
+        bail!(
+            "step {}: the task produced a non-finite value ({bad}); JSON cannot carry it",
+            line.step
+        );
     }
     serde_json::to_writer(&mut *out, line)?;
     out.write_all(b"\n")?;
@@ -101,7 +134,13 @@ fn write_line(out: &mut impl Write, line: &Line) -> Result<()> {
 }
 
 /// `dac env rollout` on a task id and files.
-pub fn rollout_command(task: &str, actions: &Path, init_state: Option<&Path>, seed: u64, out: &mut impl Write) -> Result<()> {
+pub fn rollout_command(
+    task: &str,
+    actions: &Path,
+    init_state: Option<&Path>,
+    seed: u64,
+    out: &mut impl Write,
+) -> Result<()> {
     let mut env = env::make(task, seed)?;
     let actions = read_actions(actions, env.spec().action_size)?;
     let init = init_state.map(read_init_state).transpose()?;

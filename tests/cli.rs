@@ -5,7 +5,10 @@ use std::path::PathBuf;
 use std::process::{Command, Output};
 
 fn dac(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dac")).args(args).output().expect("run dac")
+    Command::new(env!("CARGO_BIN_EXE_dac"))
+        .args(args)
+        .output()
+        .expect("run dac")
 }
 
 fn stderr(out: &Output) -> String {
@@ -22,7 +25,14 @@ fn scratch(test: &str, name: &str, contents: &str) -> PathBuf {
 }
 
 fn rollout(task: &str, actions: &PathBuf, extra: &[&str]) -> Output {
-    let mut args = vec!["env", "rollout", "--task", task, "--actions", actions.to_str().unwrap()];
+    let mut args = vec![
+        "env",
+        "rollout",
+        "--task",
+        task,
+        "--actions",
+        actions.to_str().unwrap(),
+    ];
     args.extend_from_slice(extra);
     dac(&args)
 }
@@ -31,8 +41,19 @@ fn rollout(task: &str, actions: &PathBuf, extra: &[&str]) -> Output {
 fn env_list_prints_every_task_id() {
     let out = dac(&["env", "list"]);
     assert!(out.status.success());
-    let ids: Vec<String> = String::from_utf8(out.stdout).unwrap().lines().map(String::from).collect();
-    for id in ["HalfCheetah-v5", "Humanoid-v5", "InvertedDoublePendulum-v5", "SparseAnt-v5", "DelayedHumanoidStandup-v5", "FourRoomMaze-v0"] {
+    let ids: Vec<String> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(String::from)
+        .collect();
+    for id in [
+        "HalfCheetah-v5",
+        "Humanoid-v5",
+        "InvertedDoublePendulum-v5",
+        "SparseAnt-v5",
+        "DelayedHumanoidStandup-v5",
+        "FourRoomMaze-v0",
+    ] {
         assert!(ids.iter().any(|i| i == id), "{id} missing from {ids:?}");
     }
     assert_eq!(ids.len(), 18);
@@ -43,10 +64,21 @@ fn rollout_prints_json_lines_and_stops_at_the_time_limit() {
     let actions = scratch("limit", "a.csv", &"0.5,-0.5,1,-1,0.25,1.5\n".repeat(1005));
     let out = rollout("HalfCheetah-v5", &actions, &["--seed", "4"]);
     assert!(out.status.success(), "{}", stderr(&out));
-    let lines: Vec<serde_json::Value> =
-        String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    assert_eq!(lines.len(), 1001, "step 0 and 1000 steps, then the truncation stops it");
-    assert_eq!(lines[0].as_object().unwrap().len(), 2, "step 0 has step and obs only");
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(
+        lines.len(),
+        1001,
+        "step 0 and 1000 steps, then the truncation stops it"
+    );
+    assert_eq!(
+        lines[0].as_object().unwrap().len(),
+        2,
+        "step 0 has step and obs only"
+    );
     assert_eq!(lines[0]["obs"].as_array().unwrap().len(), 17);
     assert_eq!(lines[1000]["step"], 1000);
     assert_eq!(lines[1000]["truncated"], true);
@@ -69,10 +101,20 @@ fn init_state_replaces_the_reset_noise() {
     let actions = scratch("init", "a.csv", "0\n");
     let init = scratch("init", "s.json", r#"{"qpos":[0.1,0.02],"qvel":[0.5,0.6]}"#);
     for seed in ["1", "2"] {
-        let out = rollout("InvertedPendulum-v5", &actions, &["--init-state", init.to_str().unwrap(), "--seed", seed]);
+        let out = rollout(
+            "InvertedPendulum-v5",
+            &actions,
+            &["--init-state", init.to_str().unwrap(), "--seed", seed],
+        );
         assert!(out.status.success(), "{}", stderr(&out));
-        let first: serde_json::Value =
-            serde_json::from_str(String::from_utf8(out.stdout).unwrap().lines().next().unwrap()).unwrap();
+        let first: serde_json::Value = serde_json::from_str(
+            String::from_utf8(out.stdout)
+                .unwrap()
+                .lines()
+                .next()
+                .unwrap(),
+        )
+        .unwrap();
         // InvertedPendulum's observation is qpos then qvel: exactly the given state, whatever the seed.
         assert_eq!(first["obs"], serde_json::json!([0.1, 0.02, 0.5, 0.6]));
     }
@@ -84,39 +126,79 @@ fn an_unknown_task_lists_the_valid_ids() {
     let out = rollout("Hopper-v4", &actions, &[]);
     assert!(!out.status.success());
     let err = stderr(&out);
-    assert!(err.contains("unknown task id 'Hopper-v4'") && err.contains("Hopper-v5") && err.contains("FourRoomMaze-v0"), "{err}");
+    assert!(
+        err.contains("unknown task id 'Hopper-v4'")
+            && err.contains("Hopper-v5")
+            && err.contains("FourRoomMaze-v0"),
+        "{err}"
+    );
 }
 
 #[test]
 fn a_bad_action_row_names_its_line() {
     let wrong_length = scratch("rows", "len.csv", "0,0,0\n0,0\n");
     let err = stderr(&rollout("Hopper-v5", &wrong_length, &[]));
-    assert!(err.contains("line 2") && err.contains("2 values") && err.contains("3"), "{err}");
+    assert!(
+        err.contains("line 2") && err.contains("2 values") && err.contains("3"),
+        "{err}"
+    );
     let not_a_number = scratch("rows", "nan.csv", "0,0,0\n0,0,0\n0,x1,0\n");
     let err = stderr(&rollout("Hopper-v5", &not_a_number, &[]));
-    assert!(err.contains("line 3") && err.contains("'x1' is not a number"), "{err}");
+    assert!(
+        err.contains("line 3") && err.contains("'x1' is not a number"),
+        "{err}"
+    );
 }
 
 #[test]
 fn an_init_state_of_the_wrong_size_is_refused() {
     let actions = scratch("size", "a.csv", "0,0,0\n");
-    let init = scratch("size", "s.json", r#"{"qpos":[0,1.25,0,0,0,0],"qvel":[0,0,0]}"#);
-    let out = rollout("Hopper-v5", &actions, &["--init-state", init.to_str().unwrap()]);
+    let init = scratch(
+        "size",
+        "s.json",
+        r#"{"qpos":[0,1.25,0,0,0,0],"qvel":[0,0,0]}"#,
+    );
+    let out = rollout(
+        "Hopper-v5",
+        &actions,
+        &["--init-state", init.to_str().unwrap()],
+    );
     assert!(!out.status.success());
     let err = stderr(&out);
-    assert!(err.contains("qvel has 3 values but Hopper-v5 expects 6"), "{err}");
+    assert!(
+        err.contains("qvel has 3 values but Hopper-v5 expects 6"),
+        "{err}"
+    );
     let malformed = scratch("size", "bad.json", r#"{"qpos":[0]}"#);
-    let err = stderr(&rollout("Hopper-v5", &actions, &["--init-state", malformed.to_str().unwrap()]));
+    let err = stderr(&rollout(
+        "Hopper-v5",
+        &actions,
+        &["--init-state", malformed.to_str().unwrap()],
+    ));
     assert!(err.contains("init-state") && err.contains("qvel"), "{err}");
 }
 
 #[test]
 fn missing_files_are_named() {
-    let out = dac(&["env", "rollout", "--task", "Hopper-v5", "--actions", "/nonexistent/actions.csv"]);
+    let out = dac(&[
+        "env",
+        "rollout",
+        "--task",
+        "Hopper-v5",
+        "--actions",
+        "/nonexistent/actions.csv",
+    ]);
     assert!(!out.status.success());
     let err = stderr(&out);
-    assert!(err.contains("/nonexistent/actions.csv") && err.contains("No such file"), "{err}");
+    assert!(
+        err.contains("/nonexistent/actions.csv") && err.contains("No such file"),
+        "{err}"
+    );
     let actions = scratch("missing", "a.csv", "0,0,0\n");
-    let err = stderr(&rollout("Hopper-v5", &actions, &["--init-state", "/nonexistent/init.json"]));
+    let err = stderr(&rollout(
+        "Hopper-v5",
+        &actions,
+        &["--init-state", "/nonexistent/init.json"],
+    ));
     assert!(err.contains("/nonexistent/init.json"), "{err}");
 }

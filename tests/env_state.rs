@@ -1,7 +1,7 @@
 //! Exact save/restore and seeding, for every task: a snapshot taken mid-episode continues exactly
 //! like the uninterrupted env, in the same instance or a fresh one, reset-noise stream included.
 
-use dac::env::{make, Env, Step, TASK_IDS};
+use dac::env::{Env, Step, TASK_IDS, make};
 
 /// A deterministic action sweeping the native box, different on every step and dimension.
 fn action(env: &dyn Env, t: usize) -> Vec<f32> {
@@ -22,7 +22,12 @@ fn play(env: &mut dyn Env, from: usize, n: usize) -> Vec<Step> {
         let done = step.terminated || step.truncated;
         steps.push(step);
         if done {
-            steps.push(Step { observation: env.reset(None), reward: f64::NAN, terminated: false, truncated: false });
+            steps.push(Step {
+                observation: env.reset(None),
+                reward: f64::NAN,
+                terminated: false,
+                truncated: false,
+            });
         }
     }
     steps
@@ -31,7 +36,9 @@ fn play(env: &mut dyn Env, from: usize, n: usize) -> Vec<Step> {
 fn same(a: &[Step], b: &[Step]) -> bool {
     a.len() == b.len()
         && a.iter().zip(b).all(|(x, y)| {
-            x.observation == y.observation && x.reward.to_bits() == y.reward.to_bits() && (x.terminated, x.truncated) == (y.terminated, y.truncated)
+            x.observation == y.observation
+                && x.reward.to_bits() == y.reward.to_bits()
+                && (x.terminated, x.truncated) == (y.terminated, y.truncated)
         })
 }
 
@@ -45,17 +52,28 @@ fn a_mid_episode_snapshot_continues_exactly() {
         let uninterrupted = play(env.as_mut(), 37, 120);
 
         env.restore(&snapshot).unwrap();
-        assert!(same(&play(env.as_mut(), 37, 120), &uninterrupted), "{task}: restore into the same env");
+        assert!(
+            same(&play(env.as_mut(), 37, 120), &uninterrupted),
+            "{task}: restore into the same env"
+        );
 
         let mut fresh = make(task, 999).unwrap();
         fresh.restore(&snapshot).unwrap();
-        assert!(same(&play(fresh.as_mut(), 37, 120), &uninterrupted), "{task}: restore into a fresh env");
+        assert!(
+            same(&play(fresh.as_mut(), 37, 120), &uninterrupted),
+            "{task}: restore into a fresh env"
+        );
 
         // The snapshot survives serialisation (checkpoints store it as JSON).
         let text = serde_json::to_string(&snapshot).unwrap();
         let mut thawed = make(task, 0).unwrap();
-        thawed.restore(&serde_json::from_str(&text).unwrap()).unwrap();
-        assert!(same(&play(thawed.as_mut(), 37, 120), &uninterrupted), "{task}: restore after JSON");
+        thawed
+            .restore(&serde_json::from_str(&text).unwrap())
+            .unwrap();
+        assert!(
+            same(&play(thawed.as_mut(), 37, 120), &uninterrupted),
+            "{task}: restore after JSON"
+        );
     }
 }
 
@@ -64,7 +82,10 @@ fn snapshots_of_another_task_are_refused() {
     let hopper = make("Hopper-v5", 0).unwrap();
     let mut walker = make("Walker2d-v5", 0).unwrap();
     let err = walker.restore(&hopper.snapshot()).unwrap_err().to_string();
-    assert!(err.contains("Hopper-v5") && err.contains("Walker2d-v5"), "{err}");
+    assert!(
+        err.contains("Hopper-v5") && err.contains("Walker2d-v5"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -79,7 +100,10 @@ fn the_same_seed_gives_the_same_episodes_and_another_seed_does_not() {
         assert_eq!(a.0, b.0);
         assert!(same(&a.1, &b.1));
         assert_eq!(a.2, b.2);
-        assert_ne!(a.0, c.0, "{task}: a different seed gives different reset noise");
+        assert_ne!(
+            a.0, c.0,
+            "{task}: a different seed gives different reset noise"
+        );
     }
 }
 

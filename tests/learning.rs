@@ -3,27 +3,46 @@
 //! 950 within 20k env steps (seed 0); the same run with updates switched off does not, so the
 //! threshold measures learning rather than an easy task.
 
-use dac::train::config::{resolve, Overrides};
 use dac::train::Trainer;
+use dac::train::config::{Overrides, resolve};
 
 const STEPS: u64 = 20_000;
 const THRESHOLD: f64 = 950.0;
 
 /// The best evaluation return over the run (evaluations every 1000 steps).
 fn best_eval_return(updates_per_step: u32) -> f64 {
-    let overrides = Overrides { task: Some("InvertedPendulum-v5".into()), steps: Some(STEPS), seed: Some(0), ..Overrides::default() };
+    let overrides = Overrides {
+        task: Some("InvertedPendulum-v5".into()),
+        steps: Some(STEPS),
+        seed: Some(0),
+        ..Overrides::default()
+    };
     let mut config = resolve(None, &overrides).unwrap();
-    assert_eq!((config.dac.hidden.as_slice(), config.dac.batch_size), (&[256, 256][..], 256), "the default networks");
+    assert_eq!(
+        (config.dac.hidden.as_slice(), config.dac.batch_size),
+        (&[256, 256][..], 256),
+        "the default networks"
+    );
     config.train.updates_per_step = updates_per_step;
     let mut trainer = Trainer::new(config).unwrap();
     trainer.run(|_| Ok(())).unwrap();
-    trainer.metrics.iter().map(|m| m.eval_return).fold(f64::NEG_INFINITY, f64::max)
+    trainer
+        .metrics
+        .iter()
+        .map(|m| m.eval_return)
+        .fold(f64::NEG_INFINITY, f64::max)
 }
 
 #[test]
 fn dac_learns_inverted_pendulum_within_20k_steps_and_not_without_updates() {
     let trained = best_eval_return(1);
-    assert!(trained >= THRESHOLD, "best evaluation return {trained} within {STEPS} steps");
+    assert!(
+        trained >= THRESHOLD,
+        "best evaluation return {trained} within {STEPS} steps"
+    );
     let untrained = best_eval_return(0);
-    assert!(untrained < THRESHOLD, "without updates the policy must not balance: {untrained}");
+    assert!(
+        untrained < THRESHOLD,
+        "without updates the policy must not balance: {untrained}"
+    );
 }

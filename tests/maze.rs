@@ -2,11 +2,14 @@
 //! [15, 25) and [75, 85) along each, a 100 x 100 boundary, moves that stop where they first cross
 //! a wall (no sliding), and the visited-cell count.
 
-use dac::env::maze::{travel, START};
-use dac::env::{make, CellVisits};
+use dac::env::maze::{START, travel};
+use dac::env::{CellVisits, make};
 
 fn assert_at(got: [f64; 2], want: [f64; 2]) {
-    assert!((got[0] - want[0]).abs() < 1e-12 && (got[1] - want[1]).abs() < 1e-12, "at {got:?}, expected {want:?}");
+    assert!(
+        (got[0] - want[0]).abs() < 1e-12 && (got[1] - want[1]).abs() < 1e-12,
+        "at {got:?}, expected {want:?}"
+    );
 }
 
 #[test]
@@ -70,17 +73,28 @@ fn the_env_clips_actions_and_ignores_nan() {
     let mut env = make("FourRoomMaze-v0", 0).unwrap();
     assert_eq!(env.reset(None), vec![0.5, 0.5]);
     assert_eq!(env.step(&[5.0, 0.5]).unwrap().observation, vec![1.5, 1.0]);
-    assert_eq!(env.step(&[f32::NAN, 1.0]).unwrap().observation, vec![1.5, 2.0]);
+    assert_eq!(
+        env.step(&[f32::NAN, 1.0]).unwrap().observation,
+        vec![1.5, 2.0]
+    );
     let step = env.step(&[0.0, 0.0]).unwrap();
-    assert_eq!((step.reward, step.terminated, step.truncated), (0.0, false, false));
-    assert!(env.step(&[0.0]).is_err(), "a wrong-sized action is an error");
+    assert_eq!(
+        (step.reward, step.terminated, step.truncated),
+        (0.0, false, false)
+    );
+    assert!(
+        env.step(&[0.0]).is_err(),
+        "a wrong-sized action is an error"
+    );
 }
 
 #[test]
 fn episodes_end_by_truncation_at_1000_steps() {
     let mut env = make("FourRoomMaze-v0", 0).unwrap();
     env.reset(None);
-    let flags: Vec<bool> = (0..1000).map(|_| env.step(&[1.0, 1.0]).unwrap().truncated).collect();
+    let flags: Vec<bool> = (0..1000)
+        .map(|_| env.step(&[1.0, 1.0]).unwrap().truncated)
+        .collect();
     assert!(!flags[..999].iter().any(|&f| f) && flags[999]);
 }
 
@@ -96,7 +110,11 @@ fn cell_visits_count_distinct_unit_cells() {
     assert_eq!(visits.distinct_cells(), 3, "(1, 0) and (0, 1) are new");
     visits.record(100.0, 100.0);
     visits.record(99.5, 99.5);
-    assert_eq!(visits.distinct_cells(), 4, "the far boundary belongs to cell (99, 99)");
+    assert_eq!(
+        visits.distinct_cells(),
+        4,
+        "the far boundary belongs to cell (99, 99)"
+    );
     assert_eq!(visits.counts()[0], 2);
     assert_eq!(visits.counts()[99 * 100 + 99], 2);
     assert_eq!(visits.counts().iter().sum::<u64>(), 6);

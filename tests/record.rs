@@ -26,7 +26,13 @@ fn transitions(n: usize) -> Vec<Transition> {
                 env_id: (i % 3) as u32,
                 episode: (i / 7) as u64 + u64::from(u32::MAX),
                 step: (i % 7) as u32,
-                observation: vec![x * 0.1, -0.0, f32::MIN_POSITIVE / 3.0, f32::MAX, 1.0 / (x + 3.0)],
+                observation: vec![
+                    x * 0.1,
+                    -0.0,
+                    f32::MIN_POSITIVE / 3.0,
+                    f32::MAX,
+                    1.0 / (x + 3.0),
+                ],
                 action: vec![(x * 0.37).sin(), -1.0],
                 reward: (i as f64 * 0.1).exp() - 1.0 / 3.0,
                 next_observation: vec![x * 0.2, f32::EPSILON, -f32::MAX, 0.0, f32::MIN_POSITIVE],
@@ -38,7 +44,13 @@ fn transitions(n: usize) -> Vec<Transition> {
 }
 
 fn header(i: usize) -> Header {
-    Header { stamp: Time { sec: 1000 + i as i32, nanosec: 7 }, frame_id: String::new() }
+    Header {
+        stamp: Time {
+            sec: 1000 + i as i32,
+            nanosec: 7,
+        },
+        frame_id: String::new(),
+    }
 }
 
 /// Log time of the i-th message: 1 ms apart.
@@ -48,9 +60,13 @@ fn log_time(i: usize) -> u64 {
 
 fn record(dir: &Path, options: RecorderOptions, ts: &[Transition]) -> record::BagMetadata {
     let mut recorder = Recorder::create(dir, options).unwrap();
-    let topic = recorder.add_topic::<msgs::Transition>("/dac/transitions", Qos::default()).unwrap();
+    let topic = recorder
+        .add_topic::<msgs::Transition>("/dac/transitions", Qos::default())
+        .unwrap();
     for (i, t) in ts.iter().enumerate() {
-        recorder.write(topic, &transition_message(t, header(i)), log_time(i)).unwrap();
+        recorder
+            .write(topic, &transition_message(t, header(i)), log_time(i))
+            .unwrap();
     }
     recorder.finish().unwrap()
 }
@@ -60,12 +76,39 @@ type Bits = (u32, u64, u32, Vec<u32>, Vec<u32>, u64, Vec<u32>, bool, bool);
 
 fn bits(ts: &[Transition]) -> Vec<Bits> {
     let b = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-    ts.iter().map(|t| (t.env_id, t.episode, t.step, b(&t.observation), b(&t.action), t.reward.to_bits(), b(&t.next_observation), t.terminated, t.truncated)).collect()
+    ts.iter()
+        .map(|t| {
+            (
+                t.env_id,
+                t.episode,
+                t.step,
+                b(&t.observation),
+                b(&t.action),
+                t.reward.to_bits(),
+                b(&t.next_observation),
+                t.terminated,
+                t.truncated,
+            )
+        })
+        .collect()
 }
 
 fn mcap_files(dir: &Path) -> Vec<PathBuf> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "mcap")).collect();
-    files.sort_by_key(|p| p.file_stem().unwrap().to_string_lossy().rsplit('_').next().unwrap().parse::<u64>().unwrap());
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .collect();
+    files.sort_by_key(|p| {
+        p.file_stem()
+            .unwrap()
+            .to_string_lossy()
+            .rsplit('_')
+            .next()
+            .unwrap()
+            .parse::<u64>()
+            .unwrap()
+    });
     files
 }
 
@@ -74,16 +117,40 @@ fn transitions_read_back_bit_for_bit_with_every_compression() {
     let written = transitions(200);
     for compression in [Compression::Zstd, Compression::Lz4, Compression::None] {
         let dir = scratch(&format!("roundtrip-{compression:?}"));
-        let metadata = record(&dir, RecorderOptions { compression, ..RecorderOptions::default() }, &written);
+        let metadata = record(
+            &dir,
+            RecorderOptions {
+                compression,
+                ..RecorderOptions::default()
+            },
+            &written,
+        );
         assert_eq!(metadata.files.len(), 1);
-        assert_eq!((metadata.topics[0].message_count, metadata.files[0].message_count), (200, 200));
+        assert_eq!(
+            (
+                metadata.topics[0].message_count,
+                metadata.files[0].message_count
+            ),
+            (200, 200)
+        );
         let rebuilt = record::rebuild(std::slice::from_ref(&dir), false).unwrap();
-        assert_eq!(bits(&rebuilt.transitions), bits(&written), "{compression:?}");
+        assert_eq!(
+            bits(&rebuilt.transitions),
+            bits(&written),
+            "{compression:?}"
+        );
         let s = &rebuilt.summary;
-        assert_eq!((s.transitions, s.drops.total(), s.truncated_files().count()), (200, 0, 0));
+        assert_eq!(
+            (s.transitions, s.drops.total(), s.truncated_files().count()),
+            (200, 0, 0)
+        );
         assert_eq!(s.time_range.0, Some((log_time(0), log_time(199))));
         // The same file, bare, reads the same.
-        let bare = record::rebuild(&[dir.join(format!("roundtrip-{compression:?}_0.mcap"))], false).unwrap();
+        let bare = record::rebuild(
+            &[dir.join(format!("roundtrip-{compression:?}_0.mcap"))],
+            false,
+        )
+        .unwrap();
         assert_eq!(bits(&bare.transitions), bits(&written));
     }
 }
@@ -94,47 +161,104 @@ fn the_file_is_ros2_mcap_as_an_independent_mcap_reader_sees_it() {
     let written = transitions(20);
     record(&dir, RecorderOptions::default(), &written);
     let bytes = std::fs::read(dir.join("layout_0.mcap")).unwrap();
-    let summary = mcap::Summary::read(&bytes).unwrap().expect("a finished file has a summary");
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a finished file has a summary");
     assert_eq!(summary.stats.as_ref().unwrap().message_count, 20);
-    let messages: Vec<mcap::Message> = mcap::MessageStream::new(&bytes).unwrap().map(Result::unwrap).collect();
+    let messages: Vec<mcap::Message> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(Result::unwrap)
+        .collect();
     let channel = &messages[0].channel;
-    assert_eq!((channel.topic.as_str(), channel.message_encoding.as_str()), ("/dac/transitions", "cdr"));
-    assert_eq!(channel.metadata["offered_qos_profiles"], Qos::default().to_rosbag2_yaml());
+    assert_eq!(
+        (channel.topic.as_str(), channel.message_encoding.as_str()),
+        ("/dac/transitions", "cdr")
+    );
+    assert_eq!(
+        channel.metadata["offered_qos_profiles"],
+        Qos::default().to_rosbag2_yaml()
+    );
     let schema = channel.schema.as_ref().unwrap();
-    assert_eq!((schema.name.as_str(), schema.encoding.as_str()), ("dac_msgs/msg/Transition", "ros2msg"));
+    assert_eq!(
+        (schema.name.as_str(), schema.encoding.as_str()),
+        ("dac_msgs/msg/Transition", "ros2msg")
+    );
     let text = String::from_utf8(schema.data.to_vec()).unwrap();
     assert!(text.starts_with(include_str!("../msg/msg/Transition.msg")));
-    assert!(text.contains(&format!("{}\nMSG: std_msgs/Header\n", "=".repeat(80))) && text.contains("MSG: builtin_interfaces/Time\n"));
+    assert!(
+        text.contains(&format!("{}\nMSG: std_msgs/Header\n", "=".repeat(80)))
+            && text.contains("MSG: builtin_interfaces/Time\n")
+    );
     for (i, m) in messages.iter().enumerate() {
         assert_eq!(m.data[..4], [0, 1, 0, 0], "CDR little endian");
-        assert_eq!((m.log_time, m.publish_time), (log_time(i), (1000 + i as u64) * 1_000_000_000 + 7), "log time as given, publish time the stamp");
-        let decoded: msgs::Transition = cdr_encoding::from_bytes::<_, byteorder::LittleEndian>(&m.data[4..]).unwrap().0;
+        assert_eq!(
+            (m.log_time, m.publish_time),
+            (log_time(i), (1000 + i as u64) * 1_000_000_000 + 7),
+            "log time as given, publish time the stamp"
+        );
+        let decoded: msgs::Transition =
+            cdr_encoding::from_bytes::<_, byteorder::LittleEndian>(&m.data[4..])
+                .unwrap()
+                .0;
         assert_eq!(decoded, transition_message(&written[i], header(i)));
     }
     // The profile is in the file's header record.
-    let header = mcap::read::LinearReader::new(&bytes).unwrap().next().unwrap().unwrap();
+    let header = mcap::read::LinearReader::new(&bytes)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap();
     assert!(matches!(header, mcap::records::Record::Header(h) if h.profile == "ros2"));
     let yaml = std::fs::read_to_string(dir.join("metadata.yaml")).unwrap();
-    assert!(yaml.contains("storage_identifier: mcap") && yaml.contains("layout_0.mcap") && yaml.contains("dac_msgs/msg/Transition"));
+    assert!(
+        yaml.contains("storage_identifier: mcap")
+            && yaml.contains("layout_0.mcap")
+            && yaml.contains("dac_msgs/msg/Transition")
+    );
 }
 
 #[test]
 fn a_bag_split_by_size_keeps_every_message_across_its_files() {
     let dir = scratch("split-size");
     let written = transitions(300);
-    let options = RecorderOptions { max_bag_size: Some(8 * 1024), flush_interval: Duration::ZERO, compression: Compression::None, ..RecorderOptions::default() };
+    let options = RecorderOptions {
+        max_bag_size: Some(8 * 1024),
+        flush_interval: Duration::ZERO,
+        compression: Compression::None,
+        ..RecorderOptions::default()
+    };
     let metadata = record(&dir, options, &written);
     let files = mcap_files(&dir);
     assert!(files.len() >= 4, "{} files", files.len());
-    assert_eq!(metadata.files.iter().map(|f| f.path.clone()).collect::<Vec<_>>(), files.iter().map(|f| f.file_name().unwrap().to_string_lossy().into_owned()).collect::<Vec<_>>());
-    assert_eq!(metadata.files.iter().map(|f| f.message_count).sum::<u64>(), 300);
+    assert_eq!(
+        metadata
+            .files
+            .iter()
+            .map(|f| f.path.clone())
+            .collect::<Vec<_>>(),
+        files
+            .iter()
+            .map(|f| f.file_name().unwrap().to_string_lossy().into_owned())
+            .collect::<Vec<_>>()
+    );
+    assert_eq!(
+        metadata.files.iter().map(|f| f.message_count).sum::<u64>(),
+        300
+    );
     for (file, entry) in files.iter().zip(&metadata.files) {
         let bytes = std::fs::read(file).unwrap();
         let stats = mcap::Summary::read(&bytes).unwrap().unwrap().stats.unwrap();
-        assert_eq!(stats.message_count, entry.message_count, "every file is finished");
+        assert_eq!(
+            stats.message_count, entry.message_count,
+            "every file is finished"
+        );
         // A file's messages end at the first one past the bound (its summary follows them).
         let data_end = mcap::read::footer(&bytes).unwrap().summary_start;
-        assert!(data_end < 8 * 1024 + 1024, "{} holds {data_end} bytes of messages", file.display());
+        assert!(
+            data_end < 8 * 1024 + 1024,
+            "{} holds {data_end} bytes of messages",
+            file.display()
+        );
     }
     let rebuilt = record::rebuild(&[dir], false).unwrap();
     assert_eq!(bits(&rebuilt.transitions), bits(&written));
@@ -146,16 +270,42 @@ fn a_bag_split_by_duration_starts_a_file_per_period() {
     let dir = scratch("split-duration");
     let written = transitions(100);
     // Messages 1 ms apart, files of 10 ms: 10 messages each.
-    let metadata = record(&dir, RecorderOptions { max_bag_duration: Some(Duration::from_millis(10)), ..RecorderOptions::default() }, &written);
-    assert_eq!(metadata.files.iter().map(|f| f.message_count).collect::<Vec<_>>(), vec![10; 10]);
-    assert_eq!(metadata.files[3].time_range.0, Some((log_time(30), log_time(39))));
-    assert_eq!(bits(&record::rebuild(&[dir], false).unwrap().transitions), bits(&written));
+    let metadata = record(
+        &dir,
+        RecorderOptions {
+            max_bag_duration: Some(Duration::from_millis(10)),
+            ..RecorderOptions::default()
+        },
+        &written,
+    );
+    assert_eq!(
+        metadata
+            .files
+            .iter()
+            .map(|f| f.message_count)
+            .collect::<Vec<_>>(),
+        vec![10; 10]
+    );
+    assert_eq!(
+        metadata.files[3].time_range.0,
+        Some((log_time(30), log_time(39)))
+    );
+    assert_eq!(
+        bits(&record::rebuild(&[dir], false).unwrap().transitions),
+        bits(&written)
+    );
 }
 
 /// The end offset of every chunk of a finished file, from its own index.
 fn chunk_ends(file: &Path) -> Vec<u64> {
     let bytes = std::fs::read(file).unwrap();
-    mcap::Summary::read(&bytes).unwrap().unwrap().chunk_indexes.iter().map(|c| c.chunk_start_offset + c.chunk_length).collect()
+    mcap::Summary::read(&bytes)
+        .unwrap()
+        .unwrap()
+        .chunk_indexes
+        .iter()
+        .map(|c| c.chunk_start_offset + c.chunk_length)
+        .collect()
 }
 
 #[test]
@@ -164,7 +314,15 @@ fn a_file_cut_anywhere_yields_exactly_the_transitions_of_its_complete_chunks() {
     for compression in [Compression::Zstd, Compression::None] {
         let dir = scratch(&format!("cut-{compression:?}"));
         // A zero flush interval closes a chunk after every message: one message per chunk.
-        record(&dir, RecorderOptions { flush_interval: Duration::ZERO, compression, ..RecorderOptions::default() }, &written);
+        record(
+            &dir,
+            RecorderOptions {
+                flush_interval: Duration::ZERO,
+                compression,
+                ..RecorderOptions::default()
+            },
+            &written,
+        );
         let file = dir.join(format!("cut-{compression:?}_0.mcap"));
         let ends = chunk_ends(&file);
         assert_eq!(ends.len(), 40);
@@ -175,15 +333,28 @@ fn a_file_cut_anywhere_yields_exactly_the_transitions_of_its_complete_chunks() {
         // Every offset over the first chunks, around the last one and at the end, a stride
         // elsewhere (the summary included).
         let last = *ends.last().unwrap() as usize;
-        let offsets = (0..(ends[2] as usize + 5)).chain((0..bytes.len()).step_by(29)).chain(last - 2..last + 40).chain(bytes.len() - 3..=bytes.len());
+        let offsets = (0..(ends[2] as usize + 5))
+            .chain((0..bytes.len()).step_by(29))
+            .chain(last - 2..last + 40)
+            .chain(bytes.len() - 3..=bytes.len());
         for cut in offsets {
             std::fs::write(&cut_file, &bytes[..cut]).unwrap();
-            let rebuilt = record::rebuild(std::slice::from_ref(&cut_file), false).unwrap_or_else(|e| panic!("cut at {cut}: {e:#}"));
+            let rebuilt = record::rebuild(std::slice::from_ref(&cut_file), false)
+                .unwrap_or_else(|e| panic!("cut at {cut}: {e:#}"));
             let complete = ends.iter().filter(|&&end| end <= cut as u64).count();
-            assert_eq!(bits(&rebuilt.transitions), bits(&written[..complete]), "{compression:?} cut at {cut} of {}", bytes.len());
+            assert_eq!(
+                bits(&rebuilt.transitions),
+                bits(&written[..complete]),
+                "{compression:?} cut at {cut} of {}",
+                bytes.len()
+            );
             match rebuilt.summary.files[0].truncation.clone() {
                 Some(t) => assert_eq!(t.readable_bytes + t.unreadable_bytes, cut as u64),
-                None => assert_eq!(cut, bytes.len(), "a cut at {cut} is reported, even one in the summary"),
+                None => assert_eq!(
+                    cut,
+                    bytes.len(),
+                    "a cut at {cut} is reported, even one in the summary"
+                ),
             }
         }
     }
@@ -193,18 +364,28 @@ fn a_file_cut_anywhere_yields_exactly_the_transitions_of_its_complete_chunks() {
 fn a_recorder_killed_mid_file_leaves_what_it_flushed_and_metadata_for_its_finished_files() {
     let dir = scratch("crash");
     let written = transitions(60);
-    let options = RecorderOptions { flush_interval: Duration::from_millis(100), max_bag_duration: Some(Duration::from_millis(20)), ..RecorderOptions::default() };
+    let options = RecorderOptions {
+        flush_interval: Duration::from_millis(100),
+        max_bag_duration: Some(Duration::from_millis(20)),
+        ..RecorderOptions::default()
+    };
     let mut recorder = Recorder::create(&dir, options).unwrap();
-    let topic: Topic<msgs::Transition> = recorder.add_topic("/dac/transitions", Qos::default()).unwrap();
+    let topic: Topic<msgs::Transition> = recorder
+        .add_topic("/dac/transitions", Qos::default())
+        .unwrap();
     // 50 messages: files 0 and 1 finish (20 ms each); file 2 holds 10.
     for (i, t) in written[..50].iter().enumerate() {
-        recorder.write(topic, &transition_message(t, header(i)), log_time(i)).unwrap();
+        recorder
+            .write(topic, &transition_message(t, header(i)), log_time(i))
+            .unwrap();
     }
     std::thread::sleep(Duration::from_millis(120));
     recorder.tick().unwrap();
     // Written after the last flush, within the interval: lost in a crash.
     for (i, t) in written.iter().enumerate().skip(50) {
-        recorder.write(topic, &transition_message(t, header(i)), log_time(i)).unwrap();
+        recorder
+            .write(topic, &transition_message(t, header(i)), log_time(i))
+            .unwrap();
     }
     // The crash: the folder as it is on disk now, and the recorder never finishes.
     let copy = scratch("crash-copy");
@@ -215,7 +396,12 @@ fn a_recorder_killed_mid_file_leaves_what_it_flushed_and_metadata_for_its_finish
     }
     std::mem::forget(recorder);
     let listed = std::fs::read_to_string(copy.join("metadata.yaml")).unwrap();
-    assert!(listed.contains("crash_0.mcap") && listed.contains("crash_1.mcap") && !listed.contains("crash_2.mcap"), "{listed}");
+    assert!(
+        listed.contains("crash_0.mcap")
+            && listed.contains("crash_1.mcap")
+            && !listed.contains("crash_2.mcap"),
+        "{listed}"
+    );
     let rebuilt = record::rebuild(&[copy], false).unwrap();
     assert_eq!(bits(&rebuilt.transitions), bits(&written[..50]));
     let truncated: Vec<_> = rebuilt.summary.truncated_files().collect();
@@ -232,13 +418,37 @@ fn raw_stream() -> (Vec<(u64, RawMessage)>, Vec<Transition>) {
         for episode in 0..3u64 {
             let length = 3 + episode as u32 + env_id;
             let data = |step: u32| vec![env_id as f32, episode as f32, step as f32 * 0.25];
-            messages.push((time, RawMessage::O(Observation { env_id, episode, step: 0, data: data(0), ..Observation::default() })));
+            messages.push((
+                time,
+                RawMessage::O(Observation {
+                    env_id,
+                    episode,
+                    step: 0,
+                    data: data(0),
+                    ..Observation::default()
+                }),
+            ));
             for step in 1..=length {
                 time += 10;
                 let ended = step == length;
                 let action = vec![step as f32 / 10.0];
-                let obs = Observation { env_id, episode, step, data: data(step), applied_action: action.clone(), terminated: ended && episode == 1, truncated: ended && episode != 1, ..Observation::default() };
-                let reward = Reward { env_id, episode, step, reward: step as f64 * -0.5 + env_id as f64, ..Reward::default() };
+                let obs = Observation {
+                    env_id,
+                    episode,
+                    step,
+                    data: data(step),
+                    applied_action: action.clone(),
+                    terminated: ended && episode == 1,
+                    truncated: ended && episode != 1,
+                    ..Observation::default()
+                };
+                let reward = Reward {
+                    env_id,
+                    episode,
+                    step,
+                    reward: step as f64 * -0.5 + env_id as f64,
+                    ..Reward::default()
+                };
                 expected.push(Transition {
                     env_id,
                     episode,
@@ -272,10 +482,18 @@ fn the_raw_topics_rebuild_into_the_transitions_they_make() {
     // Files hold messages as the recorder received them; the reader orders by log time.
     messages.reverse();
     let dir = scratch("raw");
-    let options = RecorderOptions { max_bag_size: Some(2048), flush_interval: Duration::ZERO, ..RecorderOptions::default() };
+    let options = RecorderOptions {
+        max_bag_size: Some(2048),
+        flush_interval: Duration::ZERO,
+        ..RecorderOptions::default()
+    };
     let mut recorder = Recorder::create(&dir, options).unwrap();
-    let observations = recorder.add_topic::<Observation>("/robot/observation", Qos::default()).unwrap();
-    let rewards = recorder.add_topic::<Reward>("/robot/reward", Qos::default()).unwrap();
+    let observations = recorder
+        .add_topic::<Observation>("/robot/observation", Qos::default())
+        .unwrap();
+    let rewards = recorder
+        .add_topic::<Reward>("/robot/reward", Qos::default())
+        .unwrap();
     for (time, message) in &messages {
         match message {
             RawMessage::O(o) => recorder.write(observations, o, *time).unwrap(),
@@ -284,7 +502,10 @@ fn the_raw_topics_rebuild_into_the_transitions_they_make() {
     }
     recorder.finish().unwrap();
     let rebuilt = record::rebuild(&[dir], true).unwrap();
-    assert!(rebuilt.summary.files.len() > 2, "the messages are spread over files");
+    assert!(
+        rebuilt.summary.files.len() > 2,
+        "the messages are spread over files"
+    );
     // The join hands transitions out as their last part arrives: in log-time order per env.
     let mut got = rebuilt.transitions.clone();
     got.sort_by_key(|t| (t.env_id, t.episode, t.step));
@@ -299,20 +520,44 @@ fn a_played_bag_gives_the_same_transitions_from_either_source() {
     let episodes = dac::play::play("FourRoomMaze-v0", 3, 5, Some(&dir), |_, _| {}).unwrap();
     let from_transitions = record::rebuild(std::slice::from_ref(&dir), false).unwrap();
     let from_topics = record::rebuild(&[dir], true).unwrap();
-    assert_eq!(bits(&from_transitions.transitions), bits(&from_topics.transitions));
-    assert_eq!(from_transitions.summary.transitions, episodes.iter().map(|e| u64::from(e.steps)).sum::<u64>());
+    assert_eq!(
+        bits(&from_transitions.transitions),
+        bits(&from_topics.transitions)
+    );
+    assert_eq!(
+        from_transitions.summary.transitions,
+        episodes.iter().map(|e| u64::from(e.steps)).sum::<u64>()
+    );
     let returns: Vec<f64> = episodes.iter().map(|e| e.episode_return).collect();
     assert_eq!(from_topics.summary.episode_returns[&0], returns);
-    assert_eq!((from_topics.summary.drops.total(), from_transitions.summary.drops.total()), (0, 0));
+    assert_eq!(
+        (
+            from_topics.summary.drops.total(),
+            from_transitions.summary.drops.total()
+        ),
+        (0, 0)
+    );
 }
 
 /// A one-channel MCAP file written by the mcap crate alone, with any schema name and payloads.
 fn foreign_file(path: &Path, schema_name: &str, payloads: &[Vec<u8>]) {
-    let mut writer = mcap::WriteOptions::new().profile("ros2").create(std::io::BufWriter::new(std::fs::File::create(path).unwrap())).unwrap();
+    let mut writer = mcap::WriteOptions::new()
+        .profile("ros2")
+        .create(std::io::BufWriter::new(
+            std::fs::File::create(path).unwrap(),
+        ))
+        .unwrap();
     let schema = writer.add_schema(schema_name, "ros2msg", b"").unwrap();
-    let channel = writer.add_channel(schema, "/x/transitions", "cdr", &Default::default()).unwrap();
+    let channel = writer
+        .add_channel(schema, "/x/transitions", "cdr", &Default::default())
+        .unwrap();
     for (i, data) in payloads.iter().enumerate() {
-        let header = mcap::records::MessageHeader { channel_id: channel, sequence: i as u32, log_time: i as u64, publish_time: 0 };
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: i as u32,
+            log_time: i as u64,
+            publish_time: 0,
+        };
         writer.write_to_known_channel(&header, data).unwrap();
     }
     writer.finish().unwrap();
@@ -327,32 +572,64 @@ fn malformed_input_is_an_error_or_a_counted_drop() {
     assert!(err(std::slice::from_ref(&dir)).contains("holds no .mcap file"));
     std::fs::write(dir.join("notes.txt"), "not a bag at all").unwrap();
     assert!(err(&[dir.join("notes.txt")]).contains("not an MCAP file"));
-    assert!(format!("{:#}", record::info(&[dir.join("notes.txt")]).unwrap_err()).contains("not an MCAP file"));
+    assert!(
+        format!("{:#}", record::info(&[dir.join("notes.txt")]).unwrap_err())
+            .contains("not an MCAP file")
+    );
     assert!(format!("{:#}", record::rebuild(&[], false).unwrap_err()).contains("no bag given"));
 
     // A Transition channel whose messages are other things: counted, the good one kept.
     let good = transition_message(&transitions(1)[0], header(0));
     let payloads = vec![
-        dac_cdr(&Reward { reward: 2.0, ..Reward::default() }),
+        dac_cdr(&Reward {
+            reward: 2.0,
+            ..Reward::default()
+        }),
         vec![0, 1, 0],
         [&[0x00, 0x07, 0, 0][..], &dac_cdr(&good)[4..]].concat(),
         dac_cdr(&good),
-        dac_cdr(&msgs::Transition { observation: vec![1.0], ..good.clone() }),
-        dac_cdr(&msgs::Transition { reward: f64::INFINITY, ..good.clone() }),
+        dac_cdr(&msgs::Transition {
+            observation: vec![1.0],
+            ..good.clone()
+        }),
+        dac_cdr(&msgs::Transition {
+            reward: f64::INFINITY,
+            ..good.clone()
+        }),
     ];
     let file = dir.join("foreign.mcap");
     foreign_file(&file, "dac_msgs/msg/Transition", &payloads);
     let rebuilt = record::rebuild(std::slice::from_ref(&file), false).unwrap();
     assert_eq!(bits(&rebuilt.transitions), bits(&transitions(1)));
-    assert_eq!((rebuilt.summary.drops.wrong_size, rebuilt.summary.drops.not_finite), (4, 1));
+    assert_eq!(
+        (
+            rebuilt.summary.drops.wrong_size,
+            rebuilt.summary.drops.not_finite
+        ),
+        (4, 1)
+    );
 
     // Another type under the transitions' name is not read as transitions.
     foreign_file(&file, "other_msgs/msg/Transition", &[dac_cdr(&good)]);
-    assert_eq!(record::rebuild(std::slice::from_ref(&file), false).unwrap().summary.transitions, 0);
+    assert_eq!(
+        record::rebuild(std::slice::from_ref(&file), false)
+            .unwrap()
+            .summary
+            .transitions,
+        0
+    );
 
     // A damaged chunk stops the reading there, with the reason.
     let bag = scratch("damaged");
-    record(&bag, RecorderOptions { flush_interval: Duration::ZERO, compression: Compression::None, ..RecorderOptions::default() }, &transitions(10));
+    record(
+        &bag,
+        RecorderOptions {
+            flush_interval: Duration::ZERO,
+            compression: Compression::None,
+            ..RecorderOptions::default()
+        },
+        &transitions(10),
+    );
     let path = bag.join("damaged_0.mcap");
     let ends = chunk_ends(&path);
     let mut bytes = std::fs::read(&path).unwrap();
@@ -361,12 +638,24 @@ fn malformed_input_is_an_error_or_a_counted_drop() {
     let rebuilt = record::rebuild(&[bag], false).unwrap();
     assert_eq!(bits(&rebuilt.transitions), bits(&transitions(5)));
     let truncation = rebuilt.summary.files[0].truncation.clone().unwrap();
-    assert!(truncation.reason.to_lowercase().contains("crc"), "{}", truncation.reason);
-    assert_eq!(rebuilt.summary.files[0].unreadable_messages, Some(5), "metadata.yaml tells what the file held");
+    assert!(
+        truncation.reason.to_lowercase().contains("crc"),
+        "{}",
+        truncation.reason
+    );
+    assert_eq!(
+        rebuilt.summary.files[0].unreadable_messages,
+        Some(5),
+        "metadata.yaml tells what the file held"
+    );
 }
 
 fn dac_cdr<M: serde::Serialize>(message: &M) -> Vec<u8> {
-    [&[0u8, 1, 0, 0][..], &cdr_encoding::to_vec::<M, byteorder::LittleEndian>(message).unwrap()].concat()
+    [
+        &[0u8, 1, 0, 0][..],
+        &cdr_encoding::to_vec::<M, byteorder::LittleEndian>(message).unwrap(),
+    ]
+    .concat()
 }
 
 #[test]
@@ -375,7 +664,9 @@ fn a_recorder_refuses_a_folder_in_use_and_a_topic_twice() {
     let mut recorder = Recorder::create(&dir, RecorderOptions::default()).unwrap();
     recorder.add_topic::<Reward>("/r", Qos::default()).unwrap();
     assert!(recorder.add_topic::<Reward>("/r", Qos::default()).is_err());
-    let Err(error) = Recorder::create(&dir, RecorderOptions::default()) else { panic!("a second recorder in the same folder") };
+    let Err(error) = Recorder::create(&dir, RecorderOptions::default()) else {
+        panic!("a second recorder in the same folder")
+    };
     assert!(error.to_string().contains("not empty"));
     recorder.finish().unwrap();
     let info = record::info(&[dir]).unwrap();
@@ -387,17 +678,45 @@ fn the_sample_bag_reads_the_same_from_either_source() {
     let bag = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("bags/pendulum_random");
     let from_transitions = record::rebuild(std::slice::from_ref(&bag), false).unwrap();
     let from_topics = record::rebuild(std::slice::from_ref(&bag), true).unwrap();
-    assert_eq!(bits(&from_transitions.transitions), bits(&from_topics.transitions));
+    assert_eq!(
+        bits(&from_transitions.transitions),
+        bits(&from_topics.transitions)
+    );
     let s = &from_transitions.summary;
-    assert_eq!((s.transitions, s.episodes, s.drops.total(), s.truncated_files().count()), (22, 5, 0, 0));
+    assert_eq!(
+        (
+            s.transitions,
+            s.episodes,
+            s.drops.total(),
+            s.truncated_files().count()
+        ),
+        (22, 5, 0, 0)
+    );
     assert_eq!(s.episode_returns[&0], vec![2.0, 4.0, 2.0, 4.0, 5.0]);
     let info = record::info(&[bag]).unwrap();
-    assert_eq!(info.topics.iter().map(|t| (t.name.as_str(), t.messages)).collect::<Vec<_>>(), [("/dac/env_info", 1), ("/dac/observation", 27), ("/dac/action", 22), ("/dac/reward", 22), ("/dac/transitions", 22)]);
+    assert_eq!(
+        info.topics
+            .iter()
+            .map(|t| (t.name.as_str(), t.messages))
+            .collect::<Vec<_>>(),
+        [
+            ("/dac/env_info", 1),
+            ("/dac/observation", 27),
+            ("/dac/action", 22),
+            ("/dac/reward", 22),
+            ("/dac/transitions", 22)
+        ]
+    );
 }
 
 #[test]
 fn the_commands_read_a_cut_bag_and_refuse_what_is_not_one() {
-    let dac = |args: &[&str]| std::process::Command::new(env!("CARGO_BIN_EXE_dac")).args(args).output().unwrap();
+    let dac = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_dac"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
     let cut = scratch("cli-cut");
     std::fs::create_dir_all(&cut).unwrap();
     let sample = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("bags/pendulum_random");
@@ -409,19 +728,43 @@ fn the_commands_read_a_cut_bag_and_refuse_what_is_not_one() {
 
     let out = dac(&["replay", "--bag", cut]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success() && text.starts_with("0 transitions") && text.contains("TRUNCATED after"), "{text}");
+    assert!(
+        out.status.success()
+            && text.starts_with("0 transitions")
+            && text.contains("TRUNCATED after"),
+        "{text}"
+    );
     let info = dac(&["bag", "info", cut, "--json"]);
     let info: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
     assert_eq!(info["truncated"], true);
-    assert_eq!(info["files"][0]["unreadable_messages"], 94, "metadata.yaml tells how many were lost");
+    assert_eq!(
+        info["files"][0]["unreadable_messages"], 94,
+        "metadata.yaml tells how many were lost"
+    );
 
     for (args, message) in [
-        (vec!["replay", "--bag", "/nonexistent/bag"], "does not exist"),
-        (vec!["replay", "--bag", env!("CARGO_MANIFEST_DIR")], "holds no .mcap file"),
-        (vec!["bag", "info", concat!(env!("CARGO_MANIFEST_DIR"), "/Cargo.toml")], "not an MCAP file"),
+        (
+            vec!["replay", "--bag", "/nonexistent/bag"],
+            "does not exist",
+        ),
+        (
+            vec!["replay", "--bag", env!("CARGO_MANIFEST_DIR")],
+            "holds no .mcap file",
+        ),
+        (
+            vec![
+                "bag",
+                "info",
+                concat!(env!("CARGO_MANIFEST_DIR"), "/Cargo.toml"),
+            ],
+            "not an MCAP file",
+        ),
     ] {
         let out = dac(&args);
         let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success() && stderr.contains(message) && !stderr.contains("panicked"), "{args:?}: {stderr}");
+        assert!(
+            !out.status.success() && stderr.contains(message) && !stderr.contains("panicked"),
+            "{args:?}: {stderr}"
+        );
     }
 }

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{domain, json, learner, no_drops, sim, SMALL_CONFIG};
+use common::{SMALL_CONFIG, domain, json, learner, no_drops, sim};
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -13,8 +13,24 @@ const STEPS: u64 = 400;
 #[test]
 fn a_lockstep_run_over_dds_equals_dac_train() {
     let domain = domain(0);
-    let learner = learner(&domain, &["--steps", &STEPS.to_string()], Some("InvertedPendulum-v5"), &[]);
-    let sim_args = ["sim", "--task", "InvertedPendulum-v5", "--seed", "4", "--ros-args", "-p", "action_timeout:=5.0", "-r", "__node:=sim_under_test"];
+    let learner = learner(
+        &domain,
+        &["--steps", &STEPS.to_string()],
+        Some("InvertedPendulum-v5"),
+        &[],
+    );
+    let sim_args = [
+        "sim",
+        "--task",
+        "InvertedPendulum-v5",
+        "--seed",
+        "4",
+        "--ros-args",
+        "-p",
+        "action_timeout:=5.0",
+        "-r",
+        "__node:=sim_under_test",
+    ];
     let _sim = common::spawn(&domain, &sim_args.map(String::from));
     let output = learner.wait_with_output();
     assert!(output.status.success());
@@ -25,26 +41,71 @@ fn a_lockstep_run_over_dds_equals_dac_train() {
     let dir = std::env::temp_dir().join(format!("dac-lockstep-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let config: PathBuf = dir.join("config.toml");
-    let train_keys: Vec<String> = SMALL_CONFIG.iter().filter(|(k, _)| ["learning_starts", "warmup_steps", "seed"].contains(k)).map(|(k, v)| format!("{k} = {v}")).collect();
-    let dac_keys: Vec<String> = SMALL_CONFIG.iter().filter(|(k, _)| ["hidden", "batch_size"].contains(k)).map(|(k, v)| format!("{k} = {v}")).collect();
-    std::fs::write(&config, format!("[train]\neval_interval = {STEPS}\n{}\n[dac]\n{}\n", train_keys.join("\n"), dac_keys.join("\n"))).unwrap();
+    let train_keys: Vec<String> = SMALL_CONFIG
+        .iter()
+        .filter(|(k, _)| ["learning_starts", "warmup_steps", "seed"].contains(k))
+        .map(|(k, v)| format!("{k} = {v}"))
+        .collect();
+    let dac_keys: Vec<String> = SMALL_CONFIG
+        .iter()
+        .filter(|(k, _)| ["hidden", "batch_size"].contains(k))
+        .map(|(k, v)| format!("{k} = {v}"))
+        .collect();
+    std::fs::write(
+        &config,
+        format!(
+            "[train]\neval_interval = {STEPS}\n{}\n[dac]\n{}\n",
+            train_keys.join("\n"),
+            dac_keys.join("\n")
+        ),
+    )
+    .unwrap();
     let out = dir.join("run");
     let train = Command::new(common::BIN)
-        .args(["train", "--task", "InvertedPendulum-v5", "--steps", &STEPS.to_string(), "--json", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args([
+            "train",
+            "--task",
+            "InvertedPendulum-v5",
+            "--steps",
+            &STEPS.to_string(),
+            "--json",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
-    assert!(train.status.success(), "{}", String::from_utf8_lossy(&train.stderr));
+    assert!(
+        train.status.success(),
+        "{}",
+        String::from_utf8_lossy(&train.stderr)
+    );
     let train = json(&train.stdout);
-    assert_eq!((&node["updates"], &node["episodes"]), (&train["updates"], &train["episodes"]));
+    assert_eq!(
+        (&node["updates"], &node["episodes"]),
+        (&train["updates"], &train["episodes"])
+    );
     assert_eq!(node["last_episode_return"], train["last_train_return"]);
     // The last update's losses, bit for bit: the same transitions, minibatches and noise.
     let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
     let header: Vec<&str> = metrics.lines().next().unwrap().split(',').collect();
     let last: Vec<&str> = metrics.lines().last().unwrap().split(',').collect();
-    for key in ["q1_loss", "q2_loss", "v_loss", "policy_loss", "ratio_loss", "policy_entropy"] {
+    for key in [
+        "q1_loss",
+        "q2_loss",
+        "v_loss",
+        "policy_loss",
+        "ratio_loss",
+        "policy_entropy",
+    ] {
         let column = header.iter().position(|h| *h == key).unwrap();
         let from_train: f64 = last[column].parse().unwrap();
-        assert_eq!(node["last_stats"][key].as_f64().unwrap(), from_train, "{key}");
+        assert_eq!(
+            node["last_stats"][key].as_f64().unwrap(),
+            from_train,
+            "{key}"
+        );
     }
 }
 
@@ -57,14 +118,22 @@ fn fifty_hopper_episodes_in_lockstep_with_training_lose_nothing() {
     assert!(output.status.success());
     let node = json(&output.stdout);
     assert_eq!(node["episodes"], 50);
-    assert!(node["updates"].as_u64().unwrap() > 0, "training ran: {node}");
+    assert!(
+        node["updates"].as_u64().unwrap() > 0,
+        "training ran: {node}"
+    );
     assert_eq!(node["drops"], no_drops());
 }
 
 #[test]
 fn a_sim_restarted_mid_run_is_picked_up() {
     let domain = domain(2);
-    let learner = learner(&domain, &["--steps", "400"], Some("InvertedPendulum-v5"), &[]);
+    let learner = learner(
+        &domain,
+        &["--steps", "400"],
+        Some("InvertedPendulum-v5"),
+        &[],
+    );
     // The first sim stops after 137 steps, in the middle of an episode, and never finishes it.
     let first = sim(&domain, "InvertedPendulum-v5", &["--steps", "137"]);
     let first = first.wait_with_output();
@@ -98,15 +167,33 @@ fn sigterm_stops_the_learner_cleanly_and_leaves_a_checkpoint() {
     let checkpoint = common::checkpoint_dir(&domain);
     let dac = dac::dac::Dac::load(&checkpoint).unwrap();
     assert_eq!(dac.updates(), node["updates"].as_u64().unwrap());
-    let replay = dac::replay::ReplayBuffer::load(&checkpoint.join("replay.safetensors"), 1_000_000).unwrap();
-    assert_eq!(replay.len() as u64, transitions, "every stored transition is in the checkpoint");
+    let replay =
+        dac::replay::ReplayBuffer::load(&checkpoint.join("replay.safetensors"), 1_000_000).unwrap();
+    assert_eq!(
+        replay.len() as u64,
+        transitions,
+        "every stored transition is in the checkpoint"
+    );
 }
 
 #[test]
 fn several_sims_feed_one_learner_without_drops() {
     let domain = domain(4);
-    let learner = learner(&domain, &["--steps", "900"], Some("InvertedPendulum-v5"), &[]);
-    let _sims: Vec<common::Guard> = (0..3).map(|id| sim(&domain, "InvertedPendulum-v5", &["--env-id", &id.to_string()])).collect();
+    let learner = learner(
+        &domain,
+        &["--steps", "900"],
+        Some("InvertedPendulum-v5"),
+        &[],
+    );
+    let _sims: Vec<common::Guard> = (0..3)
+        .map(|id| {
+            sim(
+                &domain,
+                "InvertedPendulum-v5",
+                &["--env-id", &id.to_string()],
+            )
+        })
+        .collect();
     let output = learner.wait_with_output();
     assert!(output.status.success());
     let node = json(&output.stdout);

@@ -5,17 +5,28 @@
 
 use dac::ros::args::RosArgs;
 use dac::ros::msgs::{Action, Observation, Reward};
-use dac::ros::node::{publish, reliable, RosNode};
+use dac::ros::node::{RosNode, publish, reliable};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 fn observation(step: u32, data: Vec<f32>) -> Observation {
     let applied_action = if step == 0 { vec![] } else { vec![0.5] };
-    Observation { episode: 0, step, data, applied_action, ..Observation::default() }
+    Observation {
+        episode: 0,
+        step,
+        data,
+        applied_action,
+        ..Observation::default()
+    }
 }
 
 fn reward(episode: u64, step: u32, reward: f64) -> Reward {
-    Reward { episode, step, reward, ..Reward::default() }
+    Reward {
+        episode,
+        step,
+        reward,
+        ..Reward::default()
+    }
 }
 
 #[test]
@@ -31,11 +42,19 @@ fn malformed_messages_are_counted_and_valid_steps_still_answered() {
         .spawn()
         .unwrap();
     let mut node = RosNode::open("bad_sim", RosArgs::default(), &[]).unwrap();
-    let observations = node.publisher::<Observation>("observation", "dac_msgs/Observation", reliable(10)).unwrap();
-    let rewards = node.publisher::<Reward>("reward", "dac_msgs/Reward", reliable(10)).unwrap();
-    let actions = node.subscription::<Action>("action", "dac_msgs/Action", reliable(100)).unwrap();
+    let observations = node
+        .publisher::<Observation>("observation", "dac_msgs/Observation", reliable(10))
+        .unwrap();
+    let rewards = node
+        .publisher::<Reward>("reward", "dac_msgs/Reward", reliable(10))
+        .unwrap();
+    let actions = node
+        .subscription::<Action>("action", "dac_msgs/Action", reliable(100))
+        .unwrap();
     let deadline = Instant::now() + Duration::from_secs(30);
-    while actions.get_publisher_count(&node.node) == 0 || observations.get_subscription_count(&node.node) == 0 {
+    while actions.get_publisher_count(&node.node) == 0
+        || observations.get_subscription_count(&node.node) == 0
+    {
         assert!(Instant::now() < deadline, "the learner never appeared");
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -60,7 +79,12 @@ fn malformed_messages_are_counted_and_valid_steps_still_answered() {
     publish(&rewards, reward(0, 1, f64::INFINITY)).unwrap(); // not finite
     publish(&observations, observation(1, obs.to_vec())).unwrap();
     publish(&rewards, reward(0, 1, 1.0)).unwrap();
-    assert!(answer(1).data.iter().all(|a| a.is_finite() && a.abs() <= 1.0));
+    assert!(
+        answer(1)
+            .data
+            .iter()
+            .all(|a| a.is_finite() && a.abs() <= 1.0)
+    );
     publish(&rewards, reward(0, 1, 1.0)).unwrap(); // duplicate
     for step in 2..=3 {
         publish(&observations, observation(step, obs.to_vec())).unwrap();
@@ -73,5 +97,8 @@ fn malformed_messages_are_counted_and_valid_steps_still_answered() {
     assert!(output.status.success());
     let summary: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
     assert_eq!(summary["transitions"], 3, "{summary}");
-    assert_eq!(summary["drops"], serde_json::json!({"lost": 0, "late": 0, "duplicate": 1, "stale": 0, "wrong_size": 1, "not_finite": 2}));
+    assert_eq!(
+        summary["drops"],
+        serde_json::json!({"lost": 0, "late": 0, "duplicate": 1, "stale": 0, "wrong_size": 1, "not_finite": 2})
+    );
 }

@@ -10,21 +10,34 @@ use dac::replay::ReplayBuffer;
 use dac::transition::Transition;
 
 fn replay_contents(domain: &str) -> Vec<Transition> {
-    let replay = ReplayBuffer::load(&checkpoint_dir(domain).join("replay.safetensors"), 1_000_000).unwrap();
+    let replay = ReplayBuffer::load(
+        &checkpoint_dir(domain).join("replay.safetensors"),
+        1_000_000,
+    )
+    .unwrap();
     (0..replay.len()).map(|i| replay.get(i).unwrap()).collect()
 }
 
 #[test]
 fn the_bag_holds_every_stored_transition_bit_for_bit() {
     let domain = domain(20);
-    let learner = learner(&domain, &["--steps", "300"], Some("InvertedPendulum-v5"), &[("record_raw", "true")]);
+    let learner = learner(
+        &domain,
+        &["--steps", "300"],
+        Some("InvertedPendulum-v5"),
+        &[("record_raw", "true")],
+    );
     let _sim = sim(&domain, "InvertedPendulum-v5", &[]);
     let node = json(&learner.wait_with_output().stdout);
     assert_eq!(node["transitions"], 300, "{node}");
     let bag = run_dir(&domain).join("bags").join("bag_000");
     assert_eq!(node["bag"], bag.display().to_string());
     let recorded = rebuild(&[bag.clone()], false).unwrap();
-    assert_eq!(recorded.transitions, replay_contents(&domain), "what the learner stored, in order");
+    assert_eq!(
+        recorded.transitions,
+        replay_contents(&domain),
+        "what the learner stored, in order"
+    );
     // The raw topics, joined again, give the same transitions.
     let from_topics = rebuild(&[bag], true).unwrap();
     assert_eq!(from_topics.transitions, recorded.transitions);
@@ -36,7 +49,9 @@ fn after_a_sigkill_the_bag_and_resume_recover_every_flushed_transition() {
     let flush = [("flush_interval", "0.2"), ("checkpoint_interval", "100")];
     let first = learner(&domain, &[], Some("InvertedPendulum-v5"), &flush);
     let sim_run = sim(&domain, "InvertedPendulum-v5", &["--steps", "450"]);
-    let published = json(&sim_run.wait_with_output().stdout)["steps"].as_u64().unwrap();
+    let published = json(&sim_run.wait_with_output().stdout)["steps"]
+        .as_u64()
+        .unwrap();
     assert_eq!(published, 450);
     // Every step the sim took was answered, so stored; past a flush interval it is on disk.
     std::thread::sleep(std::time::Duration::from_millis(600));
@@ -44,17 +59,50 @@ fn after_a_sigkill_the_bag_and_resume_recover_every_flushed_transition() {
     drop(first);
     let bag = run_dir(&domain).join("bags").join("bag_000");
     let rebuilt = rebuild(&[bag], false).unwrap();
-    assert_eq!(rebuilt.transitions.len() as u64, published, "{:?}", rebuilt.summary);
-    assert!(rebuilt.summary.truncated_files().count() == 1, "the killed learner never finished its file");
-    assert_eq!(replay_contents(&domain), rebuilt.transitions[..400], "the last checkpoint, at 400");
+    assert_eq!(
+        rebuilt.transitions.len() as u64,
+        published,
+        "{:?}",
+        rebuilt.summary
+    );
+    assert!(
+        rebuilt.summary.truncated_files().count() == 1,
+        "the killed learner never finished its file"
+    );
+    assert_eq!(
+        replay_contents(&domain),
+        rebuilt.transitions[..400],
+        "the last checkpoint, at 400"
+    );
 
-    let resumed = learner(&domain, &["--resume", run_dir(&domain).to_str().unwrap(), "--steps", "100"], Some("InvertedPendulum-v5"), &[]);
+    let resumed = learner(
+        &domain,
+        &[
+            "--resume",
+            run_dir(&domain).to_str().unwrap(),
+            "--steps",
+            "100",
+        ],
+        Some("InvertedPendulum-v5"),
+        &[],
+    );
     let _sim = sim(&domain, "InvertedPendulum-v5", &[]);
     let node = json(&resumed.wait_with_output().stdout);
-    assert_eq!(node["resumed"], serde_json::json!({"from_checkpoint": 400, "from_bags": 50, "bags": 1}), "{node}");
+    assert_eq!(
+        node["resumed"],
+        serde_json::json!({"from_checkpoint": 400, "from_bags": 50, "bags": 1}),
+        "{node}"
+    );
     assert_eq!(node["transitions"], 100);
-    assert!(node["updates"].as_u64().unwrap() > 0, "learning goes on: {node}");
+    assert!(
+        node["updates"].as_u64().unwrap() > 0,
+        "learning goes on: {node}"
+    );
     let contents = replay_contents(&domain);
     assert_eq!(contents.len(), 550);
-    assert_eq!(contents[..450], rebuilt.transitions[..], "the run so far, then the new steps");
+    assert_eq!(
+        contents[..450],
+        rebuilt.transitions[..],
+        "the run so far, then the new steps"
+    );
 }

@@ -2,15 +2,25 @@
 //! gives the same run, save/load gives the same actions, and a run resumed from a mid-episode
 //! checkpoint continues exactly like the uninterrupted one.
 
-use dac::dac::actor::Actor;
 use dac::dac::Alpha;
+use dac::dac::actor::Actor;
 use dac::learner::{Acting, Learner};
-use dac::train::config::{resolve, Overrides, Resolved};
-use dac::train::metrics::MetricsRow;
 use dac::train::Trainer;
+use dac::train::config::{Overrides, Resolved, resolve};
+use dac::train::metrics::MetricsRow;
 
 fn small(task: &str, steps: u64, alpha: Alpha) -> Resolved {
-    let mut config = resolve(None, &Overrides { task: Some(task.into()), steps: Some(steps), seed: Some(3), alpha: Some(alpha), sac: false }).unwrap();
+    let mut config = resolve(
+        None,
+        &Overrides {
+            task: Some(task.into()),
+            steps: Some(steps),
+            seed: Some(3),
+            alpha: Some(alpha),
+            sac: false,
+        },
+    )
+    .unwrap();
     config.dac.hidden = vec![32, 32];
     config.dac.batch_size = 32;
     config.train.warmup_steps = Some(300);
@@ -21,7 +31,13 @@ fn small(task: &str, steps: u64, alpha: Alpha) -> Resolved {
 
 /// Metrics without the wall-clock column.
 fn timeless(rows: &[MetricsRow]) -> Vec<MetricsRow> {
-    rows.iter().cloned().map(|r| MetricsRow { updates_per_s: 0.0, ..r }).collect()
+    rows.iter()
+        .cloned()
+        .map(|r| MetricsRow {
+            updates_per_s: 0.0,
+            ..r
+        })
+        .collect()
 }
 
 /// The trained policy's actions at fixed observations (sampled ones draw on the actor's noise).
@@ -31,12 +47,28 @@ fn probe_actions(t: &mut Trainer, deterministic: bool) -> Vec<Vec<f32>> {
 }
 
 fn probe(actor: &mut Actor, obs_size: usize, deterministic: bool) -> Vec<Vec<f32>> {
-    (0..10).map(|i| actor.act(&(0..obs_size).map(|j| 0.1 * i as f32 - 0.05 * j as f32).collect::<Vec<_>>(), deterministic).unwrap()).collect()
+    (0..10)
+        .map(|i| {
+            actor
+                .act(
+                    &(0..obs_size)
+                        .map(|j| 0.1 * i as f32 - 0.05 * j as f32)
+                        .collect::<Vec<_>>(),
+                    deterministic,
+                )
+                .unwrap()
+        })
+        .collect()
 }
 
 #[test]
 fn the_same_seed_gives_the_same_run() {
-    for alpha in [Alpha::Fixed(0.5), Alpha::Adaptive, Alpha::Fixed(1.0), Alpha::Fixed(0.0)] {
+    for alpha in [
+        Alpha::Fixed(0.5),
+        Alpha::Adaptive,
+        Alpha::Fixed(1.0),
+        Alpha::Fixed(0.0),
+    ] {
         let run = || {
             let mut t = Trainer::new(small("InvertedPendulum-v5", 800, alpha)).unwrap();
             t.run(|_| Ok(())).unwrap();
@@ -44,11 +76,28 @@ fn the_same_seed_gives_the_same_run() {
         };
         let (mut a, mut b) = (run(), run());
         assert_eq!(timeless(&a.metrics), timeless(&b.metrics), "{alpha:?}");
-        assert!(a.metrics.iter().all(|m| m.stats.q1_loss.is_finite() && m.stats.policy_loss.is_finite()), "{alpha:?}: {:?}", a.metrics);
+        assert!(
+            a.metrics
+                .iter()
+                .all(|m| m.stats.q1_loss.is_finite() && m.stats.policy_loss.is_finite()),
+            "{alpha:?}: {:?}",
+            a.metrics
+        );
         assert_eq!(probe_actions(&mut a, false), probe_actions(&mut b, false));
-        let mut other = Trainer::new(Resolved { train: dac::train::config::TrainConfig { seed: 4, ..small("InvertedPendulum-v5", 800, alpha).train }, ..small("InvertedPendulum-v5", 800, alpha) }).unwrap();
+        let mut other = Trainer::new(Resolved {
+            train: dac::train::config::TrainConfig {
+                seed: 4,
+                ..small("InvertedPendulum-v5", 800, alpha).train
+            },
+            ..small("InvertedPendulum-v5", 800, alpha)
+        })
+        .unwrap();
         other.run(|_| Ok(())).unwrap();
-        assert_ne!(timeless(&other.metrics), timeless(&a.metrics), "{alpha:?}: another seed, another run");
+        assert_ne!(
+            timeless(&other.metrics),
+            timeless(&a.metrics),
+            "{alpha:?}: another seed, another run"
+        );
     }
 }
 
@@ -61,31 +110,55 @@ fn save_and_load_give_identical_actions() {
     t.acting.save(&dir).unwrap();
     let loaded = Learner::load(&dir, &t.config).unwrap();
     let mut acting = Acting::load(&dir, &loaded.dac, &t.config).unwrap();
-    assert_eq!(probe(&mut acting.actor, 4, true), probe_actions(&mut t, true));
+    assert_eq!(
+        probe(&mut acting.actor, 4, true),
+        probe_actions(&mut t, true)
+    );
     // The noise generator is saved too: sampled actions agree as well.
-    assert_eq!(probe(&mut acting.actor, 4, false), probe_actions(&mut t, false));
+    assert_eq!(
+        probe(&mut acting.actor, 4, false),
+        probe_actions(&mut t, false)
+    );
     assert_eq!(loaded.dac.updates(), t.learner.dac.updates());
 }
 
 #[test]
 fn a_resumed_run_continues_exactly() {
-    for (task, alpha) in [("InvertedPendulum-v5", Alpha::Fixed(0.5)), ("DelayedHopper-v5", Alpha::Adaptive), ("FourRoomMaze-v0", Alpha::Fixed(0.5))] {
+    for (task, alpha) in [
+        ("InvertedPendulum-v5", Alpha::Fixed(0.5)),
+        ("DelayedHopper-v5", Alpha::Adaptive),
+        ("FourRoomMaze-v0", Alpha::Fixed(0.5)),
+    ] {
         let mut straight = Trainer::new(small(task, 900, alpha)).unwrap();
         straight.run(|_| Ok(())).unwrap();
 
         let dir = std::env::temp_dir().join(format!("dac-resume-{}-{task}", std::process::id()));
         let mut first = Trainer::new(small(task, 613, alpha)).unwrap();
         first.run(|_| Ok(())).unwrap();
-        assert!(first.progress.episode_step > 0, "{task}: the checkpoint must fall mid-episode");
-        assert!(first.learner.dac.updates() > 0, "{task}: and after training started");
+        assert!(
+            first.progress.episode_step > 0,
+            "{task}: the checkpoint must fall mid-episode"
+        );
+        assert!(
+            first.learner.dac.updates() > 0,
+            "{task}: and after training started"
+        );
         first.save(&dir).unwrap();
         drop(first);
 
         let mut resumed = Trainer::resume(&dir, Some(900)).unwrap();
         resumed.run(|_| Ok(())).unwrap();
-        assert_eq!(timeless(&resumed.metrics), timeless(&straight.metrics), "{task}");
+        assert_eq!(
+            timeless(&resumed.metrics),
+            timeless(&straight.metrics),
+            "{task}"
+        );
         assert_eq!(resumed.progress, straight.progress, "{task}");
         assert_eq!(resumed.visits, straight.visits, "{task}");
-        assert_eq!(probe_actions(&mut resumed, false), probe_actions(&mut straight, false), "{task}");
+        assert_eq!(
+            probe_actions(&mut resumed, false),
+            probe_actions(&mut straight, false),
+            "{task}"
+        );
     }
 }

@@ -44,7 +44,11 @@ pub struct TaskFigures {
 }
 
 pub fn run(options: &Options) -> Result<Vec<TaskFigures>> {
-    options.tasks.iter().map(|task| measure_task(task, options)).collect()
+    options
+        .tasks
+        .iter()
+        .map(|task| measure_task(task, options))
+        .collect()
 }
 
 fn measure_task(task: &str, options: &Options) -> Result<TaskFigures> {
@@ -53,8 +57,20 @@ fn measure_task(task: &str, options: &Options) -> Result<TaskFigures> {
     let mut physics = env::physics_reference(task, options.seed)?;
     let mut gymnasium = match env::gymnasium_base(task) {
         Some(base) if !options.skip_gymnasium => {
-            let args = ["--task", base, "--steps", &options.steps.to_string(), "--seed", &options.seed.to_string()].map(String::from);
-            Some(PythonHelper::start("gym_step_rate.py", &args, "--skip-gymnasium")?)
+            let args = [
+                "--task",
+                base,
+                "--steps",
+                &options.steps.to_string(),
+                "--seed",
+                &options.seed.to_string(),
+            ]
+            .map(String::from);
+            Some(PythonHelper::start(
+                "gym_step_rate.py",
+                &args,
+                "--skip-gymnasium",
+            )?)
         }
         _ => None,
     };
@@ -65,13 +81,20 @@ fn measure_task(task: &str, options: &Options) -> Result<TaskFigures> {
     for round in 0..options.rounds {
         // Whichever runs right after the Python process pays for the caches it evicted:
         // alternate that between env and physics.
-        let mut time_physics_round = || physics.as_mut().map(|p| time_physics(p, &actions, &episode_ends, options.seed));
+        let mut time_physics_round = || {
+            physics
+                .as_mut()
+                .map(|p| time_physics(p, &actions, &episode_ends, options.seed))
+        };
         let (rate, physics_rate) = if round % 2 == 0 {
             let rate = time_env(env.as_mut(), &actions, options.seed)?.0;
             (rate, time_physics_round())
         } else {
             let physics_rate = time_physics_round();
-            (time_env(env.as_mut(), &actions, options.seed)?.0, physics_rate)
+            (
+                time_env(env.as_mut(), &actions, options.seed)?.0,
+                physics_rate,
+            )
         };
         env_rates.push(rate);
         if let Some(physics_rate) = physics_rate {
@@ -100,7 +123,13 @@ fn measure_task(task: &str, options: &Options) -> Result<TaskFigures> {
 fn random_actions(spec: &env::EnvSpec, steps: usize, seed: u64) -> Vec<Vec<f32>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..steps)
-        .map(|_| spec.action_low.iter().zip(&spec.action_high).map(|(&lo, &hi)| rng.random_range(lo..=hi)).collect())
+        .map(|_| {
+            spec.action_low
+                .iter()
+                .zip(&spec.action_high)
+                .map(|(&lo, &hi)| rng.random_range(lo..=hi))
+                .collect()
+        })
         .collect()
 }
 
@@ -116,11 +145,22 @@ fn time_env(env: &mut dyn Env, actions: &[Vec<f32>], seed: u64) -> Result<(f64, 
             env.reset(None);
         }
     }
-    Ok((actions.len() as f64 / (thread_cpu_seconds() - start), episode_ends))
+    Ok((
+        actions.len() as f64 / (thread_cpu_seconds() - start),
+        episode_ends,
+    ))
 }
 
-fn time_physics(physics: &mut MujocoEnv, actions: &[Vec<f32>], episode_ends: &[usize], seed: u64) -> f64 {
-    let controls: Vec<Vec<f64>> = actions.iter().map(|a| a.iter().map(|&v| f64::from(v)).collect()).collect();
+fn time_physics(
+    physics: &mut MujocoEnv,
+    actions: &[Vec<f32>],
+    episode_ends: &[usize],
+    seed: u64,
+) -> f64 {
+    let controls: Vec<Vec<f64>> = actions
+        .iter()
+        .map(|a| a.iter().map(|&v| f64::from(v)).collect())
+        .collect();
     let mut ends = episode_ends.iter().peekable();
     let start = thread_cpu_seconds();
     physics.reset(Some(seed));

@@ -57,10 +57,16 @@ pub fn run(options: &Options) -> Result<Vec<Figures>> {
 }
 
 fn measure(alpha: Alpha, threads: usize, options: &Options) -> Result<Figures> {
-    let config = DacConfig { alpha, ..DacConfig::default() };
+    let config = DacConfig {
+        alpha,
+        ..DacConfig::default()
+    };
     let batch = random_batch(config.batch_size, 0)?;
     let mut dac = Dac::new(config, OBS_SIZE, ACTION_SIZE, 0)?;
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("cannot start the thread pool")?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("cannot start the thread pool")?;
     let mut time_round = || -> Result<f64> {
         pool.install(|| {
             let start = Instant::now();
@@ -74,8 +80,20 @@ fn measure(alpha: Alpha, threads: usize, options: &Options) -> Result<Figures> {
     let mut torch = if options.skip_pytorch {
         None
     } else {
-        let args = ["--threads", &threads.to_string(), "--alpha", &alpha.to_string(), "--updates", &options.updates_per_round.to_string()].map(String::from);
-        Some(PythonHelper::start("dac_reference.py", &args, "--skip-pytorch")?)
+        let args = [
+            "--threads",
+            &threads.to_string(),
+            "--alpha",
+            &alpha.to_string(),
+            "--updates",
+            &options.updates_per_round.to_string(),
+        ]
+        .map(String::from);
+        Some(PythonHelper::start(
+            "dac_reference.py",
+            &args,
+            "--skip-pytorch",
+        )?)
     };
     let (mut ours, mut theirs, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..options.rounds {
@@ -102,9 +120,16 @@ fn measure(alpha: Alpha, threads: usize, options: &Options) -> Result<Figures> {
 /// first two saturated at +1 and -1, as stored actions can be), one in ten terminal.
 pub fn random_batch(rows: usize, seed: u64) -> Result<Batch> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut normal = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.sample(StandardNormal)).collect() };
-    let (obs, next_obs, rewards) = (normal(rows * OBS_SIZE), normal(rows * OBS_SIZE), normal(rows));
-    let mut actions: Vec<f32> = (0..rows * ACTION_SIZE).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let mut normal =
+        |n: usize| -> Vec<f32> { (0..n).map(|_| rng.sample(StandardNormal)).collect() };
+    let (obs, next_obs, rewards) = (
+        normal(rows * OBS_SIZE),
+        normal(rows * OBS_SIZE),
+        normal(rows),
+    );
+    let mut actions: Vec<f32> = (0..rows * ACTION_SIZE)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
     actions[..2].copy_from_slice(&[1.0, -1.0]);
     let terminated = (0..rows).map(|_| f32::from(rng.random_bool(0.1))).collect();
     Batch::from_rows(obs, actions, rewards, next_obs, terminated)
@@ -113,7 +138,10 @@ pub fn random_batch(rows: usize, seed: u64) -> Result<Batch> {
 /// The human-readable table.
 pub fn table(figures: &[Figures]) -> String {
     let opt = |v: Option<f64>, f: &dyn Fn(f64) -> String| v.map(f).unwrap_or_else(|| "-".into());
-    let mut out = format!("{:<9} {:>7} {:>10} {:>10} {:>11} {:>10}\n", "alpha", "threads", "ms/update", "updates/s", "pytorch ms", "vs pytorch");
+    let mut out = format!(
+        "{:<9} {:>7} {:>10} {:>10} {:>11} {:>10}\n",
+        "alpha", "threads", "ms/update", "updates/s", "pytorch ms", "vs pytorch"
+    );
     for f in figures {
         out += &format!(
             "{:<9} {:>7} {:>10.2} {:>10.1} {:>11} {:>10}\n",

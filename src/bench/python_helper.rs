@@ -3,7 +3,7 @@
 //! script prints one JSON line when ready, then answers every "round" line on stdin with one
 //! JSON line of figures; any other line ends it.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use serde::de::DeserializeOwned;
 use std::io::{BufRead, BufReader, Write};
 use std::path::Path;
@@ -23,7 +23,10 @@ impl PythonHelper {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
         let python = root.join(".venv/bin/python");
         if !python.exists() {
-            bail!("{} is missing: run launch_scripts/setup.sh (or pass {skip_flag})", python.display());
+            bail!(
+                "{} is missing: run launch_scripts/setup.sh (or pass {skip_flag})",
+                python.display()
+            );
         }
         let mut child = Command::new(&python)
             .arg(root.join("tests/python").join(script))
@@ -32,9 +35,22 @@ impl PythonHelper {
             .stdout(Stdio::piped())
             .spawn()
             .with_context(|| format!("cannot start {script}"))?;
-        let input = child.stdin.take().context("no stdin to the Python reference")?;
-        let output = BufReader::new(child.stdout.take().context("no stdout from the Python reference")?);
-        let mut helper = Self { script: script.to_string(), child, input, output };
+        let input = child
+            .stdin
+            .take()
+            .context("no stdin to the Python reference")?;
+        let output = BufReader::new(
+            child
+                .stdout
+                .take()
+                .context("no stdout from the Python reference")?,
+        );
+        let mut helper = Self {
+            script: script.to_string(),
+            child,
+            input,
+            output,
+        };
         helper.reply::<serde_json::Value>()?; // {"ready": true}
         Ok(helper)
     }
@@ -51,7 +67,8 @@ impl PythonHelper {
         if self.output.read_line(&mut line)? == 0 {
             bail!("{} exited early (see its error above)", self.script);
         }
-        serde_json::from_str(&line).with_context(|| format!("unexpected line from {}: {line}", self.script))
+        serde_json::from_str(&line)
+            .with_context(|| format!("unexpected line from {}: {line}", self.script))
     }
 }
 

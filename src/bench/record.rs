@@ -24,12 +24,12 @@ use super::learner::{ACTION_SIZE, OBS_SIZE};
 use super::python_helper::PythonHelper;
 use super::ros_loop::{self, Latency};
 use super::timing::{median, thread_cpu_seconds};
-use crate::record::{rebuild, transition_message, Recorder, RecorderOptions, Qos};
+use crate::record::{Qos, Recorder, RecorderOptions, rebuild, transition_message};
 use crate::ros::msgs::{Header, Time};
 use crate::ros::recording::{Recording, TopicNames};
 use crate::ros::sim::latency;
 use crate::transition::Transition;
-use anyhow::{ensure, Context, Result};
+use anyhow::{Context, Result, ensure};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -138,7 +138,10 @@ struct PythonReply {
 }
 
 pub fn run(options: &Options) -> Result<Report> {
-    ensure!(options.transitions > 0 && options.rounds > 0, "need at least one transition and one round");
+    ensure!(
+        options.transitions > 0 && options.rounds > 0,
+        "need at least one transition and one round"
+    );
     let scratch = std::env::temp_dir().join(format!("dac-bench-record-{}", std::process::id()));
     let report = measure(options, &scratch);
     let _ = std::fs::remove_dir_all(&scratch);
@@ -158,20 +161,37 @@ fn measure(options: &Options, scratch: &Path) -> Result<Report> {
     let bag_bytes = mcap_bytes(&bag)?;
 
     let rebuilt = rebuild(std::slice::from_ref(&bag), false)?;
-    ensure!(rebuilt.transitions == transitions, "the bag read back differs from what was written ({} of {} transitions)", rebuilt.transitions.len(), transitions.len());
+    ensure!(
+        rebuilt.transitions == transitions,
+        "the bag read back differs from what was written ({} of {} transitions)",
+        rebuilt.transitions.len(),
+        transitions.len()
+    );
     let mut python = if options.skip_python {
         Err("left out (--skip-python)".to_string())
     } else {
-        PythonHelper::start("mcap_decode_reference.py", &["--bag".into(), bag.display().to_string()], "--skip-python").map_err(|e| format!("{e:#}"))
+        PythonHelper::start(
+            "mcap_decode_reference.py",
+            &["--bag".into(), bag.display().to_string()],
+            "--skip-python",
+        )
+        .map_err(|e| format!("{e:#}"))
     };
     let (mut rebuild_rates, mut python_rates, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..options.rounds {
-        let mut round: Vec<f64> = (0..REBUILDS_PER_ROUND).map(|_| rebuild_rate(&bag)).collect::<Result<_>>()?;
+        let mut round: Vec<f64> = (0..REBUILDS_PER_ROUND)
+            .map(|_| rebuild_rate(&bag))
+            .collect::<Result<_>>()?;
         let rate = median(&mut round).unwrap_or(f64::NAN);
         rebuild_rates.extend(round);
         if let Ok(helper) = python.as_mut() {
             let reply: PythonReply = helper.round()?;
-            ensure!(reply.messages == transitions.len() as u64, "mcap-ros2-support decoded {} messages of {}", reply.messages, transitions.len());
+            ensure!(
+                reply.messages == transitions.len() as u64,
+                "mcap-ros2-support decoded {} messages of {}",
+                reply.messages,
+                transitions.len()
+            );
             let python_rate = reply.messages as f64 / reply.seconds;
             python_rates.push(python_rate);
             ratios.push(rate / python_rate);
@@ -179,15 +199,24 @@ fn measure(options: &Options, scratch: &Path) -> Result<Report> {
     }
     let python_note = python.as_ref().err().cloned();
     drop(python); // and its decoded messages
-    let handover = handover(&transitions[..transitions.len().min(HANDOVER_CALLS)], &scratch.join("handover"))?;
-    let act_path = options.act_path.as_ref().map(|o| act_path(o, scratch)).transpose()?;
+    let handover = handover(
+        &transitions[..transitions.len().min(HANDOVER_CALLS)],
+        &scratch.join("handover"),
+    )?;
+    let act_path = options
+        .act_path
+        .as_ref()
+        .map(|o| act_path(o, scratch))
+        .transpose()?;
 
     let rebuild_per_s = median(&mut rebuild_rates).unwrap_or(f64::NAN);
     let rebuild_vs_python = median(&mut ratios);
     let targets = Targets {
         rebuild_per_s: rebuild_per_s >= TARGET_REBUILD_PER_S,
         rebuild_vs_python: rebuild_vs_python.map(|r| r >= TARGET_VS_PYTHON),
-        act_path_p99_increase: act_path.as_ref().map(|a| a.p99_increase < TARGET_ACT_PATH_INCREASE),
+        act_path_p99_increase: act_path
+            .as_ref()
+            .map(|a| a.p99_increase < TARGET_ACT_PATH_INCREASE),
     };
     Ok(Report {
         transitions: transitions.len(),
@@ -216,7 +245,9 @@ fn rebuild_rate(bag: &Path) -> Result<f64> {
 /// uniform actions, each episode cut (truncated) at 1000 steps.
 fn halfcheetah_transitions(count: usize, seed: u64) -> Vec<Transition> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let normal = |rng: &mut ChaCha8Rng, n: usize| -> Vec<f32> { (0..n).map(|_| StandardNormal.sample(rng)).collect() };
+    let normal = |rng: &mut ChaCha8Rng, n: usize| -> Vec<f32> {
+        (0..n).map(|_| StandardNormal.sample(rng)).collect()
+    };
     let mut observation = normal(&mut rng, OBS_SIZE);
     (0..count)
         .map(|i| {
@@ -227,7 +258,9 @@ fn halfcheetah_transitions(count: usize, seed: u64) -> Vec<Transition> {
                 episode: (i / EPISODE_STEPS as usize) as u64,
                 step,
                 observation: std::mem::replace(&mut observation, next_observation.clone()),
-                action: (0..ACTION_SIZE).map(|_| rng.random_range(-1.0..1.0)).collect(),
+                action: (0..ACTION_SIZE)
+                    .map(|_| rng.random_range(-1.0..1.0))
+                    .collect(),
                 reward: StandardNormal.sample(&mut rng),
                 next_observation,
                 terminated: false,
@@ -244,8 +277,21 @@ fn write(dir: &Path, transitions: &[Transition]) -> Result<()> {
     let topic = recorder.add_topic("/dac/transitions", Qos::default())?;
     for (i, t) in transitions.iter().enumerate() {
         let log_time = FIRST_LOG_TIME_NS + i as u64 * 1_000_000;
-        let stamp = Time { sec: (log_time / 1_000_000_000) as i32, nanosec: (log_time % 1_000_000_000) as u32 };
-        recorder.write(topic, &transition_message(t, Header { stamp, frame_id: String::new() }), log_time)?;
+        let stamp = Time {
+            sec: (log_time / 1_000_000_000) as i32,
+            nanosec: (log_time % 1_000_000_000) as u32,
+        };
+        recorder.write(
+            topic,
+            &transition_message(
+                t,
+                Header {
+                    stamp,
+                    frame_id: String::new(),
+                },
+            ),
+            log_time,
+        )?;
     }
     recorder.finish()?;
     Ok(())
@@ -257,7 +303,10 @@ fn mcap_bytes(dir: &Path) -> Result<u64> {
     for entry in std::fs::read_dir(dir).with_context(|| format!("cannot list {}", dir.display()))? {
         let path = entry?.path();
         if path.extension().is_some_and(|e| e == "mcap") {
-            bytes += path.metadata().with_context(|| format!("cannot stat {}", path.display()))?.len();
+            bytes += path
+                .metadata()
+                .with_context(|| format!("cannot stat {}", path.display()))?
+                .len();
         }
     }
     Ok(bytes)
@@ -278,9 +327,18 @@ fn handover(transitions: &[Transition], bag: &Path) -> Result<Handover> {
         action: name("action"),
     };
     let recording = Recording::start(bag, RecorderOptions::default(), names, false)?;
-    let (mut queued, mut made) = (Vec::with_capacity(transitions.len()), Vec::with_capacity(transitions.len()));
+    let (mut queued, mut made) = (
+        Vec::with_capacity(transitions.len()),
+        Vec::with_capacity(transitions.len()),
+    );
     for (i, t) in transitions.iter().enumerate() {
-        let header = Header { stamp: Time { sec: i as i32, nanosec: 0 }, frame_id: String::new() };
+        let header = Header {
+            stamp: Time {
+                sec: i as i32,
+                nanosec: 0,
+            },
+            frame_id: String::new(),
+        };
         let start = Instant::now();
         std::hint::black_box(transition_message(t, header.clone()));
         made.push(start.elapsed().as_secs_f64() * 1e6);
@@ -290,9 +348,21 @@ fn handover(transitions: &[Transition], bag: &Path) -> Result<Handover> {
         queued.push(start.elapsed().as_secs_f64() * 1e6);
         std::thread::sleep(HANDOVER_PACE);
     }
-    let recorded: u64 = recording.finish()?.topics.iter().map(|t| t.message_count).sum();
-    ensure!(recorded == transitions.len() as u64, "the recording thread wrote {recorded} of {} transitions", transitions.len());
-    Ok(Handover { queued: latency(&mut queued), made_only: latency(&mut made) })
+    let recorded: u64 = recording
+        .finish()?
+        .topics
+        .iter()
+        .map(|t| t.message_count)
+        .sum();
+    ensure!(
+        recorded == transitions.len() as u64,
+        "the recording thread wrote {recorded} of {} transitions",
+        transitions.len()
+    );
+    Ok(Handover {
+        queued: latency(&mut queued),
+        made_only: latency(&mut made),
+    })
 }
 
 /// The real-time loop with recording on and off, in alternating pairs.
@@ -300,24 +370,64 @@ fn act_path(options: &ActPathOptions, scratch: &Path) -> Result<ActPath> {
     let mut runs = Vec::new();
     let mut domain = options.first_domain;
     for pair in 0..options.pairs {
-        let order = if pair % 2 == 0 { [true, false] } else { [false, true] };
+        let order = if pair % 2 == 0 {
+            [true, false]
+        } else {
+            [false, true]
+        };
         for recording in order {
             let run = scratch.join(format!("run-{domain}"));
-            let row = ros_loop::realtime_run(&options.task, options.rate, options.steps, recording, domain, &run)
-                .with_context(|| format!("act-path run {} ({}recording)", runs.len() + 1, if recording { "" } else { "no " }))?;
-            let recorded = if recording { rebuild(&[run.join("bags/bag_000")], false)?.transitions.len() as u64 } else { 0 };
-            runs.push(ActPathRun { recording, latency: row.latency, transitions: row.transitions, recorded, drops: row.drops.total() });
+            let row = ros_loop::realtime_run(
+                &options.task,
+                options.rate,
+                options.steps,
+                recording,
+                domain,
+                &run,
+            )
+            .with_context(|| {
+                format!(
+                    "act-path run {} ({}recording)",
+                    runs.len() + 1,
+                    if recording { "" } else { "no " }
+                )
+            })?;
+            let recorded = if recording {
+                rebuild(&[run.join("bags/bag_000")], false)?
+                    .transitions
+                    .len() as u64
+            } else {
+                0
+            };
+            runs.push(ActPathRun {
+                recording,
+                latency: row.latency,
+                transitions: row.transitions,
+                recorded,
+                drops: row.drops.total(),
+            });
             domain += 1;
         }
     }
     let figure = |recording: bool, of: fn(&Latency) -> f64| {
-        let mut values: Vec<f64> = runs.iter().filter(|r| r.recording == recording).map(|r| of(&r.latency)).collect();
+        let mut values: Vec<f64> = runs
+            .iter()
+            .filter(|r| r.recording == recording)
+            .map(|r| of(&r.latency))
+            .collect();
         median(&mut values).unwrap_or(f64::NAN)
     };
-    let mut increases: Vec<f64> = runs.chunks(2).map(|pair| {
-        let (on, off) = if pair[0].recording { (&pair[0], &pair[1]) } else { (&pair[1], &pair[0]) };
-        on.latency.p99_us / off.latency.p99_us - 1.0
-    }).collect();
+    let mut increases: Vec<f64> = runs
+        .chunks(2)
+        .map(|pair| {
+            let (on, off) = if pair[0].recording {
+                (&pair[0], &pair[1])
+            } else {
+                (&pair[1], &pair[0])
+            };
+            on.latency.p99_us / off.latency.p99_us - 1.0
+        })
+        .collect();
     Ok(ActPath {
         task: options.task.clone(),
         rate: options.rate,
@@ -334,32 +444,100 @@ fn act_path(options: &ActPathOptions, scratch: &Path) -> Result<ActPath> {
 /// The human-readable report.
 pub fn table(report: &Report) -> String {
     let met = |m: bool| if m { "yes" } else { "NO" };
-    let mut out = format!("dac bench record: {} HalfCheetah-sized transitions, medians over {} rounds\n", report.transitions, report.rounds);
-    out += &format!("bag: {} bytes, {:.1} bytes/transition (zstd chunks)\n", report.bag_bytes, report.bytes_per_transition);
+    let mut out = format!(
+        "dac bench record: {} HalfCheetah-sized transitions, medians over {} rounds\n",
+        report.transitions, report.rounds
+    );
+    out += &format!(
+        "bag: {} bytes, {:.1} bytes/transition (zstd chunks)\n",
+        report.bag_bytes, report.bytes_per_transition
+    );
     out += &format!("{:<40} {:>14}\n", "", "transitions/s");
-    out += &format!("{:<40} {:>14.0}\n", "written (Recorder)", report.write_per_s);
-    out += &format!("{:<40} {:>14.0}   target >= 1M: {}\n", "rebuilt (dac replay's rebuild)", report.rebuild_per_s, met(report.targets.rebuild_per_s));
-    match (report.python_per_s, report.rebuild_vs_python, report.targets.rebuild_vs_python) {
+    out += &format!(
+        "{:<40} {:>14.0}\n",
+        "written (Recorder)", report.write_per_s
+    );
+    out += &format!(
+        "{:<40} {:>14.0}   target >= 1M: {}\n",
+        "rebuilt (dac replay's rebuild)",
+        report.rebuild_per_s,
+        met(report.targets.rebuild_per_s)
+    );
+    match (
+        report.python_per_s,
+        report.rebuild_vs_python,
+        report.targets.rebuild_vs_python,
+    ) {
         (Some(python), Some(ratio), Some(ratio_met)) => {
-            out += &format!("{:<40} {:>14.0}   (reference)\n", "decoded (mcap-ros2-support, Python)", python);
-            out += &format!("rebuild vs mcap-ros2-support: {ratio:.1}x   target >= 20x: {}\n", met(ratio_met));
+            out += &format!(
+                "{:<40} {:>14.0}   (reference)\n",
+                "decoded (mcap-ros2-support, Python)", python
+            );
+            out += &format!(
+                "rebuild vs mcap-ros2-support: {ratio:.1}x   target >= 20x: {}\n",
+                met(ratio_met)
+            );
         }
-        _ => out += &format!("mcap-ros2-support: none ({})\n", report.python_note.as_deref().unwrap_or("no rounds")),
+        _ => {
+            out += &format!(
+                "mcap-ros2-support: none ({})\n",
+                report.python_note.as_deref().unwrap_or("no rounds")
+            )
+        }
     }
-    out += &format!("\nthe acting thread's part, {} calls each (us):   p50     p99     max\n", report.handover.queued.count);
-    for (what, l) in [("message made and queued (Recording)", &report.handover.queued), ("message made only (reference)", &report.handover.made_only)] {
-        out += &format!("{what:<40} {:>7.2} {:>7.2} {:>7.0}\n", l.p50_us, l.p99_us, l.max_us);
+    out += &format!(
+        "\nthe acting thread's part, {} calls each (us):   p50     p99     max\n",
+        report.handover.queued.count
+    );
+    for (what, l) in [
+        (
+            "message made and queued (Recording)",
+            &report.handover.queued,
+        ),
+        ("message made only (reference)", &report.handover.made_only),
+    ] {
+        out += &format!(
+            "{what:<40} {:>7.2} {:>7.2} {:>7.0}\n",
+            l.p50_us, l.p99_us, l.max_us
+        );
     }
     if let Some(a) = &report.act_path {
-        out += &format!("\nact path: {} at {} Hz with training, {} steps a run; latency (us): observation published -> action received, at the sim\n", a.task, a.rate, a.steps);
-        out += &format!("{:<4} {:<10} {:>7} {:>7} {:>7} {:>12} {:>9} {:>6}\n", "run", "recording", "p50", "p99", "max", "transitions", "recorded", "drops");
+        out += &format!(
+            "\nact path: {} at {} Hz with training, {} steps a run; latency (us): observation published -> action received, at the sim\n",
+            a.task, a.rate, a.steps
+        );
+        out += &format!(
+            "{:<4} {:<10} {:>7} {:>7} {:>7} {:>12} {:>9} {:>6}\n",
+            "run", "recording", "p50", "p99", "max", "transitions", "recorded", "drops"
+        );
         for (i, r) in a.runs.iter().enumerate() {
-            let recorded = if r.recording { r.recorded.to_string() } else { "-".into() };
-            out += &format!("{:<4} {:<10} {:>7.0} {:>7.0} {:>7.0} {:>12} {:>9} {:>6}\n", i + 1, if r.recording { "on" } else { "off" }, r.latency.p50_us, r.latency.p99_us, r.latency.max_us, r.transitions, recorded, r.drops);
+            let recorded = if r.recording {
+                r.recorded.to_string()
+            } else {
+                "-".into()
+            };
+            out += &format!(
+                "{:<4} {:<10} {:>7.0} {:>7.0} {:>7.0} {:>12} {:>9} {:>6}\n",
+                i + 1,
+                if r.recording { "on" } else { "off" },
+                r.latency.p50_us,
+                r.latency.p99_us,
+                r.latency.max_us,
+                r.transitions,
+                recorded,
+                r.drops
+            );
         }
-        out += &format!("medians: p99 {:.0} us recording, {:.0} us not (p50 {:.0} / {:.0})\n", a.recording_p99_us, a.no_recording_p99_us, a.recording_p50_us, a.no_recording_p50_us);
+        out += &format!(
+            "medians: p99 {:.0} us recording, {:.0} us not (p50 {:.0} / {:.0})\n",
+            a.recording_p99_us, a.no_recording_p99_us, a.recording_p50_us, a.no_recording_p50_us
+        );
         let increase_met = report.targets.act_path_p99_increase.is_some_and(|m| m);
-        out += &format!("recording adds {:+.1}% to the p99 (median over pairs)   target < 5%: {}\n", a.p99_increase * 100.0, met(increase_met));
+        out += &format!(
+            "recording adds {:+.1}% to the p99 (median over pairs)   target < 5%: {}\n",
+            a.p99_increase * 100.0,
+            met(increase_met)
+        );
     }
     out
 }

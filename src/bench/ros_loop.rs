@@ -15,7 +15,7 @@
 use super::timing::median;
 use crate::ros::join::DropCounts;
 pub use crate::ros::sim::Latency;
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, BufReader, Read};
@@ -141,7 +141,11 @@ struct LearnerSummary {
 pub fn run(options: &Options) -> Result<Report> {
     let scenarios = scenarios(options);
     let last_domain = options.first_domain.saturating_add(scenarios.len() as u16);
-    anyhow::ensure!(last_domain <= 232, "domains {}-{last_domain}: Cyclone's ddsperf refuses 233 and up", options.first_domain);
+    anyhow::ensure!(
+        last_domain <= 232,
+        "domains {}-{last_domain}: Cyclone's ddsperf refuses 233 and up",
+        options.first_domain
+    );
     let (ddsperf, ddsperf_note) = match ddsperf(options, last_domain) {
         Ok(figures) => (Some(figures), None),
         Err(note) => (None, Some(note)),
@@ -150,11 +154,25 @@ pub fn run(options: &Options) -> Result<Report> {
     let rows: Result<Vec<Row>> = scenarios
         .iter()
         .zip(options.first_domain..)
-        .map(|(scenario, domain)| measure(scenario, &options.task, domain, &scratch.join(format!("run-{domain}"))).with_context(|| format!("scenario '{}'", scenario.name)))
+        .map(|(scenario, domain)| {
+            measure(
+                scenario,
+                &options.task,
+                domain,
+                &scratch.join(format!("run-{domain}")),
+            )
+            .with_context(|| format!("scenario '{}'", scenario.name))
+        })
         .collect();
     let _ = std::fs::remove_dir_all(&scratch); // the learners' run folders
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    Ok(Report { task: options.task.clone(), cores, scenarios: rows?, ddsperf, ddsperf_note })
+    Ok(Report {
+        task: options.task.clone(),
+        cores,
+        scenarios: rows?,
+        ddsperf,
+        ddsperf_note,
+    })
 }
 
 /// One loop to run: `sims` sims of `steps` steps each at `rate` (0: lockstep) against one
@@ -178,14 +196,57 @@ enum Target {
 
 fn scenarios(o: &Options) -> Vec<Scenario> {
     // No recording: `dac bench record` measures what it costs.
-    let scenario = |name: String, sims, steps, rate, training, target| Scenario { name, sims, steps, rate, training, record: false, target };
+    let scenario = |name: String, sims, steps, rate, training, target| Scenario {
+        name,
+        sims,
+        steps,
+        rate,
+        training,
+        record: false,
+        target,
+    };
     let realtime = format!("real time {} Hz", o.rate);
     vec![
-        scenario(format!("{realtime}, training"), 1, o.realtime_steps, o.rate, true, Target::P99AtMost(P99_TARGET_US)),
-        scenario(format!("{realtime}, no updates"), 1, o.realtime_steps, o.rate, false, Target::P99AtMost(P99_TARGET_US)),
-        scenario("lockstep, no updates".into(), 1, o.lockstep_steps, 0.0, false, Target::NoDrops),
-        scenario("lockstep, 1 update/step".into(), 1, o.training_steps, 0.0, true, Target::NoDrops),
-        scenario(format!("{} sims lockstep, no updates", o.sims), o.sims, o.steps_per_sim, 0.0, false, Target::NoDrops),
+        scenario(
+            format!("{realtime}, training"),
+            1,
+            o.realtime_steps,
+            o.rate,
+            true,
+            Target::P99AtMost(P99_TARGET_US),
+        ),
+        scenario(
+            format!("{realtime}, no updates"),
+            1,
+            o.realtime_steps,
+            o.rate,
+            false,
+            Target::P99AtMost(P99_TARGET_US),
+        ),
+        scenario(
+            "lockstep, no updates".into(),
+            1,
+            o.lockstep_steps,
+            0.0,
+            false,
+            Target::NoDrops,
+        ),
+        scenario(
+            "lockstep, 1 update/step".into(),
+            1,
+            o.training_steps,
+            0.0,
+            true,
+            Target::NoDrops,
+        ),
+        scenario(
+            format!("{} sims lockstep, no updates", o.sims),
+            o.sims,
+            o.steps_per_sim,
+            0.0,
+            false,
+            Target::NoDrops,
+        ),
     ]
 }
 
@@ -197,17 +258,35 @@ impl Scenario {
 
     /// Generous: twice the period in real time; in lockstep 500 steps/s, or 50 with training.
     fn deadline(&self) -> Instant {
-        let per_step = if self.rate > 0.0 { 2.0 / self.rate } else if self.training { 0.02 } else { 0.002 };
+        let per_step = if self.rate > 0.0 {
+            2.0 / self.rate
+        } else if self.training {
+            0.02
+        } else {
+            0.002
+        };
         Instant::now() + STARTUP + Duration::from_secs_f64(per_step * self.total_steps() as f64)
     }
 
     fn learner_args(&self, task: &str, run: &Path) -> Vec<String> {
-        let pacing = if self.rate > 0.0 { "realtime" } else { "lockstep" };
+        let pacing = if self.rate > 0.0 {
+            "realtime"
+        } else {
+            "lockstep"
+        };
         let steps = self.total_steps().to_string();
-        let mut args = ["learner", "--task", task, "--pacing", pacing, "--steps", &steps, "--json"].map(String::from).to_vec();
+        let mut args = [
+            "learner", "--task", task, "--pacing", pacing, "--steps", &steps, "--json",
+        ]
+        .map(String::from)
+        .to_vec();
         args.extend(["--out".into(), run.display().to_string()]);
         // One training thread, so that acting, the sims and DDS keep a core on a 2-core machine.
-        let updates: &[&str] = if self.training { &["warmup_steps:=1000", "learning_starts:=1000"] } else { &["updates_per_step:=0"] };
+        let updates: &[&str] = if self.training {
+            &["warmup_steps:=1000", "learning_starts:=1000"]
+        } else {
+            &["updates_per_step:=0"]
+        };
         let record = format!("record:={}", self.record);
         args.push("--ros-args".into());
         for param in ["train_threads:=1", &record].iter().chain(updates) {
@@ -217,8 +296,17 @@ impl Scenario {
     }
 
     fn sim_args(&self, task: &str, env_id: u32) -> Vec<String> {
-        let (env_id, steps, rate) = (env_id.to_string(), self.steps.to_string(), self.rate.to_string());
-        ["sim", "--task", task, "--env-id", &env_id, "--seed", &env_id, "--steps", &steps, "--rate", &rate, "--json"].map(String::from).to_vec()
+        let (env_id, steps, rate) = (
+            env_id.to_string(),
+            self.steps.to_string(),
+            self.rate.to_string(),
+        );
+        [
+            "sim", "--task", task, "--env-id", &env_id, "--seed", &env_id, "--steps", &steps,
+            "--rate", &rate, "--json",
+        ]
+        .map(String::from)
+        .to_vec()
     }
 }
 
@@ -242,23 +330,52 @@ impl Target {
 
 /// One sim at `rate` against a learner training on it (as the first real-time scenario), in
 /// `domain`, recording or not; the learner's run folder is `run`.
-pub(super) fn realtime_run(task: &str, rate: f64, steps: u64, record: bool, domain: u16, run: &Path) -> Result<Row> {
-    let name = format!("real time {rate} Hz, training, {}recording", if record { "" } else { "no " });
-    let scenario = Scenario { name, sims: 1, steps, rate, training: true, record, target: Target::P99AtMost(P99_TARGET_US) };
+pub(super) fn realtime_run(
+    task: &str,
+    rate: f64,
+    steps: u64,
+    record: bool,
+    domain: u16,
+    run: &Path,
+) -> Result<Row> {
+    let name = format!(
+        "real time {rate} Hz, training, {}recording",
+        if record { "" } else { "no " }
+    );
+    let scenario = Scenario {
+        name,
+        sims: 1,
+        steps,
+        rate,
+        training: true,
+        record,
+        target: Target::P99AtMost(P99_TARGET_US),
+    };
     measure(&scenario, task, domain, run)
 }
 
 /// Runs one scenario in `domain`: the learner (its run folder `run`), then the sims, until all
 /// have stopped.
 fn measure(scenario: &Scenario, task: &str, domain: u16, run: &Path) -> Result<Row> {
-    let mut learner = Process::spawn("dac learner", node_command(domain, &scenario.learner_args(task, run))?)?;
+    let mut learner = Process::spawn(
+        "dac learner",
+        node_command(domain, &scenario.learner_args(task, run))?,
+    )?;
     let sims = (0..scenario.sims)
-        .map(|id| Process::spawn(&format!("dac sim {id}"), node_command(domain, &scenario.sim_args(task, id))?))
+        .map(|id| {
+            Process::spawn(
+                &format!("dac sim {id}"),
+                node_command(domain, &scenario.sim_args(task, id))?,
+            )
+        })
         .collect::<Result<Vec<_>>>()?;
     let sims = wait_for_sims(sims, &mut learner, scenario.deadline())?;
     let (learner, learner_stopped) = finish_learner(&mut learner)?;
     let learner: LearnerSummary = summary(&learner, "dac learner")?;
-    let summaries = sims.iter().map(|sim| summary::<SimSummary>(sim, "dac sim")).collect::<Result<Vec<_>>>()?;
+    let summaries = sims
+        .iter()
+        .map(|sim| summary::<SimSummary>(sim, "dac sim"))
+        .collect::<Result<Vec<_>>>()?;
     let sum = |field: fn(&SimSummary) -> u64| summaries.iter().map(field).sum::<u64>();
     let steps = sum(|s| s.steps);
     let latency = worst(summaries.iter().map(|s| &s.latency));
@@ -289,13 +406,20 @@ fn measure(scenario: &Scenario, task: &str, domain: u16, run: &Path) -> Result<R
 /// (ddsperf is held to loopback too).
 fn node_command(domain: u16, args: &[String]) -> Result<Command> {
     let mut command = Command::new(std::env::current_exe().context("cannot find this executable")?);
-    command.args(args).env("ROS_DOMAIN_ID", domain.to_string()).env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST");
+    command
+        .args(args)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST");
     Ok(command)
 }
 
 /// Waits for every sim to exit by `deadline`; gives up at once if the learner fails first,
 /// rather than leave the sims waiting for it until the deadline.
-fn wait_for_sims(mut sims: Vec<Process>, learner: &mut Process, deadline: Instant) -> Result<Vec<Exited>> {
+fn wait_for_sims(
+    mut sims: Vec<Process>,
+    learner: &mut Process,
+    deadline: Instant,
+) -> Result<Vec<Exited>> {
     while Instant::now() < deadline {
         let mut running = 0;
         for sim in &mut sims {
@@ -304,7 +428,10 @@ fn wait_for_sims(mut sims: Vec<Process>, learner: &mut Process, deadline: Instan
         if running == 0 {
             break;
         }
-        if learner.exit_status()?.is_some_and(|status| !status.success()) {
+        if learner
+            .exit_status()?
+            .is_some_and(|status| !status.success())
+        {
             learner.wait(Instant::now())?; // fails, with the learner's last words
         }
         std::thread::sleep(POLL);
@@ -327,20 +454,35 @@ fn finish_learner(learner: &mut Process) -> Result<(Exited, bool)> {
 
 /// The one JSON line a node prints on stdout when it stops.
 fn summary<T: DeserializeOwned>(exited: &Exited, label: &str) -> Result<T> {
-    let line = exited.stdout.text.lines().rfind(|l| !l.trim().is_empty()).unwrap_or_default();
+    let line = exited
+        .stdout
+        .text
+        .lines()
+        .rfind(|l| !l.trim().is_empty())
+        .unwrap_or_default();
     serde_json::from_str(line).with_context(|| format!("{label} printed no summary: '{line}'"))
 }
 
 /// Seconds from the first sim's first step to the last sim's exit.
 fn stepping_seconds(sims: &[Exited]) -> Option<f64> {
-    let start = sims.iter().map(|s| s.stderr.marked_at).collect::<Option<Vec<_>>>()?.into_iter().min()?;
+    let start = sims
+        .iter()
+        .map(|s| s.stderr.marked_at)
+        .collect::<Option<Vec<_>>>()?
+        .into_iter()
+        .min()?;
     let end = sims.iter().map(|s| s.stdout.closed_at).max()?;
     Some((end - start).as_secs_f64())
 }
 
 /// The worst of several sims' figures (percentiles of different runs do not combine).
 fn worst<'a>(latencies: impl Iterator<Item = &'a Latency>) -> Latency {
-    latencies.fold(Latency::default(), |w, l| Latency { count: w.count + l.count, p50_us: w.p50_us.max(l.p50_us), p99_us: w.p99_us.max(l.p99_us), max_us: w.max_us.max(l.max_us) })
+    latencies.fold(Latency::default(), |w, l| Latency {
+        count: w.count + l.count,
+        p50_us: w.p50_us.max(l.p50_us),
+        p99_us: w.p99_us.max(l.p99_us),
+        max_us: w.max_us.max(l.max_us),
+    })
 }
 
 /// The reference: `ddsperf ping` at the sim's rate against `ddsperf pong` in another process,
@@ -348,22 +490,49 @@ fn worst<'a>(latencies: impl Iterator<Item = &'a Latency>) -> Latency {
 fn ddsperf(options: &Options, domain: u16) -> Result<DdsperfFigures, String> {
     let command = |args: &[String]| {
         let mut command = Command::new("ddsperf");
-        command.args(["-i".to_string(), domain.to_string()]).args(args).env("CYCLONEDDS_URI", CYCLONE_LOOPBACK);
+        command
+            .args(["-i".to_string(), domain.to_string()])
+            .args(args)
+            .env("CYCLONEDDS_URI", CYCLONE_LOOPBACK);
         command
     };
     let seconds = options.ddsperf_seconds.max(1);
-    let pong = Process::spawn("ddsperf pong", command(&["-D".into(), (seconds + 15).to_string(), "pong".into()]));
+    let pong = Process::spawn(
+        "ddsperf pong",
+        command(&["-D".into(), (seconds + 15).to_string(), "pong".into()]),
+    );
     let _pong = match pong {
-        Err(e) if e.root_cause().downcast_ref::<std::io::Error>().is_some_and(|e| e.kind() == std::io::ErrorKind::NotFound) => {
-            return Err("ddsperf not found: install cyclonedds-tools (Debian/Ubuntu) for the reference".into());
+        Err(e)
+            if e.root_cause()
+                .downcast_ref::<std::io::Error>()
+                .is_some_and(|e| e.kind() == std::io::ErrorKind::NotFound) =>
+        {
+            return Err(
+                "ddsperf not found: install cyclonedds-tools (Debian/Ubuntu) for the reference"
+                    .into(),
+            );
         }
         other => other.map_err(|e| format!("{e:#}"))?,
     };
     // Pinging starts once the pong is matched (within 10 s), so discovery stays out of it.
-    let args = ["-D".into(), seconds.to_string(), "-Qminmatch:1".into(), "-Qinitwait:10".into(), "ping".into(), format!("{}Hz", options.rate)];
-    let ping = Process::spawn("ddsperf ping", command(&args)).and_then(|mut p| p.wait(Instant::now() + Duration::from_secs(seconds + 20))).map_err(|e| format!("{e:#}"))?;
+    let args = [
+        "-D".into(),
+        seconds.to_string(),
+        "-Qminmatch:1".into(),
+        "-Qinitwait:10".into(),
+        "ping".into(),
+        format!("{}Hz", options.rate),
+    ];
+    let ping = Process::spawn("ddsperf ping", command(&args))
+        .and_then(|mut p| p.wait(Instant::now() + Duration::from_secs(seconds + 20)))
+        .map_err(|e| format!("{e:#}"))?;
     let output = format!("{}{}", ping.stdout.text, ping.stderr.text);
-    parse_ddsperf_ping(&output).ok_or_else(|| format!("cannot parse ddsperf's output (no '50% ... 99% ... max ... cnt' lines): {}", tail(&output)))
+    parse_ddsperf_ping(&output).ok_or_else(|| {
+        format!(
+            "cannot parse ddsperf's output (no '50% ... 99% ... max ... cnt' lines): {}",
+            tail(&output)
+        )
+    })
 }
 
 /// ddsperf ping's figures from its output: one line per second such as
@@ -386,9 +555,19 @@ pub fn parse_ddsperf_ping(output: &str) -> Option<DdsperfFigures> {
 /// [50%, 99%, max, cnt] of one window line, in microseconds.
 fn parse_window(line: &str) -> Option<[f64; 4]> {
     let tokens: Vec<&str> = line.split_whitespace().collect();
-    let after = |key: &str| tokens.iter().position(|t| *t == key).and_then(|i| tokens.get(i + 1));
+    let after = |key: &str| {
+        tokens
+            .iter()
+            .position(|t| *t == key)
+            .and_then(|i| tokens.get(i + 1))
+    };
     let us = |key: &str| after(key)?.strip_suffix("us")?.parse::<f64>().ok();
-    Some([us("50%")?, us("99%")?, us("max")?, after("cnt")?.parse().ok()?])
+    Some([
+        us("50%")?,
+        us("99%")?,
+        us("max")?,
+        after("cnt")?.parse().ok()?,
+    ])
 }
 
 /// A child process whose stdout and stderr are read on threads of their own (so that neither
@@ -418,15 +597,27 @@ struct Exited {
 
 impl Process {
     fn spawn(label: &str, mut command: Command) -> Result<Self> {
-        let mut child = command.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().with_context(|| format!("cannot start {label}"))?;
+        let mut child = command
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .with_context(|| format!("cannot start {label}"))?;
         let stdout = child.stdout.take().map(read_pipe);
         let stderr = child.stderr.take().map(read_pipe);
-        Ok(Self { label: label.to_string(), child, stdout, stderr })
+        Ok(Self {
+            label: label.to_string(),
+            child,
+            stdout,
+            stderr,
+        })
     }
 
     /// None while it runs.
     fn exit_status(&mut self) -> Result<Option<ExitStatus>> {
-        self.child.try_wait().with_context(|| format!("cannot watch {}", self.label))
+        self.child
+            .try_wait()
+            .with_context(|| format!("cannot watch {}", self.label))
     }
 
     /// Asks it to stop: the nodes finish, checkpoint and print their summary on SIGTERM.
@@ -449,11 +640,30 @@ impl Process {
             let _ = self.child.kill();
             let _ = self.child.wait();
         }
-        let join = |handle: Option<JoinHandle<Captured>>| handle.and_then(|h| h.join().ok()).unwrap_or_else(|| Captured { text: String::new(), marked_at: None, closed_at: Instant::now() });
-        let exited = Exited { stdout: join(self.stdout.take()), stderr: join(self.stderr.take()) };
+        let join = |handle: Option<JoinHandle<Captured>>| {
+            handle
+                .and_then(|h| h.join().ok())
+                .unwrap_or_else(|| Captured {
+                    text: String::new(),
+                    marked_at: None,
+                    closed_at: Instant::now(),
+                })
+        };
+        let exited = Exited {
+            stdout: join(self.stdout.take()),
+            stderr: join(self.stderr.take()),
+        };
         match status {
-            None => bail!("{} did not finish in time (killed): {}", self.label, tail(&exited.stderr.text)),
-            Some(status) if !status.success() => bail!("{} failed ({status}): {}", self.label, tail(&exited.stderr.text)),
+            None => bail!(
+                "{} did not finish in time (killed): {}",
+                self.label,
+                tail(&exited.stderr.text)
+            ),
+            Some(status) if !status.success() => bail!(
+                "{} failed ({status}): {}",
+                self.label,
+                tail(&exited.stderr.text)
+            ),
             Some(_) => Ok(exited),
         }
     }
@@ -477,7 +687,11 @@ fn read_pipe(pipe: impl Read + Send + 'static) -> JoinHandle<Captured> {
             text += &line;
             text.push('\n');
         }
-        Captured { text, marked_at, closed_at: Instant::now() }
+        Captured {
+            text,
+            marked_at,
+            closed_at: Instant::now(),
+        }
     })
 }
 
@@ -489,31 +703,71 @@ fn tail(text: &str) -> String {
 
 /// The human-readable table: our rows, then ddsperf's in the same latency columns.
 pub fn table(report: &Report) -> String {
-    let mut out = format!("dac bench loop: {}, {} cores; latency (us): observation published -> action received, at the sim\n", report.task, report.cores);
-    out += "steps/s: first step to the sims' exit (which includes a node's ~0.3 s linger on close)\n";
+    let mut out = format!(
+        "dac bench loop: {}, {} cores; latency (us): observation published -> action received, at the sim\n",
+        report.task, report.cores
+    );
+    out +=
+        "steps/s: first step to the sims' exit (which includes a node's ~0.3 s linger on close)\n";
     out += &format!(
         "{:<34} {:>7} {:>8} {:>6} {:>6} {:>7} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
-        "scenario", "steps", "steps/s", "p50", "p99", "max", "episodes", "overruns", "held", "resent", "timeouts", "updates", "drops", "target", "met"
+        "scenario",
+        "steps",
+        "steps/s",
+        "p50",
+        "p99",
+        "max",
+        "episodes",
+        "overruns",
+        "held",
+        "resent",
+        "timeouts",
+        "updates",
+        "drops",
+        "target",
+        "met"
     );
     for r in &report.scenarios {
         let rate = r.steps_per_s.map_or("-".into(), |v| format!("{v:.0}"));
         let l = &r.latency;
         out += &format!(
             "{:<34} {:>7} {:>8} {:>6.0} {:>6.0} {:>7.0} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
-            r.scenario, r.steps, rate, l.p50_us, l.p99_us, l.max_us, r.episodes, r.overruns, r.held_actions, r.republished, r.timeouts, r.updates, r.drops.total(), r.target,
+            r.scenario,
+            r.steps,
+            rate,
+            l.p50_us,
+            l.p99_us,
+            l.max_us,
+            r.episodes,
+            r.overruns,
+            r.held_actions,
+            r.republished,
+            r.timeouts,
+            r.updates,
+            r.drops.total(),
+            r.target,
             if r.met { "yes" } else { "NO" },
         );
     }
     match (&report.ddsperf, &report.ddsperf_note) {
         (Some(d), _) => {
-            out += &format!("{:<34} {:>7} {:>8} {:>6.0} {:>6.0} {:>7.0}  (reference)\n", "ddsperf ping/pong round trip", d.samples, "-", d.p50_us, d.p99_us, d.max_us);
-            out += &format!("ddsperf: medians over {} one-second windows; worst window p99 {:.0} us\n", d.windows, d.worst_p99_us);
+            out += &format!(
+                "{:<34} {:>7} {:>8} {:>6.0} {:>6.0} {:>7.0}  (reference)\n",
+                "ddsperf ping/pong round trip", d.samples, "-", d.p50_us, d.p99_us, d.max_us
+            );
+            out += &format!(
+                "ddsperf: medians over {} one-second windows; worst window p99 {:.0} us\n",
+                d.windows, d.worst_p99_us
+            );
         }
         (None, Some(note)) => out += &format!("ddsperf: none ({note})\n"),
         (None, None) => {}
     }
     for r in report.scenarios.iter().filter(|r| r.learner_stopped) {
-        out += &format!("{}: the learner stopped short of its step limit ({} transitions) and was asked to stop\n", r.scenario, r.transitions);
+        out += &format!(
+            "{}: the learner stopped short of its step limit ({} transitions) and was asked to stop\n",
+            r.scenario, r.transitions
+        );
     }
     for r in report.scenarios.iter().filter(|r| r.drops.total() > 0) {
         out += &format!("{}: drops {:?}\n", r.scenario, r.drops);
@@ -558,7 +812,15 @@ mod tests {
 
     #[test]
     fn output_without_window_lines_is_not_understood() {
-        assert_eq!(parse_ddsperf_ping("[1] participant vm:1: new (self)\n[1] 1.000  rss:7.2MB vcsw:606\n"), None);
-        assert_eq!(parse_ddsperf_ping("[1] 1.0 vm:2 size 12 mean 4.1ms min 1ms 50% 3ms 90% 4ms 99% 5ms max 6ms cnt 9\n"), None);
+        assert_eq!(
+            parse_ddsperf_ping("[1] participant vm:1: new (self)\n[1] 1.000  rss:7.2MB vcsw:606\n"),
+            None
+        );
+        assert_eq!(
+            parse_ddsperf_ping(
+                "[1] 1.0 vm:2 size 12 mean 4.1ms min 1ms 50% 3ms 90% 4ms 99% 5ms max 6ms cnt 9\n"
+            ),
+            None
+        );
     }
 }

@@ -4,7 +4,7 @@
 //! every gradient and the parameters after the step. Adam takes PyTorch's epsilon form so that
 //! torch.optim.Adam is the reference.
 
-use super::learner::{random_batch, ACTION_SIZE, OBS_SIZE};
+use super::learner::{ACTION_SIZE, OBS_SIZE, random_batch};
 use crate::dac::matrix::Matrix;
 use crate::dac::{AdamEpsilon, Alpha, Dac, DacConfig, PolicyQ};
 use anyhow::{Context, Result};
@@ -24,19 +24,37 @@ pub struct Options {
 
 pub fn write(dir: &Path, options: &Options) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let config = DacConfig { alpha: options.alpha, policy_q: options.policy_q, adam_epsilon: AdamEpsilon::Pytorch, reward_scale: 5.0, ..DacConfig::default() };
+    let config = DacConfig {
+        alpha: options.alpha,
+        policy_q: options.policy_q,
+        adam_epsilon: AdamEpsilon::Pytorch,
+        reward_scale: 5.0,
+        ..DacConfig::default()
+    };
     let mut dac = Dac::new(config.clone(), OBS_SIZE, ACTION_SIZE, options.seed)?;
     let mut meta = serde_json::to_value(&config)?;
     meta["obs_size"] = OBS_SIZE.into();
     meta["action_size"] = ACTION_SIZE.into();
     meta["updates"] = options.updates.into();
-    std::fs::write(dir.join("config.json"), serde_json::to_string_pretty(&meta)?)?;
-    save(dir.join("initial.safetensors"), dac.named_params().into_iter().map(|(n, m)| (n, m.clone())))?;
+    std::fs::write(
+        dir.join("config.json"),
+        serde_json::to_string_pretty(&meta)?,
+    )?;
+    save(
+        dir.join("initial.safetensors"),
+        dac.named_params().into_iter().map(|(n, m)| (n, m.clone())),
+    )?;
 
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed ^ 0x0074_7261_6365);
     for k in 0..options.updates {
         let batch = random_batch(config.batch_size, options.seed + k as u64)?;
-        let eps = Matrix::from_vec(config.batch_size, ACTION_SIZE, (0..config.batch_size * ACTION_SIZE).map(|_| rng.sample(StandardNormal)).collect());
+        let eps = Matrix::from_vec(
+            config.batch_size,
+            ACTION_SIZE,
+            (0..config.batch_size * ACTION_SIZE)
+                .map(|_| rng.sample(StandardNormal))
+                .collect(),
+        );
         let (stats, grads) = dac.named_gradients(&batch, &eps)?;
         dac.update_with_noise(&batch, &eps)?;
         let column = |v: &[f32]| Matrix::from_vec(v.len(), 1, v.to_vec());
@@ -49,16 +67,27 @@ pub fn write(dir: &Path, options: &Options) -> Result<()> {
             ("eps".into(), eps),
         ];
         tensors.extend(grads.into_iter().map(|(n, g)| (format!("grad.{n}"), g)));
-        tensors.extend(dac.named_params().into_iter().map(|(n, m)| (format!("param.{n}"), m.clone())));
-        save(dir.join(format!("update_{k}.safetensors")), tensors.into_iter())?;
-        std::fs::write(dir.join(format!("update_{k}.json")), serde_json::to_string_pretty(&stats)?)?;
+        tensors.extend(
+            dac.named_params()
+                .into_iter()
+                .map(|(n, m)| (format!("param.{n}"), m.clone())),
+        );
+        save(
+            dir.join(format!("update_{k}.safetensors")),
+            tensors.into_iter(),
+        )?;
+        std::fs::write(
+            dir.join(format!("update_{k}.json")),
+            serde_json::to_string_pretty(&stats)?,
+        )?;
     }
     Ok(())
 }
 
 fn save(path: impl AsRef<Path>, tensors: impl Iterator<Item = (String, Matrix)>) -> Result<()> {
-    let tensors: HashMap<String, Tensor> =
-        tensors.map(|(n, m)| Ok((n, Tensor::from_vec(m.data, (m.rows, m.cols), &Device::Cpu)?))).collect::<Result<_>>()?;
+    let tensors: HashMap<String, Tensor> = tensors
+        .map(|(n, m)| Ok((n, Tensor::from_vec(m.data, (m.rows, m.cols), &Device::Cpu)?)))
+        .collect::<Result<_>>()?;
     candle_core::safetensors::save(&tensors, path.as_ref())?;
     Ok(())
 }

@@ -8,7 +8,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "dac", version, about = "Diversity Actor-Critic for ROS 2: tasks, learner, tools")]
+#[command(
+    name = "dac",
+    version,
+    about = "Diversity Actor-Critic for ROS 2: tasks, learner, tools"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -175,9 +179,25 @@ struct LearnerArgs {
 }
 
 impl LearnerArgs {
-    fn overrides(&self, task: Option<String>, steps: Option<u64>, sac: bool) -> Result<dac::train::config::Overrides> {
-        let alpha = self.alpha.as_deref().map(str::parse).transpose().map_err(anyhow::Error::msg)?;
-        Ok(dac::train::config::Overrides { task, steps, seed: self.seed, alpha, sac })
+    fn overrides(
+        &self,
+        task: Option<String>,
+        steps: Option<u64>,
+        sac: bool,
+    ) -> Result<dac::train::config::Overrides> {
+        let alpha = self
+            .alpha
+            .as_deref()
+            .map(str::parse)
+            .transpose()
+            .map_err(anyhow::Error::msg)?;
+        Ok(dac::train::config::Overrides {
+            task,
+            steps,
+            seed: self.seed,
+            alpha,
+            sac,
+        })
     }
 }
 
@@ -371,14 +391,41 @@ fn main() -> ExitCode {
 fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
     let ros_args = dac::ros::args::RosArgs::parse(&ros_args)?;
     match cli.command {
-        Command::Sim { task, seed, env_id, rate, episodes, steps, json } => {
+        Command::Sim {
+            task,
+            seed,
+            env_id,
+            rate,
+            episodes,
+            steps,
+            json,
+        } => {
             use dac::ros::args::Param;
-            let flags = [("task", task.map(Param::String)), ("seed", seed.map(|v| Param::Integer(v as i64))), ("env_id", env_id.map(|v| Param::Integer(v.into()))), ("rate", rate.map(Param::Double))];
-            let (node_name, namespace) = ros_args.node_identity(&dac::ros::sim::node_name(env_id.unwrap_or(0)), dac::ros::node::DEFAULT_NAMESPACE);
-            dac::ros::logging::install(&ros_args, &dac::ros::logging::logger_name(&node_name, &namespace));
+            let flags = [
+                ("task", task.map(Param::String)),
+                ("seed", seed.map(|v| Param::Integer(v as i64))),
+                ("env_id", env_id.map(|v| Param::Integer(v.into()))),
+                ("rate", rate.map(Param::Double)),
+            ];
+            let (node_name, namespace) = ros_args.node_identity(
+                &dac::ros::sim::node_name(env_id.unwrap_or(0)),
+                dac::ros::node::DEFAULT_NAMESPACE,
+            );
+            dac::ros::logging::install(
+                &ros_args,
+                &dac::ros::logging::logger_name(&node_name, &namespace),
+            );
             let mut params = ros_args.parameters(&node_name, &namespace)?;
-            params.extend(flags.into_iter().filter_map(|(k, v)| Some((k.to_string(), v?))));
-            let options = dac::ros::sim::Options { settings: dac::ros::sim::Settings::from_parameters(&params)?, episodes, steps };
+            params.extend(
+                flags
+                    .into_iter()
+                    .filter_map(|(k, v)| Some((k.to_string(), v?))),
+            );
+            let options = dac::ros::sim::Options {
+                settings: dac::ros::sim::Settings::from_parameters(&params)?,
+                episodes,
+                steps,
+            };
             let summary = dac::ros::sim::run(&options, ros_args)?;
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
@@ -386,94 +433,241 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 let l = &summary.latency;
                 println!(
                     "{}: {} episodes, {} steps, {} re-published, {} timeouts; answered in p50 {:.0} us, p99 {:.0} us, max {:.0} us",
-                    options.settings.task, summary.episodes, summary.steps, summary.republished, summary.timeouts, l.p50_us, l.p99_us, l.max_us
+                    options.settings.task,
+                    summary.episodes,
+                    summary.steps,
+                    summary.republished,
+                    summary.timeouts,
+                    l.p50_us,
+                    l.p99_us,
+                    l.max_us
                 );
             }
         }
-        Command::Learner { config, task, pacing, eval, out, resume, steps, episodes, json } => {
+        Command::Learner {
+            config,
+            task,
+            pacing,
+            eval,
+            out,
+            resume,
+            steps,
+            episodes,
+            json,
+        } => {
             use dac::ros::args::Param;
             let path_param = |p: Option<PathBuf>| p.map(|p| Param::String(p.display().to_string()));
-            let pacing = pacing.map(|p| Param::String(if p == dac::ros::learner_node::Pacing::Realtime { "realtime" } else { "lockstep" }.into()));
+            let pacing = pacing.map(|p| {
+                Param::String(
+                    if p == dac::ros::learner_node::Pacing::Realtime {
+                        "realtime"
+                    } else {
+                        "lockstep"
+                    }
+                    .into(),
+                )
+            });
             let resuming = resume.is_some().then_some(Param::Bool(true));
-            let flags = [("task", task.map(Param::String)), ("pacing", pacing), ("eval", path_param(eval)), ("out", path_param(out.or(resume))), ("resume", resuming)];
-            let (node_name, namespace) = ros_args.node_identity("dac_learner", dac::ros::node::DEFAULT_NAMESPACE);
-            dac::ros::logging::install(&ros_args, &dac::ros::logging::logger_name(&node_name, &namespace));
-            let file = match &config {
-                Some(path) => toml::from_str(&std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read config {}: {e}", path.display()))?)?,
-                None => toml::Table::new(),
-            };
+            let flags = [
+                ("task", task.map(Param::String)),
+                ("pacing", pacing),
+                ("eval", path_param(eval)),
+                ("out", path_param(out.or(resume))),
+                ("resume", resuming),
+            ];
+            let (node_name, namespace) =
+                ros_args.node_identity("dac_learner", dac::ros::node::DEFAULT_NAMESPACE);
+            dac::ros::logging::install(
+                &ros_args,
+                &dac::ros::logging::logger_name(&node_name, &namespace),
+            );
+            let file =
+                match &config {
+                    Some(path) => toml::from_str(&std::fs::read_to_string(path).map_err(|e| {
+                        anyhow::anyhow!("cannot read config {}: {e}", path.display())
+                    })?)?,
+                    None => toml::Table::new(),
+                };
             let mut params = ros_args.parameters(&node_name, &namespace)?;
-            params.extend(flags.into_iter().filter_map(|(k, v)| Some((k.to_string(), v?))));
-            let options = dac::ros::learner_node::Options::from_parameters(file, &params)?.with_limits(steps, episodes);
+            params.extend(
+                flags
+                    .into_iter()
+                    .filter_map(|(k, v)| Some((k.to_string(), v?))),
+            );
+            let options = dac::ros::learner_node::Options::from_parameters(file, &params)?
+                .with_limits(steps, episodes);
             let summary = dac::ros::learner_node::run(&options, ros_args)?;
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
-                println!("{} transitions, {} updates, {} episodes, {} dropped", summary.transitions, summary.updates, summary.episodes, summary.drops.total());
+                println!(
+                    "{} transitions, {} updates, {} episodes, {} dropped",
+                    summary.transitions,
+                    summary.updates,
+                    summary.episodes,
+                    summary.drops.total()
+                );
                 if let Some(bag) = &summary.bag {
-                    println!("recorded {} messages into {}", summary.recorded, bag.display());
+                    println!(
+                        "recorded {} messages into {}",
+                        summary.recorded,
+                        bag.display()
+                    );
                 }
             }
         }
-        Command::Env { command: EnvCommand::List } => {
+        Command::Env {
+            command: EnvCommand::List,
+        } => {
             for id in TASK_IDS {
                 println!("{id}");
             }
         }
-        Command::Env { command: EnvCommand::Rollout { task, actions, init_state, seed } } => {
+        Command::Env {
+            command:
+                EnvCommand::Rollout {
+                    task,
+                    actions,
+                    init_state,
+                    seed,
+                },
+        } => {
             let stdout = std::io::stdout();
             let mut out = std::io::BufWriter::new(stdout.lock());
             dac::rollout::rollout_command(&task, &actions, init_state.as_deref(), seed, &mut out)?;
         }
-        Command::Env { command: EnvCommand::Play { task, episodes, seed, json, record } } => {
+        Command::Env {
+            command:
+                EnvCommand::Play {
+                    task,
+                    episodes,
+                    seed,
+                    json,
+                    record,
+                },
+        } => {
             let played = dac::play::play(&task, episodes, seed, record.as_deref(), |i, e| {
                 if !json {
-                    let end = if e.terminated { "terminated" } else { "truncated" };
-                    println!("{task} episode {i}: {} steps, return {:.2} ({end})", e.steps, e.episode_return);
+                    let end = if e.terminated {
+                        "terminated"
+                    } else {
+                        "truncated"
+                    };
+                    println!(
+                        "{task} episode {i}: {} steps, return {:.2} ({end})",
+                        e.steps, e.episode_return
+                    );
                 }
             })?;
             if json {
-                println!("{}", serde_json::json!({ "task": task, "seed": seed, "episodes": played }));
+                println!(
+                    "{}",
+                    serde_json::json!({ "task": task, "seed": seed, "episodes": played })
+                );
             }
         }
-        Command::Train { task, steps, algo, learner, out, resume, print_config, json } => {
+        Command::Train {
+            task,
+            steps,
+            algo,
+            learner,
+            out,
+            resume,
+            print_config,
+            json,
+        } => {
             let overrides = learner.overrides(task, steps, algo.as_deref() == Some("sac"))?;
             let config = learner.config;
             if print_config {
-                print!("{}", dac::train::config::resolve(config.as_deref(), &overrides)?.to_toml());
+                print!(
+                    "{}",
+                    dac::train::config::resolve(config.as_deref(), &overrides)?.to_toml()
+                );
                 return Ok(());
             }
-            let out = out.or_else(|| resume.clone()).unwrap_or_else(|| PathBuf::from("runs/train"));
-            let options = dac::train::run::Options { config_file: config, overrides, out, resume, quiet: json };
+            let out = out
+                .or_else(|| resume.clone())
+                .unwrap_or_else(|| PathBuf::from("runs/train"));
+            let options = dac::train::run::Options {
+                config_file: config,
+                overrides,
+                out,
+                resume,
+                quiet: json,
+            };
             let summary = dac::train::run::train(&options)?;
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
                 println!(
                     "{}: {} steps, {} episodes, {} updates ({:.0}/s); eval return {} (best {}); run folder {}",
-                    summary.task, summary.env_steps, summary.episodes, summary.updates, summary.updates_per_s,
-                    fmt_return(summary.final_eval_return), fmt_return(summary.best_eval_return), summary.out.display()
+                    summary.task,
+                    summary.env_steps,
+                    summary.episodes,
+                    summary.updates,
+                    summary.updates_per_s,
+                    fmt_return(summary.final_eval_return),
+                    fmt_return(summary.best_eval_return),
+                    summary.out.display()
                 );
             }
         }
-        Command::TrainOffline { bag, from_topics, updates, task, learner, out, eval_episodes, json } => {
+        Command::TrainOffline {
+            bag,
+            from_topics,
+            updates,
+            task,
+            learner,
+            out,
+            eval_episodes,
+            json,
+        } => {
             let overrides = learner.overrides(task, None, false)?;
-            let options = dac::train::offline::Options { bags: bag, from_topics, updates, config_file: learner.config, overrides, out, eval_episodes };
+            let options = dac::train::offline::Options {
+                bags: bag,
+                from_topics,
+                updates,
+                config_file: learner.config,
+                overrides,
+                out,
+                eval_episodes,
+            };
             let summary = dac::train::offline::train_offline(&options)?;
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
                 println!(
                     "{}: {} transitions, {} updates ({:.0}/s); evaluation return {} before, {} after; checkpoint {}",
-                    summary.task, summary.transitions, summary.updates, summary.updates_per_s, fmt_return(summary.eval_return_before), fmt_return(summary.eval_return_after), summary.checkpoint.display()
+                    summary.task,
+                    summary.transitions,
+                    summary.updates,
+                    summary.updates_per_s,
+                    fmt_return(summary.eval_return_before),
+                    fmt_return(summary.eval_return_after),
+                    summary.checkpoint.display()
                 );
             }
         }
-        Command::Replay { bag, from_topics, json, transitions, plot } => {
+        Command::Replay {
+            bag,
+            from_topics,
+            json,
+            transitions,
+            plot,
+        } => {
             let rebuilt = dac::record::rebuild(&bag, from_topics)?;
             if let Some(path) = &plot {
-                let points: Vec<(f64, f64)> = dac::record::ended_episodes(&rebuilt.transitions).iter().map(|e| (e.ended_at as f64, e.episode_return)).collect();
-                let title = format!("{}: training episodes", bag.iter().map(|b| b.display().to_string()).collect::<Vec<_>>().join(", "));
+                let points: Vec<(f64, f64)> = dac::record::ended_episodes(&rebuilt.transitions)
+                    .iter()
+                    .map(|e| (e.ended_at as f64, e.episode_return))
+                    .collect();
+                let title = format!(
+                    "{}: training episodes",
+                    bag.iter()
+                        .map(|b| b.display().to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
                 dac::train::plots::episode_returns(path, &title, &points, 20)?;
             }
             if json {
@@ -486,7 +680,9 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 print!("{}", replay_text(&rebuilt.summary));
             }
         }
-        Command::Bag { command: BagCommand::Info { path, json } } => {
+        Command::Bag {
+            command: BagCommand::Info { path, json },
+        } => {
             let info = dac::record::info(&path)?;
             if json {
                 println!("{}", serde_json::to_string(&info)?);
@@ -494,52 +690,175 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 print!("{}", bag_info_text(&info));
             }
         }
-        Command::Bench { command: BenchCommand::Env { task, steps, rounds, seed, skip_gymnasium, json } } => {
+        Command::Bench {
+            command:
+                BenchCommand::Env {
+                    task,
+                    steps,
+                    rounds,
+                    seed,
+                    skip_gymnasium,
+                    json,
+                },
+        } => {
             let tasks = match task {
                 Some(task) => vec![task],
                 None => TASK_IDS.iter().map(|t| t.to_string()).collect(),
             };
-            let options = bench::env::Options { tasks, steps, rounds: rounds.max(1), seed, skip_gymnasium };
+            let options = bench::env::Options {
+                tasks,
+                steps,
+                rounds: rounds.max(1),
+                seed,
+                skip_gymnasium,
+            };
             let figures = bench::env::run(&options)?;
             if json {
-                println!("{}", serde_json::json!({ "bench": "env", "steps": steps, "rounds": options.rounds, "tasks": figures }));
+                println!(
+                    "{}",
+                    serde_json::json!({ "bench": "env", "steps": steps, "rounds": options.rounds, "tasks": figures })
+                );
             } else {
                 print!("{}", bench::env::table(&figures));
             }
         }
-        Command::Bench { command: BenchCommand::Learner { rounds, updates, threads, skip_pytorch, json } } => {
-            let options = bench::learner::Options { rounds: rounds.max(1), updates_per_round: updates.max(1), threads, skip_pytorch };
+        Command::Bench {
+            command:
+                BenchCommand::Learner {
+                    rounds,
+                    updates,
+                    threads,
+                    skip_pytorch,
+                    json,
+                },
+        } => {
+            let options = bench::learner::Options {
+                rounds: rounds.max(1),
+                updates_per_round: updates.max(1),
+                threads,
+                skip_pytorch,
+            };
             let figures = bench::learner::run(&options)?;
             if json {
-                println!("{}", serde_json::json!({ "bench": "learner", "rounds": options.rounds, "updates_per_round": options.updates_per_round, "figures": figures }));
+                println!(
+                    "{}",
+                    serde_json::json!({ "bench": "learner", "rounds": options.rounds, "updates_per_round": options.updates_per_round, "figures": figures })
+                );
             } else {
                 print!("{}", bench::learner::table(&figures));
             }
         }
-        Command::Bench { command: BenchCommand::Loop { task, rate, realtime_steps, lockstep_steps, training_steps, sims, sim_steps, ddsperf_seconds, domain, json } } => {
-            anyhow::ensure!(rate > 0.0 && rate.is_finite(), "--rate must be a positive number of steps per second");
-            let options = bench::ros_loop::Options { task, rate, realtime_steps, lockstep_steps, training_steps, sims: sims.max(1), steps_per_sim: sim_steps, ddsperf_seconds, first_domain: domain };
-            print_report(json, "loop", &bench::ros_loop::run(&options)?, bench::ros_loop::table)?;
+        Command::Bench {
+            command:
+                BenchCommand::Loop {
+                    task,
+                    rate,
+                    realtime_steps,
+                    lockstep_steps,
+                    training_steps,
+                    sims,
+                    sim_steps,
+                    ddsperf_seconds,
+                    domain,
+                    json,
+                },
+        } => {
+            anyhow::ensure!(
+                rate > 0.0 && rate.is_finite(),
+                "--rate must be a positive number of steps per second"
+            );
+            let options = bench::ros_loop::Options {
+                task,
+                rate,
+                realtime_steps,
+                lockstep_steps,
+                training_steps,
+                sims: sims.max(1),
+                steps_per_sim: sim_steps,
+                ddsperf_seconds,
+                first_domain: domain,
+            };
+            print_report(
+                json,
+                "loop",
+                &bench::ros_loop::run(&options)?,
+                bench::ros_loop::table,
+            )?;
         }
-        Command::Bench { command: BenchCommand::Record { transitions, rounds, seed, skip_python, task, rate, act_steps, pairs, domain, json } } => {
-            anyhow::ensure!(rate > 0.0 && rate.is_finite(), "--rate must be a positive number of steps per second");
+        Command::Bench {
+            command:
+                BenchCommand::Record {
+                    transitions,
+                    rounds,
+                    seed,
+                    skip_python,
+                    task,
+                    rate,
+                    act_steps,
+                    pairs,
+                    domain,
+                    json,
+                },
+        } => {
+            anyhow::ensure!(
+                rate > 0.0 && rate.is_finite(),
+                "--rate must be a positive number of steps per second"
+            );
             let last_domain = usize::from(domain) + 2 * pairs;
-            anyhow::ensure!(last_domain <= 233, "domains {domain}-{}: Cyclone refuses 233 and up", last_domain - 1);
-            let act_path = (pairs > 0).then(|| bench::record::ActPathOptions { task, rate, steps: act_steps, pairs, first_domain: domain });
-            let report = bench::record::run(&bench::record::Options { transitions, rounds: rounds.max(1), seed, skip_python, act_path })?;
+            anyhow::ensure!(
+                last_domain <= 233,
+                "domains {domain}-{}: Cyclone refuses 233 and up",
+                last_domain - 1
+            );
+            let act_path = (pairs > 0).then(|| bench::record::ActPathOptions {
+                task,
+                rate,
+                steps: act_steps,
+                pairs,
+                first_domain: domain,
+            });
+            let report = bench::record::run(&bench::record::Options {
+                transitions,
+                rounds: rounds.max(1),
+                seed,
+                skip_python,
+                act_path,
+            })?;
             print_report(json, "record", &report, bench::record::table)?;
         }
-        Command::Bench { command: BenchCommand::Trace { out, alpha, policy_q, updates, seed } } => {
+        Command::Bench {
+            command:
+                BenchCommand::Trace {
+                    out,
+                    alpha,
+                    policy_q,
+                    updates,
+                    seed,
+                },
+        } => {
             let policy_q = serde_json::from_value(serde_json::Value::String(policy_q.clone()))
                 .map_err(|_| anyhow::anyhow!("--policy-q must be min or q1, got '{policy_q}'"))?;
-            bench::trace::write(&out, &bench::trace::Options { alpha, policy_q, updates, seed })?;
+            bench::trace::write(
+                &out,
+                &bench::trace::Options {
+                    alpha,
+                    policy_q,
+                    updates,
+                    seed,
+                },
+            )?;
         }
     }
     Ok(())
 }
 
 /// A bench's report: its table, or with `json` one object naming the bench.
-fn print_report<R: serde::Serialize>(json: bool, bench: &str, report: &R, table: fn(&R) -> String) -> Result<()> {
+fn print_report<R: serde::Serialize>(
+    json: bool,
+    bench: &str,
+    report: &R,
+    table: fn(&R) -> String,
+) -> Result<()> {
     if json {
         let mut value = serde_json::to_value(report)?;
         value["bench"] = bench.into();
@@ -556,7 +875,18 @@ fn replay_text(s: &dac::record::Summary) -> String {
     let d = &s.drops;
     let mut text = format!(
         "{} transitions, {} episodes; return mean {}, last {}\ndropped {}: lost {}, late {}, duplicate {}, stale {}, wrong size {}, not finite {}\n{}",
-        s.transitions, s.episodes, fmt(s.return_mean), fmt(s.return_last), d.total(), d.lost, d.late, d.duplicate, d.stale, d.wrong_size, d.not_finite, time_text(&s.time_range)
+        s.transitions,
+        s.episodes,
+        fmt(s.return_mean),
+        fmt(s.return_last),
+        d.total(),
+        d.lost,
+        d.late,
+        d.duplicate,
+        d.stale,
+        d.wrong_size,
+        d.not_finite,
+        time_text(&s.time_range)
     );
     text.push_str(&files_text(&s.files));
     text
@@ -564,10 +894,23 @@ fn replay_text(s: &dac::record::Summary) -> String {
 
 /// `dac bag info`'s summary.
 fn bag_info_text(info: &dac::record::BagInfo) -> String {
-    let mut text = format!("{} messages; {}", info.messages, time_text(&info.time_range));
+    let mut text = format!(
+        "{} messages; {}",
+        info.messages,
+        time_text(&info.time_range)
+    );
     text.push_str("topics:\n");
     for t in &info.topics {
-        text.push_str(&format!("  {}  {}  {} messages\n", t.name, if t.type_name.is_empty() { "(no schema)" } else { &t.type_name }, t.messages));
+        text.push_str(&format!(
+            "  {}  {}  {} messages\n",
+            t.name,
+            if t.type_name.is_empty() {
+                "(no schema)"
+            } else {
+                &t.type_name
+            },
+            t.messages
+        ));
     }
     text.push_str(&files_text(&info.files));
     text
@@ -576,7 +919,12 @@ fn bag_info_text(info: &dac::record::BagInfo) -> String {
 fn time_text(range: &dac::record::TimeRange) -> String {
     let seconds = |ns: u64| format!("{}.{:09}", ns / 1_000_000_000, ns % 1_000_000_000);
     match range.0 {
-        Some((first, last)) => format!("log time {} to {} s since the epoch ({:.3} s)\n", seconds(first), seconds(last), range.duration_ns() as f64 / 1e9),
+        Some((first, last)) => format!(
+            "log time {} to {} s since the epoch ({:.3} s)\n",
+            seconds(first),
+            seconds(last),
+            range.duration_ns() as f64 / 1e9
+        ),
         None => "no messages\n".to_string(),
     }
 }
@@ -586,8 +934,13 @@ fn files_text(files: &[dac::record::FileRead]) -> String {
     for f in files {
         text.push_str(&format!("  {}  {} messages", f.path.display(), f.messages));
         if let Some(t) = &f.truncation {
-            let lost = f.unreadable_messages.map_or(String::new(), |n| format!(", {n} messages"));
-            text.push_str(&format!("; TRUNCATED after {} bytes: {} bytes unreadable{lost} ({})", t.readable_bytes, t.unreadable_bytes, t.reason));
+            let lost = f
+                .unreadable_messages
+                .map_or(String::new(), |n| format!(", {n} messages"));
+            text.push_str(&format!(
+                "; TRUNCATED after {} bytes: {} bytes unreadable{lost} ({})",
+                t.readable_bytes, t.unreadable_bytes, t.reason
+            ));
         }
         text.push('\n');
     }

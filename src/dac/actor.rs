@@ -3,11 +3,11 @@
 //! fresh copy of the policy whenever the trainer has stepped it ([`PolicySnapshot`]), so acting
 //! never waits for an update.
 
+use super::Dac;
 use super::matrix::Matrix;
 use super::nets::Mlp;
 use super::policy::Gaussian;
-use super::Dac;
-use anyhow::{ensure, Result};
+use anyhow::{Result, ensure};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -50,14 +50,22 @@ impl Actor {
 
     /// An action in [-1, 1] for one observation: tanh(mu) when `deterministic`, else a sample.
     pub fn act(&mut self, obs: &[f32], deterministic: bool) -> Result<Vec<f32>> {
-        ensure!(obs.len() == self.obs_size, "observation has {} values, the policy takes {}", obs.len(), self.obs_size);
+        ensure!(
+            obs.len() == self.obs_size,
+            "observation has {} values, the policy takes {}",
+            obs.len(),
+            self.obs_size
+        );
         let obs = Matrix::from_vec(1, self.obs_size, obs.to_vec());
         let pi = Gaussian::from_head(&self.policy.forward(&[&obs]).output);
         let action = if deterministic {
             pi.mode()
         } else {
-            let eps: Vec<f32> = (0..self.action_size).map(|_| StandardNormal.sample(&mut self.noise_rng)).collect();
-            pi.sample(&Matrix::from_vec(1, self.action_size, eps)).action
+            let eps: Vec<f32> = (0..self.action_size)
+                .map(|_| StandardNormal.sample(&mut self.noise_rng))
+                .collect();
+            pi.sample(&Matrix::from_vec(1, self.action_size, eps))
+                .action
         };
         Ok(action.data)
     }
@@ -88,7 +96,9 @@ impl Actor {
     }
 
     pub fn state(&self) -> ActorState {
-        ActorState { noise_rng: self.noise_rng.clone() }
+        ActorState {
+            noise_rng: self.noise_rng.clone(),
+        }
     }
 
     pub fn restore(&mut self, state: ActorState) {
@@ -98,7 +108,10 @@ impl Actor {
 
 impl PolicySnapshot {
     pub fn of(dac: &Dac) -> Self {
-        Self { params: dac.policy.params().to_vec(), updates: dac.updates() }
+        Self {
+            params: dac.policy.params().to_vec(),
+            updates: dac.updates(),
+        }
     }
 
     /// Overwrites this snapshot with the learner's policy, reusing its buffers.

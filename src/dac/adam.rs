@@ -19,19 +19,42 @@ pub struct Adam {
 }
 
 impl Adam {
-    pub fn new<'a>(params: impl IntoIterator<Item = &'a Matrix>, learning_rate: f64, epsilon_form: AdamEpsilon) -> Self {
-        let moments = params.into_iter().map(|p| (Matrix::zeros(p.rows, p.cols), Matrix::zeros(p.rows, p.cols))).collect();
-        Self { learning_rate, epsilon_form, steps: 0, moments }
+    pub fn new<'a>(
+        params: impl IntoIterator<Item = &'a Matrix>,
+        learning_rate: f64,
+        epsilon_form: AdamEpsilon,
+    ) -> Self {
+        let moments = params
+            .into_iter()
+            .map(|p| (Matrix::zeros(p.rows, p.cols), Matrix::zeros(p.rows, p.cols)))
+            .collect();
+        Self {
+            learning_rate,
+            epsilon_form,
+            steps: 0,
+            moments,
+        }
     }
 
     /// One step on every parameter, each with its gradient, in the order the moments follow.
     /// All parameters share the step counter, as separate optimisers stepped together would.
-    pub fn step<'a>(&mut self, params: impl Iterator<Item = &'a mut Matrix>, grads: impl Iterator<Item = &'a Matrix>) {
+    pub fn step<'a>(
+        &mut self,
+        params: impl Iterator<Item = &'a mut Matrix>,
+        grads: impl Iterator<Item = &'a Matrix>,
+    ) {
         self.steps += 1;
         let t = self.steps as i32;
-        let (bias1, bias2) = (1.0 - f64::from(BETA1).powi(t), 1.0 - f64::from(BETA2).powi(t));
+        let (bias1, bias2) = (
+            1.0 - f64::from(BETA1).powi(t),
+            1.0 - f64::from(BETA2).powi(t),
+        );
         for ((param, grad), (m, v)) in params.zip(grads).zip(self.moments.iter_mut()) {
-            let elements = param.data.iter_mut().zip(&grad.data).zip(m.data.iter_mut().zip(v.data.iter_mut()));
+            let elements = param
+                .data
+                .iter_mut()
+                .zip(&grad.data)
+                .zip(m.data.iter_mut().zip(v.data.iter_mut()));
             match self.epsilon_form {
                 // TF1: p -= lr_t m / (sqrt(v) + eps) with lr_t = lr sqrt(1 - b2^t) / (1 - b1^t).
                 AdamEpsilon::Tf1 => {
@@ -43,7 +66,8 @@ impl Adam {
                 }
                 // PyTorch: p -= (lr / (1 - b1^t)) m / (sqrt(v) / sqrt(1 - b2^t) + eps).
                 AdamEpsilon::Pytorch => {
-                    let (step_size, bias2_sqrt) = ((self.learning_rate / bias1) as f32, bias2.sqrt() as f32);
+                    let (step_size, bias2_sqrt) =
+                        ((self.learning_rate / bias1) as f32, bias2.sqrt() as f32);
                     for ((p, &g), (m, v)) in elements {
                         (*m, *v) = moments(*m, *v, g);
                         *p -= step_size * (*m / (v.sqrt() / bias2_sqrt + EPSILON));
@@ -56,7 +80,10 @@ impl Adam {
 
 /// The moment updates, written as PyTorch computes them (m by lerp towards g).
 fn moments(m: f32, v: f32, g: f32) -> (f32, f32) {
-    (m + (1.0 - BETA1) * (g - m), v * BETA2 + (1.0 - BETA2) * g * g)
+    (
+        m + (1.0 - BETA1) * (g - m),
+        v * BETA2 + (1.0 - BETA2) * g * g,
+    )
 }
 
 #[cfg(test)]
@@ -71,7 +98,13 @@ mod tests {
         let mut want = [1.0f64, -2.0, 0.5];
         let (mut m, mut v) = ([0.0f64; 3], [0.0f64; 3]);
         for t in 1..=2 {
-            let grad = Matrix::from_vec(1, 3, (0..3).map(|i| (2.0 * cs[i] * f64::from(p.data[i])) as f32).collect());
+            let grad = Matrix::from_vec(
+                1,
+                3,
+                (0..3)
+                    .map(|i| (2.0 * cs[i] * f64::from(p.data[i])) as f32)
+                    .collect(),
+            );
             adam.step([&mut p].into_iter(), [&grad].into_iter());
             for i in 0..3 {
                 let g = 2.0 * cs[i] * want[i];
@@ -85,7 +118,10 @@ mod tests {
             }
         }
         for (i, (&got, want)) in p.data.iter().zip(want).enumerate() {
-            assert!((f64::from(got) - want).abs() < 1e-6, "{form:?} [{i}]: {got} vs {want}");
+            assert!(
+                (f64::from(got) - want).abs() < 1e-6,
+                "{form:?} [{i}]: {got} vs {want}"
+            );
         }
         // After the first step every component moved by ~lr (Adam's normalised step).
         assert!((f64::from(p.data[0]) - 1.0).abs() > 0.15);

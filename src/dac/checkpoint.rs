@@ -3,7 +3,7 @@
 
 use super::matrix::Matrix;
 use super::{Dac, DacConfig};
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use candle_core::{Device, Tensor};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -51,17 +51,31 @@ impl Dac {
     /// Reads a learner written by [`Dac::save`]; it continues exactly where the saved one was.
     pub fn load(dir: &Path) -> Result<Self> {
         let state_path = dir.join(STATE_FILE);
-        let text = std::fs::read_to_string(&state_path).with_context(|| format!("cannot read {}", state_path.display()))?;
-        let state: LearnerState = serde_json::from_str(&text).with_context(|| format!("{} is not a learner state", state_path.display()))?;
+        let text = std::fs::read_to_string(&state_path)
+            .with_context(|| format!("cannot read {}", state_path.display()))?;
+        let state: LearnerState = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not a learner state", state_path.display()))?;
         let mut dac = Dac::new(state.config, state.obs_size, state.action_size, 0)?;
         let weights_path = dir.join(WEIGHTS_FILE);
-        let tensors = candle_core::safetensors::load(&weights_path, &Device::Cpu).with_context(|| format!("cannot read {}", weights_path.display()))?;
+        let tensors = candle_core::safetensors::load(&weights_path, &Device::Cpu)
+            .with_context(|| format!("cannot read {}", weights_path.display()))?;
         let read_into = |name: &str, into: &mut Matrix| -> Result<()> {
-            let t = tensors.get(name).with_context(|| format!("{} lacks {name}", weights_path.display()))?;
+            let t = tensors
+                .get(name)
+                .with_context(|| format!("{} lacks {name}", weights_path.display()))?;
             if t.dims() != [into.rows, into.cols] {
-                bail!("{}: {name} has shape {:?}, expected [{}, {}]", weights_path.display(), t.dims(), into.rows, into.cols);
+                bail!(
+                    "{}: {name} has shape {:?}, expected [{}, {}]",
+                    weights_path.display(),
+                    t.dims(),
+                    into.rows,
+                    into.cols
+                );
             }
-            into.data = t.flatten_all()?.to_vec1::<f32>().with_context(|| format!("{}: {name} is not float32", weights_path.display()))?;
+            into.data = t
+                .flatten_all()?
+                .to_vec1::<f32>()
+                .with_context(|| format!("{}: {name} is not float32", weights_path.display()))?;
             Ok(())
         };
         for net in dac.all_nets_mut() {
@@ -82,7 +96,10 @@ impl Dac {
 
     /// The trained networks' parameter names, in the optimiser's order.
     fn trained_param_names(&self) -> Vec<String> {
-        self.trained_nets().iter().flat_map(|n| n.param_names()).collect()
+        self.trained_nets()
+            .iter()
+            .flat_map(|n| n.param_names())
+            .collect()
     }
 }
 

@@ -56,7 +56,9 @@ impl std::str::FromStr for Alpha {
         if text == "adaptive" {
             return Ok(Alpha::Adaptive);
         }
-        text.parse().map(Alpha::Fixed).map_err(|_| format!("alpha must be a number in [0, 1] or \"adaptive\", got '{text}'"))
+        text.parse()
+            .map(Alpha::Fixed)
+            .map_err(|_| format!("alpha must be a number in [0, 1] or \"adaptive\", got '{text}'"))
     }
 }
 
@@ -125,9 +127,14 @@ impl DacConfig {
         if let Alpha::Fixed(a) = self.alpha
             && !(0.0..=1.0).contains(&a)
         {
-            return Err(format!("dac.alpha must be in [0, 1] or \"adaptive\", got {a}"));
+            return Err(format!(
+                "dac.alpha must be in [0, 1] or \"adaptive\", got {a}"
+            ));
         }
-        let positive = [("dac.reward_scale", self.reward_scale), ("dac.learning_rate", self.learning_rate)];
+        let positive = [
+            ("dac.reward_scale", self.reward_scale),
+            ("dac.learning_rate", self.learning_rate),
+        ];
         for (key, value) in positive {
             if !(value > 0.0 && value.is_finite()) {
                 return Err(format!("{key} must be positive, got {value}"));
@@ -143,7 +150,10 @@ impl DacConfig {
             return Err("dac.batch_size must be at least 1".into());
         }
         if self.hidden.is_empty() || self.hidden.contains(&0) {
-            return Err(format!("dac.hidden must list positive layer widths, got {:?}", self.hidden));
+            return Err(format!(
+                "dac.hidden must list positive layer widths, got {:?}",
+                self.hidden
+            ));
         }
         Ok(())
     }

@@ -44,8 +44,16 @@ pub fn ratio_loss(r_pi: &[f32], r_d: &[f32], alpha: &[f32]) -> (f64, Vec<f32>, V
     let loss = -ratio_objective(&log_r_pi, &log_1m_r_d, alpha);
     let scale = 1.0 / alpha.len() as f32;
     // d log(R + e) / d logit = R (1 - R) / (R + e), and d log(1 - R + e) / d logit its mirror.
-    let grad_pi = r_pi.iter().zip(alpha).map(|(&r, &a)| -a * scale * (r * (1.0 - r) / (r + RATIO_EPS))).collect();
-    let grad_d = r_d.iter().zip(alpha).map(|(&r, &a)| (1.0 - a) * scale * (r * (1.0 - r) / (1.0 - r + RATIO_EPS))).collect();
+    let grad_pi = r_pi
+        .iter()
+        .zip(alpha)
+        .map(|(&r, &a)| -a * scale * (r * (1.0 - r) / (r + RATIO_EPS)))
+        .collect();
+    let grad_d = r_d
+        .iter()
+        .zip(alpha)
+        .map(|(&r, &a)| (1.0 - a) * scale * (r * (1.0 - r) / (1.0 - r + RATIO_EPS)))
+        .collect();
     (loss, grad_pi, grad_d)
 }
 
@@ -67,7 +75,8 @@ mod tests {
         (-0.3 + 0.2 * s, 0.8)
     }
     fn density((mean, std): (f64, f64), a: f64) -> f64 {
-        (-(a - mean).powi(2) / (2.0 * std * std)).exp() / (std * (2.0 * std::f64::consts::PI).sqrt())
+        (-(a - mean).powi(2) / (2.0 * std * std)).exp()
+            / (std * (2.0 * std::f64::consts::PI).sqrt())
     }
 
     #[test]
@@ -92,7 +101,8 @@ mod tests {
             let (s, a_pi, a_d) = (column(s), column(a_pi), column(a_d));
             let (pi_pass, d_pass) = (net.forward(&[&s, &a_pi]), net.forward(&[&s, &a_d]));
             let r = |m: &Matrix| m.data.iter().map(|&z| sigmoid(z)).collect::<Vec<f32>>();
-            let (_, grad_pi, grad_d) = ratio_loss(&r(&pi_pass.output), &r(&d_pass.output), &alpha_rows);
+            let (_, grad_pi, grad_d) =
+                ratio_loss(&r(&pi_pass.output), &r(&d_pass.output), &alpha_rows);
             let mut grads = net.zero_grads();
             net.backward(&pi_pass, column(grad_pi), Some(&mut grads), None);
             net.backward(&d_pass, column(grad_d), Some(&mut grads), None);
@@ -115,7 +125,10 @@ mod tests {
         let max = errors.iter().copied().fold(0.0, f64::max);
         // Sampling noise of 3000 x 512 draws bounds how close the fit gets; a network that had
         // not learned the ratio would be off by ~0.2 on average (the optimum spans 0.1-0.8 here).
-        assert!(mean < 0.03 && max < 0.08, "mean |R - R*| {mean:.4}, max {max:.4}");
+        assert!(
+            mean < 0.03 && max < 0.08,
+            "mean |R - R*| {mean:.4}, max {max:.4}"
+        );
     }
 
     /// Riemann sum over a fine grid (the integrands are smooth and decay fast).
@@ -147,10 +160,18 @@ mod tests {
                 let term = |w: f64, f: f64| if f > 0.0 { w * f * (f / m).ln() } else { 0.0 };
                 term(alpha, p(a)) + term(1.0 - alpha, qd(a))
             });
-            let j_raw = integrate(|a| alpha * p(a) * r_star(a).ln() + (1.0 - alpha) * qd(a) * (1.0 - r_star(a)).ln());
+            let j_raw = integrate(|a| {
+                alpha * p(a) * r_star(a).ln() + (1.0 - alpha) * qd(a) * (1.0 - r_star(a)).ln()
+            });
             let c = -alpha * alpha.ln() - (1.0 - alpha) * (1.0 - alpha).ln();
-            assert!((h_mix - (j_raw + c + alpha * h_pi + (1.0 - alpha) * h_q)).abs() < 1e-6, "alpha {alpha}: eq. 6");
-            assert!((js - (j_raw + c)).abs() < 1e-9, "alpha {alpha}: D_JS = J(R*) + c");
+            assert!(
+                (h_mix - (j_raw + c + alpha * h_pi + (1.0 - alpha) * h_q)).abs() < 1e-6,
+                "alpha {alpha}: eq. 6"
+            );
+            assert!(
+                (js - (j_raw + c)).abs() < 1e-9,
+                "alpha {alpha}: D_JS = J(R*) + c"
+            );
             assert!(c > 0.0 && js > 0.0);
 
             // Our ratio objective at the optimal R is that JS divergence. On a quadrature grid,
@@ -159,11 +180,15 @@ mod tests {
             let (n, h) = (4000usize, 20.0 / 4000.0);
             let grid: Vec<f64> = (0..n).map(|i| -10.0 + (i as f64 + 0.5) * h).collect();
             let r_star = |a: f64| alpha * p(a) / mix(a);
-            let column = |f: &dyn Fn(f64) -> f64| grid.iter().map(|&a| f(a) as f32).collect::<Vec<_>>();
+            let column =
+                |f: &dyn Fn(f64) -> f64| grid.iter().map(|&a| f(a) as f32).collect::<Vec<_>>();
             let log_r_pi = column(&|a| n as f64 * p(a) * h * r_star(a).ln());
             let log_1m_r_d = column(&|a| n as f64 * qd(a) * h * (1.0 - r_star(a)).ln());
             let objective = ratio_objective(&log_r_pi, &log_1m_r_d, &vec![alpha as f32; n]);
-            assert!((objective - js).abs() < 1e-3, "alpha {alpha}: objective {objective} vs JS {js}");
+            assert!(
+                (objective - js).abs() < 1e-3,
+                "alpha {alpha}: objective {objective} vs JS {js}"
+            );
         }
     }
 
@@ -178,18 +203,33 @@ mod tests {
                 down[k] -= h;
                 let numeric = (loss(&up) - loss(&down)) / (2.0 * f64::from(h));
                 let got = f64::from(analytic[k]);
-                assert!((numeric - got).abs() < 1e-4 + 1e-2 * numeric.abs(), "[{k}]: numeric {numeric} vs analytic {got}");
+                assert!(
+                    (numeric - got).abs() < 1e-4 + 1e-2 * numeric.abs(),
+                    "[{k}]: numeric {numeric} vs analytic {got}"
+                );
             }
         };
         let target = [0.5f32, -1.0, 2.0];
         let prediction = [0.1f32, 0.7, 2.5];
-        check(&|p| half_mse(p, &target).0, &prediction, &half_mse(&prediction, &target).1);
+        check(
+            &|p| half_mse(p, &target).0,
+            &prediction,
+            &half_mse(&prediction, &target).1,
+        );
 
         let alpha = [0.5f32, 0.3, 0.8];
         let (logit_pi, logit_d) = ([0.4f32, -1.2, 2.0], [-0.3f32, 1.5, 0.1]);
         let sig = |z: &[f32]| z.iter().map(|&z| sigmoid(z)).collect::<Vec<f32>>();
         let (_, grad_pi, grad_d) = ratio_loss(&sig(&logit_pi), &sig(&logit_d), &alpha);
-        check(&|z| ratio_loss(&sig(z), &sig(&logit_d), &alpha).0, &logit_pi, &grad_pi);
-        check(&|z| ratio_loss(&sig(&logit_pi), &sig(z), &alpha).0, &logit_d, &grad_d);
+        check(
+            &|z| ratio_loss(&sig(z), &sig(&logit_d), &alpha).0,
+            &logit_pi,
+            &grad_pi,
+        );
+        check(
+            &|z| ratio_loss(&sig(&logit_pi), &sig(z), &alpha).0,
+            &logit_d,
+            &grad_d,
+        );
     }
 }

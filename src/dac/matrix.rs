@@ -24,18 +24,31 @@ pub struct View<'a> {
 
 impl Matrix {
     pub fn zeros(rows: usize, cols: usize) -> Self {
-        Self { rows, cols, data: vec![0.0; rows * cols] }
+        Self {
+            rows,
+            cols,
+            data: vec![0.0; rows * cols],
+        }
     }
 
     pub fn from_vec(rows: usize, cols: usize, data: Vec<f32>) -> Self {
-        assert_eq!(data.len(), rows * cols, "a {rows}x{cols} matrix needs {} values", rows * cols);
+        assert_eq!(
+            data.len(),
+            rows * cols,
+            "a {rows}x{cols} matrix needs {} values",
+            rows * cols
+        );
         Self { rows, cols, data }
     }
 
     /// `rows` copies of this 1 x n row (a bias broadcast over a batch).
     pub fn repeat_row(&self, rows: usize) -> Self {
         debug_assert_eq!(self.rows, 1);
-        Self { rows, cols: self.cols, data: self.data.repeat(rows) }
+        Self {
+            rows,
+            cols: self.cols,
+            data: self.data.repeat(rows),
+        }
     }
 
     pub fn row(&self, i: usize) -> &[f32] {
@@ -43,11 +56,23 @@ impl Matrix {
     }
 
     pub fn view(&self) -> View<'_> {
-        View { data: &self.data, rows: self.rows, cols: self.cols, row_stride: self.cols as isize, col_stride: 1 }
+        View {
+            data: &self.data,
+            rows: self.rows,
+            cols: self.cols,
+            row_stride: self.cols as isize,
+            col_stride: 1,
+        }
     }
 
     pub fn t(&self) -> View<'_> {
-        View { data: &self.data, rows: self.cols, cols: self.rows, row_stride: 1, col_stride: self.cols as isize }
+        View {
+            data: &self.data,
+            rows: self.cols,
+            cols: self.rows,
+            row_stride: 1,
+            col_stride: self.cols as isize,
+        }
     }
 
     /// Adds the column sums into `out` (1 x cols): a bias gradient. Sums run in f64: a bias
@@ -68,13 +93,28 @@ impl Matrix {
 
 impl View<'_> {
     pub fn t(self) -> Self {
-        Self { rows: self.cols, cols: self.rows, row_stride: self.col_stride, col_stride: self.row_stride, ..self }
+        Self {
+            rows: self.cols,
+            cols: self.rows,
+            row_stride: self.col_stride,
+            col_stride: self.row_stride,
+            ..self
+        }
     }
 }
 
 /// `out = a b`, or `out += a b` when `accumulate`.
 pub fn matmul_into(out: &mut Matrix, a: View, b: View, accumulate: bool) {
-    assert!(a.cols == b.rows && out.rows == a.rows && out.cols == b.cols, "shapes {}x{} . {}x{} -> {}x{}", a.rows, a.cols, b.rows, b.cols, out.rows, out.cols);
+    assert!(
+        a.cols == b.rows && out.rows == a.rows && out.cols == b.cols,
+        "shapes {}x{} . {}x{} -> {}x{}",
+        a.rows,
+        a.cols,
+        b.rows,
+        b.cols,
+        out.rows,
+        out.cols
+    );
     if out.data.is_empty() {
         return;
     }
@@ -170,6 +210,9 @@ mod tests {
         let mut sums = Matrix::from_vec(1, 3, vec![0.5, 0.0, 0.0]);
         m.add_column_sums_to(&mut sums);
         assert_eq!(sums.data, vec![11.5, 22.0, 33.0]);
-        assert_eq!(sums.repeat_row(2).data, vec![11.5, 22.0, 33.0, 11.5, 22.0, 33.0]);
+        assert_eq!(
+            sums.repeat_row(2).data,
+            vec![11.5, 22.0, 33.0, 11.5, 22.0, 33.0]
+        );
     }
 }

@@ -16,13 +16,13 @@ pub mod matrix;
 pub mod nets;
 pub mod policy;
 
-pub use config::{default_reward_scale, AdamEpsilon, Alpha, DacConfig, PolicyQ};
+pub use config::{AdamEpsilon, Alpha, DacConfig, PolicyQ, default_reward_scale};
 
 use adam::Adam;
-use anyhow::{ensure, Result};
-use losses::{half_mse, mean, ratio_loss, sigmoid, RATIO_EPS};
+use anyhow::{Result, ensure};
+use losses::{RATIO_EPS, half_mse, mean, ratio_loss, sigmoid};
 use matrix::Matrix;
-use nets::{ema_update, Mlp};
+use nets::{Mlp, ema_update};
 use policy::Gaussian;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -46,12 +46,24 @@ pub struct Batch {
 
 impl Batch {
     /// Builds a batch from row-major columns; `actions` are in [-1, 1].
-    pub fn from_rows(obs: Vec<f32>, actions: Vec<f32>, rewards: Vec<f32>, next_obs: Vec<f32>, terminated: Vec<f32>) -> Result<Self> {
+    pub fn from_rows(
+        obs: Vec<f32>,
+        actions: Vec<f32>,
+        rewards: Vec<f32>,
+        next_obs: Vec<f32>,
+        terminated: Vec<f32>,
+    ) -> Result<Self> {
         let b = rewards.len();
         ensure!(b > 0, "a batch needs at least one transition");
-        ensure!(obs.len().is_multiple_of(b) && actions.len().is_multiple_of(b), "batch columns do not divide into {b} rows");
+        ensure!(
+            obs.len().is_multiple_of(b) && actions.len().is_multiple_of(b),
+            "batch columns do not divide into {b} rows"
+        );
         let (obs_size, action_size) = (obs.len() / b, actions.len() / b);
-        ensure!(next_obs.len() == obs.len() && terminated.len() == b, "batch columns have different lengths");
+        ensure!(
+            next_obs.len() == obs.len() && terminated.len() == b,
+            "batch columns have different lengths"
+        );
         let (mut u, mut squash) = (Vec::with_capacity(actions.len()), Vec::with_capacity(b));
         for row in actions.chunks(action_size.max(1)) {
             let (row_u, row_squash) = policy::pre_squash(row);
@@ -115,9 +127,19 @@ pub struct Dac {
 
 impl UpdateStats {
     fn is_finite(&self) -> bool {
-        [self.q1_loss, self.q2_loss, self.v_loss, self.policy_loss, self.ratio_loss, self.alpha_loss, self.alpha, self.js_divergence, self.policy_entropy]
-            .iter()
-            .all(|v| v.is_finite())
+        [
+            self.q1_loss,
+            self.q2_loss,
+            self.v_loss,
+            self.policy_loss,
+            self.ratio_loss,
+            self.alpha_loss,
+            self.alpha,
+            self.js_divergence,
+            self.policy_entropy,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
     }
 }
 
@@ -149,8 +171,14 @@ impl Gradients {
     /// Whether stepping with these gradients keeps every parameter and moment finite.
     fn applicable(&self) -> bool {
         // `&` rather than `&&`: no branch per value, so the loop vectorises.
-        let within = |m: &Matrix| m.data.iter().fold(true, |ok, g| ok & (g.abs() <= MAX_GRADIENT));
-        self.bad_rows.is_empty() && self.stats.is_finite() && self.grads.iter().flatten().all(within)
+        let within = |m: &Matrix| {
+            m.data
+                .iter()
+                .fold(true, |ok, g| ok & (g.abs() <= MAX_GRADIENT))
+        };
+        self.bad_rows.is_empty()
+            && self.stats.is_finite()
+            && self.grads.iter().flatten().all(within)
     }
 }
 
@@ -172,10 +200,28 @@ impl Dac {
             Alpha::Adaptive => true,
         };
         let ratio = uses_ratio.then(|| Mlp::new("ratio", &[obs_size, action_size], h, 1, &mut rng));
-        let alpha_net = (config.alpha == Alpha::Adaptive).then(|| Mlp::new("alpha", &[obs_size], h, 1, &mut rng));
+        let alpha_net = (config.alpha == Alpha::Adaptive)
+            .then(|| Mlp::new("alpha", &[obs_size], h, 1, &mut rng));
         let noise_rng = ChaCha8Rng::seed_from_u64(seed ^ 0x006e_6f69_7365);
-        let mut dac = Self { config, obs_size, action_size, policy, q1, q2, v, v_target, ratio, alpha_net, adam: Adam::new([], 0.0, AdamEpsilon::Tf1), noise_rng };
-        dac.adam = Adam::new(dac.trained_nets().iter().flat_map(|n| n.params()), dac.config.learning_rate, dac.config.adam_epsilon);
+        let mut dac = Self {
+            config,
+            obs_size,
+            action_size,
+            policy,
+            q1,
+            q2,
+            v,
+            v_target,
+            ratio,
+            alpha_net,
+            adam: Adam::new([], 0.0, AdamEpsilon::Tf1),
+            noise_rng,
+        };
+        dac.adam = Adam::new(
+            dac.trained_nets().iter().flat_map(|n| n.params()),
+            dac.config.learning_rate,
+            dac.config.adam_epsilon,
+        );
         Ok(dac)
     }
 
@@ -195,12 +241,32 @@ impl Dac {
     /// The networks the optimiser steps (everything but the target V), in the one order the
     /// optimiser's moments and checkpoints follow.
     fn trained_nets(&self) -> Vec<&Mlp> {
-        [&self.policy, &self.q1, &self.q2, &self.v].into_iter().chain(self.ratio.as_ref()).chain(self.alpha_net.as_ref()).collect()
+        [&self.policy, &self.q1, &self.q2, &self.v]
+            .into_iter()
+            .chain(self.ratio.as_ref())
+            .chain(self.alpha_net.as_ref())
+            .collect()
     }
 
     fn optimiser_and_trained_nets(&mut self) -> (&mut Adam, Vec<&mut Mlp>) {
-        let Self { policy, q1, q2, v, ratio, alpha_net, adam, .. } = self;
-        (adam, [policy, q1, q2, v].into_iter().chain(ratio.as_mut()).chain(alpha_net.as_mut()).collect())
+        let Self {
+            policy,
+            q1,
+            q2,
+            v,
+            ratio,
+            alpha_net,
+            adam,
+            ..
+        } = self;
+        (
+            adam,
+            [policy, q1, q2, v]
+                .into_iter()
+                .chain(ratio.as_mut())
+                .chain(alpha_net.as_mut())
+                .collect(),
+        )
     }
 
     /// Every network, target included, for checkpoints.
@@ -211,21 +277,45 @@ impl Dac {
     }
 
     fn all_nets_mut(&mut self) -> Vec<&mut Mlp> {
-        let Self { policy, q1, q2, v, ratio, alpha_net, v_target, .. } = self;
-        [policy, q1, q2, v].into_iter().chain(ratio.as_mut()).chain(alpha_net.as_mut()).chain([v_target]).collect()
+        let Self {
+            policy,
+            q1,
+            q2,
+            v,
+            ratio,
+            alpha_net,
+            v_target,
+            ..
+        } = self;
+        [policy, q1, q2, v]
+            .into_iter()
+            .chain(ratio.as_mut())
+            .chain(alpha_net.as_mut())
+            .chain([v_target])
+            .collect()
     }
 
     /// Every network's parameters by name, the target included.
     pub fn named_params(&self) -> Vec<(String, &Matrix)> {
-        self.all_nets().into_iter().flat_map(|n| n.param_names().into_iter().zip(n.params())).collect()
+        self.all_nets()
+            .into_iter()
+            .flat_map(|n| n.param_names().into_iter().zip(n.params()))
+            .collect()
     }
 
     /// One update's losses and every trained parameter's gradient by name, without stepping
     /// (for cross-checks against other implementations).
-    pub fn named_gradients(&self, batch: &Batch, eps: &Matrix) -> Result<(UpdateStats, Vec<(String, Matrix)>)> {
+    pub fn named_gradients(
+        &self,
+        batch: &Batch,
+        eps: &Matrix,
+    ) -> Result<(UpdateStats, Vec<(String, Matrix)>)> {
         self.check_shapes(batch, eps)?;
         let Gradients { stats, grads, .. } = self.gradients(batch, eps);
-        let names = self.trained_nets().into_iter().flat_map(|n| n.param_names());
+        let names = self
+            .trained_nets()
+            .into_iter()
+            .flat_map(|n| n.param_names());
         Ok((stats, names.zip(grads.into_iter().flatten()).collect()))
     }
 
@@ -237,14 +327,22 @@ impl Dac {
             )));
         }
         if eps.rows != batch.len() || eps.cols != self.action_size {
-            return Err(UpdateError::Shape(format!("noise is {}x{}, the batch needs {}x{}", eps.rows, eps.cols, batch.len(), self.action_size)));
+            return Err(UpdateError::Shape(format!(
+                "noise is {}x{}, the batch needs {}x{}",
+                eps.rows,
+                eps.cols,
+                batch.len(),
+                self.action_size
+            )));
         }
         Ok(())
     }
 
     /// Standard-normal noise of the given shape from the learner's own generator.
     fn noise(&mut self, rows: usize) -> Matrix {
-        let values: Vec<f32> = (0..rows * self.action_size).map(|_| StandardNormal.sample(&mut self.noise_rng)).collect();
+        let values: Vec<f32> = (0..rows * self.action_size)
+            .map(|_| StandardNormal.sample(&mut self.noise_rng))
+            .collect();
         Matrix::from_vec(rows, self.action_size, values)
     }
 
@@ -259,15 +357,24 @@ impl Dac {
     /// from the same forward pass, each stepping only its own network, then the target-V EMA.
     /// An update whose losses or gradients are not finite changes nothing
     /// ([`UpdateError::NonFinite`]): the parameters stay finite whatever the batch holds.
-    pub fn update_with_noise(&mut self, batch: &Batch, eps: &Matrix) -> Result<UpdateStats, UpdateError> {
+    pub fn update_with_noise(
+        &mut self,
+        batch: &Batch,
+        eps: &Matrix,
+    ) -> Result<UpdateStats, UpdateError> {
         self.check_shapes(batch, eps)?;
         let gradients = self.gradients(batch, eps);
         if !gradients.applicable() {
-            return Err(UpdateError::NonFinite { rows: gradients.bad_rows });
+            return Err(UpdateError::NonFinite {
+                rows: gradients.bad_rows,
+            });
         }
         let Gradients { stats, grads, .. } = gradients;
         let (adam, nets) = self.optimiser_and_trained_nets();
-        adam.step(nets.into_iter().flat_map(|n| n.params_mut().iter_mut()), grads.iter().flatten());
+        adam.step(
+            nets.into_iter().flat_map(|n| n.params_mut().iter_mut()),
+            grads.iter().flatten(),
+        );
         ema_update(&mut self.v_target, &self.v, self.config.tau);
         Ok(stats)
     }
@@ -284,35 +391,58 @@ impl Dac {
         let rows = batch.len();
         let per_row = 1.0 / rows as f32;
         let action_dim = self.action_size as f32;
-        let (actor, buffer) = rayon::join(|| self.actor_passes(batch, eps), || self.buffer_passes(batch));
+        let (actor, buffer) = rayon::join(
+            || self.actor_passes(batch, eps),
+            || self.buffer_passes(batch),
+        );
         let (log_pi, log_pi_d) = (&actor.sample.log_prob, &actor.log_pi_d);
         let (q1_pi, q2_pi) = (&actor.q1.output.data, &actor.q2.output.data);
         let q_pi_min: Vec<f32> = q1_pi.iter().zip(q2_pi).map(|(a, b)| a.min(*b)).collect();
 
         // Q target (eq. 11 with reward scale 1/beta): y = scale r + (1 - d) gamma Vbar(s').
         let (scale, gamma) = (cfg.reward_scale as f32, cfg.gamma as f32);
-        let y: Vec<f32> = (0..rows).map(|i| batch.reward[i] * scale + (1.0 - batch.terminated[i]) * buffer.v_next[i] * gamma).collect();
+        let y: Vec<f32> = (0..rows)
+            .map(|i| {
+                batch.reward[i] * scale + (1.0 - batch.terminated[i]) * buffer.v_next[i] * gamma
+            })
+            .collect();
         let (q1_loss, q1_grad) = half_mse(&buffer.q1.output.data, &y);
         let (q2_loss, q2_grad) = half_mse(&buffer.q2.output.data, &y);
-        let mut stats = UpdateStats { q1_loss, q2_loss, policy_entropy: -mean(log_pi), ..UpdateStats::default() };
+        let mut stats = UpdateStats {
+            q1_loss,
+            q2_loss,
+            policy_entropy: -mean(log_pi),
+            ..UpdateStats::default()
+        };
 
         // The policy loss's gradient in log pi, and in R's logit on a_pi (read, not trained).
         let mut policy_grad_log_pi = vec![0.0f32; rows];
         let mut policy_grad_r_logit = None;
         // The ratio loss's gradients in R's logits on a_pi and a_D, and the alpha loss's in z.
         let (mut ratio_grads, mut alpha_grad) = (None, None);
-        let (v_target, policy_rows): (Vec<f32>, Vec<f32>) = match self.alpha_rows(buffer.alpha.as_ref(), rows) {
+        let (v_target, policy_rows): (Vec<f32>, Vec<f32>) = match self
+            .alpha_rows(buffer.alpha.as_ref(), rows)
+        {
             // alpha = 1 (SAC with a V network): no ratio network, log R = 0.
             AlphaRows::One => {
                 policy_grad_log_pi.fill(per_row);
                 stats.alpha = 1.0;
-                ((0..rows).map(|i| q_pi_min[i] - log_pi[i]).collect(), log_pi.clone())
+                (
+                    (0..rows).map(|i| q_pi_min[i] - log_pi[i]).collect(),
+                    log_pi.clone(),
+                )
             }
             // alpha = 0: no entropy terms.
             AlphaRows::Zero => (q_pi_min.clone(), vec![0.0; rows]),
             AlphaRows::Mixed(alpha) => {
                 let sigmoid_of = |pass: &Option<nets::Trace>| -> Vec<f32> {
-                    pass.as_ref().expect("0 < alpha < 1 has a ratio network").output.data.iter().map(|&z| sigmoid(z)).collect()
+                    pass.as_ref()
+                        .expect("0 < alpha < 1 has a ratio network")
+                        .output
+                        .data
+                        .iter()
+                        .map(|&z| sigmoid(z))
+                        .collect()
                 };
                 let (r_pi, r_d) = (sigmoid_of(&actor.ratio), sigmoid_of(&buffer.ratio));
                 let log_r_pi: Vec<f32> = r_pi.iter().map(|&r| (r + RATIO_EPS).ln()).collect();
@@ -320,16 +450,36 @@ impl Dac {
 
                 // V target (eq. 12): Q + alpha (log R - log alpha - log pi) on a_pi, plus
                 // (1 - alpha) (log R - log alpha - log pi) on a_D, the latter clipped to +-|A|.
-                let pi_term: Vec<f32> = (0..rows).map(|i| log_r_pi[i] - alpha[i].ln() - log_pi[i]).collect();
-                let buffer_term: Vec<f32> = (0..rows).map(|i| (log_r_d[i] - alpha[i].ln() - log_pi_d[i]).clamp(-action_dim, action_dim)).collect();
-                let v_target = (0..rows).map(|i| q_pi_min[i] + alpha[i] * pi_term[i] + (1.0 - alpha[i]) * buffer_term[i]).collect();
+                let pi_term: Vec<f32> = (0..rows)
+                    .map(|i| log_r_pi[i] - alpha[i].ln() - log_pi[i])
+                    .collect();
+                let buffer_term: Vec<f32> = (0..rows)
+                    .map(|i| {
+                        (log_r_d[i] - alpha[i].ln() - log_pi_d[i]).clamp(-action_dim, action_dim)
+                    })
+                    .collect();
+                let v_target = (0..rows)
+                    .map(|i| {
+                        q_pi_min[i] + alpha[i] * pi_term[i] + (1.0 - alpha[i]) * buffer_term[i]
+                    })
+                    .collect();
 
                 // Policy (eq. 17, minimised): -Q + alpha (log pi - log R) on a_pi.
-                let policy_rows = (0..rows).map(|i| alpha[i] * (log_pi[i] - log_r_pi[i])).collect();
+                let policy_rows = (0..rows)
+                    .map(|i| alpha[i] * (log_pi[i] - log_r_pi[i]))
+                    .collect();
                 for i in 0..rows {
                     policy_grad_log_pi[i] = alpha[i] * per_row;
                 }
-                policy_grad_r_logit = Some(column((0..rows).map(|i| -alpha[i] * per_row * (r_pi[i] * (1.0 - r_pi[i]) / (r_pi[i] + RATIO_EPS))).collect()));
+                policy_grad_r_logit = Some(column(
+                    (0..rows)
+                        .map(|i| {
+                            -alpha[i]
+                                * per_row
+                                * (r_pi[i] * (1.0 - r_pi[i]) / (r_pi[i] + RATIO_EPS))
+                        })
+                        .collect(),
+                ));
 
                 // Ratio (eq. 18, minimised).
                 let (loss, grad_pi, grad_d) = ratio_loss(&r_pi, &r_d, &alpha);
@@ -337,7 +487,14 @@ impl Dac {
                 (stats.ratio_loss, stats.js_divergence) = (loss, -loss);
 
                 if let (Some(net), Some(pass)) = (&self.alpha_net, &buffer.alpha) {
-                    let (loss, grad) = self.alpha_loss(net, &pass.output.data, &alpha, &pi_term, &log_r_d, log_pi_d);
+                    let (loss, grad) = self.alpha_loss(
+                        net,
+                        &pass.output.data,
+                        &alpha,
+                        &pi_term,
+                        &log_r_d,
+                        log_pi_d,
+                    );
                     stats.alpha_loss = loss;
                     alpha_grad = Some(column(grad));
                 }
@@ -351,53 +508,108 @@ impl Dac {
             PolicyQ::Min => (&q_pi_min, (0..rows).map(|i| q1_pi[i] <= q2_pi[i]).collect()),
             PolicyQ::Q1 => (q1_pi, vec![true; rows]),
         };
-        stats.policy_loss = mean(&(0..rows).map(|i| policy_rows[i] - q_for_policy[i]).collect::<Vec<_>>());
+        stats.policy_loss = mean(
+            &(0..rows)
+                .map(|i| policy_rows[i] - q_for_policy[i])
+                .collect::<Vec<_>>(),
+        );
         // dL_pi / dQ on a_pi is -1/B on the rows where that Q is the one read.
         let policy_grad_q = |q1: bool| -> Option<Matrix> {
-            reads_q1.contains(&q1).then(|| column(reads_q1.iter().map(|&r| if r == q1 { -per_row } else { 0.0 }).collect()))
+            reads_q1.contains(&q1).then(|| {
+                column(
+                    reads_q1
+                        .iter()
+                        .map(|&r| if r == q1 { -per_row } else { 0.0 })
+                        .collect(),
+                )
+            })
         };
         let (v_loss, v_grad) = half_mse(&buffer.v.output.data, &v_target);
         stats.v_loss = v_loss;
         let squared = |a: f32, b: f32| (a - b) * (a - b);
         let bad_rows = (0..rows)
             .filter(|&i| {
-                let q = squared(buffer.q1.output.data[i], y[i]) + squared(buffer.q2.output.data[i], y[i]);
+                let q = squared(buffer.q1.output.data[i], y[i])
+                    + squared(buffer.q2.output.data[i], y[i]);
                 let v = squared(buffer.v.output.data[i], v_target[i]);
                 !(q + v + policy_rows[i] - q_for_policy[i] + log_pi[i] + log_pi_d[i]).is_finite()
             })
             .collect();
 
-        let mut grads: Vec<Vec<Matrix>> = self.trained_nets().iter().map(|n| n.zero_grads()).collect();
-        let [policy_g, q1_g, q2_g, v_g, extra @ ..] = grads.as_mut_slice() else { unreachable!("four networks at least") };
+        let mut grads: Vec<Vec<Matrix>> =
+            self.trained_nets().iter().map(|n| n.zero_grads()).collect();
+        let [policy_g, q1_g, q2_g, v_g, extra @ ..] = grads.as_mut_slice() else {
+            unreachable!("four networks at least")
+        };
         let mut extra = extra.iter_mut();
         let (ratio_g, alpha_g) = (extra.next(), extra.next());
-        let action_grad = |net: &Mlp, pass: &nets::Trace, grad: Option<Matrix>| grad.and_then(|g| net.backward(pass, g, None, Some(1)));
+        let action_grad = |net: &Mlp, pass: &nets::Trace, grad: Option<Matrix>| {
+            grad.and_then(|g| net.backward(pass, g, None, Some(1)))
+        };
         rayon::join(
             || {
                 let ((via_q1, via_q2), via_r) = rayon::join(
-                    || rayon::join(|| action_grad(&self.q1, &actor.q1, policy_grad_q(true)), || action_grad(&self.q2, &actor.q2, policy_grad_q(false))),
-                    || self.ratio.as_ref().zip(actor.ratio.as_ref()).and_then(|(net, pass)| action_grad(net, pass, policy_grad_r_logit)),
+                    || {
+                        rayon::join(
+                            || action_grad(&self.q1, &actor.q1, policy_grad_q(true)),
+                            || action_grad(&self.q2, &actor.q2, policy_grad_q(false)),
+                        )
+                    },
+                    || {
+                        self.ratio
+                            .as_ref()
+                            .zip(actor.ratio.as_ref())
+                            .and_then(|(net, pass)| action_grad(net, pass, policy_grad_r_logit))
+                    },
                 );
                 let mut grad_action = Matrix::zeros(rows, self.action_size);
                 for g in [via_q1, via_q2, via_r].iter().flatten() {
                     add_into(&mut grad_action, g);
                 }
-                let head_grad = actor.pi.head_gradient(eps, &actor.sample, &grad_action, &policy_grad_log_pi);
-                self.policy.backward(&actor.policy, head_grad, Some(policy_g), None);
+                let head_grad =
+                    actor
+                        .pi
+                        .head_gradient(eps, &actor.sample, &grad_action, &policy_grad_log_pi);
+                self.policy
+                    .backward(&actor.policy, head_grad, Some(policy_g), None);
             },
             || {
                 rayon::join(
-                    || rayon::join(|| self.q1.backward(&buffer.q1, column(q1_grad), Some(q1_g), None), || self.q2.backward(&buffer.q2, column(q2_grad), Some(q2_g), None)),
+                    || {
+                        rayon::join(
+                            || {
+                                self.q1
+                                    .backward(&buffer.q1, column(q1_grad), Some(q1_g), None)
+                            },
+                            || {
+                                self.q2
+                                    .backward(&buffer.q2, column(q2_grad), Some(q2_g), None)
+                            },
+                        )
+                    },
                     || {
                         rayon::join(
                             || self.v.backward(&buffer.v, column(v_grad), Some(v_g), None),
-                            || self.train_ratio_and_alpha(&actor, &buffer, ratio_grads, alpha_grad, ratio_g, alpha_g),
+                            || {
+                                self.train_ratio_and_alpha(
+                                    &actor,
+                                    &buffer,
+                                    ratio_grads,
+                                    alpha_grad,
+                                    ratio_g,
+                                    alpha_g,
+                                )
+                            },
                         )
                     },
                 );
             },
         );
-        Gradients { stats, grads, bad_rows }
+        Gradients {
+            stats,
+            grads,
+            bad_rows,
+        }
     }
 
     /// The forward passes that start from the policy: pi at s, its sample, and Q1, Q2 and R
@@ -409,9 +621,24 @@ impl Dac {
         let sample = pi.sample(eps);
         let log_pi_d = pi.buffer_log_prob(&batch.action_u, &batch.action_squash);
         let a_pi = &sample.action;
-        let (q1, (q2, ratio)) =
-            rayon::join(|| self.q1.forward(&[s, a_pi]), || rayon::join(|| self.q2.forward(&[s, a_pi]), || self.ratio.as_ref().map(|r| r.forward(&[s, a_pi]))));
-        ActorPasses { policy, pi, sample, log_pi_d, q1, q2, ratio }
+        let (q1, (q2, ratio)) = rayon::join(
+            || self.q1.forward(&[s, a_pi]),
+            || {
+                rayon::join(
+                    || self.q2.forward(&[s, a_pi]),
+                    || self.ratio.as_ref().map(|r| r.forward(&[s, a_pi])),
+                )
+            },
+        );
+        ActorPasses {
+            policy,
+            pi,
+            sample,
+            log_pi_d,
+            q1,
+            q2,
+            ratio,
+        }
     }
 
     /// The forward passes on the batch alone: Q1, Q2 and R on (s, a_D), V(s), Vbar(s'), alpha(s).
@@ -421,12 +648,29 @@ impl Dac {
             || rayon::join(|| self.q1.forward(&[s, a_d]), || self.q2.forward(&[s, a_d])),
             || {
                 rayon::join(
-                    || rayon::join(|| self.v.forward(&[s]), || self.v_target.forward(&[&batch.next_obs]).output.data),
-                    || rayon::join(|| self.ratio.as_ref().map(|r| r.forward(&[s, a_d])), || self.alpha_net.as_ref().map(|n| n.forward(&[s]))),
+                    || {
+                        rayon::join(
+                            || self.v.forward(&[s]),
+                            || self.v_target.forward(&[&batch.next_obs]).output.data,
+                        )
+                    },
+                    || {
+                        rayon::join(
+                            || self.ratio.as_ref().map(|r| r.forward(&[s, a_d])),
+                            || self.alpha_net.as_ref().map(|n| n.forward(&[s])),
+                        )
+                    },
                 )
             },
         );
-        BufferPasses { q1, q2, v, v_next, ratio, alpha }
+        BufferPasses {
+            q1,
+            q2,
+            v,
+            v_next,
+            ratio,
+            alpha,
+        }
     }
 
     /// Backpropagates the ratio loss (both passes of R) and the alpha loss (plus its L2
@@ -440,11 +684,19 @@ impl Dac {
         ratio_g: Option<&mut Vec<Matrix>>,
         alpha_g: Option<&mut Vec<Matrix>>,
     ) {
-        if let (Some(net), Some((grad_pi, grad_d)), Some(g), Some(pi_pass), Some(d_pass)) = (&self.ratio, ratio_grads, ratio_g, &actor.ratio, &buffer.ratio) {
+        if let (Some(net), Some((grad_pi, grad_d)), Some(g), Some(pi_pass), Some(d_pass)) = (
+            &self.ratio,
+            ratio_grads,
+            ratio_g,
+            &actor.ratio,
+            &buffer.ratio,
+        ) {
             net.backward(pi_pass, grad_pi, Some(g), None);
             net.backward(d_pass, grad_d, Some(g), None);
         }
-        if let (Some(net), Some(grad), Some(g), Some(pass)) = (&self.alpha_net, alpha_grad, alpha_g, &buffer.alpha) {
+        if let (Some(net), Some(grad), Some(g), Some(pass)) =
+            (&self.alpha_net, alpha_grad, alpha_g, &buffer.alpha)
+        {
             net.backward(pass, grad, Some(g), None);
             for (g, p) in g.iter_mut().zip(net.params()) {
                 for (g, &p) in g.data.iter_mut().zip(&p.data) {
@@ -463,7 +715,13 @@ impl Dac {
             (Alpha::Fixed(a), _) => AlphaRows::Mixed(vec![a as f32; rows]),
             (Alpha::Adaptive, pass) => {
                 let pass = pass.expect("an adaptive learner always runs its alpha network");
-                AlphaRows::Mixed(pass.output.data.iter().map(|&z| 0.49 * sigmoid(z) + 0.5).collect())
+                AlphaRows::Mixed(
+                    pass.output
+                        .data
+                        .iter()
+                        .map(|&z| 0.49 * sigmoid(z) + 0.5)
+                        .collect(),
+                )
             }
         }
     }
@@ -473,23 +731,43 @@ impl Dac {
     /// with c = -alpha_control |A|; only alpha carries gradient, log alpha included. Returns the
     /// loss and its gradient in the alpha network's output z (alpha = 0.49 sigmoid(z) + 0.5);
     /// the L2 term's gradient is added by the caller.
-    fn alpha_loss(&self, net: &Mlp, logits: &[f32], alpha: &[f32], pi_term: &[f32], log_r_d: &[f32], log_pi_d: &[f32]) -> (f64, Vec<f32>) {
+    fn alpha_loss(
+        &self,
+        net: &Mlp,
+        logits: &[f32],
+        alpha: &[f32],
+        pi_term: &[f32],
+        log_r_d: &[f32],
+        log_pi_d: &[f32],
+    ) -> (f64, Vec<f32>) {
         let action_dim = self.action_size as f32;
         let target = (-self.config.alpha_control * f64::from(action_dim)) as f32;
         let per_row = 1.0 / alpha.len() as f32;
-        let (mut rows, mut grad) = (Vec::with_capacity(alpha.len()), Vec::with_capacity(alpha.len()));
+        let (mut rows, mut grad) = (
+            Vec::with_capacity(alpha.len()),
+            Vec::with_capacity(alpha.len()),
+        );
         for i in 0..alpha.len() {
             let a = alpha[i];
             // pi_term was computed at this alpha: log R_pi - log alpha - log pi.
             let buffer = log_r_d[i] - a.ln() - log_pi_d[i];
             let clipped = buffer.clamp(-action_dim, action_dim);
             rows.push(a * pi_term[i] + (1.0 - a) * clipped - a * target);
-            let d_clipped = if (-action_dim..=action_dim).contains(&buffer) { -1.0 / a } else { 0.0 };
+            let d_clipped = if (-action_dim..=action_dim).contains(&buffer) {
+                -1.0 / a
+            } else {
+                0.0
+            };
             let d_alpha = pi_term[i] - 1.0 - clipped + (1.0 - a) * d_clipped - target;
             let sig = sigmoid(logits[i]);
             grad.push(d_alpha * 0.49 * sig * (1.0 - sig) * per_row);
         }
-        let l2: f64 = net.params().iter().flat_map(|p| &p.data).map(|&p| f64::from(p * p)).sum();
+        let l2: f64 = net
+            .params()
+            .iter()
+            .flat_map(|p| &p.data)
+            .map(|&p| f64::from(p * p))
+            .sum();
         (mean(&rows) + self.config.alpha_l2 * l2 / 2.0, grad)
     }
 }
@@ -551,19 +829,39 @@ mod tests {
 
     #[test]
     fn learns_a_one_step_bandit_in_every_alpha_mode() -> Result<()> {
-        for alpha in [Alpha::Fixed(0.5), Alpha::Fixed(1.0), Alpha::Fixed(0.0), Alpha::Adaptive] {
-            let config = DacConfig { alpha, hidden: vec![64, 64], batch_size: 128, reward_scale: 30.0, learning_rate: 1e-3, ..DacConfig::default() };
+        for alpha in [
+            Alpha::Fixed(0.5),
+            Alpha::Fixed(1.0),
+            Alpha::Fixed(0.0),
+            Alpha::Adaptive,
+        ] {
+            let config = DacConfig {
+                alpha,
+                hidden: vec![64, 64],
+                batch_size: 128,
+                reward_scale: 30.0,
+                learning_rate: 1e-3,
+                ..DacConfig::default()
+            };
             let mut dac = Dac::new(config, 2, 1, 5)?;
             let mut rng = ChaCha8Rng::seed_from_u64(6);
             for _ in 0..3000 {
                 let batch = bandit_batch(&mut rng, 128);
                 let stats = dac.update(&batch)?;
-                assert!(stats.q1_loss.is_finite() && stats.policy_loss.is_finite(), "{alpha:?}: {stats:?}");
+                assert!(
+                    stats.q1_loss.is_finite() && stats.policy_loss.is_finite(),
+                    "{alpha:?}: {stats:?}"
+                );
             }
             let mut actor = actor::Actor::new(&dac, 0);
-            let actions: Vec<f32> = (0..10).map(|i| actor.act(&[0.2 * i as f32 - 1.0, 0.3], true).unwrap()[0]).collect();
+            let actions: Vec<f32> = (0..10)
+                .map(|i| actor.act(&[0.2 * i as f32 - 1.0, 0.3], true).unwrap()[0])
+                .collect();
             // An untrained policy acts near 0 (0.6 away); the learned one must be 6x closer.
-            assert!(actions.iter().all(|a| (a - 0.6).abs() < 0.1), "{alpha:?}: {actions:?}");
+            assert!(
+                actions.iter().all(|a| (a - 0.6).abs() < 0.1),
+                "{alpha:?}: {actions:?}"
+            );
         }
         Ok(())
     }
@@ -574,20 +872,46 @@ mod tests {
     #[test]
     fn a_non_finite_update_changes_nothing_and_names_its_rows() -> Result<()> {
         for alpha in [Alpha::Fixed(0.5), Alpha::Fixed(1.0), Alpha::Adaptive] {
-            let config = DacConfig { alpha, hidden: vec![16, 16], ..DacConfig::default() };
+            let config = DacConfig {
+                alpha,
+                hidden: vec![16, 16],
+                ..DacConfig::default()
+            };
             let mut dac = Dac::new(config, 2, 1, 5)?;
             let mut rng = ChaCha8Rng::seed_from_u64(6);
             dac.update(&bandit_batch(&mut rng, 32))?;
-            let params = |dac: &Dac| dac.named_params().into_iter().map(|(n, m)| (n, m.data.clone())).collect::<Vec<_>>();
+            let params = |dac: &Dac| {
+                dac.named_params()
+                    .into_iter()
+                    .map(|(n, m)| (n, m.data.clone()))
+                    .collect::<Vec<_>>()
+            };
             let before = (params(&dac), dac.updates());
             let good = bandit_batch(&mut rng, 32);
             let mut rewards = good.reward.clone();
             (rewards[3], rewards[17]) = (1e30, -3e38);
-            let bad = Batch::from_rows(good.obs.data.clone(), good.action.data.clone(), rewards, good.next_obs.data.clone(), good.terminated.clone())?;
-            assert_eq!(dac.update(&bad), Err(UpdateError::NonFinite { rows: vec![3, 17] }), "{alpha:?}");
-            assert_eq!((params(&dac), dac.updates()), before, "{alpha:?}: a refused update changed the learner");
+            let bad = Batch::from_rows(
+                good.obs.data.clone(),
+                good.action.data.clone(),
+                rewards,
+                good.next_obs.data.clone(),
+                good.terminated.clone(),
+            )?;
+            assert_eq!(
+                dac.update(&bad),
+                Err(UpdateError::NonFinite { rows: vec![3, 17] }),
+                "{alpha:?}"
+            );
+            assert_eq!(
+                (params(&dac), dac.updates()),
+                before,
+                "{alpha:?}: a refused update changed the learner"
+            );
             let stats = dac.update(&good)?;
-            assert!(stats.is_finite() && dac.updates() == before.1 + 1, "{alpha:?}");
+            assert!(
+                stats.is_finite() && dac.updates() == before.1 + 1,
+                "{alpha:?}"
+            );
         }
         Ok(())
     }
@@ -603,13 +927,28 @@ mod gradient_tests {
     #[test]
     fn the_update_does_not_depend_on_the_thread_count() {
         let run = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
             pool.install(|| {
-                let config = DacConfig { alpha: Alpha::Adaptive, hidden: vec![64, 64], ..DacConfig::default() };
+                let config = DacConfig {
+                    alpha: Alpha::Adaptive,
+                    hidden: vec![64, 64],
+                    ..DacConfig::default()
+                };
                 let mut dac = Dac::new(config, 2, 1, 3).unwrap();
                 let mut rng = ChaCha8Rng::seed_from_u64(4);
-                let stats: Vec<UpdateStats> = (0..3).map(|_| dac.update(&bandit_batch(&mut rng, 256)).unwrap()).collect();
-                (stats, dac.named_params().into_iter().map(|(n, m)| (n, m.clone())).collect::<Vec<_>>())
+                let stats: Vec<UpdateStats> = (0..3)
+                    .map(|_| dac.update(&bandit_batch(&mut rng, 256)).unwrap())
+                    .collect();
+                (
+                    stats,
+                    dac.named_params()
+                        .into_iter()
+                        .map(|(n, m)| (n, m.clone()))
+                        .collect::<Vec<_>>(),
+                )
             })
         };
         assert_eq!(run(1), run(2));
@@ -622,22 +961,52 @@ mod gradient_tests {
         let mut terminated = vec![0.0f32; 64];
         terminated[..32].fill(1.0);
         let next_obs = b.next_obs.data.iter().map(|&x| 0.5 * x + 0.1).collect();
-        Batch::from_rows(b.obs.data.clone(), actions, b.reward.clone(), next_obs, terminated).unwrap()
+        Batch::from_rows(
+            b.obs.data.clone(),
+            actions,
+            b.reward.clone(),
+            next_obs,
+            terminated,
+        )
+        .unwrap()
     }
 
     /// The closed-form gradients against central differences of the one loss that should
     /// train each network (every other loss must leave it alone).
     #[test]
     fn every_network_gets_the_gradient_of_its_own_loss() {
-        for alpha in [Alpha::Fixed(0.5), Alpha::Adaptive, Alpha::Fixed(1.0), Alpha::Fixed(0.0)] {
+        for alpha in [
+            Alpha::Fixed(0.5),
+            Alpha::Adaptive,
+            Alpha::Fixed(1.0),
+            Alpha::Fixed(0.0),
+        ] {
             for policy_q in [PolicyQ::Min, PolicyQ::Q1] {
-                let config = DacConfig { alpha, policy_q, hidden: vec![16, 16], reward_scale: 3.0, ..DacConfig::default() };
+                let config = DacConfig {
+                    alpha,
+                    policy_q,
+                    hidden: vec![16, 16],
+                    reward_scale: 3.0,
+                    ..DacConfig::default()
+                };
                 let mut dac = Dac::new(config, 2, 2, 8).unwrap();
                 let batch = mixed_batch();
-                let eps = Matrix::from_vec(64, 2, (0..128).map(|i| ((i * 37 % 17) as f32 - 8.0) / 5.0).collect());
+                let eps = Matrix::from_vec(
+                    64,
+                    2,
+                    (0..128)
+                        .map(|i| ((i * 37 % 17) as f32 - 8.0) / 5.0)
+                        .collect(),
+                );
                 let analytic = dac.gradients(&batch, &eps).grads;
-                let losses: [fn(&UpdateStats) -> f64; 6] =
-                    [|s| s.policy_loss, |s| s.q1_loss, |s| s.q2_loss, |s| s.v_loss, |s| s.ratio_loss, |s| s.alpha_loss];
+                let losses: [fn(&UpdateStats) -> f64; 6] = [
+                    |s| s.policy_loss,
+                    |s| s.q1_loss,
+                    |s| s.q2_loss,
+                    |s| s.v_loss,
+                    |s| s.ratio_loss,
+                    |s| s.alpha_loss,
+                ];
                 let nets = dac.trained_nets().len();
                 for (net, loss_of) in losses.into_iter().enumerate().take(nets) {
                     let names = dac.trained_nets()[net].param_names();
@@ -646,7 +1015,8 @@ mod gradient_tests {
                         for index in [0, count / 2, count - 1] {
                             let h = 2e-4f32;
                             let mut at = |delta: f32| {
-                                dac.optimiser_and_trained_nets().1[net].params_mut()[p].data[index] += delta;
+                                dac.optimiser_and_trained_nets().1[net].params_mut()[p].data
+                                    [index] += delta;
                                 loss_of(&dac.gradients(&batch, &eps).stats)
                             };
                             let up = at(h);
@@ -655,7 +1025,10 @@ mod gradient_tests {
                             let numeric = (up - down) / (2.0 * f64::from(h));
                             let got = f64::from(analytic[net][p].data[index]);
                             let tolerance = 2e-3 + 3e-2 * numeric.abs().max(got.abs());
-                            assert!((numeric - got).abs() < tolerance, "{alpha:?} {policy_q:?} {name}[{index}]: numeric {numeric} vs analytic {got}");
+                            assert!(
+                                (numeric - got).abs() < tolerance,
+                                "{alpha:?} {policy_q:?} {name}[{index}]: numeric {numeric} vs analytic {got}"
+                            );
                         }
                     }
                 }

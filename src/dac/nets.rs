@@ -8,7 +8,7 @@
 //! gradients it needs (the ratio network trained by its loss while the policy loss reads its
 //! gradient with respect to the action), with no generic autograd bookkeeping.
 
-use super::matrix::{matmul, matmul_into, Matrix};
+use super::matrix::{Matrix, matmul, matmul_into};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -33,19 +33,36 @@ pub struct Trace {
 
 impl Mlp {
     /// `inputs` are the sizes of the inputs concatenated at the first layer.
-    pub fn new(name: &str, inputs: &[usize], hidden: &[usize], output: usize, rng: &mut ChaCha8Rng) -> Self {
+    pub fn new(
+        name: &str,
+        inputs: &[usize],
+        hidden: &[usize],
+        output: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> Self {
         let widths: Vec<usize> = hidden.iter().copied().chain([output]).collect();
         let mut params: Vec<Matrix> = inputs.iter().map(|&n| glorot(n, widths[0], rng)).collect();
         params.extend(widths.windows(2).map(|w| glorot(w[0], w[1], rng)));
         params.extend(widths.iter().map(|&n| Matrix::zeros(1, n)));
-        Self { name: name.to_string(), inputs: inputs.len(), layers: widths.len(), params }
+        Self {
+            name: name.to_string(),
+            inputs: inputs.len(),
+            layers: widths.len(),
+            params,
+        }
     }
 
     /// Stable parameter names, `<net>.<layer>.weight[_<input>]` and `<net>.<layer>.bias`, in
     /// the order of [`Mlp::params`].
     pub fn param_names(&self) -> Vec<String> {
-        let suffixes: &[&str] = if self.inputs == 2 { &["_obs", "_action"] } else { &[""] };
-        let first = suffixes.iter().map(|s| format!("{}.0.weight{s}", self.name));
+        let suffixes: &[&str] = if self.inputs == 2 {
+            &["_obs", "_action"]
+        } else {
+            &[""]
+        };
+        let first = suffixes
+            .iter()
+            .map(|s| format!("{}.0.weight{s}", self.name));
         let rest = (1..self.layers).map(|l| format!("{}.{l}.weight", self.name));
         let biases = (0..self.layers).map(|l| format!("{}.{l}.bias", self.name));
         first.chain(rest).chain(biases).collect()
@@ -61,7 +78,10 @@ impl Mlp {
 
     /// Zeroed gradients, one per parameter.
     pub fn zero_grads(&self) -> Vec<Matrix> {
-        self.params.iter().map(|p| Matrix::zeros(p.rows, p.cols)).collect()
+        self.params
+            .iter()
+            .map(|p| Matrix::zeros(p.rows, p.cols))
+            .collect()
     }
 
     fn input_weight(&self, input: usize) -> &Matrix {
@@ -79,7 +99,13 @@ impl Mlp {
 
     /// The network's output for a batch; `inputs` match the sizes given at construction.
     pub fn forward(&self, inputs: &[&Matrix]) -> Trace {
-        assert_eq!(inputs.len(), self.inputs, "{} takes {} inputs", self.name, self.inputs);
+        assert_eq!(
+            inputs.len(),
+            self.inputs,
+            "{} takes {} inputs",
+            self.name,
+            self.inputs
+        );
         let batch = inputs[0].rows;
         let mut x = self.params[self.bias_index(0)].repeat_row(batch);
         for (i, input) in inputs.iter().enumerate() {
@@ -89,16 +115,31 @@ impl Mlp {
         for l in 1..self.layers {
             x.data.iter_mut().for_each(|v| *v = v.max(0.0));
             let mut next = self.params[self.bias_index(l)].repeat_row(batch);
-            matmul_into(&mut next, x.view(), self.params[self.weight_index(l)].view(), true);
+            matmul_into(
+                &mut next,
+                x.view(),
+                self.params[self.weight_index(l)].view(),
+                true,
+            );
             hidden.push(std::mem::replace(&mut x, next));
         }
-        Trace { inputs: inputs.iter().map(|&m| m.clone()).collect(), hidden, output: x }
+        Trace {
+            inputs: inputs.iter().map(|&m| m.clone()).collect(),
+            hidden,
+            output: x,
+        }
     }
 
     /// Backpropagates `grad_output` (dL/d output of the pass in `trace`). Adds the parameter
     /// gradients into `grads` when given (a loss that reads a network without training it
     /// passes none) and returns dL/d input number `input_grad` when asked.
-    pub fn backward(&self, trace: &Trace, grad_output: Matrix, mut grads: Option<&mut [Matrix]>, input_grad: Option<usize>) -> Option<Matrix> {
+    pub fn backward(
+        &self,
+        trace: &Trace,
+        grad_output: Matrix,
+        mut grads: Option<&mut [Matrix]>,
+        input_grad: Option<usize>,
+    ) -> Option<Matrix> {
         let mut g = grad_output;
         for l in (1..self.layers).rev() {
             let h = &trace.hidden[l - 1];
@@ -127,7 +168,13 @@ impl Mlp {
 /// Glorot (Xavier) uniform: U(-l, l) with l = sqrt(6 / (fan_in + fan_out)), from our own RNG.
 fn glorot(fan_in: usize, fan_out: usize, rng: &mut ChaCha8Rng) -> Matrix {
     let limit = (6.0 / (fan_in + fan_out) as f64).sqrt() as f32;
-    Matrix::from_vec(fan_in, fan_out, (0..fan_in * fan_out).map(|_| rng.random_range(-limit..limit)).collect())
+    Matrix::from_vec(
+        fan_in,
+        fan_out,
+        (0..fan_in * fan_out)
+            .map(|_| rng.random_range(-limit..limit))
+            .collect(),
+    )
 }
 
 /// target <- (1 - tau) target + tau source, element-wise.

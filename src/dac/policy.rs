@@ -43,29 +43,53 @@ impl Gaussian {
                 unclipped.push((LOG_SIGMA_MIN..=LOG_SIGMA_MAX).contains(&raw));
             }
         }
-        Self { mu: Matrix::from_vec(head.rows, a, mu), log_sigma: Matrix::from_vec(head.rows, a, log_sigma), unclipped }
+        Self {
+            mu: Matrix::from_vec(head.rows, a, mu),
+            log_sigma: Matrix::from_vec(head.rows, a, log_sigma),
+            unclipped,
+        }
     }
 
     /// tanh(mu): the deterministic action.
     pub fn mode(&self) -> Matrix {
-        Matrix::from_vec(self.mu.rows, self.mu.cols, self.mu.data.iter().map(|m| m.tanh()).collect())
+        Matrix::from_vec(
+            self.mu.rows,
+            self.mu.cols,
+            self.mu.data.iter().map(|m| m.tanh()).collect(),
+        )
     }
 
     /// a = tanh(mu + sigma eps) for standard-normal `eps`, and log pi(a|s). The Gaussian term
     /// uses (u - mu) / sigma = eps, which is what it equals along the reparameterised path.
     pub fn sample(&self, eps: &Matrix) -> Sample {
         let cols = self.mu.cols;
-        let action: Vec<f32> =
-            self.mu.data.iter().zip(&self.log_sigma.data).zip(&eps.data).map(|((&m, &ls), &e)| (m + ls.exp() * e).tanh()).collect();
+        let action: Vec<f32> = self
+            .mu
+            .data
+            .iter()
+            .zip(&self.log_sigma.data)
+            .zip(&eps.data)
+            .map(|((&m, &ls), &e)| (m + ls.exp() * e).tanh())
+            .collect();
         let log_prob = (0..self.mu.rows)
             .map(|r| {
                 let span = r * cols..(r + 1) * cols;
-                let gaussian: f32 = eps.data[span.clone()].iter().zip(&self.log_sigma.data[span.clone()]).map(|(&e, &ls)| gaussian_log_density(e, ls)).sum();
-                let squash: f32 = action[span].iter().map(|&a| (1.0 - a * a + SQUASH_EPS).ln()).sum();
+                let gaussian: f32 = eps.data[span.clone()]
+                    .iter()
+                    .zip(&self.log_sigma.data[span.clone()])
+                    .map(|(&e, &ls)| gaussian_log_density(e, ls))
+                    .sum();
+                let squash: f32 = action[span]
+                    .iter()
+                    .map(|&a| (1.0 - a * a + SQUASH_EPS).ln())
+                    .sum();
                 gaussian - squash
             })
             .collect();
-        Sample { action: Matrix::from_vec(self.mu.rows, cols, action), log_prob }
+        Sample {
+            action: Matrix::from_vec(self.mu.rows, cols, action),
+            log_prob,
+        }
     }
 
     /// log pi(a_D|s) of stored actions, given their pre-squash values `u_d` and squash
@@ -76,7 +100,9 @@ impl Gaussian {
         (0..self.mu.rows)
             .map(|r| {
                 let (mu, ls, u) = (self.mu.row(r), self.log_sigma.row(r), u_d.row(r));
-                let gaussian: f32 = (0..cols).map(|j| gaussian_log_density((u[j] - mu[j]) / ls[j].exp(), ls[j])).sum();
+                let gaussian: f32 = (0..cols)
+                    .map(|j| gaussian_log_density((u[j] - mu[j]) / ls[j].exp(), ls[j]))
+                    .sum();
                 gaussian - squash_d[r]
             })
             .collect()
@@ -85,7 +111,13 @@ impl Gaussian {
     /// dL/d head, for a loss that depends on the sample through its action (`grad_action`,
     /// (B, |A|)) and its log-probability (`grad_log_prob`, per row), along the reparameterised
     /// path a = tanh(mu + exp(log_sigma) eps).
-    pub fn head_gradient(&self, eps: &Matrix, sample: &Sample, grad_action: &Matrix, grad_log_prob: &[f32]) -> Matrix {
+    pub fn head_gradient(
+        &self,
+        eps: &Matrix,
+        sample: &Sample,
+        grad_action: &Matrix,
+        grad_log_prob: &[f32],
+    ) -> Matrix {
         let (rows, cols) = (self.mu.rows, self.mu.cols);
         let mut grad = Matrix::zeros(rows, 2 * cols);
         for (r, &g_lp) in grad_log_prob.iter().enumerate().take(rows) {
@@ -97,7 +129,8 @@ impl Gaussian {
                 let g_u = g_a * (1.0 - a * a);
                 let g_log_sigma = g_u * self.log_sigma.data[k].exp() * eps.data[k] - g_lp;
                 grad.data[r * 2 * cols + j] = g_u;
-                grad.data[r * 2 * cols + cols + j] = if self.unclipped[k] { g_log_sigma } else { 0.0 };
+                grad.data[r * 2 * cols + cols + j] =
+                    if self.unclipped[k] { g_log_sigma } else { 0.0 };
             }
         }
         grad
@@ -138,7 +171,8 @@ mod tests {
             .map(|((&a, &m), &ls)| {
                 let u = 0.5 * ((1.0 + a) / (1.0 - a)).ln();
                 let sigma = ls.exp();
-                let density = (-(u - m).powi(2) / (2.0 * sigma * sigma)).exp() / (sigma * (2.0 * std::f64::consts::PI).sqrt());
+                let density = (-(u - m).powi(2) / (2.0 * sigma * sigma)).exp()
+                    / (sigma * (2.0 * std::f64::consts::PI).sqrt());
                 (density / (1.0 - a * a + f64::from(SQUASH_EPS))).ln()
             })
             .sum()
@@ -169,12 +203,16 @@ mod tests {
     fn buffer_log_prob_shrinks_saturated_actions_and_matches_otherwise() {
         let action = [0.6f32, -0.2, 1.0, 0.0];
         let (u, correction) = pre_squash(&action);
-        assert!(u.iter().all(|v| v.is_finite()), "a saturated action stays finite: {u:?}");
+        assert!(
+            u.iter().all(|v| v.is_finite()),
+            "a saturated action stays finite: {u:?}"
+        );
         assert_eq!(u[3], 0.0);
         assert!((u[2].tanh() - (1.0 - BUFFER_ACTION_SHRINK)).abs() < 1e-6);
         let mu = [0.1f32, 0.4, 2.0, -0.3];
         let log_sigma = [-1.0f32, 0.5, 0.0, -0.2];
-        let got = Gaussian::from_head(&head(&mu, &log_sigma)).buffer_log_prob(&row(&u), &[correction])[0];
+        let got =
+            Gaussian::from_head(&head(&mu, &log_sigma)).buffer_log_prob(&row(&u), &[correction])[0];
         let shrunk: Vec<f64> = [0.6 - 1e-3, -0.2 + 1e-3, 1.0 - 1e-3, 0.0].to_vec();
         let f = |v: &[f32]| v.iter().map(|&x| f64::from(x)).collect::<Vec<f64>>();
         let want = independent_log_prob(&shrunk, &f(&mu), &f(&log_sigma));
@@ -188,7 +226,12 @@ mod tests {
         assert_eq!(policy.log_sigma.data, vec![2.0, -20.0]);
         let eps = Matrix::from_vec(2, 1, vec![0.5, 0.5]);
         let sample = policy.sample(&eps);
-        let grad = policy.head_gradient(&eps, &sample, &Matrix::from_vec(2, 1, vec![1.0, 1.0]), &[1.0, 1.0]);
+        let grad = policy.head_gradient(
+            &eps,
+            &sample,
+            &Matrix::from_vec(2, 1, vec![1.0, 1.0]),
+            &[1.0, 1.0],
+        );
         assert_eq!((grad.data[1], grad.data[3]), (0.0, 0.0));
     }
 
@@ -200,8 +243,20 @@ mod tests {
         let c = [0.8f32, -0.3];
         let loss = |head: &Matrix| -> f64 {
             let sample = Gaussian::from_head(head).sample(&eps);
-            let linear: f64 = sample.action.data.iter().zip(&w.data).map(|(&a, &w)| f64::from(a * w)).sum();
-            linear + sample.log_prob.iter().zip(&c).map(|(&l, &c)| f64::from(l * c)).sum::<f64>()
+            let linear: f64 = sample
+                .action
+                .data
+                .iter()
+                .zip(&w.data)
+                .map(|(&a, &w)| f64::from(a * w))
+                .sum();
+            linear
+                + sample
+                    .log_prob
+                    .iter()
+                    .zip(&c)
+                    .map(|(&l, &c)| f64::from(l * c))
+                    .sum::<f64>()
         };
         let head = Matrix::from_vec(2, 4, vec![0.3, -0.6, -0.5, 0.2, 1.1, 0.05, -1.5, 0.4]);
         let policy = Gaussian::from_head(&head);
@@ -215,7 +270,10 @@ mod tests {
             down.data[k] -= h;
             let numeric = (loss(&up) - loss(&down)) / (2.0 * f64::from(h));
             let got = f64::from(analytic.data[k]);
-            assert!((numeric - got).abs() < 2e-3 + 1e-2 * numeric.abs(), "head[{k}]: numeric {numeric} vs analytic {got}");
+            assert!(
+                (numeric - got).abs() < 2e-3 + 1e-2 * numeric.abs(),
+                "head[{k}]: numeric {numeric} vs analytic {got}"
+            );
         }
     }
 }

@@ -4,8 +4,8 @@
 //! Float precision follows NumPy 2: costs on the float32 action are float32 (the Python float
 //! weight is "weak" and rounds to float32), everything else float64; sums use NumPy's order.
 
-use super::numpy_sum::{sum, sum_of_squares};
 use super::EnvError;
+use super::numpy_sum::{sum, sum_of_squares};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::traits::ModelType;
 
@@ -97,7 +97,9 @@ impl GymTask {
             Self::HalfCheetah | Self::Ant => ResetNoise::UniformThenNormal(0.1),
             Self::InvertedDoublePendulum => ResetNoise::UniformThenNormal(0.1),
             Self::Hopper | Self::Walker2d => ResetNoise::Uniform(5e-3),
-            Self::Humanoid | Self::HumanoidStandup | Self::InvertedPendulum => ResetNoise::Uniform(1e-2),
+            Self::Humanoid | Self::HumanoidStandup | Self::InvertedPendulum => {
+                ResetNoise::Uniform(1e-2)
+            }
         }
     }
 
@@ -129,7 +131,12 @@ impl GymTask {
             Self::Ant => {
                 out.extend_from_slice(&qpos[2..]);
                 out.extend_from_slice(qvel);
-                out.extend(data.cfrc_ext()[1..].iter().flatten().map(|f| f.clamp(-1.0, 1.0)));
+                out.extend(
+                    data.cfrc_ext()[1..]
+                        .iter()
+                        .flatten()
+                        .map(|f| f.clamp(-1.0, 1.0)),
+                );
             }
             Self::Humanoid | Self::HumanoidStandup => {
                 out.extend_from_slice(&qpos[2..]);
@@ -166,18 +173,28 @@ impl GymTask {
         let qpos = data.qpos();
         let x_velocity = (self.progress_x(data) - x_before) / dt;
         match self {
-            Self::HalfCheetah => {
-                (1.0 * x_velocity - f64::from(action_cost(0.1, action)), false)
-            }
+            Self::HalfCheetah => (
+                1.0 * x_velocity - f64::from(action_cost(0.1, action)),
+                false,
+            ),
             Self::Hopper | Self::Walker2d => {
-                let healthy = if self == Self::Hopper { hopper_healthy(data) } else { walker_healthy(qpos) };
+                let healthy = if self == Self::Hopper {
+                    hopper_healthy(data)
+                } else {
+                    walker_healthy(qpos)
+                };
                 let rewards = 1.0 * x_velocity + healthy_reward(healthy, 1.0);
                 (rewards - f64::from(action_cost(1e-3, action)), !healthy)
             }
             Self::Ant => {
                 let state_finite = qpos.iter().chain(data.qvel()).all(|v| v.is_finite());
                 let healthy = state_finite && (0.2..=1.0).contains(&qpos[2]);
-                let clipped: Vec<f64> = data.cfrc_ext().iter().flatten().map(|f| f.clamp(-1.0, 1.0)).collect();
+                let clipped: Vec<f64> = data
+                    .cfrc_ext()
+                    .iter()
+                    .flatten()
+                    .map(|f| f.clamp(-1.0, 1.0))
+                    .collect();
                 let contact_cost = 5e-4 * sum_of_squares(&clipped);
                 let rewards = x_velocity * 1.0 + healthy_reward(healthy, 1.0);
                 let costs = f64::from(action_cost(0.5, action)) + contact_cost;
@@ -186,18 +203,21 @@ impl GymTask {
             Self::Humanoid => {
                 let healthy = 1.0 < qpos[2] && qpos[2] < 2.0;
                 let ctrl_cost = 0.1 * sum_of_squares(data.ctrl());
-                let contact_cost = (5e-7 * sum_of_squares(data.cfrc_ext().as_flattened())).min(10.0);
+                let contact_cost =
+                    (5e-7 * sum_of_squares(data.cfrc_ext().as_flattened())).min(10.0);
                 let rewards = 1.25 * x_velocity + healthy_reward(healthy, 5.0);
                 (rewards - (ctrl_cost + contact_cost), !healthy)
             }
             Self::HumanoidStandup => {
                 let uph_cost = (qpos[2] - 0.0) / data.model().ffi().opt.timestep;
                 let quad_ctrl_cost = 0.1 * sum_of_squares(data.ctrl());
-                let quad_impact_cost = (0.5e-6 * sum_of_squares(data.cfrc_ext().as_flattened())).min(10.0);
+                let quad_impact_cost =
+                    (0.5e-6 * sum_of_squares(data.cfrc_ext().as_flattened())).min(10.0);
                 (uph_cost - quad_ctrl_cost - quad_impact_cost + 1.0, false)
             }
             Self::InvertedPendulum => {
-                let terminated = !observation.iter().all(|v| v.is_finite()) || observation[1].abs() > 0.2;
+                let terminated =
+                    !observation.iter().all(|v| v.is_finite()) || observation[1].abs() > 0.2;
                 (if terminated { 0.0 } else { 1.0 }, terminated)
             }
             Self::InvertedDoublePendulum => {
@@ -227,7 +247,10 @@ fn healthy_reward(healthy: bool, reward: f64) -> f64 {
 /// Hopper: z > 0.7, |angle| < 0.2, and every qpos[2:], qvel within (-100, 100).
 fn hopper_healthy<M: ModelType>(data: &MjData<M>) -> bool {
     let qpos = data.qpos();
-    let state_ok = qpos[2..].iter().chain(data.qvel()).all(|&v| -100.0 < v && v < 100.0);
+    let state_ok = qpos[2..]
+        .iter()
+        .chain(data.qvel())
+        .all(|&v| -100.0 < v && v < 100.0);
     let (z, angle) = (qpos[1], qpos[2]);
     state_ok && 0.7 < z && z < f64::INFINITY && -0.2 < angle && angle < 0.2
 }
@@ -242,6 +265,9 @@ fn walker_healthy(qpos: &[f64]) -> bool {
 /// `np.einsum("b,bj->j", body_mass, xipos) / body_mass.sum()` does (in body order).
 fn mass_center_x<M: ModelType>(data: &MjData<M>) -> f64 {
     let masses = data.model().body_mass();
-    let weighted_x = masses.iter().zip(data.xipos()).fold(0.0, |acc, (m, p)| acc + m * p[0]);
+    let weighted_x = masses
+        .iter()
+        .zip(data.xipos())
+        .fold(0.0, |acc, (m, p)| acc + m * p[0]);
     weighted_x / sum(masses).unwrap_or(1.0)
 }

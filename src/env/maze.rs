@@ -9,7 +9,10 @@
 //! it, never into it. No reward, no termination; episodes are cut at 1000 steps. Exploration is
 //! measured by [`CellVisits`]: the distinct 1 x 1 cells the samples have visited.
 
-use super::{check_size, check_snapshot_task, reset_rng, Env, EnvError, EnvSnapshot, EnvSpec, Step, EPISODE_STEP_LIMIT};
+use super::{
+    EPISODE_STEP_LIMIT, Env, EnvError, EnvSnapshot, EnvSpec, Step, check_size, check_snapshot_task,
+    reset_rng,
+};
 use rand_chacha::ChaCha8Rng;
 
 pub const SIZE: f64 = 100.0;
@@ -30,15 +33,23 @@ fn blocks() -> Vec<Block> {
     let mut out = Vec::new();
     for span in gaps.chunks(2) {
         let along = (span[0], span[1]);
-        out.push(Block { min: [WALL.0, along.0], max: [WALL.1, along.1] }); // vertical wall
-        out.push(Block { min: [along.0, WALL.0], max: [along.1, WALL.1] }); // horizontal wall
+        out.push(Block {
+            min: [WALL.0, along.0],
+            max: [WALL.1, along.1],
+        }); // vertical wall
+        out.push(Block {
+            min: [along.0, WALL.0],
+            max: [along.1, WALL.1],
+        }); // horizontal wall
     }
     out
 }
 
 /// Whether (x, y) lies inside a wall (faces excluded).
 pub fn is_wall(x: f64, y: f64) -> bool {
-    blocks().iter().any(|b| x > b.min[0] && x < b.max[0] && y > b.min[1] && y < b.max[1])
+    blocks()
+        .iter()
+        .any(|b| x > b.min[0] && x < b.max[0] && y > b.min[1] && y < b.max[1])
 }
 
 /// Where a segment first touches a box it goes into: the fraction of the way and the axis of the
@@ -54,7 +65,11 @@ fn entry(from: [f64; 2], delta: [f64; 2], block: &Block) -> Option<(f64, usize)>
         }
         let t_min = (block.min[axis] - from[axis]) / delta[axis];
         let t_max = (block.max[axis] - from[axis]) / delta[axis];
-        let (near, far) = if t_min < t_max { (t_min, t_max) } else { (t_max, t_min) };
+        let (near, far) = if t_min < t_max {
+            (t_min, t_max)
+        } else {
+            (t_max, t_min)
+        };
         if near > t_in {
             (t_in, axis_in) = (near, axis);
         }
@@ -74,7 +89,11 @@ pub fn travel(from: [f64; 2], delta: [f64; 2]) -> [f64; 2] {
     };
     for block in blocks() {
         if let Some((t, axis)) = entry(from, delta, &block) {
-            let face = if delta[axis] > 0.0 { block.min[axis] } else { block.max[axis] };
+            let face = if delta[axis] > 0.0 {
+                block.min[axis]
+            } else {
+                block.max[axis]
+            };
             consider(t, axis, face);
         }
     }
@@ -119,7 +138,12 @@ impl FourRoomMaze {
             control_period: 0.01,
             episode_step_limit: EPISODE_STEP_LIMIT,
         };
-        Self { spec, position: START, elapsed_steps: 0, rng: reset_rng(seed) }
+        Self {
+            spec,
+            position: START,
+            elapsed_steps: 0,
+            rng: reset_rng(seed),
+        }
     }
 }
 
@@ -140,7 +164,13 @@ impl Env for FourRoomMaze {
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
         check_size("action", &self.spec, 2, action.len())?;
         // NaN moves nowhere rather than poisoning the position.
-        let delta = [0, 1].map(|i| if action[i].is_nan() { 0.0 } else { f64::from(action[i].clamp(-1.0, 1.0)) });
+        let delta = [0, 1].map(|i| {
+            if action[i].is_nan() {
+                0.0
+            } else {
+                f64::from(action[i].clamp(-1.0, 1.0))
+            }
+        });
         self.position = travel(self.position, delta);
         self.elapsed_steps += 1;
         Ok(Step {
@@ -192,7 +222,10 @@ pub struct CellVisits {
 impl Default for CellVisits {
     fn default() -> Self {
         let cells = (SIZE as usize) * (SIZE as usize);
-        Self { visits: vec![0; cells], distinct: 0 }
+        Self {
+            visits: vec![0; cells],
+            distinct: 0,
+        }
     }
 }
 

@@ -66,7 +66,12 @@ pub enum EnvError {
     #[error("unknown task id '{0}'; valid ids: {ids}", ids = TASK_IDS.join(", "))]
     UnknownTask(String),
     #[error("{what} has {got} values but {task} expects {expected}")]
-    WrongSize { what: &'static str, task: String, expected: usize, got: usize },
+    WrongSize {
+        what: &'static str,
+        task: String,
+        expected: usize,
+        got: usize,
+    },
     #[error("snapshot is of task '{got}', not '{expected}'")]
     SnapshotTask { expected: String, got: String },
     #[error("step called before reset")]
@@ -138,7 +143,10 @@ pub fn make(task: &str, seed: u64) -> Result<Box<dyn Env>, EnvError> {
 
 /// The Gymnasium task a task id is built on (itself for the dense tasks; none for the maze).
 pub fn gymnasium_base(task: &str) -> Option<&str> {
-    let base = task.strip_prefix("Sparse").or_else(|| task.strip_prefix("Delayed")).unwrap_or(task);
+    let base = task
+        .strip_prefix("Sparse")
+        .or_else(|| task.strip_prefix("Delayed"))
+        .unwrap_or(task);
     GymTask::from_id(base).is_ok().then_some(base)
 }
 
@@ -147,7 +155,9 @@ pub fn physics_reference(task: &str, seed: u64) -> Result<Option<MujocoEnv>, Env
     if !TASK_IDS.contains(&task) {
         return Err(EnvError::UnknownTask(task.to_string()));
     }
-    gymnasium_base(task).map(|base| MujocoEnv::new(GymTask::from_id(base)?, seed)).transpose()
+    gymnasium_base(task)
+        .map(|base| MujocoEnv::new(GymTask::from_id(base)?, seed))
+        .transpose()
 }
 
 /// The project's seeded generator for reset noise.
@@ -160,15 +170,28 @@ pub(crate) fn check_snapshot_task(spec: &EnvSpec, snapshot: &EnvSnapshot) -> Res
     if snapshot.task == spec.task {
         Ok(())
     } else {
-        Err(EnvError::SnapshotTask { expected: spec.task.clone(), got: snapshot.task.clone() })
+        Err(EnvError::SnapshotTask {
+            expected: spec.task.clone(),
+            got: snapshot.task.clone(),
+        })
     }
 }
 
 /// Checks a slice's length against what the task expects.
-pub(crate) fn check_size(what: &'static str, spec: &EnvSpec, expected: usize, got: usize) -> Result<(), EnvError> {
+pub(crate) fn check_size(
+    what: &'static str,
+    spec: &EnvSpec,
+    expected: usize,
+    got: usize,
+) -> Result<(), EnvError> {
     if expected == got {
         Ok(())
     } else {
-        Err(EnvError::WrongSize { what, task: spec.task.clone(), expected, got })
+        Err(EnvError::WrongSize {
+            what,
+            task: spec.task.clone(),
+            expected,
+            got,
+        })
     }
 }

@@ -4,9 +4,12 @@
 //! qpos0 + noise, mj_forward.
 
 use super::gym_tasks::{GymTask, ResetNoise};
-use super::{check_size, check_snapshot_task, reset_rng, Env, EnvError, EnvSnapshot, EnvSpec, Step, EPISODE_STEP_LIMIT};
-use mujoco_rs::wrappers::mj_data::MjtState;
+use super::{
+    EPISODE_STEP_LIMIT, Env, EnvError, EnvSnapshot, EnvSpec, Step, check_size, check_snapshot_task,
+    reset_rng,
+};
 use mujoco_rs::prelude::*;
+use mujoco_rs::wrappers::mj_data::MjtState;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -28,8 +31,13 @@ pub struct MujocoEnv {
 
 impl MujocoEnv {
     pub(super) fn new(task: GymTask, seed: u64) -> Result<Self, EnvError> {
-        let model = MjModel::from_xml_string(task.model_xml()).map_err(|e| EnvError::Mujoco(e.to_string()))?;
-        let (action_low, action_high) = model.actuator_ctrlrange().iter().map(|[lo, hi]| (*lo as f32, *hi as f32)).unzip();
+        let model = MjModel::from_xml_string(task.model_xml())
+            .map_err(|e| EnvError::Mujoco(e.to_string()))?;
+        let (action_low, action_high) = model
+            .actuator_ctrlrange()
+            .iter()
+            .map(|[lo, hi]| (*lo as f32, *hi as f32))
+            .unzip();
         let control_period = model.ffi().opt.timestep * f64::from(task.frame_skip());
         let data = MjData::new(Box::new(model));
         let mut observation = Vec::new();
@@ -43,7 +51,15 @@ impl MujocoEnv {
             control_period,
             episode_step_limit: EPISODE_STEP_LIMIT,
         };
-        Ok(Self { task, spec, data, rng: reset_rng(seed), elapsed_steps: None, progress_x: 0.0, observation })
+        Ok(Self {
+            task,
+            spec,
+            data,
+            rng: reset_rng(seed),
+            elapsed_steps: None,
+            progress_x: 0.0,
+            observation,
+        })
     }
 
     /// Generalised positions (for x progress in the sparse variants).
@@ -100,10 +116,18 @@ impl Env for MujocoEnv {
         self.data.reset();
         let (nq, nv) = (self.data.qpos().len(), self.data.qvel().len());
         let (qpos_noise, qvel_noise): (Vec<f64>, Vec<f64>) = match self.task.reset_noise() {
-            ResetNoise::Uniform(scale) => (uniform(&mut self.rng, scale, nq), uniform(&mut self.rng, scale, nv)),
+            ResetNoise::Uniform(scale) => (
+                uniform(&mut self.rng, scale, nq),
+                uniform(&mut self.rng, scale, nv),
+            ),
             ResetNoise::UniformThenNormal(scale) => {
                 let qpos = uniform(&mut self.rng, scale, nq);
-                (qpos, (0..nv).map(|_| scale * self.rng.sample::<f64, _>(StandardNormal)).collect())
+                (
+                    qpos,
+                    (0..nv)
+                        .map(|_| scale * self.rng.sample::<f64, _>(StandardNormal))
+                        .collect(),
+                )
             }
         };
         let qpos0 = self.qpos0().to_vec();
@@ -129,12 +153,22 @@ impl Env for MujocoEnv {
             self.data.rne_post_constraint();
         }
         self.task.observe(&self.data, &mut self.observation);
-        let (reward, terminated) =
-            self.task.reward(&self.data, self.progress_x, action, &self.observation, self.spec.control_period);
+        let (reward, terminated) = self.task.reward(
+            &self.data,
+            self.progress_x,
+            action,
+            &self.observation,
+            self.spec.control_period,
+        );
         self.progress_x = self.task.progress_x(&self.data);
         let elapsed = elapsed + 1;
         self.elapsed_steps = Some(elapsed);
-        Ok(Step { observation: self.observation.clone(), reward, terminated, truncated: elapsed >= EPISODE_STEP_LIMIT })
+        Ok(Step {
+            observation: self.observation.clone(),
+            reward,
+            terminated,
+            truncated: elapsed >= EPISODE_STEP_LIMIT,
+        })
     }
 
     fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<Vec<f64>, EnvError> {
@@ -159,9 +193,16 @@ impl Env for MujocoEnv {
     fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
         check_snapshot_task(&self.spec, snapshot)?;
         let size = self.data.model().state_size(FULL_STATE);
-        check_size("physics state", &self.spec, size + 1, snapshot.physics.len())?;
+        check_size(
+            "physics state",
+            &self.spec,
+            size + 1,
+            snapshot.physics.len(),
+        )?;
         let (state, progress_x) = snapshot.physics.split_at(size);
-        self.data.set_state(state, FULL_STATE).map_err(|e| EnvError::Mujoco(e.to_string()))?;
+        self.data
+            .set_state(state, FULL_STATE)
+            .map_err(|e| EnvError::Mujoco(e.to_string()))?;
         // The next step computes everything it returns from the restored state; only the
         // progress position is carried over.
         self.progress_x = progress_x[0];
@@ -198,7 +239,10 @@ mod tests {
     fn mean_and_std(xs: &[f64]) -> (f64, f64) {
         let n = xs.len() as f64;
         let mean = xs.iter().sum::<f64>() / n;
-        (mean, (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt())
+        (
+            mean,
+            (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt(),
+        )
     }
 
     #[test]
@@ -220,7 +264,10 @@ mod tests {
         let (mean, std) = mean_and_std(&qvel);
         assert!(mean.abs() < 4e-3, "mean {mean}");
         assert!((std / 0.1 - 1.0).abs() < 0.03, "std {std}");
-        assert!(qvel.iter().any(|v| v.abs() > 0.25), "normal tails reach past 2.5 sigma");
+        assert!(
+            qvel.iter().any(|v| v.abs() > 0.25),
+            "normal tails reach past 2.5 sigma"
+        );
     }
 
     #[test]
@@ -237,10 +284,21 @@ mod tests {
         ];
         for (task, obs, act, period) in cases {
             let spec = MujocoEnv::new(task, 0).unwrap().spec;
-            assert_eq!((spec.observation_size, spec.action_size), (obs, act), "{task:?}");
-            assert!((spec.control_period - period).abs() < 1e-12, "{task:?} period {}", spec.control_period);
+            assert_eq!(
+                (spec.observation_size, spec.action_size),
+                (obs, act),
+                "{task:?}"
+            );
+            assert!(
+                (spec.control_period - period).abs() < 1e-12,
+                "{task:?} period {}",
+                spec.control_period
+            );
         }
         let pendulum = MujocoEnv::new(GymTask::InvertedPendulum, 0).unwrap().spec;
-        assert_eq!((pendulum.action_low, pendulum.action_high), (vec![-3.0], vec![3.0]));
+        assert_eq!(
+            (pendulum.action_low, pendulum.action_high),
+            (vec![-3.0], vec![3.0])
+        );
     }
 }

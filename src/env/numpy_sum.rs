@@ -38,7 +38,9 @@ fn unrolled_block<T: Copy + Add<Output = T>>(values: &[T]) -> T {
 }
 
 /// `np.sum(np.square(values))`, the form every control and contact cost takes.
-pub fn sum_of_squares<T: Copy + Add<Output = T> + std::ops::Mul<Output = T> + Default>(values: &[T]) -> T {
+pub fn sum_of_squares<T: Copy + Add<Output = T> + std::ops::Mul<Output = T> + Default>(
+    values: &[T],
+) -> T {
     let squares: Vec<T> = values.iter().map(|&v| v * v).collect();
     sum(&squares).unwrap_or_default()
 }
@@ -49,7 +51,15 @@ mod tests {
 
     /// Values chosen so that each addition order gives a different f32 result.
     fn spread(n: usize) -> Vec<f32> {
-        (0..n).map(|i| if i % 3 == 0 { 1.0e7 } else { 0.75 + i as f32 * 1.0e-3 }).collect()
+        (0..n)
+            .map(|i| {
+                if i % 3 == 0 {
+                    1.0e7
+                } else {
+                    0.75 + i as f32 * 1.0e-3
+                }
+            })
+            .collect()
     }
 
     #[test]
@@ -67,17 +77,28 @@ mod tests {
         for i in 0..8 {
             r[i] += v[8 + i];
         }
-        let expected = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7])) + v[16] + v[17] + v[18] + v[19] + v[20];
+        let expected = ((r[0] + r[1]) + (r[2] + r[3]))
+            + ((r[4] + r[5]) + (r[6] + r[7]))
+            + v[16]
+            + v[17]
+            + v[18]
+            + v[19]
+            + v[20];
         assert_eq!(sum(&v), Some(expected));
         let sequential = v.iter().fold(0.0_f32, |a, &b| a + b);
-        assert_ne!(sum(&v), Some(sequential), "the test values must tell the orders apart");
+        assert_ne!(
+            sum(&v),
+            Some(sequential),
+            "the test values must tell the orders apart"
+        );
     }
 
     #[test]
     fn long_arrays_split_at_a_multiple_of_eight() {
         let v = spread(348);
         // 348 / 2 = 174, rounded down to 168; 180 > 128 splits again at 88.
-        let expected = sum(&v[..168]).unwrap() + (sum(&v[168..256]).unwrap() + sum(&v[256..]).unwrap());
+        let expected =
+            sum(&v[..168]).unwrap() + (sum(&v[168..256]).unwrap() + sum(&v[256..]).unwrap());
         assert_eq!(sum(&v), Some(expected));
     }
 

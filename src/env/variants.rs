@@ -4,7 +4,7 @@
 //! - Delayed: the dense rewards are summed and paid out every 20 steps or at episode end, zero
 //!   otherwise.
 
-use super::{check_snapshot_task, Env, EnvError, EnvSnapshot, EnvSpec, MujocoEnv, Step};
+use super::{Env, EnvError, EnvSnapshot, EnvSpec, MujocoEnv, Step, check_snapshot_task};
 
 /// Steps between delayed payouts.
 pub const DELAY_STEPS: u32 = 20;
@@ -18,9 +18,20 @@ pub struct Sparse {
 impl Sparse {
     /// `task` is the variant's id (`Sparse<Name>-v5`).
     pub fn new(env: MujocoEnv, task: &str) -> Self {
-        let threshold = if task == "SparseHalfCheetah-v5" { 5.0 } else { 1.0 };
-        let spec = EnvSpec { task: task.to_string(), ..env.spec().clone() };
-        Self { env, spec, threshold }
+        let threshold = if task == "SparseHalfCheetah-v5" {
+            5.0
+        } else {
+            1.0
+        };
+        let spec = EnvSpec {
+            task: task.to_string(),
+            ..env.spec().clone()
+        };
+        Self {
+            env,
+            spec,
+            threshold,
+        }
     }
 }
 
@@ -36,7 +47,10 @@ impl Env for Sparse {
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
         let step = self.env.step(action)?;
         let progress = self.env.qpos()[0] - self.env.qpos0()[0];
-        Ok(Step { reward: if progress > self.threshold { 1.0 } else { 0.0 }, ..step })
+        Ok(Step {
+            reward: if progress > self.threshold { 1.0 } else { 0.0 },
+            ..step
+        })
     }
 
     fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<Vec<f64>, EnvError> {
@@ -44,7 +58,10 @@ impl Env for Sparse {
     }
 
     fn snapshot(&self) -> EnvSnapshot {
-        EnvSnapshot { task: self.spec.task.clone(), ..self.env.snapshot() }
+        EnvSnapshot {
+            task: self.spec.task.clone(),
+            ..self.env.snapshot()
+        }
     }
 
     fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
@@ -66,8 +83,15 @@ pub struct Delayed {
 impl Delayed {
     /// `task` is the variant's id (`Delayed<Name>-v5`).
     pub fn new(env: Box<dyn Env>, task: &str) -> Self {
-        let spec = EnvSpec { task: task.to_string(), ..env.spec().clone() };
-        Self { env, spec, withheld: 0.0 }
+        let spec = EnvSpec {
+            task: task.to_string(),
+            ..env.spec().clone()
+        };
+        Self {
+            env,
+            spec,
+            withheld: 0.0,
+        }
     }
 }
 
@@ -84,8 +108,14 @@ impl Env for Delayed {
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
         let step = self.env.step(action)?;
         self.withheld += step.reward;
-        let pay = self.env.elapsed_steps().is_multiple_of(DELAY_STEPS) || step.terminated || step.truncated;
-        let reward = if pay { std::mem::take(&mut self.withheld) } else { 0.0 };
+        let pay = self.env.elapsed_steps().is_multiple_of(DELAY_STEPS)
+            || step.terminated
+            || step.truncated;
+        let reward = if pay {
+            std::mem::take(&mut self.withheld)
+        } else {
+            0.0
+        };
         Ok(Step { reward, ..step })
     }
 
@@ -94,7 +124,11 @@ impl Env for Delayed {
     }
 
     fn snapshot(&self) -> EnvSnapshot {
-        EnvSnapshot { task: self.spec.task.clone(), withheld_reward: self.withheld, ..self.env.snapshot() }
+        EnvSnapshot {
+            task: self.spec.task.clone(),
+            withheld_reward: self.withheld,
+            ..self.env.snapshot()
+        }
     }
 
     fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
@@ -109,7 +143,14 @@ impl Env for Delayed {
 }
 
 /// Restores the wrapped env from a snapshot taken of the wrapper (which carries its own task id).
-fn restore_wrapped(env: &mut dyn Env, spec: &EnvSpec, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
+fn restore_wrapped(
+    env: &mut dyn Env,
+    spec: &EnvSpec,
+    snapshot: &EnvSnapshot,
+) -> Result<(), EnvError> {
     check_snapshot_task(spec, snapshot)?;
-    env.restore(&EnvSnapshot { task: env.spec().task.clone(), ..snapshot.clone() })
+    env.restore(&EnvSnapshot {
+        task: env.spec().task.clone(),
+        ..snapshot.clone()
+    })
 }

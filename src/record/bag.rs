@@ -26,7 +26,10 @@ pub fn files(paths: &[PathBuf]) -> Result<Vec<BagFile>> {
         if path.is_dir() {
             out.extend(folder_files(path)?);
         } else if path.exists() {
-            out.push(BagFile { path: path.clone(), listed_count: None });
+            out.push(BagFile {
+                path: path.clone(),
+                listed_count: None,
+            });
         } else {
             bail!("{} does not exist", path.display());
         }
@@ -46,13 +49,25 @@ pub struct FileRead {
 }
 
 /// Reads every message of the files `paths` stand for, file after file, in file order.
-pub fn read(paths: &[PathBuf], mut on_message: impl FnMut(Message) -> Result<()>) -> Result<Vec<FileRead>> {
+pub fn read(
+    paths: &[PathBuf],
+    mut on_message: impl FnMut(Message) -> Result<()>,
+) -> Result<Vec<FileRead>> {
     files(paths)?
         .into_iter()
         .map(|file| {
             let scanned = scan::scan(&file.path, &mut on_message)?;
-            let unreadable_messages = scanned.truncation.as_ref().and(file.listed_count).map(|n| n.saturating_sub(scanned.messages));
-            Ok(FileRead { path: file.path, messages: scanned.messages, truncation: scanned.truncation, unreadable_messages })
+            let unreadable_messages = scanned
+                .truncation
+                .as_ref()
+                .and(file.listed_count)
+                .map(|n| n.saturating_sub(scanned.messages));
+            Ok(FileRead {
+                path: file.path,
+                messages: scanned.messages,
+                truncation: scanned.truncation,
+                unreadable_messages,
+            })
         })
         .collect()
 }
@@ -65,9 +80,16 @@ fn folder_files(dir: &Path) -> Result<Vec<BagFile>> {
         let name = Path::new(&entry.path).file_name().unwrap_or_default();
         let path = dir.join(name);
         if !path.is_file() {
-            bail!("{} lists {}, which is missing", dir.join(metadata::FILE_NAME).display(), path.display());
+            bail!(
+                "{} lists {}, which is missing",
+                dir.join(metadata::FILE_NAME).display(),
+                path.display()
+            );
         }
-        out.push(BagFile { path, listed_count: entry.message_count });
+        out.push(BagFile {
+            path,
+            listed_count: entry.message_count,
+        });
     }
     let mut unlisted: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("cannot list {}", dir.display()))?
@@ -75,7 +97,10 @@ fn folder_files(dir: &Path) -> Result<Vec<BagFile>> {
         .filter(|p| p.extension().is_some_and(|e| e == "mcap") && !out.iter().any(|f| &f.path == p))
         .collect();
     unlisted.sort_by_key(|p| split_index(p));
-    out.extend(unlisted.into_iter().map(|path| BagFile { path, listed_count: None }));
+    out.extend(unlisted.into_iter().map(|path| BagFile {
+        path,
+        listed_count: None,
+    }));
     if out.is_empty() {
         bail!("{} holds no .mcap file", dir.display());
     }
@@ -84,8 +109,15 @@ fn folder_files(dir: &Path) -> Result<Vec<BagFile>> {
 
 /// "bag_10.mcap" sorts as ("bag", 10): after "bag_9.mcap", as the recorder numbered them.
 fn split_index(path: &Path) -> (String, u64, String) {
-    let stem = path.file_stem().unwrap_or_default().to_string_lossy().into_owned();
-    match stem.rsplit_once('_').and_then(|(base, n)| Some((base.to_string(), n.parse().ok()?))) {
+    let stem = path
+        .file_stem()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned();
+    match stem
+        .rsplit_once('_')
+        .and_then(|(base, n)| Some((base.to_string(), n.parse().ok()?)))
+    {
         Some((base, n)) => (base, n, stem),
         None => (stem.clone(), 0, stem),
     }
@@ -97,19 +129,44 @@ mod tests {
 
     #[test]
     fn numbered_files_sort_by_their_number() {
-        let mut names: Vec<PathBuf> = ["b_10.mcap", "b_2.mcap", "b_0.mcap", "b_1.mcap"].iter().map(PathBuf::from).collect();
+        let mut names: Vec<PathBuf> = ["b_10.mcap", "b_2.mcap", "b_0.mcap", "b_1.mcap"]
+            .iter()
+            .map(PathBuf::from)
+            .collect();
         names.sort_by_key(|p| split_index(p));
-        assert_eq!(names, ["b_0.mcap", "b_1.mcap", "b_2.mcap", "b_10.mcap"].map(PathBuf::from));
+        assert_eq!(
+            names,
+            ["b_0.mcap", "b_1.mcap", "b_2.mcap", "b_10.mcap"].map(PathBuf::from)
+        );
     }
 
     #[test]
     fn missing_paths_and_empty_folders_are_errors() {
         let dir = std::env::temp_dir().join(format!("dac-bagfiles-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        assert!(files(&[dir.join("nope")]).unwrap_err().to_string().contains("does not exist"));
-        assert!(files(std::slice::from_ref(&dir)).unwrap_err().to_string().contains("holds no .mcap file"));
-        std::fs::write(dir.join("metadata.yaml"), "rosbag2_bagfile_information:\n  relative_file_paths: [x_0.mcap]\n").unwrap();
-        assert!(files(std::slice::from_ref(&dir)).unwrap_err().to_string().contains("which is missing"));
+        assert!(
+            files(&[dir.join("nope")])
+                .unwrap_err()
+                .to_string()
+                .contains("does not exist")
+        );
+        assert!(
+            files(std::slice::from_ref(&dir))
+                .unwrap_err()
+                .to_string()
+                .contains("holds no .mcap file")
+        );
+        std::fs::write(
+            dir.join("metadata.yaml"),
+            "rosbag2_bagfile_information:\n  relative_file_paths: [x_0.mcap]\n",
+        )
+        .unwrap();
+        assert!(
+            files(std::slice::from_ref(&dir))
+                .unwrap_err()
+                .to_string()
+                .contains("which is missing")
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

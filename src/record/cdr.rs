@@ -21,17 +21,24 @@ pub fn encode<M: Serialize>(message: &M) -> Result<Vec<u8>> {
 /// decodes to exactly its own length. Writers may pad the end to a multiple of 4, so up to
 /// 3 zero bytes may follow.
 pub fn decode<M: DeserializeOwned>(data: &[u8]) -> Result<M> {
-    let Some((header, body)) = data.split_first_chunk::<4>() else { bail!("{} bytes: shorter than the CDR header", data.len()) };
+    let Some((header, body)) = data.split_first_chunk::<4>() else {
+        bail!("{} bytes: shorter than the CDR header", data.len())
+    };
     // The options bytes (2 and 3) may carry the padding count; only the representation matters.
     let (message, used) = match [header[0], header[1]] {
         [0x00, 0x01] => cdr_encoding::from_bytes::<M, LittleEndian>(body),
         [0x00, 0x00] => cdr_encoding::from_bytes::<M, BigEndian>(body),
-        other => bail!("encapsulation {other:02x?} is not plain CDR (expected {CDR_LE:02x?} or {CDR_BE:02x?})"),
+        other => bail!(
+            "encapsulation {other:02x?} is not plain CDR (expected {CDR_LE:02x?} or {CDR_BE:02x?})"
+        ),
     }
     .context("CDR does not decode as this type")?;
     let rest = &body[used.min(body.len())..];
     if rest.len() > 3 || rest.iter().any(|&b| b != 0) {
-        bail!("{} bytes left over after the message: not this type", rest.len());
+        bail!(
+            "{} bytes left over after the message: not this type",
+            rest.len()
+        );
     }
     Ok(message)
 }
@@ -43,13 +50,21 @@ pub fn decode<M: DeserializeOwned>(data: &[u8]) -> Result<M> {
 /// [`decode`], so the two accept exactly the same bytes (tested).
 pub fn decode_transition(data: &[u8]) -> Result<Transition> {
     match data.split_first_chunk::<4>() {
-        Some((&[0x00, 0x01, _, _], body)) => read_transition(&mut Body { bytes: body, at: 0 }).map_or_else(|| decode(data), Ok),
+        Some((&[0x00, 0x01, _, _], body)) => {
+            read_transition(&mut Body { bytes: body, at: 0 }).map_or_else(|| decode(data), Ok)
+        }
         _ => decode(data),
     }
 }
 
 fn read_transition(b: &mut Body) -> Option<Transition> {
-    let header = Header { stamp: Time { sec: i32::from_le_bytes(b.take::<4>()?), nanosec: u32::from_le_bytes(b.take::<4>()?) }, frame_id: b.string()? };
+    let header = Header {
+        stamp: Time {
+            sec: i32::from_le_bytes(b.take::<4>()?),
+            nanosec: u32::from_le_bytes(b.take::<4>()?),
+        },
+        frame_id: b.string()?,
+    };
     let t = Transition {
         header,
         env_id: u32::from_le_bytes(b.take::<4>()?),
@@ -96,7 +111,12 @@ impl Body<'_> {
     fn floats(&mut self) -> Option<Vec<f32>> {
         let count = u32::from_le_bytes(self.take::<4>()?) as usize;
         let bytes = self.next(count.checked_mul(4)?)?;
-        Some(bytes.chunks_exact(4).map(|v| f32::from_le_bytes(v.try_into().expect("4 bytes"))).collect())
+        Some(
+            bytes
+                .chunks_exact(4)
+                .map(|v| f32::from_le_bytes(v.try_into().expect("4 bytes")))
+                .collect(),
+        )
     }
 
     fn bool(&mut self) -> Option<bool> {
@@ -115,7 +135,16 @@ mod tests {
 
     #[test]
     fn a_message_round_trips_with_the_little_endian_header() {
-        let reward = Reward { header: Header { stamp: Time { sec: 3, nanosec: 7 }, frame_id: "f".into() }, env_id: 2, episode: 9, step: 4, reward: -0.1 };
+        let reward = Reward {
+            header: Header {
+                stamp: Time { sec: 3, nanosec: 7 },
+                frame_id: "f".into(),
+            },
+            env_id: 2,
+            episode: 9,
+            step: 4,
+            reward: -0.1,
+        };
         let bytes = encode(&reward).unwrap();
         assert_eq!(bytes[..4], CDR_LE);
         assert_eq!(decode::<Reward>(&bytes).unwrap(), reward);
@@ -123,11 +152,23 @@ mod tests {
 
     #[test]
     fn wrong_headers_other_types_and_cut_payloads_are_errors() {
-        let bytes = encode(&Reward { reward: 1.5, ..Reward::default() }).unwrap();
+        let bytes = encode(&Reward {
+            reward: 1.5,
+            ..Reward::default()
+        })
+        .unwrap();
         assert!(decode::<Reward>(&bytes[..2]).is_err());
-        assert!(decode::<Reward>(&[&[0x00, 0x03, 0, 0][..], &bytes[4..]].concat()).unwrap_err().to_string().contains("not plain CDR"));
+        assert!(
+            decode::<Reward>(&[&[0x00, 0x03, 0, 0][..], &bytes[4..]].concat())
+                .unwrap_err()
+                .to_string()
+                .contains("not plain CDR")
+        );
         assert!(decode::<Reward>(&bytes[..bytes.len() - 1]).is_err());
-        assert!(decode::<Transition>(&bytes).is_err(), "a Reward is not a Transition");
+        assert!(
+            decode::<Transition>(&bytes).is_err(),
+            "a Reward is not a Transition"
+        );
         let mut padded = bytes.clone();
         padded.extend([0, 0]);
         assert!(decode::<Reward>(&padded).is_ok());
@@ -137,12 +178,26 @@ mod tests {
 
     /// Transitions with every field set, odd sizes and awkward values, little endian.
     fn transitions() -> Vec<Transition> {
-        let special = [0.0, -0.0, f32::MIN_POSITIVE / 2.0, f32::MAX, f32::NEG_INFINITY, f32::NAN, 1.5];
+        let special = [
+            0.0,
+            -0.0,
+            f32::MIN_POSITIVE / 2.0,
+            f32::MAX,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            1.5,
+        ];
         [(0, 0, ""), (1, 1, "base_link"), (17, 6, "é"), (4, 3, "xy")]
             .iter()
             .enumerate()
             .map(|(k, &(n, m, frame))| Transition {
-                header: Header { stamp: Time { sec: -(k as i32), nanosec: 999_999_999 }, frame_id: frame.into() },
+                header: Header {
+                    stamp: Time {
+                        sec: -(k as i32),
+                        nanosec: 999_999_999,
+                    },
+                    frame_id: frame.into(),
+                },
                 env_id: k as u32 * 7,
                 episode: u64::MAX - k as u64,
                 step: 3 + k as u32,
@@ -165,10 +220,26 @@ mod tests {
     fn the_fast_transition_path_reads_what_serde_reads() {
         for t in transitions() {
             let bytes = encode(&t).unwrap();
-            assert!(read_transition(&mut Body { bytes: &bytes[4..], at: 0 }).is_some(), "the fast path takes {:?}", t.header.frame_id);
+            assert!(
+                read_transition(&mut Body {
+                    bytes: &bytes[4..],
+                    at: 0
+                })
+                .is_some(),
+                "the fast path takes {:?}",
+                t.header.frame_id
+            );
             assert_eq!(read_as(decode_transition(&bytes)), Some(bytes.clone()));
-            let big = [CDR_BE.as_slice(), &cdr_encoding::to_vec::<_, BigEndian>(&t).unwrap()].concat();
-            assert_eq!(read_as(decode_transition(&big)), Some(bytes.clone()), "big endian goes the general way");
+            let big = [
+                CDR_BE.as_slice(),
+                &cdr_encoding::to_vec::<_, BigEndian>(&t).unwrap(),
+            ]
+            .concat();
+            assert_eq!(
+                read_as(decode_transition(&big)),
+                Some(bytes.clone()),
+                "big endian goes the general way"
+            );
         }
     }
 
@@ -177,8 +248,13 @@ mod tests {
         // Every cut, and every byte set to values that break lengths, bools, UTF-8 and padding.
         for t in transitions() {
             let bytes = encode(&t).unwrap();
-            let mut variants: Vec<Vec<u8>> = (0..bytes.len()).map(|n| bytes[..n].to_vec()).collect();
-            variants.extend([[bytes.as_slice(), &[0]].concat(), [bytes.as_slice(), &[0, 0, 0, 0]].concat(), [bytes.as_slice(), &[1]].concat()]);
+            let mut variants: Vec<Vec<u8>> =
+                (0..bytes.len()).map(|n| bytes[..n].to_vec()).collect();
+            variants.extend([
+                [bytes.as_slice(), &[0]].concat(),
+                [bytes.as_slice(), &[0, 0, 0, 0]].concat(),
+                [bytes.as_slice(), &[1]].concat(),
+            ]);
             for at in 0..bytes.len() {
                 for value in [0x00, 0x01, 0x02, 0x7f, 0x80, 0xff] {
                     let mut changed = bytes.clone();
@@ -187,7 +263,11 @@ mod tests {
                 }
             }
             for v in &variants {
-                assert_eq!(read_as(decode_transition(v)), read_as(decode::<Transition>(v)), "{v:02x?}");
+                assert_eq!(
+                    read_as(decode_transition(v)),
+                    read_as(decode::<Transition>(v)),
+                    "{v:02x?}"
+                );
             }
         }
     }

@@ -34,9 +34,16 @@ pub fn info(paths: &[PathBuf]) -> anyhow::Result<BagInfo> {
     let files = bag::read(paths, |message| {
         time_range.add(message.log_time);
         let channel = message.channel;
-        match topics.iter_mut().find(|t| t.name == channel.topic && t.type_name == channel.schema_name) {
+        match topics
+            .iter_mut()
+            .find(|t| t.name == channel.topic && t.type_name == channel.schema_name)
+        {
             Some(topic) => topic.messages += 1,
-            None => topics.push(TopicInfo { name: channel.topic.clone(), type_name: channel.schema_name.clone(), messages: 1 }),
+            None => topics.push(TopicInfo {
+                name: channel.topic.clone(),
+                type_name: channel.schema_name.clone(),
+                messages: 1,
+            }),
         }
         Ok(())
     })?;

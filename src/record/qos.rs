@@ -18,7 +18,11 @@ pub struct Qos {
 impl Default for Qos {
     /// rclpy's default and the project's per-step topics: reliable, volatile, keep-last 10.
     fn default() -> Self {
-        Self { reliable: true, transient_local: false, depth: 10 }
+        Self {
+            reliable: true,
+            transient_local: false,
+            depth: 10,
+        }
     }
 }
 
@@ -43,12 +47,29 @@ mod tests {
 
     #[test]
     fn the_yaml_parses_into_one_profile_with_the_rmw_values() {
-        let text = Qos { reliable: false, transient_local: true, depth: 3 }.to_rosbag2_yaml();
+        let text = Qos {
+            reliable: false,
+            transient_local: true,
+            depth: 3,
+        }
+        .to_rosbag2_yaml();
         let docs = yaml_rust2::YamlLoader::load_from_str(&text).unwrap();
         let profile = &docs[0][0];
-        assert_eq!((profile["history"].as_i64(), profile["depth"].as_i64()), (Some(1), Some(3)));
-        assert_eq!((profile["reliability"].as_i64(), profile["durability"].as_i64()), (Some(2), Some(1)));
+        assert_eq!(
+            (profile["history"].as_i64(), profile["depth"].as_i64()),
+            (Some(1), Some(3))
+        );
+        assert_eq!(
+            (
+                profile["reliability"].as_i64(),
+                profile["durability"].as_i64()
+            ),
+            (Some(2), Some(1))
+        );
         assert_eq!(profile["deadline"]["nsec"].as_i64(), Some(854775807));
-        assert_eq!(profile["avoid_ros_namespace_conventions"].as_bool(), Some(false));
+        assert_eq!(
+            profile["avoid_ros_namespace_conventions"].as_bool(),
+            Some(false)
+        );
     }
 }

@@ -11,9 +11,9 @@
 //! it), never as an error; a recorded transition is checked as the join checks observations.
 
 use super::bag::{self, FileRead};
-use super::time::TimeRange;
 use super::cdr;
 use super::scan::Message;
+use super::time::TimeRange;
 use crate::ros::join::{DropCounts, DropReason, Joiner};
 use crate::ros::msgs::{self, RosMessage};
 use crate::transition::Transition;
@@ -56,8 +56,15 @@ impl Summary {
 /// Rebuilds the transitions of the bags at `paths` (folders or .mcap files) from the
 /// transitions topic, or from the raw topics with `from_topics`.
 pub fn rebuild(paths: &[PathBuf], from_topics: bool) -> Result<Rebuilt> {
-    let (transitions, drops, time_range, files) = if from_topics { from_raw_topics(paths)? } else { from_transitions_topic(paths)? };
-    Ok(Rebuilt { summary: summarise(&transitions, drops, time_range, files), transitions })
+    let (transitions, drops, time_range, files) = if from_topics {
+        from_raw_topics(paths)?
+    } else {
+        from_transitions_topic(paths)?
+    };
+    Ok(Rebuilt {
+        summary: summarise(&transitions, drops, time_range, files),
+        transitions,
+    })
 }
 
 type Parts = (Vec<Transition>, DropCounts, TimeRange, Vec<FileRead>);
@@ -65,7 +72,12 @@ type Parts = (Vec<Transition>, DropCounts, TimeRange, Vec<FileRead>);
 /// The CDR bytes of a message of type M.
 fn cdr_payload<'a, M: RosMessage>(message: &Message<'a>) -> Result<&'a [u8]> {
     if message.channel.message_encoding != "cdr" {
-        bail!("{} on {} is encoded as '{}', not cdr", M::NAME, message.channel.topic, message.channel.message_encoding);
+        bail!(
+            "{} on {} is encoded as '{}', not cdr",
+            M::NAME,
+            message.channel.topic,
+            message.channel.message_encoding
+        );
     }
     Ok(message.data)
 }
@@ -83,8 +95,14 @@ fn from_transitions_topic(paths: &[PathBuf]) -> Result<Parts> {
     let files = bag::read(paths, |message| {
         times.add(message.log_time);
         if message.channel.schema_name == msgs::Transition::NAME {
-            match cdr_payload::<msgs::Transition>(&message).and_then(cdr::decode_transition).map(Transition::from) {
-                Ok(t) => match check(&t, *shape.get_or_insert((t.observation.len(), t.action.len()))) {
+            match cdr_payload::<msgs::Transition>(&message)
+                .and_then(cdr::decode_transition)
+                .map(Transition::from)
+            {
+                Ok(t) => match check(
+                    &t,
+                    *shape.get_or_insert((t.observation.len(), t.action.len())),
+                ) {
                     Ok(()) => transitions.push(t),
                     Err(reason) => drops.count(reason),
                 },
@@ -97,11 +115,24 @@ fn from_transitions_topic(paths: &[PathBuf]) -> Result<Parts> {
 }
 
 /// Refuses a recorded transition the learner could not have stored.
-fn check(t: &Transition, (observation_size, action_size): (usize, usize)) -> Result<(), DropReason> {
-    if t.observation.len() != observation_size || t.next_observation.len() != observation_size || t.action.len() != action_size {
+fn check(
+    t: &Transition,
+    (observation_size, action_size): (usize, usize),
+) -> Result<(), DropReason> {
+    if t.observation.len() != observation_size
+        || t.next_observation.len() != observation_size
+        || t.action.len() != action_size
+    {
         return Err(DropReason::WrongSize);
     }
-    if !(t.observation.iter().chain(&t.action).chain(&t.next_observation).all(|v| v.is_finite()) && t.reward.is_finite()) {
+    if !(t
+        .observation
+        .iter()
+        .chain(&t.action)
+        .chain(&t.next_observation)
+        .all(|v| v.is_finite())
+        && t.reward.is_finite())
+    {
         return Err(DropReason::NotFinite);
     }
     Ok(())
@@ -171,17 +202,31 @@ fn inferred_shapes(steps: &[(u64, Step)]) -> (usize, usize) {
             }
         }
     }
-    let most_common = |counts: HashMap<usize, u64>| counts.into_iter().max_by_key(|&(size, n)| (n, std::cmp::Reverse(size))).map_or(0, |(size, _)| size);
+    let most_common = |counts: HashMap<usize, u64>| {
+        counts
+            .into_iter()
+            .max_by_key(|&(size, n)| (n, std::cmp::Reverse(size)))
+            .map_or(0, |(size, _)| size)
+    };
     (most_common(data), most_common(actions))
 }
 
-fn summarise(transitions: &[Transition], drops: DropCounts, time_range: TimeRange, files: Vec<FileRead>) -> Summary {
+fn summarise(
+    transitions: &[Transition],
+    drops: DropCounts,
+    time_range: TimeRange,
+    files: Vec<FileRead>,
+) -> Summary {
     let ended = ended_episodes(transitions);
     let mut episode_returns: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
     for e in &ended {
-        episode_returns.entry(e.env_id).or_default().push(e.episode_return);
+        episode_returns
+            .entry(e.env_id)
+            .or_default()
+            .push(e.episode_return);
     }
-    let return_mean = (!ended.is_empty()).then(|| ended.iter().map(|e| e.episode_return).sum::<f64>() / ended.len() as f64);
+    let return_mean = (!ended.is_empty())
+        .then(|| ended.iter().map(|e| e.episode_return).sum::<f64>() / ended.len() as f64);
     Summary {
         transitions: transitions.len() as u64,
         episodes: ended.len() as u64,
@@ -220,7 +265,11 @@ pub fn ended_episodes(transitions: &[Transition]) -> Vec<EndedEpisode> {
             *sum += t.reward;
         }
         if t.terminated || t.truncated {
-            out.extend(current.1.map(|sum| EndedEpisode { env_id: t.env_id, ended_at: i as u64 + 1, episode_return: sum }));
+            out.extend(current.1.map(|sum| EndedEpisode {
+                env_id: t.env_id,
+                ended_at: i as u64 + 1,
+                episode_return: sum,
+            }));
             running.remove(&t.env_id);
         }
     }
@@ -232,7 +281,17 @@ mod tests {
     use super::*;
 
     fn t(env_id: u32, episode: u64, step: u32, reward: f64, end: bool) -> Transition {
-        Transition { env_id, episode, step, observation: vec![0.0], action: vec![0.0], reward, next_observation: vec![0.0], terminated: end, truncated: false }
+        Transition {
+            env_id,
+            episode,
+            step,
+            observation: vec![0.0],
+            action: vec![0.0],
+            reward,
+            next_observation: vec![0.0],
+            terminated: end,
+            truncated: false,
+        }
     }
 
     #[test]
@@ -246,11 +305,25 @@ mod tests {
             t(0, 5, 0, 1.0, false), // restarted sim: episode 0 again
             t(0, 0, 0, 5.0, true),
         ];
-        let ended: Vec<(u32, u64, f64)> = ended_episodes(&transitions).iter().map(|e| (e.env_id, e.ended_at, e.episode_return)).collect();
+        let ended: Vec<(u32, u64, f64)> = ended_episodes(&transitions)
+            .iter()
+            .map(|e| (e.env_id, e.ended_at, e.episode_return))
+            .collect();
         assert_eq!(ended, vec![(1, 4, 10.0), (0, 5, 3.0), (0, 7, 5.0)]);
-        let summary = summarise(&transitions, DropCounts::default(), TimeRange::default(), vec![]);
-        assert_eq!((summary.episodes, summary.return_last, summary.return_mean), (3, Some(5.0), Some(6.0)));
-        assert_eq!(summary.episode_returns, BTreeMap::from([(0, vec![3.0, 5.0]), (1, vec![10.0])]));
+        let summary = summarise(
+            &transitions,
+            DropCounts::default(),
+            TimeRange::default(),
+            vec![],
+        );
+        assert_eq!(
+            (summary.episodes, summary.return_last, summary.return_mean),
+            (3, Some(5.0), Some(6.0))
+        );
+        assert_eq!(
+            summary.episode_returns,
+            BTreeMap::from([(0, vec![3.0, 5.0]), (1, vec![10.0])])
+        );
     }
 
     #[test]
@@ -260,6 +333,9 @@ mod tests {
         let mut wide = t(0, 0, 0, 1.0, false);
         wide.next_observation.push(0.0);
         assert_eq!(check(&wide, shape), Err(DropReason::WrongSize));
-        assert_eq!(check(&t(0, 0, 0, f64::NAN, false), shape), Err(DropReason::NotFinite));
+        assert_eq!(
+            check(&t(0, 0, 0, f64::NAN, false), shape),
+            Err(DropReason::NotFinite)
+        );
     }
 }

@@ -59,7 +59,13 @@ pub struct RecorderOptions {
 impl Default for RecorderOptions {
     /// No split, a flush every second, zstd chunks of up to 768 KiB (rosbag2's MCAP defaults).
     fn default() -> Self {
-        Self { max_bag_size: None, max_bag_duration: None, flush_interval: Duration::from_secs(1), compression: Compression::Zstd, chunk_size: 768 * 1024 }
+        Self {
+            max_bag_size: None,
+            max_bag_duration: None,
+            flush_interval: Duration::from_secs(1),
+            compression: Compression::Zstd,
+            chunk_size: 768 * 1024,
+        }
     }
 }
 
@@ -78,7 +84,14 @@ macro_rules! stamped {
         })*
     };
 }
-stamped!(Observation, Reward, Action, Transition, EnvInfo, LearnerStats);
+stamped!(
+    Observation,
+    Reward,
+    Action,
+    Transition,
+    EnvInfo,
+    LearnerStats
+);
 
 /// A topic added to a [`Recorder`], typed by its message so that a write cannot mix them up.
 pub struct Topic<M> {
@@ -130,12 +143,30 @@ pub struct Recorder {
 impl Recorder {
     /// Starts a bag in `dir`, which must not exist yet or be empty (as `ros2 bag record -o`).
     pub fn create(dir: &Path, options: RecorderOptions) -> Result<Self> {
-        if dir.read_dir().is_ok_and(|mut entries| entries.next().is_some()) {
-            bail!("bag folder {} already exists and is not empty", dir.display());
+        if dir
+            .read_dir()
+            .is_ok_and(|mut entries| entries.next().is_some())
+        {
+            bail!(
+                "bag folder {} already exists and is not empty",
+                dir.display()
+            );
         }
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create bag folder {}", dir.display()))?;
-        let name = dir.file_name().and_then(|n| n.to_str()).with_context(|| format!("bag folder {} has no usable name", dir.display()))?.to_string();
-        let mut recorder = Self { dir: dir.to_path_buf(), name, options, topics: Vec::new(), finished: Vec::new(), open: None };
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create bag folder {}", dir.display()))?;
+        let name = dir
+            .file_name()
+            .and_then(|n| n.to_str())
+            .with_context(|| format!("bag folder {} has no usable name", dir.display()))?
+            .to_string();
+        let mut recorder = Self {
+            dir: dir.to_path_buf(),
+            name,
+            options,
+            topics: Vec::new(),
+            finished: Vec::new(),
+            open: None,
+        };
         recorder.write_metadata()?;
         recorder.open = Some(recorder.open_file()?);
         Ok(recorder)
@@ -151,11 +182,22 @@ impl Recorder {
         if self.topics.iter().any(|t| t.name == name) {
             bail!("topic {name} is already recorded");
         }
-        let topic = TopicState { name: name.into(), type_name: M::NAME, schema: schema::ros2msg(M::NAME)?, qos_yaml: qos.to_rosbag2_yaml(), finished_count: 0, sequence: 0 };
+        let topic = TopicState {
+            name: name.into(),
+            type_name: M::NAME,
+            schema: schema::ros2msg(M::NAME)?,
+            qos_yaml: qos.to_rosbag2_yaml(),
+            finished_count: 0,
+            sequence: 0,
+        };
         let open = self.open.as_mut().context("the recorder is finished")?;
-        open.channels.push((add_channel(&mut open.writer, &topic)?, 0));
+        open.channels
+            .push((add_channel(&mut open.writer, &topic)?, 0));
         self.topics.push(topic);
-        Ok(Topic { index: self.topics.len() - 1, message: PhantomData })
+        Ok(Topic {
+            index: self.topics.len() - 1,
+            message: PhantomData,
+        })
     }
 
     /// Records `message` on `topic` with `log_time` (ns since the epoch: when it was received
@@ -165,12 +207,26 @@ impl Recorder {
         if self.split_due(log_time)? {
             self.split()?;
         }
-        let state = self.topics.get_mut(topic.index).context("a topic of another recorder")?;
-        let data = cdr::encode(message).with_context(|| format!("{} on {}", M::NAME, state.name))?;
+        let state = self
+            .topics
+            .get_mut(topic.index)
+            .context("a topic of another recorder")?;
+        let data =
+            cdr::encode(message).with_context(|| format!("{} on {}", M::NAME, state.name))?;
         let open = self.open.as_mut().context("the recorder is finished")?;
-        let (channel_id, count) = open.channels.get_mut(topic.index).context("a topic of another recorder")?;
-        let header = mcap::records::MessageHeader { channel_id: *channel_id, sequence: state.sequence, log_time, publish_time: stamp_ns(message.header()) };
-        open.writer.write_to_known_channel(&header, &data).with_context(|| format!("cannot write to {}", open.entry.path))?;
+        let (channel_id, count) = open
+            .channels
+            .get_mut(topic.index)
+            .context("a topic of another recorder")?;
+        let header = mcap::records::MessageHeader {
+            channel_id: *channel_id,
+            sequence: state.sequence,
+            log_time,
+            publish_time: stamp_ns(message.header()),
+        };
+        open.writer
+            .write_to_known_channel(&header, &data)
+            .with_context(|| format!("cannot write to {}", open.entry.path))?;
         state.sequence = state.sequence.wrapping_add(1);
         *count += 1;
         open.entry.message_count += 1;
@@ -181,9 +237,13 @@ impl Recorder {
     /// Closes the open chunk if `flush_interval` has passed since the last close, so that what
     /// was written is on disk. Cheap: call it from the owner's loop.
     pub fn tick(&mut self) -> Result<()> {
-        let Some(open) = self.open.as_mut() else { return Ok(()) };
+        let Some(open) = self.open.as_mut() else {
+            return Ok(());
+        };
         if open.last_flush.elapsed() >= self.options.flush_interval {
-            open.writer.flush().with_context(|| format!("cannot flush {}", open.entry.path))?;
+            open.writer
+                .flush()
+                .with_context(|| format!("cannot flush {}", open.entry.path))?;
             open.last_flush = Instant::now();
         }
         Ok(())
@@ -198,10 +258,21 @@ impl Recorder {
 
     fn split_due(&self, log_time: u64) -> Result<bool> {
         let open = self.open.as_ref().context("the recorder is finished")?;
-        let Some((first, _)) = open.entry.time_range.0 else { return Ok(false) };
-        let too_long = self.options.max_bag_duration.is_some_and(|d| log_time.saturating_sub(first) >= d.as_nanos() as u64);
+        let Some((first, _)) = open.entry.time_range.0 else {
+            return Ok(false);
+        };
+        let too_long = self
+            .options
+            .max_bag_duration
+            .is_some_and(|d| log_time.saturating_sub(first) >= d.as_nanos() as u64);
         let too_big = match self.options.max_bag_size {
-            Some(bound) => open.file.metadata().with_context(|| format!("cannot stat {}", open.entry.path))?.len() >= bound,
+            Some(bound) => {
+                open.file
+                    .metadata()
+                    .with_context(|| format!("cannot stat {}", open.entry.path))?
+                    .len()
+                    >= bound
+            }
             None => false,
         };
         Ok(too_long || too_big)
@@ -217,7 +288,8 @@ impl Recorder {
     fn open_file(&self) -> Result<OpenFile> {
         let relative = format!("{}_{}.mcap", self.name, self.finished.len());
         let path = self.dir.join(&relative);
-        let file = File::create_new(&path).with_context(|| format!("cannot create {}", path.display()))?;
+        let file =
+            File::create_new(&path).with_context(|| format!("cannot create {}", path.display()))?;
         let compression = match self.options.compression {
             Compression::None => None,
             Compression::Zstd => Some(mcap::Compression::Zstd),
@@ -230,20 +302,46 @@ impl Recorder {
             .chunk_size(Some(self.options.chunk_size))
             // Compress on the writing thread: no worker threads beside the learner's.
             .compression_threads(0)
-            .create(BufWriter::new(file.try_clone().with_context(|| format!("cannot reopen {}", path.display()))?))
+            .create(BufWriter::new(
+                file.try_clone()
+                    .with_context(|| format!("cannot reopen {}", path.display()))?,
+            ))
             .with_context(|| format!("cannot start {}", path.display()))?;
-        let channels = self.topics.iter().map(|t| Ok((add_channel(&mut writer, t)?, 0))).collect::<Result<Vec<_>>>()?;
-        Ok(OpenFile { writer, file, entry: FileEntry { path: relative, message_count: 0, time_range: TimeRange::default() }, channels, last_flush: Instant::now() })
+        let channels = self
+            .topics
+            .iter()
+            .map(|t| Ok((add_channel(&mut writer, t)?, 0)))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(OpenFile {
+            writer,
+            file,
+            entry: FileEntry {
+                path: relative,
+                message_count: 0,
+                time_range: TimeRange::default(),
+            },
+            channels,
+            last_flush: Instant::now(),
+        })
     }
 
     /// Finishes the open file and counts it as finished.
     fn close_file(&mut self) -> Result<()> {
-        let Some(mut open) = self.open.take() else { return Ok(()) };
+        let Some(mut open) = self.open.take() else {
+            return Ok(());
+        };
         let path = self.dir.join(&open.entry.path);
-        open.writer.finish().with_context(|| format!("cannot finish {}", path.display()))?;
+        open.writer
+            .finish()
+            .with_context(|| format!("cannot finish {}", path.display()))?;
         let mut stream = open.writer.into_inner();
-        stream.flush().with_context(|| format!("cannot write {}", path.display()))?;
-        stream.get_ref().sync_all().with_context(|| format!("cannot sync {}", path.display()))?;
+        stream
+            .flush()
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        stream
+            .get_ref()
+            .sync_all()
+            .with_context(|| format!("cannot sync {}", path.display()))?;
         for (topic, (_, count)) in self.topics.iter_mut().zip(&open.channels) {
             topic.finished_count += count;
         }
@@ -256,9 +354,17 @@ impl Recorder {
         let topics = self
             .topics
             .iter()
-            .map(|t| TopicEntry { name: t.name.clone(), type_name: t.type_name.into(), offered_qos_profiles: t.qos_yaml.clone(), message_count: t.finished_count })
+            .map(|t| TopicEntry {
+                name: t.name.clone(),
+                type_name: t.type_name.into(),
+                offered_qos_profiles: t.qos_yaml.clone(),
+                message_count: t.finished_count,
+            })
             .collect();
-        BagMetadata { topics, files: self.finished.clone() }
+        BagMetadata {
+            topics,
+            files: self.finished.clone(),
+        }
     }
 
     fn write_metadata(&self) -> Result<()> {
@@ -276,7 +382,11 @@ impl Drop for Recorder {
 
 /// Registers a topic's schema and channel in an MCAP file (the writer shares equal schemas).
 fn add_channel(writer: &mut mcap::Writer<BufWriter<File>>, topic: &TopicState) -> Result<u16> {
-    let schema = writer.add_schema(topic.type_name, "ros2msg", topic.schema.as_bytes()).with_context(|| format!("schema of {}", topic.name))?;
+    let schema = writer
+        .add_schema(topic.type_name, "ros2msg", topic.schema.as_bytes())
+        .with_context(|| format!("schema of {}", topic.name))?;
     let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), topic.qos_yaml.clone())]);
-    writer.add_channel(schema, &topic.name, "cdr", &metadata).with_context(|| format!("channel {}", topic.name))
+    writer
+        .add_channel(schema, &topic.name, "cdr", &metadata)
+        .with_context(|| format!("channel {}", topic.name))
 }

@@ -56,14 +56,30 @@ pub struct Scanned {
 /// (or damaged further on) is read as far as it goes, and one cut in its summary has every
 /// message read and still counts as truncated.
 pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> Result<Scanned> {
-    let mut file = std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
-    let size = file.metadata().with_context(|| format!("cannot stat {}", path.display()))?.len();
+    let mut file =
+        std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
+    let size = file
+        .metadata()
+        .with_context(|| format!("cannot stat {}", path.display()))?
+        .len();
     if !has_magic(&mut file, path)? {
         let reason = "cut off within the MCAP magic".to_string();
-        return Ok(Scanned { messages: 0, truncation: Some(Truncation { readable_bytes: 0, unreadable_bytes: size, reason }) });
+        return Ok(Scanned {
+            messages: 0,
+            truncation: Some(Truncation {
+                readable_bytes: 0,
+                unreadable_bytes: size,
+                reason,
+            }),
+        });
     }
     let limit = usize::try_from(size).unwrap_or(usize::MAX);
-    let mut reader = LinearReader::new_with_options(LinearReaderOptions::default().with_emit_chunks(true).with_skip_start_magic(true).with_record_length_limit(limit));
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_emit_chunks(true)
+            .with_skip_start_magic(true)
+            .with_record_length_limit(limit),
+    );
     let mut chunks = ChunkReader::new().context("cannot start a zstd decompressor")?;
     let mut schemas: HashMap<u16, String> = HashMap::new();
     let mut channels: HashMap<u16, Channel> = HashMap::new();
@@ -82,7 +98,9 @@ pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> R
         let (opcode, data) = match event {
             LinearReadEvent::ReadRequest(need) => {
                 let buffer = reader.insert(need);
-                let read = file.read(buffer).with_context(|| format!("cannot read {}", path.display()))?;
+                let read = file
+                    .read(buffer)
+                    .with_context(|| format!("cannot read {}", path.display()))?;
                 reader.notify_read(read);
                 fed += read as u64;
                 continue;
@@ -113,42 +131,70 @@ pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> R
                 }
                 Record::Channel(c) => {
                     let schema_name = schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                    channels.insert(c.id, Channel { topic: c.topic.clone(), schema_name, message_encoding: c.message_encoding.clone() });
+                    channels.insert(
+                        c.id,
+                        Channel {
+                            topic: c.topic.clone(),
+                            schema_name,
+                            message_encoding: c.message_encoding.clone(),
+                        },
+                    );
                 }
                 _ => {}
             }
         }
         // Checked before any message is passed on: a chunk is taken whole or not at all.
         let undeclared = records.iter().find_map(|r| match r {
-            Record::Message { header, .. } if !channels.contains_key(&header.channel_id) => Some(header.channel_id),
+            Record::Message { header, .. } if !channels.contains_key(&header.channel_id) => {
+                Some(header.channel_id)
+            }
             _ => None,
         });
         if let Some(id) = undeclared {
-            break Some(format!("a message names channel {id}, which the file never declared"));
+            break Some(format!(
+                "a message names channel {id}, which the file never declared"
+            ));
         }
         readable = fed;
         for record in records {
             match record {
                 Record::Message { header, data } => {
                     messages += 1;
-                    on_message(Message { channel: &channels[&header.channel_id], log_time: header.log_time, data: &data })?;
+                    on_message(Message {
+                        channel: &channels[&header.channel_id],
+                        log_time: header.log_time,
+                        data: &data,
+                    })?;
                 }
                 Record::DataEnd(_) => past_data_end = true,
                 _ => {}
             }
         }
     };
-    let truncation = failure.map(|reason| Truncation { readable_bytes: readable, unreadable_bytes: size - readable, reason });
-    Ok(Scanned { messages, truncation })
+    let truncation = failure.map(|reason| Truncation {
+        readable_bytes: readable,
+        unreadable_bytes: size - readable,
+        reason,
+    });
+    Ok(Scanned {
+        messages,
+        truncation,
+    })
 }
 
 /// Whether the file starts with the MCAP magic; an error if it does not. A file too short to
 /// hold the magic but matching as far as it goes is one a crash cut right at its start (false).
 fn has_magic(file: &mut std::fs::File, path: &Path) -> Result<bool> {
     let mut start = Vec::with_capacity(mcap::MAGIC.len());
-    file.by_ref().take(mcap::MAGIC.len() as u64).read_to_end(&mut start).with_context(|| format!("cannot read {}", path.display()))?;
+    file.by_ref()
+        .take(mcap::MAGIC.len() as u64)
+        .read_to_end(&mut start)
+        .with_context(|| format!("cannot read {}", path.display()))?;
     if !mcap::MAGIC.starts_with(&start) {
-        bail!("{} is not an MCAP file (it does not start with the MCAP magic)", path.display());
+        bail!(
+            "{} is not an MCAP file (it does not start with the MCAP magic)",
+            path.display()
+        );
     }
     Ok(start.len() == mcap::MAGIC.len())
 }

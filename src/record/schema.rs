@@ -37,25 +37,50 @@ uint32 nanosec
 
 /// Every definition a recorded type may need, by full name.
 const DEFINITIONS: &[(&str, &str)] = &[
-    ("dac_msgs/msg/Observation", include_str!("../../msg/msg/Observation.msg")),
-    ("dac_msgs/msg/Reward", include_str!("../../msg/msg/Reward.msg")),
-    ("dac_msgs/msg/Action", include_str!("../../msg/msg/Action.msg")),
-    ("dac_msgs/msg/Transition", include_str!("../../msg/msg/Transition.msg")),
-    ("dac_msgs/msg/EnvInfo", include_str!("../../msg/msg/EnvInfo.msg")),
-    ("dac_msgs/msg/LearnerStats", include_str!("../../msg/msg/LearnerStats.msg")),
+    (
+        "dac_msgs/msg/Observation",
+        include_str!("../../msg/msg/Observation.msg"),
+    ),
+    (
+        "dac_msgs/msg/Reward",
+        include_str!("../../msg/msg/Reward.msg"),
+    ),
+    (
+        "dac_msgs/msg/Action",
+        include_str!("../../msg/msg/Action.msg"),
+    ),
+    (
+        "dac_msgs/msg/Transition",
+        include_str!("../../msg/msg/Transition.msg"),
+    ),
+    (
+        "dac_msgs/msg/EnvInfo",
+        include_str!("../../msg/msg/EnvInfo.msg"),
+    ),
+    (
+        "dac_msgs/msg/LearnerStats",
+        include_str!("../../msg/msg/LearnerStats.msg"),
+    ),
     ("std_msgs/msg/Header", HEADER),
     ("builtin_interfaces/msg/Time", TIME),
 ];
 
-const PRIMITIVES: &[&str] =
-    &["bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"];
+const PRIMITIVES: &[&str] = &[
+    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
+    "uint32", "int64", "uint64", "string", "wstring",
+];
 
 /// The ros2msg schema text of `type_name` ("pkg/msg/Type").
 pub fn ros2msg(type_name: &str) -> Result<String> {
     let mut text = definition(type_name)?.to_string();
     let mut seen = vec![type_name.to_string()];
     for dependency in dependencies(type_name, &mut seen)? {
-        text.push_str(&format!("\n{}\nMSG: {}\n{}", "=".repeat(80), dependency.replace("/msg/", "/"), definition(&dependency)?));
+        text.push_str(&format!(
+            "\n{}\nMSG: {}\n{}",
+            "=".repeat(80),
+            dependency.replace("/msg/", "/"),
+            definition(&dependency)?
+        ));
     }
     Ok(text)
 }
@@ -72,7 +97,13 @@ fn dependencies(type_name: &str, seen: &mut Vec<String>) -> Result<Vec<String>> 
     let package = type_name.split('/').next().unwrap_or_default();
     let mut out = Vec::new();
     for line in definition(type_name)?.lines() {
-        let Some(field_type) = line.split('#').next().and_then(|l| l.split_whitespace().next()) else { continue };
+        let Some(field_type) = line
+            .split('#')
+            .next()
+            .and_then(|l| l.split_whitespace().next())
+        else {
+            continue;
+        };
         // "float32[]", "int32[3]", "string<=8": the element type is what names a message.
         let base = field_type.split(['[', '<']).next().unwrap_or(field_type);
         if PRIMITIVES.contains(&base) {
@@ -101,8 +132,14 @@ mod tests {
         let sections: Vec<&str> = schema.split(&format!("\n{}\n", "=".repeat(80))).collect();
         assert_eq!(sections.len(), 3);
         assert_eq!(sections[0], include_str!("../../msg/msg/Transition.msg"));
-        assert!(sections[1].starts_with("MSG: std_msgs/Header\n") && sections[1].contains("builtin_interfaces/Time stamp"));
-        assert!(sections[2].starts_with("MSG: builtin_interfaces/Time\n") && sections[2].ends_with("uint32 nanosec\n"));
+        assert!(
+            sections[1].starts_with("MSG: std_msgs/Header\n")
+                && sections[1].contains("builtin_interfaces/Time stamp")
+        );
+        assert!(
+            sections[2].starts_with("MSG: builtin_interfaces/Time\n")
+                && sections[2].ends_with("uint32 nanosec\n")
+        );
     }
 
     #[test]
@@ -110,6 +147,11 @@ mod tests {
         for (name, _) in DEFINITIONS {
             assert!(ros2msg(name).is_ok(), "{name}");
         }
-        assert!(ros2msg("sensor_msgs/msg/Imu").unwrap_err().to_string().contains("sensor_msgs/msg/Imu"));
+        assert!(
+            ros2msg("sensor_msgs/msg/Imu")
+                .unwrap_err()
+                .to_string()
+                .contains("sensor_msgs/msg/Imu")
+        );
     }
 }

@@ -6,12 +6,16 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 /// Now: a message's log time as rosbag2 sets it (its receive time).
 pub fn now_ns() -> u64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
 }
 
 /// A header's stamp (0 before the epoch): a message's publish time.
 pub fn stamp_ns(header: &Header) -> u64 {
-    u64::try_from(header.stamp.sec).map_or(0, |sec| sec * 1_000_000_000 + u64::from(header.stamp.nanosec))
+    u64::try_from(header.stamp.sec).map_or(0, |sec| {
+        sec * 1_000_000_000 + u64::from(header.stamp.nanosec)
+    })
 }
 
 /// The first and last of some times; None before the first.
@@ -20,7 +24,10 @@ pub struct TimeRange(pub Option<(u64, u64)>);
 
 impl TimeRange {
     pub fn add(&mut self, t: u64) {
-        self.0 = Some(self.0.map_or((t, t), |(first, last)| (first.min(t), last.max(t))));
+        self.0 = Some(
+            self.0
+                .map_or((t, t), |(first, last)| (first.min(t), last.max(t))),
+        );
     }
 
     pub fn merge(self, other: TimeRange) -> TimeRange {

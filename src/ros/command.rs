@@ -50,7 +50,11 @@ pub enum CommandStart {
 impl CommandStart {
     /// The start that suits an interface.
     pub fn default_for(interface: CommandInterface) -> Self {
-        if interface == CommandInterface::Position { CommandStart::Measured } else { CommandStart::Zero }
+        if interface == CommandInterface::Position {
+            CommandStart::Measured
+        } else {
+            CommandStart::Zero
+        }
     }
 }
 
@@ -94,7 +98,9 @@ impl<'de> Deserialize<'de> for SafeCommand {
                 "hold_last" => Ok(SafeCommand::HoldLast),
                 "zero" => Ok(SafeCommand::Zero),
                 "none" => Ok(SafeCommand::None),
-                other => Err(serde::de::Error::custom(format!("safe_command '{other}': expected {SAFE_COMMAND_CHOICES}"))),
+                other => Err(serde::de::Error::custom(format!(
+                    "safe_command '{other}': expected {SAFE_COMMAND_CHOICES}"
+                ))),
             },
         }
     }
@@ -113,15 +119,25 @@ impl Limits {
     /// Checks the bounds (finite, low < high, as many of each) and the rate limit.
     pub fn new(low: Vec<f64>, high: Vec<f64>, max_change: f64) -> Result<Self, String> {
         if low.is_empty() || low.len() != high.len() {
-            return Err("action_low and action_high must give the same number (> 0) of bounds".into());
+            return Err(
+                "action_low and action_high must give the same number (> 0) of bounds".into(),
+            );
         }
-        if !low.iter().zip(&high).all(|(l, h)| l.is_finite() && h.is_finite() && l < h) {
+        if !low
+            .iter()
+            .zip(&high)
+            .all(|(l, h)| l.is_finite() && h.is_finite() && l < h)
+        {
             return Err("every action_low must be finite and below its action_high".into());
         }
         if max_change.is_nan() || max_change < 0.0 {
             return Err("max_action_change must be >= 0".into());
         }
-        Ok(Self { low, high, max_change })
+        Ok(Self {
+            low,
+            high,
+            max_change,
+        })
     }
 
     pub fn size(&self) -> usize {
@@ -130,12 +146,20 @@ impl Limits {
 
     /// A command in native units from an action in [-1, 1].
     pub fn to_native(&self, action: &[f32]) -> Vec<f64> {
-        action.iter().zip(self.low.iter().zip(&self.high)).map(|(&a, (l, h))| l + (f64::from(a) + 1.0) * 0.5 * (h - l)).collect()
+        action
+            .iter()
+            .zip(self.low.iter().zip(&self.high))
+            .map(|(&a, (l, h))| l + (f64::from(a) + 1.0) * 0.5 * (h - l))
+            .collect()
     }
 
     /// The action in [-1, 1] a native command corresponds to.
     pub fn to_normalised(&self, command: &[f64]) -> Vec<f32> {
-        command.iter().zip(self.low.iter().zip(&self.high)).map(|(c, (l, h))| (2.0 * (c - l) / (h - l) - 1.0) as f32).collect()
+        command
+            .iter()
+            .zip(self.low.iter().zip(&self.high))
+            .map(|(c, (l, h))| (2.0 * (c - l) / (h - l) - 1.0) as f32)
+            .collect()
     }
 
     /// `desired` within `max_change` of `last` (when given), then within the bounds, which
@@ -145,9 +169,16 @@ impl Limits {
         (0..self.size())
             .map(|i| {
                 let (low, high) = (self.low[i], self.high[i]);
-                let last = last.and_then(|l| l.get(i)).copied().filter(|v| v.is_finite());
+                let last = last
+                    .and_then(|l| l.get(i))
+                    .copied()
+                    .filter(|v| v.is_finite());
                 let fallback = last.unwrap_or(0.0);
-                let mut d = desired.get(i).copied().filter(|v| v.is_finite()).unwrap_or(fallback);
+                let mut d = desired
+                    .get(i)
+                    .copied()
+                    .filter(|v| v.is_finite())
+                    .unwrap_or(fallback);
                 if let (Some(last), true) = (last, self.max_change > 0.0) {
                     d = d.max(last - self.max_change).min(last + self.max_change);
                 }
@@ -160,19 +191,45 @@ impl Limits {
 
 /// Refuses a safe command that does not suit the interface, or that the bounds do not allow;
 /// `measured`: whether the measured positions of the commanded joints are known.
-pub fn check_safe_command(interface: CommandInterface, safe: &SafeCommand, limits: &Limits, measured: bool) -> Result<(), String> {
+pub fn check_safe_command(
+    interface: CommandInterface,
+    safe: &SafeCommand,
+    limits: &Limits,
+    measured: bool,
+) -> Result<(), String> {
     use CommandInterface::*;
-    let refuse = |why: &str| Err(format!("safe_command {} with command_interface {interface:?}: {why}; choose {SAFE_COMMAND_CHOICES}", safe.name()).to_lowercase());
+    let refuse = |why: &str| {
+        Err(format!("safe_command {} with command_interface {interface:?}: {why}; choose {SAFE_COMMAND_CHOICES}", safe.name()).to_lowercase())
+    };
     match (interface, safe) {
-        (Velocity | Effort, SafeCommand::HoldMeasured) => refuse("a measured position is not a velocity or an effort"),
+        (Velocity | Effort, SafeCommand::HoldMeasured) => {
+            refuse("a measured position is not a velocity or an effort")
+        }
         (Effort, SafeCommand::HoldLast) => refuse("a held effort keeps pushing"),
         (Velocity, SafeCommand::HoldLast) => refuse("a held velocity keeps the joints moving"),
-        (Position, SafeCommand::HoldMeasured) if !measured => refuse("the measured positions of the commanded joints are not known (the joint_state interface with command_joints, or joint_names, one per action dimension)"),
-        (_, SafeCommand::Zero) if !limits.low.iter().zip(&limits.high).all(|(l, h)| *l <= 0.0 && 0.0 <= *h) => {
+        (Position, SafeCommand::HoldMeasured) if !measured => refuse(
+            "the measured positions of the commanded joints are not known (the joint_state interface with command_joints, or joint_names, one per action dimension)",
+        ),
+        (_, SafeCommand::Zero)
+            if !limits
+                .low
+                .iter()
+                .zip(&limits.high)
+                .all(|(l, h)| *l <= 0.0 && 0.0 <= *h) =>
+        {
             refuse("0 lies outside [action_low, action_high]")
         }
-        (_, SafeCommand::Values(values)) if values.len() != limits.size() => refuse(&format!("{} values for {} action dimensions", values.len(), limits.size())),
-        (_, SafeCommand::Values(values)) if !values.iter().zip(limits.low.iter().zip(&limits.high)).all(|(v, (l, h))| l <= v && v <= h) => {
+        (_, SafeCommand::Values(values)) if values.len() != limits.size() => refuse(&format!(
+            "{} values for {} action dimensions",
+            values.len(),
+            limits.size()
+        )),
+        (_, SafeCommand::Values(values))
+            if !values
+                .iter()
+                .zip(limits.low.iter().zip(&limits.high))
+                .all(|(v, (l, h))| l <= v && v <= h) =>
+        {
             refuse("a value lies outside [action_low, action_high]")
         }
         _ => Ok(()),
@@ -196,7 +253,14 @@ pub struct Commander {
 
 impl Commander {
     pub fn new(limits: Limits, safe: SafeCommand, start: CommandStart) -> Self {
-        Self { limits, safe, start, last: None, measured: None, seen: None }
+        Self {
+            limits,
+            safe,
+            start,
+            last: None,
+            measured: None,
+            seen: None,
+        }
     }
 
     /// The latest measured positions of the commanded joints (ignored unless all finite and of
@@ -235,7 +299,9 @@ impl Commander {
             return self.safe();
         }
         let from = self.from()?;
-        let command = self.limits.limit(&self.limits.to_native(action), Some(&from));
+        let command = self
+            .limits
+            .limit(&self.limits.to_native(action), Some(&from));
         self.last = Some(command.clone());
         Some(command)
     }
@@ -262,7 +328,8 @@ impl Commander {
     /// The safe command at once, within the bounds but not rate-limited: the last command a
     /// stopping node sends.
     pub fn exit_command(&self) -> Option<Vec<f64>> {
-        self.safe_target().map(|target| self.limits.limit(&target, None))
+        self.safe_target()
+            .map(|target| self.limits.limit(&target, None))
     }
 
     /// The action in [-1, 1] that the last command sent corresponds to (what is stored).
@@ -297,8 +364,14 @@ mod tests {
     fn the_limiter_never_lets_a_non_finite_value_through() {
         let s = limits();
         // NaN used to pass `clamp` (NaN.clamp(lo, hi) is NaN) and panic it with NaN bounds.
-        assert_eq!(s.limit(&[f64::NAN, f64::INFINITY], Some(&[0.5, 7.0])), vec![0.5, 7.0]);
-        assert_eq!(s.limit(&[f64::NAN, f64::NEG_INFINITY], None), vec![0.0, 0.0]);
+        assert_eq!(
+            s.limit(&[f64::NAN, f64::INFINITY], Some(&[0.5, 7.0])),
+            vec![0.5, 7.0]
+        );
+        assert_eq!(
+            s.limit(&[f64::NAN, f64::NEG_INFINITY], None),
+            vec![0.0, 0.0]
+        );
         assert_eq!(s.limit(&[1.0], Some(&[f64::NAN, 3.0])), vec![1.0, 3.0]);
         assert_eq!(s.limit(&[], Some(&[1.5])), vec![1.5, 0.0]);
     }
@@ -331,40 +404,101 @@ mod tests {
         ];
         // Some(reason) where refused, for limits around zero, with measured positions known.
         let table: [(CommandInterface, [Option<&str>; 7]); 3] = [
-            (Position, [None, None, None, None, None, Some("1 values for 2"), Some("outside")]),
-            (Velocity, [Some("not a velocity"), Some("keeps the joints moving"), None, None, None, Some("1 values for 2"), Some("outside")]),
-            (Effort, [Some("not a velocity or an effort"), Some("keeps pushing"), None, None, None, Some("1 values for 2"), Some("outside")]),
+            (
+                Position,
+                [
+                    None,
+                    None,
+                    None,
+                    None,
+                    None,
+                    Some("1 values for 2"),
+                    Some("outside"),
+                ],
+            ),
+            (
+                Velocity,
+                [
+                    Some("not a velocity"),
+                    Some("keeps the joints moving"),
+                    None,
+                    None,
+                    None,
+                    Some("1 values for 2"),
+                    Some("outside"),
+                ],
+            ),
+            (
+                Effort,
+                [
+                    Some("not a velocity or an effort"),
+                    Some("keeps pushing"),
+                    None,
+                    None,
+                    None,
+                    Some("1 values for 2"),
+                    Some("outside"),
+                ],
+            ),
         ];
         for (interface, expected) in table {
             for (safe, want) in options.iter().zip(expected) {
                 let got = check_safe_command(interface, safe, &around_zero, true);
                 match want {
                     None => assert_eq!(got, Ok(()), "{interface:?} {safe:?}"),
-                    Some(why) => assert!(got.as_ref().is_err_and(|e| e.contains(why) && e.contains("choose hold_measured")), "{interface:?} {safe:?}: {got:?}"),
+                    Some(why) => assert!(
+                        got.as_ref()
+                            .is_err_and(|e| e.contains(why) && e.contains("choose hold_measured")),
+                        "{interface:?} {safe:?}: {got:?}"
+                    ),
                 }
             }
             // Zero where 0 is out of bounds, and hold_measured without measured positions.
             let zero = check_safe_command(interface, &SafeCommand::Zero, &above_zero, true);
-            assert!(zero.is_err_and(|e| e.contains("0 lies outside")), "{interface:?}");
-            let unmeasured = check_safe_command(interface, &SafeCommand::HoldMeasured, &around_zero, false);
+            assert!(
+                zero.is_err_and(|e| e.contains("0 lies outside")),
+                "{interface:?}"
+            );
+            let unmeasured =
+                check_safe_command(interface, &SafeCommand::HoldMeasured, &around_zero, false);
             assert!(unmeasured.is_err(), "{interface:?}");
         }
     }
 
     #[test]
     fn safe_commands_parse_from_names_and_lists() {
-        let parse = |text: &str| toml::from_str::<toml::Table>(&format!("v = {text}")).unwrap()["v"].clone().try_into::<SafeCommand>();
+        let parse = |text: &str| {
+            toml::from_str::<toml::Table>(&format!("v = {text}")).unwrap()["v"]
+                .clone()
+                .try_into::<SafeCommand>()
+        };
         assert_eq!(parse("'hold_measured'").unwrap(), SafeCommand::HoldMeasured);
         assert_eq!(parse("'none'").unwrap(), SafeCommand::None);
-        assert_eq!(parse("[0.5, -1.0]").unwrap(), SafeCommand::Values(vec![0.5, -1.0]));
-        assert!(parse("'brake'").unwrap_err().to_string().contains("expected hold_measured"));
+        assert_eq!(
+            parse("[0.5, -1.0]").unwrap(),
+            SafeCommand::Values(vec![0.5, -1.0])
+        );
+        assert!(
+            parse("'brake'")
+                .unwrap_err()
+                .to_string()
+                .contains("expected hold_measured")
+        );
     }
 
     #[test]
     fn the_first_command_ramps_from_the_start_point() {
         let limits = Limits::new(vec![-3.0], vec![3.0], 0.5).unwrap();
-        let mut measured = Commander::new(limits.clone(), SafeCommand::HoldMeasured, CommandStart::Measured);
-        assert_eq!(measured.act(&[1.0]), None, "no command before the position is known");
+        let mut measured = Commander::new(
+            limits.clone(),
+            SafeCommand::HoldMeasured,
+            CommandStart::Measured,
+        );
+        assert_eq!(
+            measured.act(&[1.0]),
+            None,
+            "no command before the position is known"
+        );
         measured.measured(vec![-2.0]);
         assert_eq!(measured.act(&[1.0]), Some(vec![-1.5]));
         assert_eq!(measured.act(&[1.0]), Some(vec![-1.0]));
@@ -373,7 +507,11 @@ mod tests {
         let mut taken_over = Commander::new(limits, SafeCommand::Zero, CommandStart::CommandTopic);
         assert_eq!(taken_over.act(&[0.0]), None);
         taken_over.seen(vec![f64::NAN]);
-        assert_eq!(taken_over.act(&[0.0]), None, "an unusable command is not a start point");
+        assert_eq!(
+            taken_over.act(&[0.0]),
+            None,
+            "an unusable command is not a start point"
+        );
         taken_over.seen(vec![2.8]);
         assert_eq!(taken_over.act(&[0.0]), Some(vec![2.3]));
     }
@@ -386,8 +524,16 @@ mod tests {
         c.act(&[1.0]);
         assert_eq!(c.safe(), Some(vec![0.5]));
         assert_eq!(c.exit_command(), Some(vec![0.0]));
-        assert_eq!(c.act(&[f32::NAN]), Some(vec![0.0]), "a NaN action gets the safe command");
-        let mut hold = Commander::new(limits.clone(), SafeCommand::HoldMeasured, CommandStart::Measured);
+        assert_eq!(
+            c.act(&[f32::NAN]),
+            Some(vec![0.0]),
+            "a NaN action gets the safe command"
+        );
+        let mut hold = Commander::new(
+            limits.clone(),
+            SafeCommand::HoldMeasured,
+            CommandStart::Measured,
+        );
         hold.measured(vec![1.0]);
         hold.act(&[-1.0]);
         hold.measured(vec![2.0]);
@@ -403,15 +549,44 @@ mod tests {
     #[test]
     fn every_command_is_finite_in_bounds_and_rate_limited_whatever_comes_in() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-        let specials = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300, 0.0, -0.0, f64::MIN_POSITIVE];
-        let value = |rng: &mut rand_chacha::ChaCha8Rng| if rng.random_bool(0.3) { specials[rng.random_range(0..specials.len())] } else { rng.random_range(-20.0..20.0) };
-        for safe in [SafeCommand::HoldMeasured, SafeCommand::HoldLast, SafeCommand::Zero, SafeCommand::None, SafeCommand::Values(vec![0.5, 1.0])] {
-            for start in [CommandStart::Measured, CommandStart::Zero, CommandStart::CommandTopic] {
+        let specials = [
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1e300,
+            -1e300,
+            0.0,
+            -0.0,
+            f64::MIN_POSITIVE,
+        ];
+        let value = |rng: &mut rand_chacha::ChaCha8Rng| {
+            if rng.random_bool(0.3) {
+                specials[rng.random_range(0..specials.len())]
+            } else {
+                rng.random_range(-20.0..20.0)
+            }
+        };
+        for safe in [
+            SafeCommand::HoldMeasured,
+            SafeCommand::HoldLast,
+            SafeCommand::Zero,
+            SafeCommand::None,
+            SafeCommand::Values(vec![0.5, 1.0]),
+        ] {
+            for start in [
+                CommandStart::Measured,
+                CommandStart::Zero,
+                CommandStart::CommandTopic,
+            ] {
                 let limits = Limits::new(vec![-1.0, 0.0], vec![1.0, 2.0], 0.25).unwrap();
                 let mut c = Commander::new(limits.clone(), safe.clone(), start);
                 let mut last: Option<Vec<f64>> = None;
                 for _ in 0..2000 {
-                    let size = if rng.random_bool(0.05) { rng.random_range(0..4) } else { 2 };
+                    let size = if rng.random_bool(0.05) {
+                        rng.random_range(0..4)
+                    } else {
+                        2
+                    };
                     let values: Vec<f64> = (0..size).map(|_| value(&mut rng)).collect();
                     let command = match rng.random_range(0..5) {
                         0 => {
@@ -426,7 +601,12 @@ mod tests {
                         3 => {
                             let exit = c.exit_command();
                             if let Some(exit) = &exit {
-                                assert!(exit.iter().zip(limits.low.iter().zip(&limits.high)).all(|(v, (l, h))| v.is_finite() && l <= v && v <= h), "{exit:?}");
+                                assert!(
+                                    exit.iter()
+                                        .zip(limits.low.iter().zip(&limits.high))
+                                        .all(|(v, (l, h))| v.is_finite() && l <= v && v <= h),
+                                    "{exit:?}"
+                                );
                             }
                             continue;
                         }
@@ -435,9 +615,15 @@ mod tests {
                     let Some(command) = command else { continue };
                     assert_eq!(command.len(), 2);
                     for (i, v) in command.iter().enumerate() {
-                        assert!(v.is_finite() && limits.low[i] <= *v && *v <= limits.high[i], "{safe:?} {start:?}: {command:?}");
+                        assert!(
+                            v.is_finite() && limits.low[i] <= *v && *v <= limits.high[i],
+                            "{safe:?} {start:?}: {command:?}"
+                        );
                         if let Some(last) = &last {
-                            assert!((v - last[i]).abs() <= 0.25 + 1e-12, "{safe:?} {start:?}: {last:?} -> {command:?}");
+                            assert!(
+                                (v - last[i]).abs() <= 0.25 + 1e-12,
+                                "{safe:?} {start:?}: {last:?} -> {command:?}"
+                            );
                         }
                     }
                     last = Some(command);

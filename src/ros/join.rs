@@ -94,8 +94,10 @@ impl EnvState {
     fn expire(&mut self) -> u64 {
         let taken = self.taken;
         let before = self.awaiting.len() + self.early_rewards.len();
-        self.awaiting.retain(|_, (since, _)| taken - *since <= WINDOW);
-        self.early_rewards.retain(|_, (since, _)| taken - *since <= WINDOW);
+        self.awaiting
+            .retain(|_, (since, _)| taken - *since <= WINDOW);
+        self.early_rewards
+            .retain(|_, (since, _)| taken - *since <= WINDOW);
         (before - self.awaiting.len() - self.early_rewards.len()) as u64
     }
 
@@ -124,7 +126,12 @@ pub struct Joiner {
 
 impl Joiner {
     pub fn new(observation_size: usize, action_size: usize) -> Self {
-        Self { observation_size, action_size, envs: HashMap::new(), drops: DropCounts::default() }
+        Self {
+            observation_size,
+            action_size,
+            envs: HashMap::new(),
+            drops: DropCounts::default(),
+        }
     }
 
     /// (observation size, action size): what every message is checked against.
@@ -146,15 +153,23 @@ impl Joiner {
     /// its reward. In lockstep the learner answers that observation only once none does, so
     /// that it acts after storing every step before it, as `dac train` does.
     pub fn awaits_reward(&self, env_id: u32, episode: u64, step: u32) -> bool {
-        self.envs.get(&env_id).is_some_and(|env| env.awaiting.range(..=(episode, step)).next().is_some())
+        self.envs
+            .get(&env_id)
+            .is_some_and(|env| env.awaiting.range(..=(episode, step)).next().is_some())
     }
 
     fn tally(&mut self, joined: Result<Option<Transition>, DropReason>) -> Joined {
         match joined {
-            Ok(transition) => Joined { transition, dropped: None },
+            Ok(transition) => Joined {
+                transition,
+                dropped: None,
+            },
             Err(reason) => {
                 self.drops.count(reason);
-                Joined { transition: None, dropped: Some(reason) }
+                Joined {
+                    transition: None,
+                    dropped: Some(reason),
+                }
             }
         }
     }
@@ -164,19 +179,42 @@ impl Joiner {
         if obs.data.len() != self.observation_size || obs.applied_action.len() != expected_action {
             return Err(DropReason::WrongSize);
         }
-        if !obs.data.iter().chain(&obs.applied_action).all(|v| v.is_finite()) {
+        if !obs
+            .data
+            .iter()
+            .chain(&obs.applied_action)
+            .all(|v| v.is_finite())
+        {
             return Err(DropReason::NotFinite);
         }
         let key = (obs.episode, obs.step);
-        let latest = Latest { key, data: obs.data.clone(), ended: obs.terminated || obs.truncated };
+        let latest = Latest {
+            key,
+            data: obs.data.clone(),
+            ended: obs.terminated || obs.truncated,
+        };
         let env = self.envs.entry(obs.env_id).or_default();
-        if env.latest.as_ref().is_some_and(|previous| key == previous.key) {
+        if env
+            .latest
+            .as_ref()
+            .is_some_and(|previous| key == previous.key)
+        {
             return Err(DropReason::Duplicate);
         }
-        if obs.step > 0 && env.latest.as_ref().is_some_and(|previous| key < previous.key) {
+        if obs.step > 0
+            && env
+                .latest
+                .as_ref()
+                .is_some_and(|previous| key < previous.key)
+        {
             return Err(DropReason::Stale);
         }
-        if obs.step == 0 && env.latest.as_ref().is_some_and(|previous| obs.episode <= previous.key.0) {
+        if obs.step == 0
+            && env
+                .latest
+                .as_ref()
+                .is_some_and(|previous| obs.episode <= previous.key.0)
+        {
             // A restarted sim counts episodes from its own start: forget the old run.
             self.drops.lost += env.awaiting.len() as u64 + env.early_rewards.len() as u64;
             *env = EnvState::default();
@@ -185,7 +223,11 @@ impl Joiner {
         self.drops.lost += env.expire();
         let Some(previous) = env.latest.replace(latest) else {
             // The env's first message: a start, or a join in the middle of an episode.
-            return if obs.step == 0 { Ok(None) } else { Err(DropReason::Lost) };
+            return if obs.step == 0 {
+                Ok(None)
+            } else {
+                Err(DropReason::Lost)
+            };
         };
         if obs.step == 0 {
             return Ok(None);
@@ -206,7 +248,13 @@ impl Joiner {
             truncated: obs.truncated,
         };
         match env.early_rewards.remove(&key) {
-            Some((_, reward)) => Ok(Some(env.settle(key, Transition { reward, ..transition }))),
+            Some((_, reward)) => Ok(Some(env.settle(
+                key,
+                Transition {
+                    reward,
+                    ..transition
+                },
+            ))),
             None => {
                 env.awaiting.insert(key, (env.taken, transition));
                 Ok(None)
@@ -222,7 +270,13 @@ impl Joiner {
         let key = (reward.episode, reward.step);
         let env = self.envs.entry(reward.env_id).or_default();
         if let Some((_, transition)) = env.awaiting.remove(&key) {
-            return Ok(Some(env.settle(key, Transition { reward: reward.reward, ..transition })));
+            return Ok(Some(env.settle(
+                key,
+                Transition {
+                    reward: reward.reward,
+                    ..transition
+                },
+            )));
         }
         if env.joined.contains(&key) || env.early_rewards.contains_key(&key) {
             return Err(DropReason::Duplicate);
@@ -247,7 +301,14 @@ mod tests {
 
     fn obs(env_id: u32, episode: u64, step: u32, x: f32) -> Observation {
         let applied_action = if step == 0 { vec![] } else { vec![x / 10.0] };
-        Observation { env_id, episode, step, data: vec![x, -x], applied_action, ..Observation::default() }
+        Observation {
+            env_id,
+            episode,
+            step,
+            data: vec![x, -x],
+            applied_action,
+            ..Observation::default()
+        }
     }
 
     fn ended(mut o: Observation, terminated: bool, truncated: bool) -> Observation {
@@ -256,7 +317,13 @@ mod tests {
     }
 
     fn reward(env_id: u32, episode: u64, step: u32, r: f64) -> Reward {
-        Reward { env_id, episode, step, reward: r, ..Reward::default() }
+        Reward {
+            env_id,
+            episode,
+            step,
+            reward: r,
+            ..Reward::default()
+        }
     }
 
     /// Feeds messages in order; returns the transitions as (episode, step, reward) and the drops.
@@ -280,39 +347,95 @@ mod tests {
     use Msg::{O, R};
 
     fn keys(transitions: &[Transition]) -> Vec<(u32, u64, u32, f64)> {
-        transitions.iter().map(|t| (t.env_id, t.episode, t.step, t.reward)).collect()
+        transitions
+            .iter()
+            .map(|t| (t.env_id, t.episode, t.step, t.reward))
+            .collect()
     }
 
     #[test]
     fn a_lockstep_episode_joins_into_its_transitions() {
-        let (t, drops) = run(&[O(obs(0, 0, 0, 1.0)), O(obs(0, 0, 1, 2.0)), R(reward(0, 0, 1, 0.5)), O(ended(obs(0, 0, 2, 3.0), true, false)), R(reward(0, 0, 2, -1.0))]);
+        let (t, drops) = run(&[
+            O(obs(0, 0, 0, 1.0)),
+            O(obs(0, 0, 1, 2.0)),
+            R(reward(0, 0, 1, 0.5)),
+            O(ended(obs(0, 0, 2, 3.0), true, false)),
+            R(reward(0, 0, 2, -1.0)),
+        ]);
         assert_eq!(drops, DropCounts::default());
         assert_eq!(keys(&t), vec![(0, 0, 0, 0.5), (0, 0, 1, -1.0)]);
-        assert_eq!((t[0].observation.clone(), t[0].action.clone(), t[0].next_observation.clone()), (vec![1.0, -1.0], vec![0.2], vec![2.0, -2.0]));
+        assert_eq!(
+            (
+                t[0].observation.clone(),
+                t[0].action.clone(),
+                t[0].next_observation.clone()
+            ),
+            (vec![1.0, -1.0], vec![0.2], vec![2.0, -2.0])
+        );
         assert!(t[1].terminated && !t[1].truncated && !t[0].terminated);
     }
 
     #[test]
     fn a_reward_may_come_before_its_observation() {
-        let (t, drops) = run(&[O(obs(0, 0, 0, 1.0)), R(reward(0, 0, 1, 0.5)), O(obs(0, 0, 1, 2.0))]);
+        let (t, drops) = run(&[
+            O(obs(0, 0, 0, 1.0)),
+            R(reward(0, 0, 1, 0.5)),
+            O(obs(0, 0, 1, 2.0)),
+        ]);
         assert_eq!((keys(&t), drops.total()), (vec![(0, 0, 0, 0.5)], 0));
     }
 
     #[test]
     fn duplicates_are_counted_and_stored_once() {
-        let (t, drops) = run(&[O(obs(0, 0, 0, 1.0)), O(obs(0, 0, 0, 1.0)), O(obs(0, 0, 1, 2.0)), O(obs(0, 0, 1, 2.0)), R(reward(0, 0, 1, 0.5)), R(reward(0, 0, 1, 0.5))]);
+        let (t, drops) = run(&[
+            O(obs(0, 0, 0, 1.0)),
+            O(obs(0, 0, 0, 1.0)),
+            O(obs(0, 0, 1, 2.0)),
+            O(obs(0, 0, 1, 2.0)),
+            R(reward(0, 0, 1, 0.5)),
+            R(reward(0, 0, 1, 0.5)),
+        ]);
         assert_eq!(keys(&t), vec![(0, 0, 0, 0.5)]);
-        assert_eq!(drops, DropCounts { duplicate: 3, ..DropCounts::default() });
-        let (_, drops) = run(&[O(obs(0, 0, 0, 1.0)), R(reward(0, 0, 1, 0.5)), R(reward(0, 0, 1, 0.5))]);
-        assert_eq!(drops, DropCounts { duplicate: 1, ..DropCounts::default() });
+        assert_eq!(
+            drops,
+            DropCounts {
+                duplicate: 3,
+                ..DropCounts::default()
+            }
+        );
+        let (_, drops) = run(&[
+            O(obs(0, 0, 0, 1.0)),
+            R(reward(0, 0, 1, 0.5)),
+            R(reward(0, 0, 1, 0.5)),
+        ]);
+        assert_eq!(
+            drops,
+            DropCounts {
+                duplicate: 1,
+                ..DropCounts::default()
+            }
+        );
     }
 
     #[test]
     fn a_missing_step_is_lost_and_the_episode_goes_on() {
-        let (t, drops) = run(&[O(obs(0, 0, 0, 1.0)), O(obs(0, 0, 2, 3.0)), R(reward(0, 0, 2, 9.0)), O(obs(0, 0, 3, 4.0)), R(reward(0, 0, 3, 0.25))]);
+        let (t, drops) = run(&[
+            O(obs(0, 0, 0, 1.0)),
+            O(obs(0, 0, 2, 3.0)),
+            R(reward(0, 0, 2, 9.0)),
+            O(obs(0, 0, 3, 4.0)),
+            R(reward(0, 0, 3, 0.25)),
+        ]);
         assert_eq!(keys(&t), vec![(0, 0, 2, 0.25)]);
         // The gap, and the reward of the step that could not be formed.
-        assert_eq!(drops, DropCounts { lost: 1, late: 1, ..DropCounts::default() });
+        assert_eq!(
+            drops,
+            DropCounts {
+                lost: 1,
+                late: 1,
+                ..DropCounts::default()
+            }
+        );
     }
 
     #[test]
@@ -325,14 +448,35 @@ mod tests {
         messages.push(R(reward(0, 0, 1, 1.0)));
         let (t, drops) = run(&messages);
         assert_eq!(t.len(), 9, "every step but the first joined");
-        assert_eq!(drops, DropCounts { lost: 1, late: 1, ..DropCounts::default() });
+        assert_eq!(
+            drops,
+            DropCounts {
+                lost: 1,
+                late: 1,
+                ..DropCounts::default()
+            }
+        );
     }
 
     #[test]
     fn old_messages_are_stale() {
-        let (t, drops) = run(&[O(obs(0, 1, 0, 1.0)), O(obs(0, 1, 1, 2.0)), R(reward(0, 1, 1, 0.5)), O(obs(0, 1, 2, 3.0)), O(obs(0, 1, 1, 2.0)), R(reward(0, 0, 7, 1.0)), R(reward(0, 1, 0, 1.0))]);
+        let (t, drops) = run(&[
+            O(obs(0, 1, 0, 1.0)),
+            O(obs(0, 1, 1, 2.0)),
+            R(reward(0, 1, 1, 0.5)),
+            O(obs(0, 1, 2, 3.0)),
+            O(obs(0, 1, 1, 2.0)),
+            R(reward(0, 0, 7, 1.0)),
+            R(reward(0, 1, 0, 1.0)),
+        ]);
         assert_eq!(keys(&t), vec![(0, 1, 0, 0.5)]);
-        assert_eq!(drops, DropCounts { stale: 3, ..DropCounts::default() });
+        assert_eq!(
+            drops,
+            DropCounts {
+                stale: 3,
+                ..DropCounts::default()
+            }
+        );
     }
 
     #[test]
@@ -361,8 +505,19 @@ mod tests {
             O(obs(0, 0, 1, 2.0)),
             R(reward(0, 0, 1, 0.5)),
         ]);
-        assert_eq!(keys(&t), vec![(0, 0, 0, 0.5)], "the valid messages still join");
-        assert_eq!(drops, DropCounts { wrong_size: 3, not_finite: 5, ..DropCounts::default() });
+        assert_eq!(
+            keys(&t),
+            vec![(0, 0, 0, 0.5)],
+            "the valid messages still join"
+        );
+        assert_eq!(
+            drops,
+            DropCounts {
+                wrong_size: 3,
+                not_finite: 5,
+                ..DropCounts::default()
+            }
+        );
     }
 
     #[test]
@@ -377,7 +532,11 @@ mod tests {
         ]);
         assert_eq!(keys(&t), vec![(0, 0, 0, 0.5), (0, 1, 0, 0.75)]);
         assert!(t[0].terminated && t[0].truncated);
-        assert_eq!(t[1].observation, vec![5.0, -5.0], "no transition across the reset");
+        assert_eq!(
+            t[1].observation,
+            vec![5.0, -5.0],
+            "no transition across the reset"
+        );
         assert_eq!(drops.total(), 0);
     }
 
@@ -396,7 +555,13 @@ mod tests {
         ]);
         assert_eq!(keys(&t), vec![(0, 0, 0, 0.5), (0, 0, 0, 0.25)]);
         assert_eq!(t[1].observation, vec![7.0, -7.0]);
-        assert_eq!(drops, DropCounts { lost: 1, ..DropCounts::default() });
+        assert_eq!(
+            drops,
+            DropCounts {
+                lost: 1,
+                ..DropCounts::default()
+            }
+        );
     }
 
     #[test]
@@ -440,7 +605,11 @@ mod tests {
         let mutate = |mut bytes: Vec<u8>, rng: &mut rand_chacha::ChaCha8Rng| {
             // One message in four damaged: the others keep episodes going, so that joins happen.
             match rng.random_range(0..12) {
-                0 => bytes = (0..rng.random_range(0..120)).map(|_| rng.random()).collect(),
+                0 => {
+                    bytes = (0..rng.random_range(0..120))
+                        .map(|_| rng.random())
+                        .collect()
+                }
                 1 => bytes.truncate(rng.random_range(0..bytes.len())),
                 2 => {
                     let at = rng.random_range(0..bytes.len());
@@ -452,18 +621,34 @@ mod tests {
         };
         for i in 0..40_000u32 {
             let (episode, step) = (u64::from(i / 50), i % 50);
-            let value = |rng: &mut rand_chacha::ChaCha8Rng| if rng.random_bool(0.1) { specials[rng.random_range(0..specials.len())] } else { rng.random_range(-5.0..5.0) };
+            let value = |rng: &mut rand_chacha::ChaCha8Rng| {
+                if rng.random_bool(0.1) {
+                    specials[rng.random_range(0..specials.len())]
+                } else {
+                    rng.random_range(-5.0..5.0)
+                }
+            };
             let mut o = obs(0, episode, step, value(&mut rng) as f32);
             o.data[1] = value(&mut rng) as f32;
             let r = reward(0, episode, step, value(&mut rng));
-            let o_bytes = mutate(cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&o).unwrap(), &mut rng);
-            let r_bytes = mutate(cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&r).unwrap(), &mut rng);
+            let o_bytes = mutate(
+                cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&o).unwrap(),
+                &mut rng,
+            );
+            let r_bytes = mutate(
+                cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&r).unwrap(),
+                &mut rng,
+            );
             let mut out = Vec::new();
-            if let Ok((o, _)) = cdr_encoding::from_bytes::<Observation, byteorder::LittleEndian>(&o_bytes) {
+            if let Ok((o, _)) =
+                cdr_encoding::from_bytes::<Observation, byteorder::LittleEndian>(&o_bytes)
+            {
                 decoded += 1;
                 out.extend(joiner.on_observation(&o).transition);
             }
-            if let Ok((r, _)) = cdr_encoding::from_bytes::<Reward, byteorder::LittleEndian>(&r_bytes) {
+            if let Ok((r, _)) =
+                cdr_encoding::from_bytes::<Reward, byteorder::LittleEndian>(&r_bytes)
+            {
                 decoded += 1;
                 out.extend(joiner.on_reward(&r).transition);
             }
@@ -472,6 +657,10 @@ mod tests {
                 assert!(crate::learner::learnable(&t, 1.0), "{t:?}");
             }
         }
-        assert!(joined > 5_000 && decoded > 60_000 && joiner.drops.not_finite > 1_000, "{joined} joined, {decoded} decoded, {:?}", joiner.drops);
+        assert!(
+            joined > 5_000 && decoded > 60_000 && joiner.drops.not_finite > 1_000,
+            "{joined} joined, {decoded} decoded, {:?}",
+            joiner.drops
+        );
     }
 }

@@ -8,19 +8,19 @@
 //! (`--eval CHECKPOINT`): deterministic actions, no warm-up, nothing stored, no updates.
 //! Whatever cannot be joined is dropped and counted. LearnerStats go out once a second.
 
-use super::args::{declared, to_table, Param, RosArgs};
+use super::args::{Param, RosArgs, declared, to_table};
 use super::join::{DropCounts, DropReason, Joiner};
-use super::msgs::{self, Action, EnvInfo, Header, LearnerStats, Observation, Reward};
-use super::node::{check_qos_override, latched, publish, reliable, RosNode, QOS_OVERRIDES};
 use super::learning::{Counters, LearningPlan, Policy, Resumed, StatsTicker};
+use super::msgs::{self, Action, EnvInfo, Header, LearnerStats, Observation, Reward};
+use super::node::{QOS_OVERRIDES, RosNode, check_qos_override, latched, publish, reliable};
 use super::recording::{Recording, TopicNames};
-use crate::record::RecorderOptions;
 use super::robot::{Interface, RobotCounts, RobotSettings};
 use crate::dac::UpdateStats;
 use crate::env;
-use crate::train::config::{resolve_table, set_keys, Resolved};
+use crate::record::RecorderOptions;
+use crate::train::config::{Resolved, resolve_table, set_keys};
 use crate::transition::Transition;
-use anyhow::{bail, Context as _, Result};
+use anyhow::{Context as _, Result, bail};
 use ros2_client::{Publisher, Subscription};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -115,28 +115,55 @@ impl Options {
     /// (which override it); unknown names and wrong types are errors.
     pub fn from_parameters(file: toml::Table, params: &[(String, Param)]) -> Result<Self> {
         let sources = (file.clone(), params.to_vec());
-        let (qos_overrides, params): (Vec<_>, Vec<_>) = params.iter().cloned().partition(|(k, _)| k.starts_with(QOS_OVERRIDES));
+        let (qos_overrides, params): (Vec<_>, Vec<_>) = params
+            .iter()
+            .cloned()
+            .partition(|(k, _)| k.starts_with(QOS_OVERRIDES));
         for (key, value) in &qos_overrides {
             check_qos_override(key, value)?;
         }
         let (node, rest) = settings_from::<NodeSettings>(params)?;
         let (robot, config_keys) = settings_from::<RobotSettings>(rest)?;
-        let task_given = config_keys.iter().any(|(k, _)| k == "task") || file.get("train").and_then(|t| t.get("task")).is_some();
-        let table = set_keys(file, config_keys.into_iter().map(|(k, v)| (k, v.to_toml())).collect())?;
+        let task_given = config_keys.iter().any(|(k, _)| k == "task")
+            || file.get("train").and_then(|t| t.get("task")).is_some();
+        let table = set_keys(
+            file,
+            config_keys
+                .into_iter()
+                .map(|(k, v)| (k, v.to_toml()))
+                .collect(),
+        )?;
         let config = resolve_table(table, "config and parameters", &Default::default())?;
-        Ok(Self { config, node, robot, qos_overrides, shapes_from_env_info: !task_given, sources, steps: None, episodes: None })
+        Ok(Self {
+            config,
+            node,
+            robot,
+            qos_overrides,
+            shapes_from_env_info: !task_given,
+            sources,
+            steps: None,
+            episodes: None,
+        })
     }
 
     /// These settings, stopping after `steps` transitions or `episodes` episodes.
     pub fn with_limits(self, steps: Option<u64>, episodes: Option<u64>) -> Self {
-        Self { steps, episodes, ..self }
+        Self {
+            steps,
+            episodes,
+            ..self
+        }
     }
 
     /// The same settings for `task` (its defaults too: reward scale, warm-up).
     fn with_task(&self, task: &str) -> Result<Self> {
         let mut params = self.sources.1.clone();
         params.push(("task".into(), Param::String(task.into())));
-        Ok(Self { steps: self.steps, episodes: self.episodes, ..Self::from_parameters(self.sources.0.clone(), &params)? })
+        Ok(Self {
+            steps: self.steps,
+            episodes: self.episodes,
+            ..Self::from_parameters(self.sources.0.clone(), &params)?
+        })
     }
 
     /// Every setting as the parameters the node declares.
@@ -181,12 +208,16 @@ impl Options {
         }
         let bags = self.bags_dir();
         let taken = std::fs::read_dir(&bags).map_or(0, |entries| entries.count());
-        let dir = (taken..).map(|i| bags.join(format!("bag_{i:03}"))).find(|d| !d.exists()).expect("a free name");
+        let dir = (taken..)
+            .map(|i| bags.join(format!("bag_{i:03}")))
+            .find(|d| !d.exists())
+            .expect("a free name");
         let seconds = |s: f64| (s > 0.0).then(|| Duration::from_secs_f64(s));
         let options = RecorderOptions {
             max_bag_size: (self.node.max_bag_size > 0).then_some(self.node.max_bag_size),
             max_bag_duration: seconds(self.node.max_bag_duration),
-            flush_interval: seconds(self.node.flush_interval).context("flush_interval must be positive seconds")?,
+            flush_interval: seconds(self.node.flush_interval)
+                .context("flush_interval must be positive seconds")?,
             ..RecorderOptions::default()
         };
         let names = TopicNames {
@@ -198,15 +229,27 @@ impl Options {
             action: node.topic_name("action"),
         };
         node.info(&format!("recording into {}", dir.display()));
-        Ok(Some(Recording::start(&dir, options, names, self.node.record_raw)?))
+        Ok(Some(Recording::start(
+            &dir,
+            options,
+            names,
+            self.node.record_raw,
+        )?))
     }
 }
 
 /// The settings of type `T` among `params` (those named like its fields), and the others.
-fn settings_from<T: Default + Serialize + DeserializeOwned>(params: Vec<(String, Param)>) -> Result<(T, Vec<(String, Param)>)> {
+fn settings_from<T: Default + Serialize + DeserializeOwned>(
+    params: Vec<(String, Param)>,
+) -> Result<(T, Vec<(String, Param)>)> {
     let keys = toml::Table::try_from(T::default()).expect("settings serialise");
     let (own, rest): (Vec<_>, Vec<_>) = params.into_iter().partition(|(k, _)| keys.contains_key(k));
-    Ok((to_table(&own).try_into().context("dac learner parameters")?, rest))
+    Ok((
+        to_table(&own)
+            .try_into()
+            .context("dac learner parameters")?,
+        rest,
+    ))
 }
 
 #[derive(Debug, Default, Clone, Serialize)]
@@ -251,18 +294,36 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         return super::robot::run(options, args);
     }
     let mut node = RosNode::open("dac_learner", args, &options.declared()?)?;
-    let observations = node.subscription::<Observation>("observation", "dac_msgs/Observation", reliable(SUBSCRIPTION_DEPTH))?;
-    let rewards = node.subscription::<Reward>("reward", "dac_msgs/Reward", reliable(SUBSCRIPTION_DEPTH))?;
+    let observations = node.subscription::<Observation>(
+        "observation",
+        "dac_msgs/Observation",
+        reliable(SUBSCRIPTION_DEPTH),
+    )?;
+    let rewards =
+        node.subscription::<Reward>("reward", "dac_msgs/Reward", reliable(SUBSCRIPTION_DEPTH))?;
     let env_info = node.subscription::<EnvInfo>("env_info", "dac_msgs/EnvInfo", latched())?;
     let actions: Publisher<Action> = node.publisher("action", "dac_msgs/Action", reliable(10))?;
-    let stats: Publisher<LearnerStats> = node.publisher("stats", "dac_msgs/LearnerStats", reliable(10))?;
+    let stats: Publisher<LearnerStats> =
+        node.publisher("stats", "dac_msgs/LearnerStats", reliable(10))?;
     super::shutdown::install();
-    let live = if options.node.publish_transitions { Some(node.publisher("transitions", "dac_msgs/Transition", reliable(100))?) } else { None };
-    let Some(((observation_size, action_size), adopted, first_info)) = shapes(options, &env_info, &node)? else {
+    let live = if options.node.publish_transitions {
+        Some(node.publisher("transitions", "dac_msgs/Transition", reliable(100))?)
+    } else {
+        None
+    };
+    let Some(((observation_size, action_size), adopted, first_info)) =
+        shapes(options, &env_info, &node)?
+    else {
         return Ok(Summary::default());
     };
     let options = adopted.as_ref().unwrap_or(options);
-    let (policy, resumed) = Policy::start(&options.config, observation_size, action_size, options.eval().as_deref(), &options.learning_plan(options.node.pacing == Pacing::Lockstep, true))?;
+    let (policy, resumed) = Policy::start(
+        &options.config,
+        observation_size,
+        action_size,
+        options.eval().as_deref(),
+        &options.learning_plan(options.node.pacing == Pacing::Lockstep, true),
+    )?;
     let recording = options.start_recording(&node)?;
     if let (Some(recording), Some(info)) = (&recording, &first_info) {
         recording.env_info(info)?;
@@ -280,15 +341,30 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     };
     state.summary.resumed = resumed;
     let mut ticker = StatsTicker::new(options.steps);
-    let done = |s: &Summary| options.steps.is_some_and(|n| s.transitions >= n) || options.episodes.is_some_and(|n| s.episodes >= n);
+    let done = |s: &Summary| {
+        options.steps.is_some_and(|n| s.transitions >= n)
+            || options.episodes.is_some_and(|n| s.episodes >= n)
+    };
     let mut serve = || -> Result<()> {
         while !done(&state.summary) && !super::shutdown::requested() {
-            let got_observations = drain(&observations, &mut state, &done, |state, obs| state.on_observation(obs, &actions))?;
-            let got_rewards = drain(&rewards, &mut state, &done, |state, reward| state.on_reward(&reward))?;
+            let got_observations = drain(&observations, &mut state, &done, |state, obs| {
+                state.on_observation(obs, &actions)
+            })?;
+            let got_rewards = drain(&rewards, &mut state, &done, |state, reward| {
+                state.on_reward(&reward)
+            })?;
             state.answer(&actions, &node)?;
             state.follow_env_info(&env_info, &node)?;
-            state.policy.set_paused(node.parameter("pause_learning") == Some(Param::Bool(true)));
-            ticker.tick(&node, &stats, state.counters(), &state.policy, state.recording.as_ref())?;
+            state
+                .policy
+                .set_paused(node.parameter("pause_learning") == Some(Param::Bool(true)));
+            ticker.tick(
+                &node,
+                &stats,
+                state.counters(),
+                &state.policy,
+                state.recording.as_ref(),
+            )?;
             if !got_observations && !got_rewards {
                 std::thread::sleep(Duration::from_micros(50));
             }
@@ -301,10 +377,19 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         node.error(&format!("stopping: {e:#}"));
     }
     // Whatever ended the loop, the checkpoint and the bag are written.
-    let State { policy, joiner, mut summary, recording, .. } = state;
+    let State {
+        policy,
+        joiner,
+        mut summary,
+        recording,
+        ..
+    } = state;
     summary.drops = joiner.drops;
-    let trained = policy.finish().map(|(updates, stats)| (summary.updates, summary.last_stats) = (updates, stats));
-    let recorded = finish_recording(recording).map(|(bag, recorded)| (summary.bag, summary.recorded) = (bag, recorded));
+    let trained = policy
+        .finish()
+        .map(|(updates, stats)| (summary.updates, summary.last_stats) = (updates, stats));
+    let recorded = finish_recording(recording)
+        .map(|(bag, recorded)| (summary.bag, summary.recorded) = (bag, recorded));
     served.and(trained).and(recorded)?;
     Ok(summary)
 }
@@ -312,10 +397,20 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
 /// (observation size, action size): the config task's, or the first EnvInfo's with the
 /// settings for its task (declared anew) when that is a task id; None when stopped before an
 /// EnvInfo came.
-fn shapes(options: &Options, env_info: &Subscription<EnvInfo>, node: &RosNode) -> Result<Option<((usize, usize), Option<Options>, Option<EnvInfo>)>> {
+fn shapes(
+    options: &Options,
+    env_info: &Subscription<EnvInfo>,
+    node: &RosNode,
+) -> Result<Option<((usize, usize), Option<Options>, Option<EnvInfo>)>> {
     if !options.shapes_from_env_info {
-        let spec = env::make(&options.config.train.task, options.config.train.seed)?.spec().clone();
-        return Ok(Some(((spec.observation_size, spec.action_size), None, None)));
+        let spec = env::make(&options.config.train.task, options.config.train.seed)?
+            .spec()
+            .clone();
+        return Ok(Some((
+            (spec.observation_size, spec.action_size),
+            None,
+            None,
+        )));
     }
     while !super::shutdown::requested() {
         match env_info.take() {
@@ -330,7 +425,11 @@ fn shapes(options: &Options, env_info: &Subscription<EnvInfo>, node: &RosNode) -
                         None
                     }
                 };
-                return Ok(Some(((info.observation_size as usize, info.action_size as usize), adopted, Some(info))));
+                return Ok(Some((
+                    (info.observation_size as usize, info.action_size as usize),
+                    adopted,
+                    Some(info),
+                )));
             }
             Ok(None) => std::thread::sleep(Duration::from_millis(10)),
             Err(e) => bail!("unreadable EnvInfo: {e:?}"),
@@ -341,10 +440,15 @@ fn shapes(options: &Options, env_info: &Subscription<EnvInfo>, node: &RosNode) -
 
 /// Finishes the bag: its folder and message count.
 pub(super) fn finish_recording(recording: Option<Recording>) -> Result<(Option<PathBuf>, u64)> {
-    let Some(recording) = recording else { return Ok((None, 0)) };
+    let Some(recording) = recording else {
+        return Ok((None, 0));
+    };
     let dir = recording.dir().to_path_buf();
     let metadata = recording.finish()?;
-    Ok((Some(dir), metadata.files.iter().map(|f| f.message_count).sum()))
+    Ok((
+        Some(dir),
+        metadata.files.iter().map(|f| f.message_count).sum(),
+    ))
 }
 
 /// Hands the waiting messages to `handle` one by one (so that the limits are exact with several
@@ -383,7 +487,11 @@ impl State {
             None | Some(DropReason::Lost) if !ends => self.pending.push(obs),
             // The sim did not get our answer and asks again: the same answer.
             Some(DropReason::Duplicate) => {
-                if let Some(action) = self.last_action.get(&obs.env_id).filter(|a| (a.episode, a.step) == (obs.episode, obs.step)) {
+                if let Some(action) = self
+                    .last_action
+                    .get(&obs.env_id)
+                    .filter(|a| (a.episode, a.step) == (obs.episode, obs.step))
+                {
                     publish(actions, action.clone())?;
                 }
             }
@@ -407,7 +515,14 @@ impl State {
     fn follow_env_info(&mut self, env_info: &Subscription<EnvInfo>, node: &RosNode) -> Result<()> {
         while let Ok(Some((info, _))) = env_info.take() {
             if (info.observation_size as usize, info.action_size as usize) != self.joiner.sizes() {
-                node.warn(&format!("sim {} ({}) has {} observation and {} action values, this learner {:?}", info.env_id, info.task, info.observation_size, info.action_size, self.joiner.sizes()));
+                node.warn(&format!(
+                    "sim {} ({}) has {} observation and {} action values, this learner {:?}",
+                    info.env_id,
+                    info.task,
+                    info.observation_size,
+                    info.action_size,
+                    self.joiner.sizes()
+                ));
             }
             if let Some(recording) = &self.recording {
                 recording.env_info(&info)?;
@@ -428,7 +543,10 @@ impl State {
             recording.transition(&transition, header.clone())?;
         }
         if let Some(live) = &self.live {
-            publish(live, crate::record::transition_message(&transition, header.clone()))?;
+            publish(
+                live,
+                crate::record::transition_message(&transition, header.clone()),
+            )?;
         }
         self.summary.transitions += 1;
         let episode_return = self.returns.entry(transition.env_id).or_default();
@@ -450,7 +568,9 @@ impl State {
         }
         let (ready, waiting): (Vec<Observation>, Vec<Observation>) = match self.pacing {
             Pacing::Realtime => (std::mem::take(&mut self.pending), Vec::new()),
-            Pacing::Lockstep => std::mem::take(&mut self.pending).into_iter().partition(|o| !self.joiner.awaits_reward(o.env_id, o.episode, o.step)),
+            Pacing::Lockstep => std::mem::take(&mut self.pending)
+                .into_iter()
+                .partition(|o| !self.joiner.awaits_reward(o.env_id, o.episode, o.step)),
         };
         self.pending = waiting;
         if ready.is_empty() {
@@ -459,11 +579,20 @@ impl State {
         self.policy.catch_up()?;
         for obs in ready {
             let Some(data) = self.policy.act(&obs.data, self.summary.actions)? else {
-                node.warn(&format!("the policy gave an action that is not finite for env {} step {}: not sent", obs.env_id, obs.step));
+                node.warn(&format!(
+                    "the policy gave an action that is not finite for env {} step {}: not sent",
+                    obs.env_id, obs.step
+                ));
                 continue;
             };
             self.summary.actions += 1;
-            let action = Action { header: node.header(), env_id: obs.env_id, episode: obs.episode, step: obs.step, data };
+            let action = Action {
+                header: node.header(),
+                env_id: obs.env_id,
+                episode: obs.episode,
+                step: obs.step,
+                data,
+            };
             publish(actions, action.clone())?;
             if let Some(recording) = &self.recording {
                 recording.action(&action)?;
@@ -474,6 +603,11 @@ impl State {
     }
 
     fn counters(&self) -> Counters<'_> {
-        Counters { env_steps: self.summary.transitions, episodes: self.summary.episodes, last_episode_return: self.summary.last_episode_return, drops: &self.joiner.drops }
+        Counters {
+            env_steps: self.summary.transitions,
+            episodes: self.summary.episodes,
+            last_episode_return: self.summary.last_episode_return,
+            drops: &self.joiner.drops,
+        }
     }
 }

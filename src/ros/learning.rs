@@ -8,10 +8,10 @@ use super::msgs::{Header, LearnerStats};
 use super::training::{CheckpointPlan, Training};
 use crate::dac::actor::Actor;
 use crate::dac::{Dac, UpdateStats};
-use crate::learner::{learnable, Acting, Health, Learner};
+use crate::learner::{Acting, Health, Learner, learnable};
 use crate::train::config::Resolved;
 use crate::transition::Transition;
-use anyhow::{bail, Result};
+use anyhow::{Result, bail};
 use std::path::{Path, PathBuf};
 
 pub enum Policy {
@@ -19,8 +19,17 @@ pub enum Policy {
     /// over when the run's is).
     /// `reward_scale`: what the updates multiply rewards by (a transition must stay finite
     /// after it).
-    Learning { training: Training, acting: Acting, lockstep: bool, warmup: bool, steps_before: u64, reward_scale: f64 },
-    Evaluating { actor: Actor },
+    Learning {
+        training: Training,
+        acting: Acting,
+        lockstep: bool,
+        warmup: bool,
+        steps_before: u64,
+        reward_scale: f64,
+    },
+    Evaluating {
+        actor: Actor,
+    },
 }
 
 /// How a node learns: where checkpoints go, the training threads, whether warm-up actions are
@@ -46,13 +55,29 @@ pub struct Resumed {
 impl Policy {
     /// Learns from scratch (or resumes, as `plan` says), or evaluates the checkpoint `eval` when
     /// given; what a resume restored.
-    pub fn start(config: &Resolved, observation_size: usize, action_size: usize, eval: Option<&Path>, plan: &LearningPlan) -> Result<(Self, Option<Resumed>)> {
+    pub fn start(
+        config: &Resolved,
+        observation_size: usize,
+        action_size: usize,
+        eval: Option<&Path>,
+        plan: &LearningPlan,
+    ) -> Result<(Self, Option<Resumed>)> {
         if let Some(dir) = eval {
             let dac = Dac::load(dir)?;
             if (dac.obs_size(), dac.action_size()) != (observation_size, action_size) {
-                bail!("the checkpoint {} acts on {} observation and {} action values, the task has {observation_size} and {action_size}", dir.display(), dac.obs_size(), dac.action_size());
+                bail!(
+                    "the checkpoint {} acts on {} observation and {} action values, the task has {observation_size} and {action_size}",
+                    dir.display(),
+                    dac.obs_size(),
+                    dac.action_size()
+                );
             }
-            return Ok((Policy::Evaluating { actor: Actor::new(&dac, config.train.seed) }, None));
+            return Ok((
+                Policy::Evaluating {
+                    actor: Actor::new(&dac, config.train.seed),
+                },
+                None,
+            ));
         }
         let (learner, resumed) = match &plan.resume_from_bags {
             Some(bags) => {
@@ -62,14 +87,31 @@ impl Policy {
             None => (Learner::new(config, observation_size, action_size)?, None),
         };
         if (learner.dac.obs_size(), learner.dac.action_size()) != (observation_size, action_size) {
-            bail!("the run resumed acts on {} observation and {} action values, the task has {observation_size} and {action_size}", learner.dac.obs_size(), learner.dac.action_size());
+            bail!(
+                "the run resumed acts on {} observation and {} action values, the task has {observation_size} and {action_size}",
+                learner.dac.obs_size(),
+                learner.dac.action_size()
+            );
         }
         let acting = Acting::new(&learner.dac, config);
         let steps_before = learner.stored_total;
-        let checkpoints = CheckpointPlan { dir: plan.checkpoint.clone(), interval: config.train.checkpoint_interval };
+        let checkpoints = CheckpointPlan {
+            dir: plan.checkpoint.clone(),
+            interval: config.train.checkpoint_interval,
+        };
         let training = Training::start(learner, plan.lockstep, checkpoints, plan.train_threads)?;
         let reward_scale = config.dac.reward_scale;
-        Ok((Policy::Learning { training, acting, lockstep: plan.lockstep, warmup: plan.random_warmup, steps_before, reward_scale }, resumed))
+        Ok((
+            Policy::Learning {
+                training,
+                acting,
+                lockstep: plan.lockstep,
+                warmup: plan.random_warmup,
+                steps_before,
+                reward_scale,
+            },
+            resumed,
+        ))
     }
 
     /// The action in [-1, 1] for the `answered`-th observation answered; None if the policy
@@ -77,9 +119,19 @@ impl Policy {
     /// which must not be sent.
     pub fn act(&mut self, obs: &[f32], answered: u64) -> Result<Option<Vec<f32>>> {
         let action = match self {
-            Policy::Learning { training, acting, warmup, steps_before, .. } => {
+            Policy::Learning {
+                training,
+                acting,
+                warmup,
+                steps_before,
+                ..
+            } => {
                 training.sync(&mut acting.actor);
-                if *warmup { acting.act(obs, *steps_before + answered)? } else { acting.actor.act(obs, false)? }
+                if *warmup {
+                    acting.act(obs, *steps_before + answered)?
+                } else {
+                    acting.actor.act(obs, false)?
+                }
             }
             Policy::Evaluating { actor } => actor.act(obs, true)?,
         };
@@ -106,7 +158,11 @@ impl Policy {
     /// In lockstep, waits until every transition stored is trained on as scheduled.
     pub fn catch_up(&mut self) -> Result<()> {
         match self {
-            Policy::Learning { training, lockstep: true, .. } => training.wait_caught_up(),
+            Policy::Learning {
+                training,
+                lockstep: true,
+                ..
+            } => training.wait_caught_up(),
             _ => Ok(()),
         }
     }
@@ -158,17 +214,31 @@ impl Policy {
 fn resume(config: &Resolved, checkpoint: &Path, bags: &Path) -> Result<(Learner, Resumed)> {
     let mut learner = Learner::load(checkpoint, config)?;
     let mut folders: Vec<PathBuf> = match std::fs::read_dir(bags) {
-        Ok(entries) => entries.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_dir()).collect(),
+        Ok(entries) => entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_dir())
+            .collect(),
         Err(_) => Vec::new(),
     };
     folders.sort();
     let from_checkpoint = learner.stored_total;
-    let rebuilt = if folders.is_empty() { Vec::new() } else { crate::record::rebuild(&folders, false)?.transitions };
+    let rebuilt = if folders.is_empty() {
+        Vec::new()
+    } else {
+        crate::record::rebuild(&folders, false)?.transitions
+    };
     let after: Vec<Transition> = rebuilt.into_iter().skip(from_checkpoint as usize).collect();
     for transition in &after {
         learner.store(transition)?;
     }
-    Ok((learner, Resumed { from_checkpoint, from_bags: after.len() as u64, bags: folders.len() }))
+    Ok((
+        learner,
+        Resumed {
+            from_checkpoint,
+            from_bags: after.len() as u64,
+            bags: folders.len(),
+        },
+    ))
 }
 
 /// The counters LearnerStats carries beside the learning figures.
@@ -180,7 +250,12 @@ pub struct Counters<'a> {
 }
 
 /// LearnerStats, with the updates made over the last second.
-pub fn stats_message(header: Header, counters: Counters, policy: &Policy, updates_per_s: f64) -> LearnerStats {
+pub fn stats_message(
+    header: Header,
+    counters: Counters,
+    policy: &Policy,
+    updates_per_s: f64,
+) -> LearnerStats {
     let s = policy.last_stats();
     let health = policy.health();
     let d = counters.drops;
@@ -227,42 +302,82 @@ impl StatsTicker {
     pub fn new(steps: Option<u64>) -> Self {
         let bar = match steps {
             Some(n) => indicatif::ProgressBar::new(n).with_style(
-                indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} transitions  eta {eta}  {msg}").expect("a valid template"),
+                indicatif::ProgressStyle::with_template(
+                    "{bar:30} {pos}/{len} transitions  eta {eta}  {msg}",
+                )
+                .expect("a valid template"),
             ),
-            None => indicatif::ProgressBar::new_spinner().with_style(indicatif::ProgressStyle::with_template("{spinner} {pos} transitions  {msg}").expect("a valid template")),
+            None => indicatif::ProgressBar::new_spinner().with_style(
+                indicatif::ProgressStyle::with_template("{spinner} {pos} transitions  {msg}")
+                    .expect("a valid template"),
+            ),
         };
-        Self { next: std::time::Instant::now() + std::time::Duration::from_secs(1), updates_at_last: 0, drops_logged: 0, discarded_logged: 0, bar }
+        Self {
+            next: std::time::Instant::now() + std::time::Duration::from_secs(1),
+            updates_at_last: 0,
+            drops_logged: 0,
+            discarded_logged: 0,
+            bar,
+        }
     }
 
     /// Publishes (and records) LearnerStats if a second has passed.
-    pub fn tick(&mut self, node: &super::node::RosNode, stats: &ros2_client::Publisher<LearnerStats>, counters: Counters, policy: &Policy, recording: Option<&super::recording::Recording>) -> Result<()> {
+    pub fn tick(
+        &mut self,
+        node: &super::node::RosNode,
+        stats: &ros2_client::Publisher<LearnerStats>,
+        counters: Counters,
+        policy: &Policy,
+        recording: Option<&super::recording::Recording>,
+    ) -> Result<()> {
         if std::time::Instant::now() < self.next {
             return Ok(());
         }
         let updates = policy.updates();
         let drops = counters.drops.total();
         if drops > self.drops_logged {
-            node.warn(&format!("dropped {drops} messages so far: {:?}", counters.drops));
+            node.warn(&format!(
+                "dropped {drops} messages so far: {:?}",
+                counters.drops
+            ));
             self.drops_logged = drops;
         }
-        let message = stats_message(node.header(), counters, policy, (updates - self.updates_at_last) as f64);
+        let message = stats_message(
+            node.header(),
+            counters,
+            policy,
+            (updates - self.updates_at_last) as f64,
+        );
         if message.updates_discarded > self.discarded_logged {
-            let what = format!("{} updates refused as not finite so far, {} transitions removed for them", message.updates_discarded, message.transitions_removed);
+            let what = format!(
+                "{} updates refused as not finite so far, {} transitions removed for them",
+                message.updates_discarded, message.transitions_removed
+            );
             if message.learning_halted {
-                node.error(&format!("learning has stopped: {what}; acting goes on with the last finite policy"));
+                node.error(&format!(
+                    "learning has stopped: {what}; acting goes on with the last finite policy"
+                ));
             } else {
                 node.warn(&what);
             }
             self.discarded_logged = message.updates_discarded;
         }
         self.bar.set_position(message.env_steps);
-        let last = if message.last_episode_return.is_nan() { "-".to_string() } else { format!("{:.1}", message.last_episode_return) };
-        self.bar.set_message(format!("{} episodes, last return {last}, {} updates ({:.0}/s), {drops} dropped", message.episodes, message.updates, message.updates_per_s));
+        let last = if message.last_episode_return.is_nan() {
+            "-".to_string()
+        } else {
+            format!("{:.1}", message.last_episode_return)
+        };
+        self.bar.set_message(format!(
+            "{} episodes, last return {last}, {} updates ({:.0}/s), {drops} dropped",
+            message.episodes, message.updates, message.updates_per_s
+        ));
         if let Some(recording) = recording {
             recording.stats(&message)?;
         }
         super::node::publish(stats, message)?;
-        (self.next, self.updates_at_last) = (self.next + std::time::Duration::from_secs(1), updates);
+        (self.next, self.updates_at_last) =
+            (self.next + std::time::Duration::from_secs(1), updates);
         Ok(())
     }
 }

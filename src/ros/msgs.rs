@@ -235,10 +235,23 @@ mod tests {
     #[test]
     fn float_sequences_of_any_length_decode_whole_one_after_another() {
         for (n, m) in [(17, 6), (0, 0), (1, 200), (3, 1)] {
-            let values = |k: usize, offset: f32| (0..k).map(|i| i as f32 * 0.5 - offset).collect::<Vec<f32>>();
-            let t = Transition { observation: values(n, 1.0), action: values(m, 2.0), next_observation: values(n, 3.0), reward: 0.25, ..Transition::default() };
+            let values = |k: usize, offset: f32| {
+                (0..k)
+                    .map(|i| i as f32 * 0.5 - offset)
+                    .collect::<Vec<f32>>()
+            };
+            let t = Transition {
+                observation: values(n, 1.0),
+                action: values(m, 2.0),
+                next_observation: values(n, 3.0),
+                reward: 0.25,
+                ..Transition::default()
+            };
             let bytes = cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&t).unwrap();
-            assert_eq!(cdr_encoding::from_bytes::<Transition, byteorder::LittleEndian>(&bytes).unwrap(), (t.clone(), bytes.len()));
+            assert_eq!(
+                cdr_encoding::from_bytes::<Transition, byteorder::LittleEndian>(&bytes).unwrap(),
+                (t.clone(), bytes.len())
+            );
             let json = serde_json::to_string(&t).unwrap();
             assert_eq!(serde_json::from_str::<Transition>(&json).unwrap(), t);
         }
@@ -246,15 +259,26 @@ mod tests {
 
     /// (name, type) of every field of a .msg file, comments and blank lines skipped.
     fn msg_fields(name: &str) -> Vec<(String, String)> {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("msg/msg").join(format!("{name}.msg"));
-        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("msg/msg")
+            .join(format!("{name}.msg"));
+        let text =
+            std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         text.lines()
             .map(|line| line.split('#').next().unwrap().trim())
             .filter(|line| !line.is_empty())
             .map(|line| {
                 let mut parts = line.split_whitespace();
-                let (ty, field) = (parts.next().unwrap(), parts.next().unwrap_or_else(|| panic!("{name}.msg: '{line}' has no field name")));
-                assert!(parts.next().is_none(), "{name}.msg: '{line}': defaults and constants are not used");
+                let (ty, field) = (
+                    parts.next().unwrap(),
+                    parts
+                        .next()
+                        .unwrap_or_else(|| panic!("{name}.msg: '{line}' has no field name")),
+                );
+                assert!(
+                    parts.next().is_none(),
+                    "{name}.msg: '{line}': defaults and constants are not used"
+                );
                 (field.to_string(), ty.to_string())
             })
             .collect()
@@ -262,8 +286,16 @@ mod tests {
 
     fn check<M: RosMessage>() {
         let short = M::NAME.rsplit('/').next().unwrap();
-        let rust: Vec<(String, String)> = M::fields().into_iter().map(|(n, t)| (n.to_string(), t)).collect();
-        assert_eq!(rust, msg_fields(short), "{} differs from msg/msg/{short}.msg", M::NAME);
+        let rust: Vec<(String, String)> = M::fields()
+            .into_iter()
+            .map(|(n, t)| (n.to_string(), t))
+            .collect();
+        assert_eq!(
+            rust,
+            msg_fields(short),
+            "{} differs from msg/msg/{short}.msg",
+            M::NAME
+        );
     }
 
     #[test]
@@ -279,17 +311,39 @@ mod tests {
     #[test]
     fn every_msg_file_has_its_struct() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("msg/msg");
-        let mut files: Vec<String> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        let mut files: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
         files.sort();
-        let mut names = [Observation::NAME, Reward::NAME, Action::NAME, Transition::NAME, EnvInfo::NAME, LearnerStats::NAME]
-            .map(|n| format!("{}.msg", n.rsplit('/').next().unwrap()));
+        let mut names = [
+            Observation::NAME,
+            Reward::NAME,
+            Action::NAME,
+            Transition::NAME,
+            EnvInfo::NAME,
+            LearnerStats::NAME,
+        ]
+        .map(|n| format!("{}.msg", n.rsplit('/').next().unwrap()));
         names.sort();
         assert_eq!(files, names);
     }
 
     #[test]
     fn the_standard_types_have_their_ros_layout() {
-        assert_eq!(Header::fields(), vec![("stamp", "builtin_interfaces/Time".to_string()), ("frame_id", "string".to_string())]);
-        assert_eq!(Time::fields(), vec![("sec", "int32".to_string()), ("nanosec", "uint32".to_string())]);
+        assert_eq!(
+            Header::fields(),
+            vec![
+                ("stamp", "builtin_interfaces/Time".to_string()),
+                ("frame_id", "string".to_string())
+            ]
+        );
+        assert_eq!(
+            Time::fields(),
+            vec![
+                ("sec", "int32".to_string()),
+                ("nanosec", "uint32".to_string())
+            ]
+        );
     }
 }

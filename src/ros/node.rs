@@ -6,15 +6,18 @@
 //! parameter services) on a thread of its own.
 
 use super::args::{Param, RosArgs};
+use super::logging::{NodeLog, logger_name};
 use super::msgs::{Clock, Header, Time};
 use super::type_description::{NodeTypes, TypeDescriptionService};
-use anyhow::{bail, Context as _, Result};
-use super::logging::{logger_name, NodeLog};
+use anyhow::{Context as _, Result, bail};
 use log::Level;
-use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription};
 use ros2_client::qos::{Durability, History};
+use ros2_client::{
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
+    QosProfile, Subscription,
+};
 use rustdds::DomainParticipantBuilder;
-use serde::{de::DeserializeOwned, Serialize};
+use serde::{Serialize, de::DeserializeOwned};
 use std::cell::RefCell;
 use std::net::Ipv4Addr;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -70,59 +73,100 @@ impl RosNode {
     /// Opens the node with its settings `declared` as parameters.
     pub fn open(default_name: &str, args: RosArgs, declared: &[(String, Param)]) -> Result<Self> {
         let domain = match std::env::var("ROS_DOMAIN_ID") {
-            Ok(text) if !text.is_empty() => text.parse::<u16>().with_context(|| format!("ROS_DOMAIN_ID '{text}' is not a domain id"))?,
+            Ok(text) if !text.is_empty() => text
+                .parse::<u16>()
+                .with_context(|| format!("ROS_DOMAIN_ID '{text}' is not a domain id"))?,
             _ => 0,
         };
         let mut participant = DomainParticipantBuilder::new(domain);
         match std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE").as_deref() {
             Ok("SUBNET") | Ok("SYSTEM_DEFAULT") => {}
-            Ok("LOCALHOST") | Ok("") | Err(_) => participant = participant.with_only_networks([Ipv4Addr::LOCALHOST]),
-            Ok(other) => bail!("ROS_AUTOMATIC_DISCOVERY_RANGE '{other}': expected LOCALHOST, SUBNET or SYSTEM_DEFAULT"),
+            Ok("LOCALHOST") | Ok("") | Err(_) => {
+                participant = participant.with_only_networks([Ipv4Addr::LOCALHOST])
+            }
+            Ok(other) => bail!(
+                "ROS_AUTOMATIC_DISCOVERY_RANGE '{other}': expected LOCALHOST, SUBNET or SYSTEM_DEFAULT"
+            ),
         }
-        let context = Context::from_domain_participant(participant.build().context("cannot start DDS")?).context("cannot start ROS 2")?;
+        let context =
+            Context::from_domain_participant(participant.build().context("cannot start DDS")?)
+                .context("cannot start ROS 2")?;
         let (name, namespace) = args.node_identity(default_name, DEFAULT_NAMESPACE);
-        let node_name = NodeName::new(&namespace, &name).map_err(|e| anyhow::anyhow!("node name {namespace}/{name}: {e:?}"))?;
+        let node_name = NodeName::new(&namespace, &name)
+            .map_err(|e| anyhow::anyhow!("node name {namespace}/{name}: {e:?}"))?;
         // /rosout is written by our own logger (super::logging), as rcl names and QoS it.
-        let options = declared.iter().fold(NodeOptions::new().enable_rosout(false), |o, (key, value)| {
-            let o = o.declare_parameter(key, parameter_value(value));
-            if RUN_TIME_PARAMETERS.contains(&key.as_str()) { o } else { o.read_only_parameter(key) }
-        });
+        let options = declared.iter().fold(
+            NodeOptions::new().enable_rosout(false),
+            |o, (key, value)| {
+                let o = o.declare_parameter(key, parameter_value(value));
+                if RUN_TIME_PARAMETERS.contains(&key.as_str()) {
+                    o
+                } else {
+                    o.read_only_parameter(key)
+                }
+            },
+        );
         // Declaring goes through the validator too: it refuses only once the node runs.
         let running = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let validator_running = running.clone();
         let options = options.parameter_validator(Box::new(move |name, _| {
-            if !validator_running.load(std::sync::atomic::Ordering::SeqCst) || RUN_TIME_PARAMETERS.contains(&name) {
+            if !validator_running.load(std::sync::atomic::Ordering::SeqCst)
+                || RUN_TIME_PARAMETERS.contains(&name)
+            {
                 Ok(())
             } else {
-                Err(format!("'{name}' is read when the node starts; restart it to change it"))
+                Err(format!(
+                    "'{name}' is read when the node starts; restart it to change it"
+                ))
             }
         }));
-        let mut node = context.new_node(node_name, options).map_err(|e| anyhow::anyhow!("cannot create node {name}: {e:?}"))?;
+        let mut node = context
+            .new_node(node_name, options)
+            .map_err(|e| anyhow::anyhow!("cannot create node {name}: {e:?}"))?;
         // Our own /rosout writer (ros2-client's keeps 1 sample and names the node without its
         // namespace): rcl's QoS and logger name.
         let log = NodeLog::open(&mut node, &context, &args, logger_name(&name, &namespace))?;
         running.store(true, std::sync::atomic::Ordering::SeqCst);
         let types = NodeTypes::new();
         let type_description = TypeDescriptionService::serve(&mut node, types.clone())?;
-        let spinner = node.spinner().map_err(|e| anyhow::anyhow!("cannot start the spinner: {e:?}"))?;
-        let spinner = std::thread::Builder::new().name("ros-spinner".into()).spawn(move || {
-            let _ = futures::executor::block_on(spinner.spin());
-        })?;
-        let mut ros_node = Self { node, name, args, log, clock: None, sim_time: RefCell::new(Time::default()), running, spinner: Some(spinner), types, _type_description: type_description, _context: context };
-        ros_node.clock = Some(ros_node.subscription("/clock", "rosgraph_msgs/Clock", clock_qos())?);
+        let spinner = node
+            .spinner()
+            .map_err(|e| anyhow::anyhow!("cannot start the spinner: {e:?}"))?;
+        let spinner = std::thread::Builder::new()
+            .name("ros-spinner".into())
+            .spawn(move || {
+                let _ = futures::executor::block_on(spinner.spin());
+            })?;
+        let mut ros_node = Self {
+            node,
+            name,
+            args,
+            log,
+            clock: None,
+            sim_time: RefCell::new(Time::default()),
+            running,
+            spinner: Some(spinner),
+            types,
+            _type_description: type_description,
+            _context: context,
+        };
+        ros_node.clock =
+            Some(ros_node.subscription("/clock", "rosgraph_msgs/Clock", clock_qos())?);
         Ok(ros_node)
     }
 
     /// Gives the declared parameters new values (settings resolved again after the node
     /// started, e.g. for the task a sim announced).
     pub fn redeclare(&self, params: &[(String, Param)]) {
-        self.running.store(false, std::sync::atomic::Ordering::SeqCst);
+        self.running
+            .store(false, std::sync::atomic::Ordering::SeqCst);
         for (key, value) in params {
             if let Err(e) = self.node.set_parameter(key, parameter_value(value)) {
                 self.warn(&format!("cannot set parameter {key}: {e}"));
             }
         }
-        self.running.store(true, std::sync::atomic::Ordering::SeqCst);
+        self.running
+            .store(true, std::sync::atomic::Ordering::SeqCst);
     }
 
     /// A parameter's current value (set at start or since through the parameter services).
@@ -166,7 +210,8 @@ impl RosNode {
     /// The fully qualified name a topic of this node has, after the remap rules (as rcl
     /// applies them: see `RosArgs::remap_topic`).
     pub fn topic_name(&self, name: &str) -> String {
-        self.args.remap_topic(&self.name, self.node.namespace(), name)
+        self.args
+            .remap_topic(&self.name, self.node.namespace(), name)
     }
 
     fn topic(&mut self, name: &str, type_name: &str, qos: &QosProfile) -> Result<rustdds::Topic> {
@@ -176,22 +221,38 @@ impl RosNode {
             .map_err(|e| anyhow::anyhow!("topic name '{remapped}': {e:?}"))?;
         let (package, ty) = type_name.split_once('/').expect("types are package/Name");
         self.types.register(type_name);
-        self.node.create_topic(&topic_name, MessageTypeName::new(package, ty), qos).map_err(|e| anyhow::anyhow!("topic {remapped}: {e:?}"))
+        self.node
+            .create_topic(&topic_name, MessageTypeName::new(package, ty), qos)
+            .map_err(|e| anyhow::anyhow!("topic {remapped}: {e:?}"))
     }
 
     /// A publisher with `qos`, or what the node's `qos_overrides.<topic>.publisher.*`
     /// parameters make of it.
-    pub fn publisher<M: Serialize>(&mut self, name: &str, type_name: &str, qos: QosProfile) -> Result<Publisher<M>> {
+    pub fn publisher<M: Serialize>(
+        &mut self,
+        name: &str,
+        type_name: &str,
+        qos: QosProfile,
+    ) -> Result<Publisher<M>> {
         let qos = self.overridden(name, "publisher", qos)?;
         let topic = self.topic(name, type_name, &qos)?;
-        self.node.create_publisher(&topic, Some(qos)).map_err(|e| anyhow::anyhow!("publisher {name}: {e:?}"))
+        self.node
+            .create_publisher(&topic, Some(qos))
+            .map_err(|e| anyhow::anyhow!("publisher {name}: {e:?}"))
     }
 
     /// A subscription likewise (`qos_overrides.<topic>.subscription.*`).
-    pub fn subscription<M: DeserializeOwned + 'static>(&mut self, name: &str, type_name: &str, qos: QosProfile) -> Result<Subscription<M>> {
+    pub fn subscription<M: DeserializeOwned + 'static>(
+        &mut self,
+        name: &str,
+        type_name: &str,
+        qos: QosProfile,
+    ) -> Result<Subscription<M>> {
         let qos = self.overridden(name, "subscription", qos)?;
         let topic = self.topic(name, type_name, &qos)?;
-        self.node.create_subscription(&topic, Some(qos)).map_err(|e| anyhow::anyhow!("subscription {name}: {e:?}"))
+        self.node
+            .create_subscription(&topic, Some(qos))
+            .map_err(|e| anyhow::anyhow!("subscription {name}: {e:?}"))
     }
 
     /// `qos` after the override parameters of the topic `name` (fully qualified, as rclcpp
@@ -200,7 +261,8 @@ impl RosNode {
         let prefix = format!("{QOS_OVERRIDES}{}.{endpoint}.", self.topic_name(name));
         for policy in QOS_POLICIES {
             if let Some(value) = self.parameter(&format!("{prefix}{policy}")) {
-                qos = apply_qos(qos, policy, &value).with_context(|| format!("parameter {prefix}{policy}"))?;
+                qos = apply_qos(qos, policy, &value)
+                    .with_context(|| format!("parameter {prefix}{policy}"))?;
             }
         }
         Ok(qos)
@@ -239,25 +301,41 @@ const QOS_POLICIES: [&str; 4] = ["reliability", "durability", "history", "depth"
 /// Whether `key` names a QoS override rclcpp would read: `qos_overrides.<topic>.<publisher |
 /// subscription>.<policy>`, with a value that policy takes.
 pub fn check_qos_override(key: &str, value: &Param) -> Result<()> {
-    let rest = key.strip_prefix(QOS_OVERRIDES).context("not a QoS override")?;
-    let (topic_and_endpoint, policy) = rest.rsplit_once('.').with_context(|| format!("{key}: expected {QOS_OVERRIDES}<topic>.<publisher|subscription>.<policy>"))?;
-    let endpoint_ok = topic_and_endpoint.ends_with(".publisher") || topic_and_endpoint.ends_with(".subscription");
+    let rest = key
+        .strip_prefix(QOS_OVERRIDES)
+        .context("not a QoS override")?;
+    let (topic_and_endpoint, policy) = rest.rsplit_once('.').with_context(|| {
+        format!("{key}: expected {QOS_OVERRIDES}<topic>.<publisher|subscription>.<policy>")
+    })?;
+    let endpoint_ok =
+        topic_and_endpoint.ends_with(".publisher") || topic_and_endpoint.ends_with(".subscription");
     if !endpoint_ok || !topic_and_endpoint.starts_with('/') {
-        bail!("{key}: expected {QOS_OVERRIDES}</fully/qualified/topic>.<publisher|subscription>.<policy>");
+        bail!(
+            "{key}: expected {QOS_OVERRIDES}</fully/qualified/topic>.<publisher|subscription>.<policy>"
+        );
     }
     if !QOS_POLICIES.contains(&policy) {
-        bail!("{key}: the policies that can be overridden are {}", QOS_POLICIES.join(", "));
+        bail!(
+            "{key}: the policies that can be overridden are {}",
+            QOS_POLICIES.join(", ")
+        );
     }
-    apply_qos(reliable(10), policy, value).with_context(|| key.to_string()).map(|_| ())
+    apply_qos(reliable(10), policy, value)
+        .with_context(|| key.to_string())
+        .map(|_| ())
 }
 
 fn apply_qos(qos: QosProfile, policy: &str, value: &Param) -> Result<QosProfile> {
     use ros2_client::qos::WhenFull;
     Ok(match (policy, value) {
-        ("reliability", Param::String(v)) if v == "reliable" => qos.reliability_reliable(WhenFull::DEFAULT),
+        ("reliability", Param::String(v)) if v == "reliable" => {
+            qos.reliability_reliable(WhenFull::DEFAULT)
+        }
         ("reliability", Param::String(v)) if v == "best_effort" => qos.reliability_best_effort(),
         ("durability", Param::String(v)) if v == "volatile" => qos.durability(Durability::Volatile),
-        ("durability", Param::String(v)) if v == "transient_local" => qos.durability(Durability::TransientLocal),
+        ("durability", Param::String(v)) if v == "transient_local" => {
+            qos.durability(Durability::TransientLocal)
+        }
         ("history", Param::String(v)) if v == "keep_all" => qos.history(History::KeepAll),
         ("history", Param::String(v)) if v == "keep_last" => {
             let depth = match qos.history {
@@ -266,7 +344,9 @@ fn apply_qos(qos: QosProfile, policy: &str, value: &Param) -> Result<QosProfile>
             };
             qos.history(History::KeepLast { depth })
         }
-        ("depth", Param::Integer(d)) if *d > 0 => qos.history(History::KeepLast { depth: *d as usize }),
+        ("depth", Param::Integer(d)) if *d > 0 => {
+            qos.history(History::KeepLast { depth: *d as usize })
+        }
         ("reliability", _) => bail!("reliability takes reliable or best_effort"),
         ("durability", _) => bail!("durability takes volatile or transient_local"),
         ("history", _) => bail!("history takes keep_last or keep_all"),
@@ -275,12 +355,20 @@ fn apply_qos(qos: QosProfile, policy: &str, value: &Param) -> Result<QosProfile>
 }
 
 fn wall_time() -> Time {
-    let now = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default();
-    Time { sec: now.as_secs() as i32, nanosec: now.subsec_nanos() }
+    let now = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap_or_default();
+    Time {
+        sec: now.as_secs() as i32,
+        nanosec: now.subsec_nanos(),
+    }
 }
 
 pub fn stamped(stamp: Time) -> Header {
-    Header { stamp, frame_id: String::new() }
+    Header {
+        stamp,
+        frame_id: String::new(),
+    }
 }
 
 fn parameter_value(value: &Param) -> ParameterValue {

@@ -7,9 +7,11 @@
 //! `flush_interval`, and the bag is finished when the node stops.
 
 use super::msgs::{self, Action, EnvInfo, Header, LearnerStats, Observation, Reward};
-use crate::record::{now_ns, transition_message, BagMetadata, Qos, Recorder, RecorderOptions, Stamped, Topic};
+use crate::record::{
+    BagMetadata, Qos, Recorder, RecorderOptions, Stamped, Topic, now_ns, transition_message,
+};
 use crate::transition::Transition;
-use anyhow::{anyhow, Result};
+use anyhow::{Result, anyhow};
 use std::path::Path;
 use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
 use std::thread::JoinHandle;
@@ -47,22 +49,45 @@ pub struct TopicNames {
 
 impl Recording {
     /// Starts a bag in `dir`; with `raw`, the per-step messages are recorded too.
-    pub fn start(dir: &Path, options: RecorderOptions, names: TopicNames, raw: bool) -> Result<Self> {
+    pub fn start(
+        dir: &Path,
+        options: RecorderOptions,
+        names: TopicNames,
+        raw: bool,
+    ) -> Result<Self> {
         let flush_interval = options.flush_interval;
         let mut recorder = Recorder::create(dir, options)?;
         let topics = BagTopics {
             transitions: recorder.add_topic(&names.transitions, Qos::default())?,
             stats: recorder.add_topic(&names.stats, Qos::default())?,
-            env_info: recorder.add_topic(&names.env_info, Qos { reliable: true, transient_local: true, depth: 1 })?,
+            env_info: recorder.add_topic(
+                &names.env_info,
+                Qos {
+                    reliable: true,
+                    transient_local: true,
+                    depth: 1,
+                },
+            )?,
             raw: if raw {
-                Some((recorder.add_topic(&names.observation, Qos::default())?, recorder.add_topic(&names.reward, Qos::default())?, recorder.add_topic(&names.action, Qos::default())?))
+                Some((
+                    recorder.add_topic(&names.observation, Qos::default())?,
+                    recorder.add_topic(&names.reward, Qos::default())?,
+                    recorder.add_topic(&names.action, Qos::default())?,
+                ))
             } else {
                 None
             },
         };
         let (sender, receiver) = mpsc::channel();
-        let handle = std::thread::Builder::new().name("dac-recording".into()).spawn(move || record(recorder, topics, receiver, flush_interval))?;
-        Ok(Self { sender: Some(sender), handle: Some(handle), raw, dir: dir.to_path_buf() })
+        let handle = std::thread::Builder::new()
+            .name("dac-recording".into())
+            .spawn(move || record(recorder, topics, receiver, flush_interval))?;
+        Ok(Self {
+            sender: Some(sender),
+            handle: Some(handle),
+            raw,
+            dir: dir.to_path_buf(),
+        })
     }
 
     /// The bag folder.
@@ -83,26 +108,44 @@ impl Recording {
     }
 
     pub fn observation(&self, obs: &Observation) -> Result<()> {
-        if self.raw { self.send(Item::Observation(obs.clone())) } else { Ok(()) }
+        if self.raw {
+            self.send(Item::Observation(obs.clone()))
+        } else {
+            Ok(())
+        }
     }
 
     pub fn reward(&self, reward: &Reward) -> Result<()> {
-        if self.raw { self.send(Item::Reward(reward.clone())) } else { Ok(()) }
+        if self.raw {
+            self.send(Item::Reward(reward.clone()))
+        } else {
+            Ok(())
+        }
     }
 
     pub fn action(&self, action: &Action) -> Result<()> {
-        if self.raw { self.send(Item::Action(action.clone())) } else { Ok(()) }
+        if self.raw {
+            self.send(Item::Action(action.clone()))
+        } else {
+            Ok(())
+        }
     }
 
     fn send(&self, item: Item) -> Result<()> {
         let sender = self.sender.as_ref().expect("sending before finish");
-        sender.send((item, now_ns())).map_err(|_| anyhow!("the recording thread stopped (its error comes when the node stops)"))
+        sender.send((item, now_ns())).map_err(|_| {
+            anyhow!("the recording thread stopped (its error comes when the node stops)")
+        })
     }
 
     /// Records what was sent, finishes the bag, and returns what it holds.
     pub fn finish(mut self) -> Result<BagMetadata> {
         drop(self.sender.take());
-        self.handle.take().expect("finished once").join().map_err(|_| anyhow!("the recording thread panicked"))?
+        self.handle
+            .take()
+            .expect("finished once")
+            .join()
+            .map_err(|_| anyhow!("the recording thread panicked"))?
     }
 }
 
@@ -124,7 +167,12 @@ struct BagTopics {
     raw: Option<(Topic<Observation>, Topic<Reward>, Topic<Action>)>,
 }
 
-fn record(mut recorder: Recorder, topics: BagTopics, receiver: Receiver<(Item, u64)>, flush_interval: Duration) -> Result<BagMetadata> {
+fn record(
+    mut recorder: Recorder,
+    topics: BagTopics,
+    receiver: Receiver<(Item, u64)>,
+    flush_interval: Duration,
+) -> Result<BagMetadata> {
     // Polled, not waited on: a send never has to wake this thread, which wakes once a
     // BATCH_PERIOD rather than once a message.
     let period = BATCH_PERIOD.min(flush_interval / 4);
@@ -141,7 +189,12 @@ fn record(mut recorder: Recorder, topics: BagTopics, receiver: Receiver<(Item, u
 }
 
 fn write(recorder: &mut Recorder, topics: &BagTopics, item: Item, time: u64) -> Result<()> {
-    fn raw<M: Stamped>(recorder: &mut Recorder, topic: Option<Topic<M>>, message: &M, time: u64) -> Result<()> {
+    fn raw<M: Stamped>(
+        recorder: &mut Recorder,
+        topic: Option<Topic<M>>,
+        message: &M,
+        time: u64,
+    ) -> Result<()> {
         topic.map_or(Ok(()), |t| recorder.write(t, message, time))
     }
     let raw_topics = topics.raw;

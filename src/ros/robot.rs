@@ -22,15 +22,18 @@
 //! tick supersedes are counted as stale. Training never makes a tick wait.
 
 use super::args::{Param, RosArgs};
-use super::command::{check_safe_command, CommandInterface, CommandStart, Commander, Limits, SafeCommand, SAFE_COMMAND_CHOICES};
+use super::command::{
+    CommandInterface, CommandStart, Commander, Limits, SAFE_COMMAND_CHOICES, SafeCommand,
+    check_safe_command,
+};
 use super::join::{DropCounts, DropReason};
-use super::learner_node::{finish_recording, Options, Summary};
+use super::learner_node::{Options, Summary, finish_recording};
 use super::learning::{Counters, Policy, StatsTicker};
 use super::msgs::{Bool, Float64, Float64MultiArray, Header, JointState, LearnerStats};
-use super::node::{publish, reliable, RosNode};
+use super::node::{RosNode, publish, reliable};
 use super::recording::Recording;
 use crate::transition::Transition;
-use anyhow::{anyhow, bail, Result};
+use anyhow::{Result, anyhow, bail};
 use ros2_client::{Publisher, Subscription};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -113,16 +116,21 @@ pub struct RobotSettings {
 /// An optional setting as a parameter: "" while it is not given, so that the node still
 /// declares it (and `ros2 param list` shows it).
 mod empty_is_none {
-    use serde::{de::DeserializeOwned, Deserialize, Deserializer, Serialize, Serializer};
+    use serde::{Deserialize, Deserializer, Serialize, Serializer, de::DeserializeOwned};
 
-    pub fn serialize<T: Serialize, S: Serializer>(value: &Option<T>, serializer: S) -> Result<S::Ok, S::Error> {
+    pub fn serialize<T: Serialize, S: Serializer>(
+        value: &Option<T>,
+        serializer: S,
+    ) -> Result<S::Ok, S::Error> {
         match value {
             Some(value) => value.serialize(serializer),
             None => serializer.serialize_str(""),
         }
     }
 
-    pub fn deserialize<'de, T: DeserializeOwned, D: Deserializer<'de>>(deserializer: D) -> Result<Option<T>, D::Error> {
+    pub fn deserialize<'de, T: DeserializeOwned, D: Deserializer<'de>>(
+        deserializer: D,
+    ) -> Result<Option<T>, D::Error> {
         let value = toml::Value::deserialize(deserializer)?;
         if value.as_str() == Some("") {
             return Ok(None);
@@ -159,47 +167,87 @@ impl RobotSettings {
         let rate_ok = self.control_rate > 0.0 && self.control_rate.is_finite();
         let watchdog_ok = self.watchdog_timeout > 0.0 && self.watchdog_timeout.is_finite();
         if !rate_ok || !watchdog_ok {
-            bail!("control_rate must be a positive number of ticks per second and watchdog_timeout positive seconds");
+            bail!(
+                "control_rate must be a positive number of ticks per second and watchdog_timeout positive seconds"
+            );
         }
         match interface {
-            Interface::JointState if self.joint_names.is_empty() => bail!("the joint_state interface needs joint_names"),
-            Interface::Array if self.observation_size == 0 => bail!("the array interface needs observation_size"),
+            Interface::JointState if self.joint_names.is_empty() => {
+                bail!("the joint_state interface needs joint_names")
+            }
+            Interface::Array if self.observation_size == 0 => {
+                bail!("the array interface needs observation_size")
+            }
             _ => {}
         }
-        let limits = Limits::new(self.action_low.clone(), self.action_high.clone(), self.max_action_change).map_err(anyhow::Error::msg)?;
+        let limits = Limits::new(
+            self.action_low.clone(),
+            self.action_high.clone(),
+            self.max_action_change,
+        )
+        .map_err(anyhow::Error::msg)?;
         let Some(command_interface) = self.command_interface else {
-            bail!("robot-stack mode needs command_interface: position, velocity or effort (what the robot's controller takes)");
+            bail!(
+                "robot-stack mode needs command_interface: position, velocity or effort (what the robot's controller takes)"
+            );
         };
         let Some(safe) = self.safe_command.clone() else {
-            bail!("robot-stack mode needs safe_command, what is sent when the policy must not act: {SAFE_COMMAND_CHOICES}");
+            bail!(
+                "robot-stack mode needs safe_command, what is sent when the policy must not act: {SAFE_COMMAND_CHOICES}"
+            );
         };
         let measured = self.measured_joints(interface, limits.size())?.is_some();
-        check_safe_command(command_interface, &safe, &limits, measured).map_err(anyhow::Error::msg)?;
-        let start = self.command_start.unwrap_or(CommandStart::default_for(command_interface));
+        check_safe_command(command_interface, &safe, &limits, measured)
+            .map_err(anyhow::Error::msg)?;
+        let start = self
+            .command_start
+            .unwrap_or(CommandStart::default_for(command_interface));
         if start == CommandStart::Measured && !measured {
-            bail!("command_start measured needs the measured positions of the commanded joints (the joint_state interface with command_joints, or joint_names, one per action dimension); or choose zero or command_topic");
+            bail!(
+                "command_start measured needs the measured positions of the commanded joints (the joint_state interface with command_joints, or joint_names, one per action dimension); or choose zero or command_topic"
+            );
         }
         Ok(Commander::new(limits, safe, start))
     }
 
     /// The indices in `joint_names` of the commanded joints, when known.
-    fn measured_joints(&self, interface: Interface, action_size: usize) -> Result<Option<Vec<usize>>> {
+    fn measured_joints(
+        &self,
+        interface: Interface,
+        action_size: usize,
+    ) -> Result<Option<Vec<usize>>> {
         if interface != Interface::JointState {
             return Ok(None);
         }
-        let joints = if self.command_joints.is_empty() { &self.joint_names } else { &self.command_joints };
+        let joints = if self.command_joints.is_empty() {
+            &self.joint_names
+        } else {
+            &self.command_joints
+        };
         if joints.len() != action_size {
             if self.command_joints.is_empty() {
                 return Ok(None);
             }
-            bail!("command_joints names {} joints for {action_size} action dimensions", joints.len());
+            bail!(
+                "command_joints names {} joints for {action_size} action dimensions",
+                joints.len()
+            );
         }
-        let index = |j: &String| self.joint_names.iter().position(|n| n == j).ok_or_else(|| anyhow!("command joint '{j}' is not among joint_names"));
+        let index = |j: &String| {
+            self.joint_names
+                .iter()
+                .position(|n| n == j)
+                .ok_or_else(|| anyhow!("command joint '{j}' is not among joint_names"))
+        };
         Ok(Some(joints.iter().map(index).collect::<Result<_>>()?))
     }
 
     fn observation_size(&self, interface: Interface) -> usize {
-        if interface == Interface::JointState { self.joint_fields.count() * self.joint_names.len() } else { self.observation_size as usize }
+        if interface == Interface::JointState {
+            self.joint_fields.count() * self.joint_names.len()
+        } else {
+            self.observation_size as usize
+        }
     }
 }
 
@@ -277,25 +325,42 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     // flags reliable (a lost done corrupts an episode); qos_overrides.* parameters change them.
     let sensor = reliable(10).reliability_best_effort();
     let topics = Topics {
-        joint_states: node.subscription("joint_states", "sensor_msgs/JointState", sensor.clone())?,
+        joint_states: node.subscription(
+            "joint_states",
+            "sensor_msgs/JointState",
+            sensor.clone(),
+        )?,
         arrays: node.subscription("observation_array", "std_msgs/Float64MultiArray", sensor)?,
         rewards: node.subscription("robot_reward", "std_msgs/Float64", reliable(100))?,
         dones: node.subscription("robot_done", "std_msgs/Bool", reliable(10))?,
         commands_seen: match commander_start(settings) {
-            Some(CommandStart::CommandTopic) => Some(node.subscription("robot_command", "std_msgs/Float64MultiArray", reliable(10))?),
+            Some(CommandStart::CommandTopic) => Some(node.subscription(
+                "robot_command",
+                "std_msgs/Float64MultiArray",
+                reliable(10),
+            )?),
             _ => None,
         },
         commands: node.publisher("robot_command", "std_msgs/Float64MultiArray", reliable(10))?,
         stats: node.publisher("stats", "dac_msgs/LearnerStats", reliable(10))?,
     };
     let plan = options.learning_plan(false, settings.random_warmup);
-    let (policy, resumed) = Policy::start(&options.config, settings.observation_size(interface), commander.limits.size(), options.eval().as_deref(), &plan)?;
+    let (policy, resumed) = Policy::start(
+        &options.config,
+        settings.observation_size(interface),
+        commander.limits.size(),
+        options.eval().as_deref(),
+        &plan,
+    )?;
     let recording = options.start_recording(&node)?;
     let mut robot = Robot {
         settings,
         commander,
         policy,
-        summary: Summary { resumed, ..Summary::default() },
+        summary: Summary {
+            resumed,
+            ..Summary::default()
+        },
         counts: RobotCounts::default(),
         drops: DropCounts::default(),
         episode: 0,
@@ -311,12 +376,27 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         done_since_observation: false,
         recording,
     };
-    node.info(&format!("robot-stack mode: {interface:?} observations at {} Hz, {:?} commands on robot_command", settings.control_rate, settings.command_interface));
+    node.info(&format!(
+        "robot-stack mode: {interface:?} observations at {} Hz, {:?} commands on robot_command",
+        settings.control_rate, settings.command_interface
+    ));
     super::shutdown::install();
-    let control = std::panic::catch_unwind(AssertUnwindSafe(|| control_loop(&mut robot, &topics, &node, options, interface, measured_joints.as_deref())));
+    let control = std::panic::catch_unwind(AssertUnwindSafe(|| {
+        control_loop(
+            &mut robot,
+            &topics,
+            &node,
+            options,
+            interface,
+            measured_joints.as_deref(),
+        )
+    }));
     // Whatever ended the loop, the robot gets its safe command first, at once.
     if let Some(command) = robot.commander.exit_command() {
-        let _ = topics.commands.publish(Float64MultiArray { data: command, ..Default::default() });
+        let _ = topics.commands.publish(Float64MultiArray {
+            data: command,
+            ..Default::default()
+        });
         robot.counts.safe_commands += 1;
     }
     let control = control.unwrap_or_else(|_| Err(anyhow!("the control loop panicked")));
@@ -328,15 +408,28 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
 }
 
 fn commander_start(settings: &RobotSettings) -> Option<CommandStart> {
-    settings.command_start.or(settings.command_interface.map(CommandStart::default_for))
+    settings
+        .command_start
+        .or(settings.command_interface.map(CommandStart::default_for))
 }
 
-fn control_loop(robot: &mut Robot, topics: &Topics, node: &RosNode, options: &Options, interface: Interface, measured_joints: Option<&[usize]>) -> Result<()> {
+fn control_loop(
+    robot: &mut Robot,
+    topics: &Topics,
+    node: &RosNode,
+    options: &Options,
+    interface: Interface,
+    measured_joints: Option<&[usize]>,
+) -> Result<()> {
     let settings = robot.settings;
     let period = Duration::from_secs_f64(1.0 / settings.control_rate);
     let started = Instant::now();
-    let (mut next_tick, mut ticker, mut unmatched_checked) = (started + period, StatsTicker::new(options.steps), false);
-    let done = |r: &Robot| options.steps.is_some_and(|n| r.formed >= n) || options.episodes.is_some_and(|n| r.summary.episodes >= n);
+    let (mut next_tick, mut ticker, mut unmatched_checked) =
+        (started + period, StatsTicker::new(options.steps), false);
+    let done = |r: &Robot| {
+        options.steps.is_some_and(|n| r.formed >= n)
+            || options.episodes.is_some_and(|n| r.summary.episodes >= n)
+    };
     while !done(robot) && !super::shutdown::requested() {
         let now = Instant::now();
         if now < next_tick {
@@ -353,15 +446,41 @@ fn control_loop(robot: &mut Robot, topics: &Topics, node: &RosNode, options: &Op
         }
         for reward in take_all(&topics.rewards, &mut robot.drops) {
             // float32 is what the learner reads: a reward beyond it is not finite there.
-            if (reward.data as f32).is_finite() { robot.reward_since_observation += reward.data } else { robot.drops.count(DropReason::NotFinite) }
+            if (reward.data as f32).is_finite() {
+                robot.reward_since_observation += reward.data
+            } else {
+                robot.drops.count(DropReason::NotFinite)
+            }
         }
-        robot.done_since_observation |= take_all(&topics.dones, &mut robot.drops).iter().any(|d| d.data);
-        if let Some(command) = topics.commands_seen.as_ref().and_then(|seen| take_all(seen, &mut robot.drops).pop()) {
+        robot.done_since_observation |= take_all(&topics.dones, &mut robot.drops)
+            .iter()
+            .any(|d| d.data);
+        if let Some(command) = topics
+            .commands_seen
+            .as_ref()
+            .and_then(|seen| take_all(seen, &mut robot.drops).pop())
+        {
             robot.commander.seen(command.data);
         }
         let input = match interface {
-            Interface::JointState => newest(take_all(&topics.joint_states, &mut robot.drops), &mut robot.drops).map(|m| joint_observation(&m, &settings.joint_names, settings.joint_fields, measured_joints)),
-            _ => newest(take_all(&topics.arrays, &mut robot.drops), &mut robot.drops).map(|m| Ok(Input { obs: m.data.iter().map(|&v| v as f32).collect(), measured: None })),
+            Interface::JointState => newest(
+                take_all(&topics.joint_states, &mut robot.drops),
+                &mut robot.drops,
+            )
+            .map(|m| {
+                joint_observation(
+                    &m,
+                    &settings.joint_names,
+                    settings.joint_fields,
+                    measured_joints,
+                )
+            }),
+            _ => newest(take_all(&topics.arrays, &mut robot.drops), &mut robot.drops).map(|m| {
+                Ok(Input {
+                    obs: m.data.iter().map(|&v| v as f32).collect(),
+                    measured: None,
+                })
+            }),
         };
         let size = settings.observation_size(interface);
         let input = match input.map(|input| input.and_then(|input| checked(input, size))) {
@@ -372,15 +491,34 @@ fn control_loop(robot: &mut Robot, topics: &Topics, node: &RosNode, options: &Op
             }
             None => None,
         };
-        robot.policy.set_paused(node.parameter("pause_learning") == Some(Param::Bool(true)));
+        robot
+            .policy
+            .set_paused(node.parameter("pause_learning") == Some(Param::Bool(true)));
         let enabled = node.parameter("enable_commands") != Some(Param::Bool(false));
         // Commands nobody receives yet are not sent: the robot would wait for them forever.
         let listened = topics.commands.get_subscription_count(&node.node) > 0;
         if let Some(command) = robot.tick(input.filter(|_| listened), enabled, node)? {
-            publish(&topics.commands, Float64MultiArray { data: command, ..Default::default() })?;
+            publish(
+                &topics.commands,
+                Float64MultiArray {
+                    data: command,
+                    ..Default::default()
+                },
+            )?;
         }
-        let counters = Counters { env_steps: robot.formed, episodes: robot.summary.episodes, last_episode_return: robot.summary.last_episode_return, drops: &robot.drops };
-        ticker.tick(node, &topics.stats, counters, &robot.policy, robot.recording.as_ref())?;
+        let counters = Counters {
+            env_steps: robot.formed,
+            episodes: robot.summary.episodes,
+            last_episode_return: robot.summary.last_episode_return,
+            drops: &robot.drops,
+        };
+        ticker.tick(
+            node,
+            &topics.stats,
+            counters,
+            &robot.policy,
+            robot.recording.as_ref(),
+        )?;
     }
     Ok(())
 }
@@ -389,20 +527,43 @@ fn control_loop(robot: &mut Robot, topics: &Topics, node: &RosNode, options: &Op
 /// incompatible QoS never matches: a reliable subscription and a best-effort publisher).
 fn warn_unmatched(topics: &Topics, node: &RosNode, interface: Interface) {
     let observation = match interface {
-        Interface::JointState => ("joint_states", topics.joint_states.get_publisher_count(&node.node)),
-        _ => ("observation_array", topics.arrays.get_publisher_count(&node.node)),
+        Interface::JointState => (
+            "joint_states",
+            topics.joint_states.get_publisher_count(&node.node),
+        ),
+        _ => (
+            "observation_array",
+            topics.arrays.get_publisher_count(&node.node),
+        ),
     };
-    let subscribed = [observation, ("robot_reward", topics.rewards.get_publisher_count(&node.node))];
+    let subscribed = [
+        observation,
+        (
+            "robot_reward",
+            topics.rewards.get_publisher_count(&node.node),
+        ),
+    ];
     for (name, count) in subscribed.into_iter().filter(|(_, count)| *count == 0) {
-        node.warn(&format!("no publisher on {} after {} s: {count} matched (check the topic name and its QoS)", node.topic_name(name), UNMATCHED_WARNING.as_secs()));
+        node.warn(&format!(
+            "no publisher on {} after {} s: {count} matched (check the topic name and its QoS)",
+            node.topic_name(name),
+            UNMATCHED_WARNING.as_secs()
+        ));
     }
     if topics.commands.get_subscription_count(&node.node) == 0 {
-        node.warn(&format!("nobody subscribes {} after {} s: no command is sent until someone does", node.topic_name("robot_command"), UNMATCHED_WARNING.as_secs()));
+        node.warn(&format!(
+            "nobody subscribes {} after {} s: no command is sent until someone does",
+            node.topic_name("robot_command"),
+            UNMATCHED_WARNING.as_secs()
+        ));
     }
 }
 
 /// Every message waiting; undecodable ones are counted as wrong-sized.
-fn take_all<M: DeserializeOwned + 'static>(subscription: &Subscription<M>, drops: &mut DropCounts) -> Vec<M> {
+fn take_all<M: DeserializeOwned + 'static>(
+    subscription: &Subscription<M>,
+    drops: &mut DropCounts,
+) -> Vec<M> {
     let mut out = Vec::new();
     loop {
         match subscription.take() {
@@ -424,17 +585,32 @@ fn newest<M>(mut messages: Vec<M>, drops: &mut DropCounts) -> Option<M> {
 
 /// The observation (`fields` of `joints`, looked up by name) and the measured positions of the
 /// commanded joints (`measured`: their indices in `joints`).
-fn joint_observation(message: &JointState, joints: &[String], fields: JointFields, measured: Option<&[usize]>) -> Result<Input, DropReason> {
+fn joint_observation(
+    message: &JointState,
+    joints: &[String],
+    fields: JointFields,
+    measured: Option<&[usize]>,
+) -> Result<Input, DropReason> {
     let mut indices = Vec::with_capacity(joints.len());
     for joint in joints {
-        let mut named = message.name.iter().enumerate().filter(|(_, n)| *n == joint).map(|(i, _)| i);
+        let mut named = message
+            .name
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| *n == joint)
+            .map(|(i, _)| i);
         match (named.next(), named.next()) {
             (Some(i), None) => indices.push(i),
             // Missing, or named twice: which value is the joint's cannot be told.
             _ => return Err(DropReason::WrongSize),
         }
     }
-    let pick = |values: &[f64]| indices.iter().map(|&i| values.get(i).copied().ok_or(DropReason::WrongSize)).collect::<Result<Vec<f64>, _>>();
+    let pick = |values: &[f64]| {
+        indices
+            .iter()
+            .map(|&i| values.get(i).copied().ok_or(DropReason::WrongSize))
+            .collect::<Result<Vec<f64>, _>>()
+    };
     let positions = pick(&message.position)?;
     let mut obs: Vec<f32> = positions.iter().map(|&v| v as f32).collect();
     if fields != JointFields::Positions {
@@ -459,16 +635,24 @@ fn checked(input: Input, size: usize) -> Result<Input, DropReason> {
 }
 
 impl Robot<'_> {
-
     /// One control tick: the command to send, if any.
-    fn tick(&mut self, input: Option<Input>, enabled: bool, node: &RosNode) -> Result<Option<Vec<f64>>> {
+    fn tick(
+        &mut self,
+        input: Option<Input>,
+        enabled: bool,
+        node: &RosNode,
+    ) -> Result<Option<Vec<f64>>> {
         self.counts.ticks += 1;
         let Some(input) = input else {
             self.counts.idle_ticks += 1;
             self.watch(node)?;
             // Nothing goes out before the robot is heard from.
             let heard = self.last_observation_at.is_some();
-            return Ok(if heard && (self.safe_phase || !enabled) { self.safe_command() } else { None });
+            return Ok(if heard && (self.safe_phase || !enabled) {
+                self.safe_command()
+            } else {
+                None
+            });
         };
         self.last_observation_at = Some(Instant::now());
         if let Some(measured) = input.measured {
@@ -486,7 +670,9 @@ impl Robot<'_> {
             return Ok(self.safe_command());
         }
         if let Some(previous) = self.previous.take() {
-            let truncated = !done && self.settings.max_episode_steps > 0 && self.episode_step + 1 >= self.settings.max_episode_steps;
+            let truncated = !done
+                && self.settings.max_episode_steps > 0
+                && self.episode_step + 1 >= self.settings.max_episode_steps;
             let transition = Transition {
                 env_id: 0,
                 episode: self.episode,
@@ -518,7 +704,13 @@ impl Robot<'_> {
         };
         self.summary.actions += 1;
         self.safe_phase = false;
-        self.previous = Some(Previous { obs: input.obs, action: self.commander.last_as_action().expect("a command was just made") });
+        self.previous = Some(Previous {
+            obs: input.obs,
+            action: self
+                .commander
+                .last_as_action()
+                .expect("a command was just made"),
+        });
         Ok(Some(command))
     }
 
@@ -552,7 +744,13 @@ impl Robot<'_> {
         match self.held.take() {
             Some((held, header)) => {
                 self.end_episode();
-                self.store(Transition { truncated: true, ..held }, header)
+                self.store(
+                    Transition {
+                        truncated: true,
+                        ..held
+                    },
+                    header,
+                )
             }
             None => Ok(()),
         }
@@ -583,12 +781,17 @@ impl Robot<'_> {
     /// With no new observation: after the timeout the watchdog trips once, cutting the episode
     /// in progress (its last transition is stored as truncated) until observations return.
     fn watch(&mut self, node: &RosNode) -> Result<()> {
-        let silent = self.last_observation_at.is_some_and(|at| at.elapsed().as_secs_f64() >= self.settings.watchdog_timeout);
+        let silent = self
+            .last_observation_at
+            .is_some_and(|at| at.elapsed().as_secs_f64() >= self.settings.watchdog_timeout);
         if silent && !self.tripped {
             self.tripped = true;
             self.safe_phase = true;
             self.counts.watchdog_trips += 1;
-            node.warn(&format!("no observation for {} s: the safe command goes out and the episode is cut", self.settings.watchdog_timeout));
+            node.warn(&format!(
+                "no observation for {} s: the safe command goes out and the episode is cut",
+                self.settings.watchdog_timeout
+            ));
             self.cut()?;
             (self.reward_since_observation, self.done_since_observation) = (0.0, false);
         }
@@ -599,11 +802,21 @@ impl Robot<'_> {
     /// checkpoint and finishes the bag.
     fn finish(mut self) -> Result<Summary> {
         let cut = self.cut();
-        let Robot { policy, recording, mut summary, counts, drops, .. } = self;
+        let Robot {
+            policy,
+            recording,
+            mut summary,
+            counts,
+            drops,
+            ..
+        } = self;
         summary.drops = drops;
         summary.robot = Some(counts);
-        let trained = policy.finish().map(|(updates, stats)| (summary.updates, summary.last_stats) = (updates, stats));
-        let recorded = finish_recording(recording).map(|(bag, recorded)| (summary.bag, summary.recorded) = (bag, recorded));
+        let trained = policy
+            .finish()
+            .map(|(updates, stats)| (summary.updates, summary.last_stats) = (updates, stats));
+        let recorded = finish_recording(recording)
+            .map(|(bag, recorded)| (summary.bag, summary.recorded) = (bag, recorded));
         cut.and(trained).and(recorded)?;
         Ok(summary)
     }
@@ -626,22 +839,53 @@ mod tests {
     #[test]
     fn joints_are_read_by_name_whatever_their_order() {
         let joints = ["a".to_string(), "b".to_string()];
-        let read = |m: &JointState, fields| joint_observation(m, &joints, fields, Some(&[1])).map(|i| (i.obs, i.measured));
-        assert_eq!(read(&message(), JointFields::PositionsVelocities), Ok((vec![1.0, 2.0, 10.0, 20.0], Some(vec![2.0]))));
-        assert_eq!(read(&message(), JointFields::Positions), Ok((vec![1.0, 2.0], Some(vec![2.0]))));
-        assert_eq!(read(&message(), JointFields::PositionsVelocitiesEfforts), Ok((vec![1.0, 2.0, 10.0, 20.0, 100.0, 200.0], Some(vec![2.0]))));
+        let read = |m: &JointState, fields| {
+            joint_observation(m, &joints, fields, Some(&[1])).map(|i| (i.obs, i.measured))
+        };
+        assert_eq!(
+            read(&message(), JointFields::PositionsVelocities),
+            Ok((vec![1.0, 2.0, 10.0, 20.0], Some(vec![2.0])))
+        );
+        assert_eq!(
+            read(&message(), JointFields::Positions),
+            Ok((vec![1.0, 2.0], Some(vec![2.0])))
+        );
+        assert_eq!(
+            read(&message(), JointFields::PositionsVelocitiesEfforts),
+            Ok((vec![1.0, 2.0, 10.0, 20.0, 100.0, 200.0], Some(vec![2.0])))
+        );
         // Positions only: fine when only positions are observed, short otherwise.
-        let positions_only = JointState { velocity: vec![], effort: vec![], ..message() };
-        assert_eq!(read(&positions_only, JointFields::Positions), Ok((vec![1.0, 2.0], Some(vec![2.0]))));
-        assert_eq!(read(&positions_only, JointFields::PositionsVelocities), Err(DropReason::WrongSize));
+        let positions_only = JointState {
+            velocity: vec![],
+            effort: vec![],
+            ..message()
+        };
+        assert_eq!(
+            read(&positions_only, JointFields::Positions),
+            Ok((vec![1.0, 2.0], Some(vec![2.0])))
+        );
+        assert_eq!(
+            read(&positions_only, JointFields::PositionsVelocities),
+            Err(DropReason::WrongSize)
+        );
     }
 
     #[test]
     fn missing_and_twice_named_joints_are_dropped() {
         let joints = ["a".to_string(), "c".to_string()];
-        assert_eq!(joint_observation(&message(), &joints, JointFields::Positions, None).map(|i| i.obs), Err(DropReason::WrongSize));
-        let twice = JointState { name: vec!["a".into(), "a".into()], ..message() };
-        assert_eq!(joint_observation(&twice, &["a".to_string()], JointFields::Positions, None).map(|i| i.obs), Err(DropReason::WrongSize));
+        assert_eq!(
+            joint_observation(&message(), &joints, JointFields::Positions, None).map(|i| i.obs),
+            Err(DropReason::WrongSize)
+        );
+        let twice = JointState {
+            name: vec!["a".into(), "a".into()],
+            ..message()
+        };
+        assert_eq!(
+            joint_observation(&twice, &["a".to_string()], JointFields::Positions, None)
+                .map(|i| i.obs),
+            Err(DropReason::WrongSize)
+        );
     }
 
     fn settings(interface: CommandInterface, safe: SafeCommand) -> RobotSettings {
@@ -657,25 +901,55 @@ mod tests {
 
     #[test]
     fn the_node_refuses_to_start_without_a_safe_setup() {
-        let error = |s: &RobotSettings, interface| s.commander(interface).map(|_| ()).unwrap_err().to_string();
-        let none = RobotSettings { command_interface: None, ..settings(CommandInterface::Effort, SafeCommand::Zero) };
+        let error = |s: &RobotSettings, interface| {
+            s.commander(interface).map(|_| ()).unwrap_err().to_string()
+        };
+        let none = RobotSettings {
+            command_interface: None,
+            ..settings(CommandInterface::Effort, SafeCommand::Zero)
+        };
         assert!(error(&none, Interface::JointState).contains("position, velocity or effort"));
-        let no_safe = RobotSettings { safe_command: None, ..settings(CommandInterface::Effort, SafeCommand::Zero) };
+        let no_safe = RobotSettings {
+            safe_command: None,
+            ..settings(CommandInterface::Effort, SafeCommand::Zero)
+        };
         assert!(error(&no_safe, Interface::JointState).contains("hold_measured (position"));
-        assert!(error(&settings(CommandInterface::Effort, SafeCommand::HoldLast), Interface::JointState).contains("keeps pushing"));
+        assert!(
+            error(
+                &settings(CommandInterface::Effort, SafeCommand::HoldLast),
+                Interface::JointState
+            )
+            .contains("keeps pushing")
+        );
         // hold_measured needs to know which joint is commanded: two joints, one action.
         let position = settings(CommandInterface::Position, SafeCommand::HoldMeasured);
         assert!(error(&position, Interface::JointState).contains("not known"));
-        let named = RobotSettings { command_joints: vec!["slider".into()], ..position.clone() };
+        let named = RobotSettings {
+            command_joints: vec!["slider".into()],
+            ..position.clone()
+        };
         assert!(named.commander(Interface::JointState).is_ok());
-        let unknown = RobotSettings { command_joints: vec!["elbow".into()], ..position };
+        let unknown = RobotSettings {
+            command_joints: vec!["elbow".into()],
+            ..position
+        };
         assert!(error(&unknown, Interface::JointState).contains("not among joint_names"));
         // Array observations carry no measured positions: a position start must be chosen.
-        let array = RobotSettings { observation_size: 4, ..settings(CommandInterface::Position, SafeCommand::HoldLast) };
+        let array = RobotSettings {
+            observation_size: 4,
+            ..settings(CommandInterface::Position, SafeCommand::HoldLast)
+        };
         assert!(error(&array, Interface::Array).contains("command_start measured"));
-        let array = RobotSettings { command_start: Some(CommandStart::CommandTopic), ..array };
+        let array = RobotSettings {
+            command_start: Some(CommandStart::CommandTopic),
+            ..array
+        };
         assert!(array.commander(Interface::Array).is_ok());
-        assert!(settings(CommandInterface::Velocity, SafeCommand::Zero).commander(Interface::JointState).is_ok());
+        assert!(
+            settings(CommandInterface::Velocity, SafeCommand::Zero)
+                .commander(Interface::JointState)
+                .is_ok()
+        );
     }
 
     /// Bytes from the network, down the path a robot's observation takes (CDR decode, the
@@ -689,13 +963,35 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let joints = ["a".to_string(), "b".to_string()];
         let limits = Limits::new(vec![-1.0, 0.0], vec![1.0, 2.0], 0.1).unwrap();
-        let specials = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300, 3.5e38, 0.0];
+        let specials = [
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1e300,
+            -1e300,
+            3.5e38,
+            0.0,
+        ];
         let (mut commands, mut dropped) = (0, 0);
-        for fields in [JointFields::Positions, JointFields::PositionsVelocities, JointFields::PositionsVelocitiesEfforts] {
-            let mut commander = Commander::new(limits.clone(), SafeCommand::HoldMeasured, CommandStart::Measured);
+        for fields in [
+            JointFields::Positions,
+            JointFields::PositionsVelocities,
+            JointFields::PositionsVelocitiesEfforts,
+        ] {
+            let mut commander = Commander::new(
+                limits.clone(),
+                SafeCommand::HoldMeasured,
+                CommandStart::Measured,
+            );
             let mut last: Option<Vec<f64>> = None;
             for _ in 0..20_000 {
-                let mut value = || if rng.random_bool(0.2) { specials[rng.random_range(0..specials.len())] } else { rng.random_range(-5.0..5.0) };
+                let mut value = || {
+                    if rng.random_bool(0.2) {
+                        specials[rng.random_range(0..specials.len())]
+                    } else {
+                        rng.random_range(-5.0..5.0)
+                    }
+                };
                 let valid = JointState {
                     name: vec!["b".into(), "a".into()],
                     position: vec![value(), value()],
@@ -705,7 +1001,11 @@ mod tests {
                 };
                 let mut bytes = cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&valid).unwrap();
                 match rng.random_range(0..4) {
-                    0 => bytes = (0..rng.random_range(0..200)).map(|_| rng.random()).collect(),
+                    0 => {
+                        bytes = (0..rng.random_range(0..200))
+                            .map(|_| rng.random())
+                            .collect()
+                    }
                     1 => bytes.truncate(rng.random_range(0..bytes.len())),
                     2 => {
                         for _ in 0..rng.random_range(1..6) {
@@ -715,28 +1015,45 @@ mod tests {
                     }
                     _ => {}
                 }
-                let Ok((message, _)) = cdr_encoding::from_bytes::<JointState, byteorder::LittleEndian>(&bytes) else {
+                let Ok((message, _)) =
+                    cdr_encoding::from_bytes::<JointState, byteorder::LittleEndian>(&bytes)
+                else {
                     dropped += 1;
                     continue;
                 };
-                let input = joint_observation(&message, &joints, fields, Some(&[0, 1])).and_then(|input| checked(input, fields.count() * 2));
+                let input = joint_observation(&message, &joints, fields, Some(&[0, 1]))
+                    .and_then(|input| checked(input, fields.count() * 2));
                 let Ok(input) = input else {
                     dropped += 1;
                     continue;
                 };
                 commander.measured(input.measured.unwrap());
                 let action: Vec<f32> = input.obs[..2].iter().map(|v| v / 3.0).collect();
-                let command = if rng.random_bool(0.1) { commander.safe() } else { commander.act(&action) };
+                let command = if rng.random_bool(0.1) {
+                    commander.safe()
+                } else {
+                    commander.act(&action)
+                };
                 let Some(command) = command else { continue };
                 commands += 1;
                 for (i, v) in command.iter().enumerate() {
-                    assert!(v.is_finite() && limits.low[i] <= *v && *v <= limits.high[i], "{command:?}");
-                    assert!(last.as_ref().is_none_or(|l| (v - l[i]).abs() <= 0.1 + 1e-12), "{last:?} -> {command:?}");
+                    assert!(
+                        v.is_finite() && limits.low[i] <= *v && *v <= limits.high[i],
+                        "{command:?}"
+                    );
+                    assert!(
+                        last.as_ref()
+                            .is_none_or(|l| (v - l[i]).abs() <= 0.1 + 1e-12),
+                        "{last:?} -> {command:?}"
+                    );
                 }
                 last = Some(command);
             }
         }
         // Both paths were taken many times.
-        assert!(commands > 10_000 && dropped > 10_000, "{commands} commands, {dropped} dropped");
+        assert!(
+            commands > 10_000 && dropped > 10_000,
+            "{commands} commands, {dropped} dropped"
+        );
     }
 }

@@ -9,9 +9,9 @@
 //! action, and cuts the episode when no action came for the timeout. It never steps with an
 //! action it invented. Either way it measures how long each observation took to be answered.
 
-use super::args::{declared, Param, RosArgs};
+use super::args::{Param, RosArgs, declared};
 use super::msgs::{Action, Clock, EnvInfo, Observation, Reward, Time};
-use super::node::{clock_qos, latched, publish, reliable, stamped, RosNode};
+use super::node::{RosNode, clock_qos, latched, publish, reliable, stamped};
 use crate::env::{self, Env, EnvSpec};
 use crate::train::rescale;
 use anyhow::{Context as _, Result};
@@ -41,17 +41,33 @@ pub struct Settings {
 
 impl Default for Settings {
     fn default() -> Self {
-        Self { task: "InvertedPendulum-v5".into(), seed: 0, env_id: 0, rate: 0.0, action_timeout: 1.0, retries: 3, publish_clock: None }
+        Self {
+            task: "InvertedPendulum-v5".into(),
+            seed: 0,
+            env_id: 0,
+            rate: 0.0,
+            action_timeout: 1.0,
+            retries: 3,
+            publish_clock: None,
+        }
     }
 }
 
 impl Settings {
     /// Settings from the node's parameters; unknown names and wrong types are errors.
     pub fn from_parameters(params: &[(String, Param)]) -> Result<Self> {
-        let mut settings: Settings = super::args::to_table(params).try_into().context("dac sim parameters")?;
+        let mut settings: Settings = super::args::to_table(params)
+            .try_into()
+            .context("dac sim parameters")?;
         settings.publish_clock.get_or_insert(settings.env_id == 0);
-        anyhow::ensure!(settings.rate >= 0.0 && settings.rate.is_finite(), "rate must be 0 (lockstep) or a positive number of steps per second");
-        anyhow::ensure!(settings.action_timeout > 0.0, "action_timeout must be positive seconds");
+        anyhow::ensure!(
+            settings.rate >= 0.0 && settings.rate.is_finite(),
+            "rate must be 0 (lockstep) or a positive number of steps per second"
+        );
+        anyhow::ensure!(
+            settings.action_timeout > 0.0,
+            "action_timeout must be positive seconds"
+        );
         Ok(settings)
     }
 }
@@ -91,7 +107,11 @@ pub struct Latency {
 
 /// Several sims are told apart by name too: `dac_sim`, or `dac_sim_<env_id>` for other ids.
 pub fn node_name(env_id: u32) -> String {
-    if env_id == 0 { "dac_sim".to_string() } else { format!("dac_sim_{env_id}") }
+    if env_id == 0 {
+        "dac_sim".to_string()
+    } else {
+        format!("dac_sim_{env_id}")
+    }
 }
 
 struct Sim {
@@ -122,7 +142,11 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         // The action topic is shared by every sim and keep-last is per topic: deep enough that
         // a sim held up for a while does not lose its action under the others'.
         action: node.subscription("action", "dac_msgs/Action", reliable(1000))?,
-        clock: if settings.publish_clock == Some(true) { Some(node.publisher("/clock", "rosgraph_msgs/Clock", clock_qos())?) } else { None },
+        clock: if settings.publish_clock == Some(true) {
+            Some(node.publisher("/clock", "rosgraph_msgs/Clock", clock_qos())?)
+        } else {
+            None
+        },
         env,
         spec: spec.clone(),
         settings,
@@ -136,7 +160,10 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     super::shutdown::install();
     // Wait for the learner's endpoints, so that the first observation is not published into
     // the void.
-    while (sim.action.get_publisher_count(&node.node) == 0 || sim.observation.get_subscription_count(&node.node) == 0) && !super::shutdown::requested() {
+    while (sim.action.get_publisher_count(&node.node) == 0
+        || sim.observation.get_subscription_count(&node.node) == 0)
+        && !super::shutdown::requested()
+    {
         std::thread::sleep(Duration::from_millis(20));
     }
     let info = EnvInfo {
@@ -151,12 +178,29 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         max_episode_steps: spec.episode_step_limit,
     };
     publish(&info_pub, info)?;
-    node.info(&format!("stepping {} as env {} ({})", spec.task, sim.settings.env_id, if sim.settings.rate > 0.0 { format!("{} Hz", sim.settings.rate) } else { "lockstep".into() }));
+    node.info(&format!(
+        "stepping {} as env {} ({})",
+        spec.task,
+        sim.settings.env_id,
+        if sim.settings.rate > 0.0 {
+            format!("{} Hz", sim.settings.rate)
+        } else {
+            "lockstep".into()
+        }
+    ));
 
-    let more = |s: &Summary| options.episodes.is_none_or(|n| s.episodes < n) && options.steps.is_none_or(|n| s.steps < n) && !super::shutdown::requested();
+    let more = |s: &Summary| {
+        options.episodes.is_none_or(|n| s.episodes < n)
+            && options.steps.is_none_or(|n| s.steps < n)
+            && !super::shutdown::requested()
+    };
     while more(&sim.summary) {
         let episode = sim.summary.episodes;
-        let finished = if sim.settings.rate > 0.0 { sim.run_realtime_episode(episode, options.steps)? } else { sim.run_lockstep_episode(episode, options.steps)? };
+        let finished = if sim.settings.rate > 0.0 {
+            sim.run_realtime_episode(episode, options.steps)?
+        } else {
+            sim.run_lockstep_episode(episode, options.steps)?
+        };
         if finished {
             sim.summary.episodes += 1;
         }
@@ -167,7 +211,10 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
 
 impl Sim {
     fn time(&self) -> Time {
-        Time { sec: self.sim_time.as_secs() as i32, nanosec: self.sim_time.subsec_nanos() }
+        Time {
+            sec: self.sim_time.as_secs() as i32,
+            nanosec: self.sim_time.subsec_nanos(),
+        }
     }
 
     fn publish_observation(&mut self, obs: &Observation) -> Result<()> {
@@ -180,7 +227,14 @@ impl Sim {
 
     /// Resets the env and publishes Observation(episode, 0).
     fn reset(&mut self, episode: u64) -> Result<Observation> {
-        let obs = Observation { header: stamped(self.time()), env_id: self.settings.env_id, episode, step: 0, data: to_f32(&self.env.reset(None)), ..Observation::default() };
+        let obs = Observation {
+            header: stamped(self.time()),
+            env_id: self.settings.env_id,
+            episode,
+            step: 0,
+            data: to_f32(&self.env.reset(None)),
+            ..Observation::default()
+        };
         self.publish_observation(&obs)?;
         Ok(obs)
     }
@@ -205,7 +259,16 @@ impl Sim {
             truncated: step.truncated,
         };
         self.publish_observation(&next)?;
-        publish(&self.reward, Reward { header: next.header.clone(), env_id: next.env_id, episode: next.episode, step: next.step, reward: step.reward })?;
+        publish(
+            &self.reward,
+            Reward {
+                header: next.header.clone(),
+                env_id: next.env_id,
+                episode: next.episode,
+                step: next.step,
+                reward: step.reward,
+            },
+        )?;
         Ok(next)
     }
 
@@ -318,7 +381,8 @@ impl Sim {
             // Take actions until the tick.
             loop {
                 while let Some(action) = self.take_action(episode, current.step) {
-                    (held, held_step, last_action_at) = (Some(action.data), action.step, Instant::now());
+                    (held, held_step, last_action_at) =
+                        (Some(action.data), action.step, Instant::now());
                 }
                 let now = Instant::now();
                 if now >= next_tick || super::shutdown::requested() {
@@ -365,5 +429,10 @@ pub fn latency(samples: &mut [f64]) -> Latency {
     }
     samples.sort_by(f64::total_cmp);
     let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
-    Latency { count: samples.len(), p50_us: at(0.5), p99_us: at(0.99), max_us: samples[samples.len() - 1] }
+    Latency {
+        count: samples.len(),
+        p50_us: at(0.5),
+        p99_us: at(0.99),
+        max_us: samples[samples.len() - 1],
+    }
 }

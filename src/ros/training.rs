@@ -13,11 +13,11 @@
 //! without [`Training::finish`] (an error or a panic on the acting side) still stops the
 //! thread after its final checkpoint.
 
-use crate::dac::actor::{Actor, PolicySnapshot};
 use crate::dac::UpdateStats;
-use crate::learner::{save_checkpoint, Health, Learner};
+use crate::dac::actor::{Actor, PolicySnapshot};
+use crate::learner::{Health, Learner, save_checkpoint};
 use crate::transition::Transition;
-use anyhow::{anyhow, Result};
+use anyhow::{Result, anyhow};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
@@ -55,8 +55,16 @@ struct Shared {
 
 impl Training {
     /// Starts the thread; its updates run on `threads` threads (0: one per core).
-    pub fn start(learner: Learner, lockstep: bool, checkpoints: CheckpointPlan, threads: usize) -> Result<Self> {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).thread_name(|i| format!("dac-update-{i}")).build()?;
+    pub fn start(
+        learner: Learner,
+        lockstep: bool,
+        checkpoints: CheckpointPlan,
+        threads: usize,
+    ) -> Result<Self> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("dac-update-{i}"))
+            .build()?;
         let shared = Arc::new(Shared {
             snapshot: Mutex::new(PolicySnapshot::of(&learner.dac)),
             snapshot_updates: AtomicU64::new(learner.dac.updates()),
@@ -69,13 +77,21 @@ impl Training {
         });
         let (sender, receiver) = mpsc::channel();
         let thread_shared = Arc::clone(&shared);
-        let handle = std::thread::Builder::new().name("dac-training".into()).spawn(move || {
-            let result = pool.install(|| train(learner, receiver, &thread_shared, lockstep, &checkpoints));
-            thread_shared.finished.store(true, Ordering::SeqCst);
-            thread_shared.processed_changed.notify_all();
-            result
-        })?;
-        Ok(Self { sender: Some(sender), shared, handle: Some(handle), sent: 0 })
+        let handle = std::thread::Builder::new()
+            .name("dac-training".into())
+            .spawn(move || {
+                let result = pool
+                    .install(|| train(learner, receiver, &thread_shared, lockstep, &checkpoints));
+                thread_shared.finished.store(true, Ordering::SeqCst);
+                thread_shared.processed_changed.notify_all();
+                result
+            })?;
+        Ok(Self {
+            sender: Some(sender),
+            shared,
+            handle: Some(handle),
+            sent: 0,
+        })
     }
 
     pub fn send(&mut self, transition: Transition) -> Result<()> {
@@ -95,7 +111,12 @@ impl Training {
                 drop(processed);
                 return Err(self.failure());
             }
-            processed = self.shared.processed_changed.wait_timeout(processed, Duration::from_millis(100)).expect("training lock").0;
+            processed = self
+                .shared
+                .processed_changed
+                .wait_timeout(processed, Duration::from_millis(100))
+                .expect("training lock")
+                .0;
         }
         Ok(())
     }
@@ -129,7 +150,11 @@ impl Training {
     /// after its final checkpoint; the learner it trained.
     pub fn finish(mut self) -> Result<Learner> {
         drop(self.sender.take());
-        self.handle.take().expect("finished once").join().map_err(|_| anyhow!("the training thread panicked"))?
+        self.handle
+            .take()
+            .expect("finished once")
+            .join()
+            .map_err(|_| anyhow!("the training thread panicked"))?
     }
 
     /// The error the thread ended with.
@@ -152,7 +177,13 @@ impl Drop for Training {
     }
 }
 
-fn train(mut learner: Learner, receiver: Receiver<Transition>, shared: &Shared, lockstep: bool, checkpoints: &CheckpointPlan) -> Result<Learner> {
+fn train(
+    mut learner: Learner,
+    receiver: Receiver<Transition>,
+    shared: &Shared,
+    lockstep: bool,
+    checkpoints: &CheckpointPlan,
+) -> Result<Learner> {
     let (mut owed, mut stored) = (0u64, 0u64);
     let mut snapshot = PolicySnapshot::of(&learner.dac);
     loop {
@@ -207,7 +238,12 @@ fn publish(learner: &Learner, snapshot: &mut PolicySnapshot, shared: &Shared) {
         return;
     }
     snapshot.update_from(&learner.dac);
-    std::mem::swap(&mut *shared.snapshot.lock().expect("snapshot lock"), snapshot);
-    shared.snapshot_updates.store(learner.dac.updates(), Ordering::Release);
+    std::mem::swap(
+        &mut *shared.snapshot.lock().expect("snapshot lock"),
+        snapshot,
+    );
+    shared
+        .snapshot_updates
+        .store(learner.dac.updates(), Ordering::Release);
     *shared.last_stats.lock().expect("stats lock") = learner.last_stats.clone();
 }

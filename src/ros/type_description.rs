@@ -4,7 +4,9 @@
 //! as it opens them) and what ros2-client opens for it: /rosout, /parameter_events, the
 //! /clock reader of its spinner, the parameter services and this service.
 
-use super::type_hash::{parse_type_hash, type_hash, KeyValue, Registry, TypeDescription, TypeSource};
+use super::type_hash::{
+    KeyValue, Registry, TypeDescription, TypeSource, parse_type_hash, type_hash,
+};
 use futures::{FutureExt as _, StreamExt as _};
 use ros2_client::service::{Server, ServiceMapping};
 use ros2_client::{Name, Node, QosProfile, ServiceTypeName};
@@ -63,9 +65,14 @@ pub struct NodeTypes {
 impl NodeTypes {
     /// ros2-client's own types already in.
     pub fn new() -> Self {
-        let types = Self { registry: Arc::new(Registry::new()), by_hash: Arc::default() };
+        let types = Self {
+            registry: Arc::new(Registry::new()),
+            by_hash: Arc::default(),
+        };
         for name in ROS2_CLIENT_TYPES {
-            types.register(name).expect("ros2-client's types are described");
+            types
+                .register(name)
+                .expect("ros2-client's types are described");
         }
         types
     }
@@ -77,14 +84,20 @@ impl NodeTypes {
         let hash = type_hash(&description);
         let key = parse_type_hash(&hash).expect("a hash this module made");
         let sources = self.registry.sources(&description);
-        self.by_hash.lock().unwrap().entry(key).or_insert(Known { description, sources });
+        self.by_hash.lock().unwrap().entry(key).or_insert(Known {
+            description,
+            sources,
+        });
         Some(hash)
     }
 
     /// rcl's answer (rcl_node_type_description_service_handle_request): the type is looked
     /// up by its hash (the name is not checked, as in rcl); sources only when asked for.
     pub fn answer(&self, request: &GetTypeDescriptionRequest) -> GetTypeDescriptionResponse {
-        let failure = |reason: &str| GetTypeDescriptionResponse { failure_reason: reason.to_string(), ..Default::default() };
+        let failure = |reason: &str| GetTypeDescriptionResponse {
+            failure_reason: reason.to_string(),
+            ..Default::default()
+        };
         let Ok(key) = parse_type_hash(&request.type_hash) else {
             return failure("Failed to parse type hash");
         };
@@ -96,7 +109,11 @@ impl NodeTypes {
             successful: true,
             failure_reason: String::new(),
             type_description: known.description.clone(),
-            type_sources: if request.include_type_sources { known.sources.clone() } else { Vec::new() },
+            type_sources: if request.include_type_sources {
+                known.sources.clone()
+            } else {
+                Vec::new()
+            },
             extra_information: Vec::new(),
         }
     }
@@ -118,10 +135,18 @@ impl TypeDescriptionService {
     /// Serves `<node>/get_type_description` with the request-id mapping of the parameter
     /// services (ServiceMapping::Enhanced) and their QoS.
     pub fn serve(node: &mut Node, types: NodeTypes) -> anyhow::Result<Self> {
-        let qos = QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 1 });
-        let name = Name::new(&node.fully_qualified_name(), "get_type_description").map_err(|e| anyhow::anyhow!("service name: {e:?}"))?;
+        let qos = QosProfile::publisher_default()
+            .history(ros2_client::qos::History::KeepLast { depth: 1 });
+        let name = Name::new(&node.fully_qualified_name(), "get_type_description")
+            .map_err(|e| anyhow::anyhow!("service name: {e:?}"))?;
         let server: Server<GetTypeDescriptionRequest, GetTypeDescriptionResponse> = node
-            .create_server(ServiceMapping::Enhanced, &name, &ServiceTypeName::new("type_description_interfaces", "GetTypeDescription"), qos.clone(), qos)
+            .create_server(
+                ServiceMapping::Enhanced,
+                &name,
+                &ServiceTypeName::new("type_description_interfaces", "GetTypeDescription"),
+                qos.clone(),
+                qos,
+            )
             .map_err(|e| anyhow::anyhow!("~/get_type_description: {e:?}"))?;
         let (stop, stopped) = futures::channel::oneshot::channel::<()>();
         let thread = std::thread::Builder::new().name("ros-type-descr".into()).spawn(move || {
@@ -143,7 +168,10 @@ impl TypeDescriptionService {
                 }
             })
         })?;
-        Ok(Self { stop: Some(stop), thread: Some(thread) })
+        Ok(Self {
+            stop: Some(stop),
+            thread: Some(thread),
+        })
     }
 }
 
@@ -160,8 +188,17 @@ impl Drop for TypeDescriptionService {
 mod tests {
     use super::*;
 
-    fn ask(types: &NodeTypes, type_name: &str, type_hash: &str, include_type_sources: bool) -> GetTypeDescriptionResponse {
-        types.answer(&GetTypeDescriptionRequest { type_name: type_name.into(), type_hash: type_hash.into(), include_type_sources })
+    fn ask(
+        types: &NodeTypes,
+        type_name: &str,
+        type_hash: &str,
+        include_type_sources: bool,
+    ) -> GetTypeDescriptionResponse {
+        types.answer(&GetTypeDescriptionRequest {
+            type_name: type_name.into(),
+            type_hash: type_hash.into(),
+            include_type_sources,
+        })
     }
 
     #[test]
@@ -170,26 +207,69 @@ mod tests {
         let hash = types.register("dac_msgs/Observation").unwrap();
         let answer = ask(&types, "dac_msgs/msg/Observation", &hash, true);
         assert!(answer.successful, "{}", answer.failure_reason);
-        assert_eq!(answer.type_description.type_description.type_name, "dac_msgs/msg/Observation");
-        let referenced: Vec<_> = answer.type_description.referenced_type_descriptions.iter().map(|d| d.type_name.as_str()).collect();
-        assert_eq!(referenced, ["builtin_interfaces/msg/Time", "std_msgs/msg/Header"]);
-        let sources: Vec<_> = answer.type_sources.iter().map(|s| (s.type_name.as_str(), s.encoding.as_str())).collect();
-        assert_eq!(sources, [("dac_msgs/msg/Observation", "msg"), ("builtin_interfaces/msg/Time", "msg"), ("std_msgs/msg/Header", "msg")]);
-        assert!(answer.type_sources[0].raw_file_contents.ends_with("bool truncated"));
-        assert!(ask(&types, "dac_msgs/msg/Observation", &hash, false).type_sources.is_empty());
+        assert_eq!(
+            answer.type_description.type_description.type_name,
+            "dac_msgs/msg/Observation"
+        );
+        let referenced: Vec<_> = answer
+            .type_description
+            .referenced_type_descriptions
+            .iter()
+            .map(|d| d.type_name.as_str())
+            .collect();
+        assert_eq!(
+            referenced,
+            ["builtin_interfaces/msg/Time", "std_msgs/msg/Header"]
+        );
+        let sources: Vec<_> = answer
+            .type_sources
+            .iter()
+            .map(|s| (s.type_name.as_str(), s.encoding.as_str()))
+            .collect();
+        assert_eq!(
+            sources,
+            [
+                ("dac_msgs/msg/Observation", "msg"),
+                ("builtin_interfaces/msg/Time", "msg"),
+                ("std_msgs/msg/Header", "msg")
+            ]
+        );
+        assert!(
+            answer.type_sources[0]
+                .raw_file_contents
+                .ends_with("bool truncated")
+        );
+        assert!(
+            ask(&types, "dac_msgs/msg/Observation", &hash, false)
+                .type_sources
+                .is_empty()
+        );
         // Upper-case hex digits parse as in rcl.
         assert!(ask(&types, "", &hash.replace('a', "A"), false).successful);
 
-        let unused = crate::ros::type_hash::type_hash(&Registry::new().describe("dac_msgs/Reward").unwrap());
+        let unused =
+            crate::ros::type_hash::type_hash(&Registry::new().describe("dac_msgs/Reward").unwrap());
         let answer = ask(&types, "dac_msgs/msg/Reward", &unused, true);
         assert!(!answer.successful);
-        assert_eq!(answer.failure_reason, "Type not currently in use by this node");
+        assert_eq!(
+            answer.failure_reason,
+            "Type not currently in use by this node"
+        );
         assert_eq!(answer.type_description, TypeDescription::default());
         let mut wrong = hash.clone();
-        wrong.replace_range(wrong.len() - 1.., if hash.ends_with('0') { "1" } else { "0" });
-        assert_eq!(ask(&types, "dac_msgs/msg/Observation", &wrong, true).failure_reason, "Type not currently in use by this node");
+        wrong.replace_range(
+            wrong.len() - 1..,
+            if hash.ends_with('0') { "1" } else { "0" },
+        );
+        assert_eq!(
+            ask(&types, "dac_msgs/msg/Observation", &wrong, true).failure_reason,
+            "Type not currently in use by this node"
+        );
         for bad in ["", "RIHS02_00", "RIHS01_abc", "sha256_0"] {
-            assert_eq!(ask(&types, "dac_msgs/msg/Observation", bad, true).failure_reason, "Failed to parse type hash");
+            assert_eq!(
+                ask(&types, "dac_msgs/msg/Observation", bad, true).failure_reason,
+                "Failed to parse type hash"
+            );
         }
         // ros2-client's own types are served too.
         let log = type_hash(&Registry::new().describe("rcl_interfaces/msg/Log").unwrap());

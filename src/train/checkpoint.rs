@@ -7,7 +7,7 @@ use super::config::Resolved;
 use super::metrics::MetricsRow;
 use super::{Progress, Trainer};
 use crate::env::{CellVisits, EnvSnapshot};
-use crate::learner::{save_checkpoint, Acting, Learner};
+use crate::learner::{Acting, Learner, save_checkpoint};
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -53,8 +53,10 @@ impl Trainer {
     /// replaces the run's target step count.
     pub fn resume(dir: &Path, steps: Option<u64>) -> Result<Self> {
         let path = dir.join(TRAINER_FILE);
-        let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-        let state: TrainerState = serde_json::from_str(&text).with_context(|| format!("{} is not a trainer state", path.display()))?;
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        let state: TrainerState = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not a trainer state", path.display()))?;
         let mut config = state.config;
         config.train.steps = steps.unwrap_or(config.train.steps);
         let mut trainer = Trainer::new(config)?;

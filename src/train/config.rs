@@ -2,9 +2,9 @@
 //! learner, every key defaulted to the paper's setting. Unknown keys and bad values are errors
 //! that name the key.
 
-use crate::dac::{default_reward_scale, Alpha, DacConfig};
+use crate::dac::{Alpha, DacConfig, default_reward_scale};
 use crate::env::TASK_IDS;
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -47,7 +47,13 @@ impl Default for TrainConfig {
 
 impl TrainConfig {
     pub fn warmup(&self) -> u64 {
-        self.warmup_steps.unwrap_or(if self.task.contains("HalfCheetah") || self.task.contains("Ant") { 10_000 } else { 1000 })
+        self.warmup_steps.unwrap_or(
+            if self.task.contains("HalfCheetah") || self.task.contains("Ant") {
+                10_000
+            } else {
+                1000
+            },
+        )
     }
 }
 
@@ -84,12 +90,15 @@ pub struct Resolved {
 pub fn resolve(file: Option<&Path>, overrides: &Overrides) -> Result<Resolved> {
     let table = match file {
         Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config {}", path.display()))?;
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read config {}", path.display()))?;
             toml::from_str(&text).with_context(|| format!("config {}", path.display()))?
         }
         None => toml::Table::new(),
     };
-    let origin = file.map(|p| format!("config {}", p.display())).unwrap_or_else(|| "config".into());
+    let origin = file
+        .map(|p| format!("config {}", p.display()))
+        .unwrap_or_else(|| "config".into());
     resolve_table(table, &origin, overrides)
 }
 
@@ -103,18 +112,37 @@ pub fn set_keys(mut table: toml::Table, keys: Vec<(String, toml::Value)>) -> Res
         } else if DAC_KEYS.contains(&key.as_str()) {
             "dac"
         } else {
-            bail!("unknown parameter '{key}'; the parameters are the config keys: {}, {}", train_keys.keys().cloned().collect::<Vec<_>>().join(", "), DAC_KEYS.join(", "));
+            bail!(
+                "unknown parameter '{key}'; the parameters are the config keys: {}, {}",
+                train_keys.keys().cloned().collect::<Vec<_>>().join(", "),
+                DAC_KEYS.join(", ")
+            );
         };
-        let entry = table.entry(section).or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        let toml::Value::Table(section_table) = entry else { bail!("[{section}] in the config is not a table") };
+        let entry = table
+            .entry(section)
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        let toml::Value::Table(section_table) = entry else {
+            bail!("[{section}] in the config is not a table")
+        };
         section_table.insert(key, value);
     }
     Ok(table)
 }
 
 /// The keys of [dac] (DacConfig's fields).
-const DAC_KEYS: [&str; 11] =
-    ["alpha", "reward_scale", "gamma", "tau", "hidden", "batch_size", "learning_rate", "adam_epsilon", "policy_q", "alpha_control", "alpha_l2"];
+const DAC_KEYS: [&str; 11] = [
+    "alpha",
+    "reward_scale",
+    "gamma",
+    "tau",
+    "hidden",
+    "batch_size",
+    "learning_rate",
+    "adam_epsilon",
+    "policy_q",
+    "alpha_control",
+    "alpha_l2",
+];
 
 /// Resolves a config tree (from a file, ROS parameters, or both); `origin` names it in errors.
 pub fn resolve_table(table: toml::Table, origin: &str, overrides: &Overrides) -> Result<Resolved> {
@@ -126,7 +154,11 @@ pub fn resolve_table(table: toml::Table, origin: &str, overrides: &Overrides) ->
     train.steps = overrides.steps.unwrap_or(train.steps);
     train.seed = overrides.seed.unwrap_or(train.seed);
     if !TASK_IDS.contains(&train.task.as_str()) {
-        bail!("train.task: unknown task id '{}'; valid ids: {}", train.task, TASK_IDS.join(", "));
+        bail!(
+            "train.task: unknown task id '{}'; valid ids: {}",
+            train.task,
+            TASK_IDS.join(", ")
+        );
     }
     if train.eval_interval == 0 || train.replay_capacity == 0 {
         bail!("train.eval_interval and train.replay_capacity must be at least 1");
@@ -134,12 +166,19 @@ pub fn resolve_table(table: toml::Table, origin: &str, overrides: &Overrides) ->
 
     let mut keys = config.dac;
     let file_alpha = keys.contains_key("alpha");
-    keys.entry("reward_scale").or_insert(toml::Value::Float(default_reward_scale(&train.task)));
+    keys.entry("reward_scale")
+        .or_insert(toml::Value::Float(default_reward_scale(&train.task)));
     let mut dac: DacConfig = keys.try_into().context("[dac]")?;
     if overrides.sac {
         let from_file = (file_alpha && dac.alpha != Alpha::Fixed(1.0)).then_some(dac.alpha);
-        if let Some(alpha) = overrides.alpha.filter(|a| *a != Alpha::Fixed(1.0)).or(from_file) {
-            bail!("--algo sac means alpha = 1; it conflicts with alpha {alpha} (from --alpha or dac.alpha)");
+        if let Some(alpha) = overrides
+            .alpha
+            .filter(|a| *a != Alpha::Fixed(1.0))
+            .or(from_file)
+        {
+            bail!(
+                "--algo sac means alpha = 1; it conflicts with alpha {alpha} (from --alpha or dac.alpha)"
+            );
         }
         dac.alpha = Alpha::Fixed(1.0);
     } else if let Some(alpha) = overrides.alpha {
@@ -160,65 +199,171 @@ mod tests {
     use super::*;
 
     fn from_text(text: &str, overrides: &Overrides) -> Result<Resolved> {
-        let path = std::env::temp_dir().join(format!("dac-config-{}-{}.toml", std::process::id(), text.len()));
+        let path = std::env::temp_dir().join(format!(
+            "dac-config-{}-{}.toml",
+            std::process::id(),
+            text.len()
+        ));
         std::fs::write(&path, text)?;
         resolve(Some(&path), overrides)
     }
 
     #[test]
     fn defaults_are_the_papers() {
-        let r = resolve(None, &Overrides { task: Some("SparseHopper-v5".into()), ..Default::default() }).unwrap();
+        let r = resolve(
+            None,
+            &Overrides {
+                task: Some("SparseHopper-v5".into()),
+                ..Default::default()
+            },
+        )
+        .unwrap();
         assert_eq!(r.dac.alpha, Alpha::Fixed(0.5));
         assert_eq!(r.dac.reward_scale, 25.0);
-        assert_eq!((r.dac.gamma, r.dac.tau, r.dac.batch_size), (0.99, 0.005, 256));
+        assert_eq!(
+            (r.dac.gamma, r.dac.tau, r.dac.batch_size),
+            (0.99, 0.005, 256)
+        );
         assert_eq!(r.dac.hidden, vec![256, 256]);
         assert_eq!(r.train.warmup(), 1000);
-        let cheetah = resolve(None, &Overrides { task: Some("HalfCheetah-v5".into()), ..Default::default() }).unwrap();
+        let cheetah = resolve(
+            None,
+            &Overrides {
+                task: Some("HalfCheetah-v5".into()),
+                ..Default::default()
+            },
+        )
+        .unwrap();
         assert_eq!(cheetah.train.warmup(), 10_000);
     }
 
     #[test]
     fn unknown_keys_and_bad_values_name_the_key() {
-        let err = format!("{:#}", from_text("[dac]\nalpah = 0.3\n", &Overrides::default()).unwrap_err());
+        let err = format!(
+            "{:#}",
+            from_text("[dac]\nalpah = 0.3\n", &Overrides::default()).unwrap_err()
+        );
         assert!(err.contains("alpah"), "{err}");
-        let err = format!("{:#}", from_text("[train]\nstpes = 3\n", &Overrides::default()).unwrap_err());
+        let err = format!(
+            "{:#}",
+            from_text("[train]\nstpes = 3\n", &Overrides::default()).unwrap_err()
+        );
         assert!(err.contains("stpes"), "{err}");
-        let err = format!("{:#}", from_text("[dac]\nalpha = 1.5\n", &Overrides::default()).unwrap_err());
+        let err = format!(
+            "{:#}",
+            from_text("[dac]\nalpha = 1.5\n", &Overrides::default()).unwrap_err()
+        );
         assert!(err.contains("dac.alpha"), "{err}");
-        let err = format!("{:#}", from_text("[dac]\ngamma = \"high\"\n", &Overrides::default()).unwrap_err());
+        let err = format!(
+            "{:#}",
+            from_text("[dac]\ngamma = \"high\"\n", &Overrides::default()).unwrap_err()
+        );
         assert!(err.contains("gamma"), "{err}");
     }
 
     #[test]
     fn sac_is_alpha_one_and_conflicts_are_errors() {
-        let sac = resolve(None, &Overrides { sac: true, ..Default::default() }).unwrap();
+        let sac = resolve(
+            None,
+            &Overrides {
+                sac: true,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         assert_eq!(sac.dac.alpha, Alpha::Fixed(1.0));
-        assert!(resolve(None, &Overrides { sac: true, alpha: Some(Alpha::Fixed(0.5)), ..Default::default() }).is_err());
-        assert!(from_text("[dac]\nalpha = \"adaptive\"\n", &Overrides { sac: true, ..Default::default() }).is_err());
+        assert!(
+            resolve(
+                None,
+                &Overrides {
+                    sac: true,
+                    alpha: Some(Alpha::Fixed(0.5)),
+                    ..Default::default()
+                }
+            )
+            .is_err()
+        );
+        assert!(
+            from_text(
+                "[dac]\nalpha = \"adaptive\"\n",
+                &Overrides {
+                    sac: true,
+                    ..Default::default()
+                }
+            )
+            .is_err()
+        );
         let adaptive = from_text("[dac]\nalpha = \"adaptive\"\n", &Overrides::default()).unwrap();
         assert_eq!(adaptive.dac.alpha, Alpha::Adaptive);
     }
 
     #[test]
     fn the_resolved_config_round_trips_through_toml() {
-        let r = resolve(None, &Overrides { alpha: Some(Alpha::Adaptive), ..Default::default() }).unwrap();
+        let r = resolve(
+            None,
+            &Overrides {
+                alpha: Some(Alpha::Adaptive),
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let back: Resolved = toml::from_str(&r.to_toml()).unwrap();
         assert_eq!(back, r);
     }
 
     #[test]
     fn every_config_key_can_be_set_by_name() {
-        let mut dac_keys: Vec<String> = toml::Table::try_from(DacConfig::default()).unwrap().keys().cloned().collect();
+        let mut dac_keys: Vec<String> = toml::Table::try_from(DacConfig::default())
+            .unwrap()
+            .keys()
+            .cloned()
+            .collect();
         let mut listed: Vec<String> = DAC_KEYS.map(String::from).to_vec();
         dac_keys.sort();
         listed.sort();
         assert_eq!(dac_keys, listed, "DAC_KEYS lists DacConfig's fields");
-        let keys = vec![("seed".into(), toml::Value::Integer(3)), ("alpha".into(), toml::Value::String("adaptive".into())), ("warmup_steps".into(), toml::Value::Integer(5))];
-        let resolved = resolve_table(set_keys(toml::Table::new(), keys).unwrap(), "parameters", &Overrides::default()).unwrap();
-        assert_eq!((resolved.train.seed, resolved.dac.alpha, resolved.train.warmup_steps), (3, Alpha::Adaptive, Some(5)));
-        let err = set_keys(toml::Table::new(), vec![("bogus".into(), toml::Value::Integer(1))]).unwrap_err().to_string();
-        assert!(err.contains("unknown parameter 'bogus'") && err.contains("task") && err.contains("alpha"), "{err}");
-        let bad = set_keys(toml::Table::new(), vec![("seed".into(), toml::Value::String("x".into()))]).unwrap();
-        assert!(format!("{:#}", resolve_table(bad, "parameters", &Overrides::default()).unwrap_err()).contains("seed"));
+        let keys = vec![
+            ("seed".into(), toml::Value::Integer(3)),
+            ("alpha".into(), toml::Value::String("adaptive".into())),
+            ("warmup_steps".into(), toml::Value::Integer(5)),
+        ];
+        let resolved = resolve_table(
+            set_keys(toml::Table::new(), keys).unwrap(),
+            "parameters",
+            &Overrides::default(),
+        )
+        .unwrap();
+        assert_eq!(
+            (
+                resolved.train.seed,
+                resolved.dac.alpha,
+                resolved.train.warmup_steps
+            ),
+            (3, Alpha::Adaptive, Some(5))
+        );
+        let err = set_keys(
+            toml::Table::new(),
+            vec![("bogus".into(), toml::Value::Integer(1))],
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("unknown parameter 'bogus'")
+                && err.contains("task")
+                && err.contains("alpha"),
+            "{err}"
+        );
+        let bad = set_keys(
+            toml::Table::new(),
+            vec![("seed".into(), toml::Value::String("x".into()))],
+        )
+        .unwrap();
+        assert!(
+            format!(
+                "{:#}",
+                resolve_table(bad, "parameters", &Overrides::default()).unwrap_err()
+            )
+            .contains("seed")
+        );
     }
 }

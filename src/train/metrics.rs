@@ -23,7 +23,13 @@ pub struct MetricsRow {
 }
 
 impl MetricsRow {
-    pub fn new(progress: &Progress, eval_return: f64, stats: &UpdateStats, updates_per_s: f64, visits: Option<&CellVisits>) -> Self {
+    pub fn new(
+        progress: &Progress,
+        eval_return: f64,
+        stats: &UpdateStats,
+        updates_per_s: f64,
+        visits: Option<&CellVisits>,
+    ) -> Self {
         Self {
             env_steps: progress.env_steps,
             episodes: progress.episodes,
@@ -48,8 +54,19 @@ pub fn write_csv(path: &Path, rows: &[MetricsRow]) -> Result<()> {
         writeln!(
             out,
             "{},{},{},{train_return},{},{},{},{},{},{},{},{},{},{},{cells}",
-            r.env_steps, r.episodes, r.eval_return, r.updates_per_s, s.q1_loss, s.q2_loss, s.v_loss,
-            s.policy_loss, s.ratio_loss, s.alpha_loss, s.alpha, s.js_divergence, s.policy_entropy
+            r.env_steps,
+            r.episodes,
+            r.eval_return,
+            r.updates_per_s,
+            s.q1_loss,
+            s.q2_loss,
+            s.v_loss,
+            s.policy_loss,
+            s.ratio_loss,
+            s.alpha_loss,
+            s.alpha,
+            s.js_divergence,
+            s.policy_entropy
         )?;
     }
     out.flush()?;

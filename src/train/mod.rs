@@ -59,7 +59,17 @@ impl Trainer {
         if let Some(v) = visits.as_mut() {
             v.record(obs[0], obs[1]);
         }
-        Ok(Self { learner, acting, env, eval_env, progress: Progress::default(), obs, visits, metrics: Vec::new(), config })
+        Ok(Self {
+            learner,
+            acting,
+            env,
+            eval_env,
+            progress: Progress::default(),
+            obs,
+            visits,
+            metrics: Vec::new(),
+            config,
+        })
     }
 
     /// Runs env steps until `config.train.steps`, calling `on_step` after each (for progress
@@ -68,12 +78,23 @@ impl Trainer {
         let mut window = (Instant::now(), self.learner.dac.updates());
         while self.progress.env_steps < self.config.train.steps {
             self.env_step()?;
-            if self.progress.env_steps.is_multiple_of(self.config.train.eval_interval) {
+            if self
+                .progress
+                .env_steps
+                .is_multiple_of(self.config.train.eval_interval)
+            {
                 let eval_return = self.evaluate()?;
                 let seconds = window.0.elapsed().as_secs_f64();
-                let updates_per_s = (self.learner.dac.updates() - window.1) as f64 / seconds.max(1e-9);
+                let updates_per_s =
+                    (self.learner.dac.updates() - window.1) as f64 / seconds.max(1e-9);
                 window = (Instant::now(), self.learner.dac.updates());
-                self.metrics.push(MetricsRow::new(&self.progress, eval_return, &self.learner.last_stats, updates_per_s, self.visits.as_ref()));
+                self.metrics.push(MetricsRow::new(
+                    &self.progress,
+                    eval_return,
+                    &self.learner.last_stats,
+                    updates_per_s,
+                    self.visits.as_ref(),
+                ));
             }
             on_step(self)?;
         }
@@ -106,7 +127,8 @@ impl Trainer {
         self.progress.episode_return += step.reward;
         self.obs = step.observation;
         if step.terminated || step.truncated {
-            self.progress.last_episode_return = Some(std::mem::take(&mut self.progress.episode_return));
+            self.progress.last_episode_return =
+                Some(std::mem::take(&mut self.progress.episode_return));
             self.progress.episodes += 1;
             self.progress.episode_step = 0;
             self.obs = self.env.reset(None);

@@ -5,12 +5,12 @@
 
 use super::config::{self, Overrides};
 use super::evaluation_episode;
-use crate::dac::actor::Actor;
 use crate::dac::UpdateStats;
+use crate::dac::actor::Actor;
 use crate::env;
-use crate::learner::{save_checkpoint, Learner};
+use crate::learner::{Learner, save_checkpoint};
 use crate::record::rebuild;
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -41,12 +41,20 @@ pub struct Summary {
 pub fn train_offline(options: &Options) -> Result<Summary> {
     let config = config::resolve(options.config_file.as_deref(), &options.overrides)?;
     let rebuilt = rebuild(&options.bags, options.from_topics)?;
-    let Some(first) = rebuilt.transitions.first() else { bail!("the bags hold no transitions") };
-    let spec = env::make(&config.train.task, config.train.seed)?.spec().clone();
+    let Some(first) = rebuilt.transitions.first() else {
+        bail!("the bags hold no transitions")
+    };
+    let spec = env::make(&config.train.task, config.train.seed)?
+        .spec()
+        .clone();
     if (first.observation.len(), first.action.len()) != (spec.observation_size, spec.action_size) {
         bail!(
             "the bags' transitions have {} observation and {} action values, {} has {} and {}: give the task they were recorded on (--task)",
-            first.observation.len(), first.action.len(), config.train.task, spec.observation_size, spec.action_size
+            first.observation.len(),
+            first.action.len(),
+            config.train.task,
+            spec.observation_size,
+            spec.action_size
         );
     }
     let mut learner = Learner::new(&config, spec.observation_size, spec.action_size)?;
@@ -57,9 +65,14 @@ pub fn train_offline(options: &Options) -> Result<Summary> {
         if options.eval_episodes == 0 {
             return Ok(None);
         }
-        let mut env = env::make(&config.train.task, config.train.seed.wrapping_add(1_000_003))?;
+        let mut env = env::make(
+            &config.train.task,
+            config.train.seed.wrapping_add(1_000_003),
+        )?;
         let mut actor = Actor::new(&learner.dac, config.train.seed);
-        let returns = (0..options.eval_episodes).map(|_| evaluation_episode(env.as_mut(), &mut actor)).collect::<Result<Vec<f64>>>()?;
+        let returns = (0..options.eval_episodes)
+            .map(|_| evaluation_episode(env.as_mut(), &mut actor))
+            .collect::<Result<Vec<f64>>>()?;
         Ok(Some(returns.iter().sum::<f64>() / returns.len() as f64))
     };
     let eval_return_before = evaluate(&learner)?;

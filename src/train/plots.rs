@@ -3,13 +3,16 @@
 
 use super::metrics::MetricsRow;
 use crate::env::CellVisits;
-use anyhow::{anyhow, Result};
+use anyhow::{Result, anyhow};
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
 
 /// DejaVu Sans, unpacked by launch_scripts/setup.sh, so the plots need no system font.
-static FONT: &[u8] = include_bytes!(concat!(env!("CARGO_MANIFEST_DIR"), "/.deps/fonts/DejaVuSans.ttf"));
+static FONT: &[u8] = include_bytes!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/.deps/fonts/DejaVuSans.ttf"
+));
 
 fn register_font() {
     static REGISTER: Once = Once::new();
@@ -30,7 +33,10 @@ pub fn learning_curve(path: &Path, task: &str, rows: &[MetricsRow]) -> Result<()
     let root = BitMapBackend::new(path, (900, 540)).into_drawing_area();
     root.fill(&WHITE).map_err(draw_error)?;
     let max_step = rows.last().map(|r| r.env_steps).unwrap_or(1).max(1) as f64;
-    let returns = rows.iter().flat_map(|r| [Some(r.eval_return), r.train_return]).flatten();
+    let returns = rows
+        .iter()
+        .flat_map(|r| [Some(r.eval_return), r.train_return])
+        .flatten();
     let (lo, hi) = returns.fold((0.0f64, 1.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
     let pad = (hi - lo) * 0.05;
     let mut chart = ChartBuilder::on(&root)
@@ -40,20 +46,38 @@ pub fn learning_curve(path: &Path, task: &str, rows: &[MetricsRow]) -> Result<()
         .y_label_area_size(60)
         .build_cartesian_2d(0.0..max_step, (lo - pad)..(hi + pad))
         .map_err(draw_error)?;
-    chart.configure_mesh().x_desc("env steps").y_desc("return").label_style(("sans-serif", 14)).draw().map_err(draw_error)?;
-    let eval: Vec<(f64, f64)> = rows.iter().map(|r| (r.env_steps as f64, r.eval_return)).collect();
+    chart
+        .configure_mesh()
+        .x_desc("env steps")
+        .y_desc("return")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(draw_error)?;
+    let eval: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|r| (r.env_steps as f64, r.eval_return))
+        .collect();
     chart
         .draw_series(LineSeries::new(eval, BLUE.stroke_width(2)))
         .map_err(draw_error)?
         .label("evaluation (deterministic)")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
-    let train: Vec<(f64, f64)> = rows.iter().filter_map(|r| r.train_return.map(|t| (r.env_steps as f64, t))).collect();
+    let train: Vec<(f64, f64)> = rows
+        .iter()
+        .filter_map(|r| r.train_return.map(|t| (r.env_steps as f64, t)))
+        .collect();
     chart
         .draw_series(LineSeries::new(train, RED.mix(0.6)))
         .map_err(draw_error)?
         .label("last training episode")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.mix(0.6)));
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).draw().map_err(draw_error)?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(draw_error)?;
     root.present().map_err(draw_error)?;
     Ok(())
 }
@@ -61,12 +85,19 @@ pub fn learning_curve(path: &Path, task: &str, rows: &[MetricsRow]) -> Result<()
 /// Training episodes' returns at the env step each ended (several envs' episodes interleaved
 /// in the order they ended), with their running mean over `window` episodes: a learning curve
 /// from what a learner recorded.
-pub fn episode_returns(path: &Path, title: &str, points: &[(f64, f64)], window: usize) -> Result<()> {
+pub fn episode_returns(
+    path: &Path,
+    title: &str,
+    points: &[(f64, f64)],
+    window: usize,
+) -> Result<()> {
     register_font();
     let root = BitMapBackend::new(path, (900, 540)).into_drawing_area();
     root.fill(&WHITE).map_err(draw_error)?;
     let max_step = points.last().map_or(1.0, |p| p.0).max(1.0);
-    let (lo, hi) = points.iter().fold((0.0f64, 1.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+    let (lo, hi) = points
+        .iter()
+        .fold((0.0f64, 1.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
     let pad = (hi - lo) * 0.05;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
@@ -75,16 +106,29 @@ pub fn episode_returns(path: &Path, title: &str, points: &[(f64, f64)], window: 
         .y_label_area_size(60)
         .build_cartesian_2d(0.0..max_step, (lo - pad)..(hi + pad))
         .map_err(draw_error)?;
-    chart.configure_mesh().x_desc("env steps").y_desc("episode return").label_style(("sans-serif", 14)).draw().map_err(draw_error)?;
     chart
-        .draw_series(points.iter().map(|&p| Circle::new(p, 2, RED.mix(0.4).filled())))
+        .configure_mesh()
+        .x_desc("env steps")
+        .y_desc("episode return")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(draw_error)?;
+    chart
+        .draw_series(
+            points
+                .iter()
+                .map(|&p| Circle::new(p, 2, RED.mix(0.4).filled())),
+        )
         .map_err(draw_error)?
         .label("training episode")
         .legend(|(x, y)| Circle::new((x + 10, y), 3, RED.mix(0.4).filled()));
     let mean: Vec<(f64, f64)> = (0..points.len())
         .map(|i| {
             let from = (i + 1).saturating_sub(window);
-            (points[i].0, points[from..=i].iter().map(|p| p.1).sum::<f64>() / (i + 1 - from) as f64)
+            (
+                points[i].0,
+                points[from..=i].iter().map(|p| p.1).sum::<f64>() / (i + 1 - from) as f64,
+            )
         })
         .collect();
     chart
@@ -92,7 +136,14 @@ pub fn episode_returns(path: &Path, title: &str, points: &[(f64, f64)], window: 
         .map_err(draw_error)?
         .label(format!("mean of the last {window}"))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
-    chart.configure_series_labels().position(SeriesLabelPosition::UpperLeft).background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).draw().map_err(draw_error)?;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(draw_error)?;
     root.present().map_err(draw_error)?;
     Ok(())
 }
@@ -104,13 +155,21 @@ pub fn maze_heatmap(path: &Path, title: &str, visits: &CellVisits) -> Result<()>
     let root = BitMapBackend::new(path, (640, 680)).into_drawing_area();
     root.fill(&WHITE).map_err(draw_error)?;
     let mut chart = ChartBuilder::on(&root)
-        .caption(format!("{title}: {} cells visited", visits.distinct_cells()), ("sans-serif", 20))
+        .caption(
+            format!("{title}: {} cells visited", visits.distinct_cells()),
+            ("sans-serif", 20),
+        )
         .margin(12)
         .x_label_area_size(30)
         .y_label_area_size(40)
         .build_cartesian_2d(0..side, 0..side)
         .map_err(draw_error)?;
-    chart.configure_mesh().disable_mesh().label_style(("sans-serif", 12)).draw().map_err(draw_error)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(draw_error)?;
     let max = visits.counts().iter().copied().max().unwrap_or(1).max(1) as f64;
     let cells = visits.counts().iter().enumerate().map(|(i, &n)| {
         let (x, y) = (i % side, i / side);

@@ -3,7 +3,7 @@
 //! checkpoint/) behind.
 
 use super::config::{self, Overrides};
-use super::{metrics, plots, Trainer};
+use super::{Trainer, metrics, plots};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -38,21 +38,36 @@ pub struct Summary {
 
 pub fn train(options: &Options) -> Result<Summary> {
     let o = &options.overrides;
-    if options.resume.is_some() && (options.config_file.is_some() || o.task.is_some() || o.seed.is_some() || o.alpha.is_some() || o.sac) {
-        anyhow::bail!("--resume continues a run with its own config: only --steps and --out may be given with it");
+    if options.resume.is_some()
+        && (options.config_file.is_some()
+            || o.task.is_some()
+            || o.seed.is_some()
+            || o.alpha.is_some()
+            || o.sac)
+    {
+        anyhow::bail!(
+            "--resume continues a run with its own config: only --steps and --out may be given with it"
+        );
     }
     let mut trainer = match &options.resume {
         Some(dir) => Trainer::resume(&dir.join("checkpoint"), options.overrides.steps)
             .with_context(|| format!("cannot resume from {}", dir.display()))?,
-        None => Trainer::new(config::resolve(options.config_file.as_deref(), &options.overrides)?)?,
+        None => Trainer::new(config::resolve(
+            options.config_file.as_deref(),
+            &options.overrides,
+        )?)?,
     };
-    std::fs::create_dir_all(&options.out).with_context(|| format!("cannot create {}", options.out.display()))?;
+    std::fs::create_dir_all(&options.out)
+        .with_context(|| format!("cannot create {}", options.out.display()))?;
     std::fs::write(options.out.join("config.toml"), trainer.config.to_toml())?;
 
     let bar = progress_bar(trainer.config.train.steps, options.quiet);
     bar.set_position(trainer.progress.env_steps);
     let checkpoint_dir = options.out.join("checkpoint");
-    let (checkpoint_every, eval_every) = (trainer.config.train.checkpoint_interval, trainer.config.train.eval_interval);
+    let (checkpoint_every, eval_every) = (
+        trainer.config.train.checkpoint_interval,
+        trainer.config.train.eval_interval,
+    );
     let (started, updates_before) = (std::time::Instant::now(), trainer.learner.dac.updates());
     trainer.run(|t| {
         let step = t.progress.env_steps;
@@ -69,7 +84,8 @@ pub fn train(options: &Options) -> Result<Summary> {
         Ok(())
     })?;
     bar.finish_and_clear();
-    let updates_per_s = (trainer.learner.dac.updates() - updates_before) as f64 / started.elapsed().as_secs_f64().max(1e-9);
+    let updates_per_s = (trainer.learner.dac.updates() - updates_before) as f64
+        / started.elapsed().as_secs_f64().max(1e-9);
     write_outputs(&trainer, &options.out, &checkpoint_dir)?;
     Ok(summary(&trainer, &options.out, updates_per_s))
 }
@@ -85,7 +101,10 @@ fn write_reports(trainer: &Trainer, out: &Path) -> Result<()> {
     let task = &trainer.config.train.task;
     plots::learning_curve(&out.join("learning_curve.png"), task, &trainer.metrics)?;
     if let Some(visits) = &trainer.visits {
-        let title = format!("{task}, alpha {}, {} steps", trainer.config.dac.alpha, trainer.progress.env_steps);
+        let title = format!(
+            "{task}, alpha {}, {} steps",
+            trainer.config.dac.alpha, trainer.progress.env_steps
+        );
         plots::maze_heatmap(&out.join("maze_visits.png"), &title, visits)?;
     }
     Ok(())

@@ -8,7 +8,13 @@ use std::process::{Child, Command, Output, Stdio};
 pub const BIN: &str = env!("CARGO_BIN_EXE_dac");
 
 /// Small networks and an early start, so that updates run within a few hundred steps.
-pub const SMALL_CONFIG: [(&str, &str); 5] = [("hidden", "[32, 32]"), ("batch_size", "32"), ("learning_starts", "100"), ("warmup_steps", "50"), ("seed", "4")];
+pub const SMALL_CONFIG: [(&str, &str); 5] = [
+    ("hidden", "[32, 32]"),
+    ("batch_size", "32"),
+    ("learning_starts", "100"),
+    ("warmup_steps", "50"),
+    ("seed", "4"),
+];
 
 /// A domain id of this test process's own (tests of one binary run at once: distinct offsets).
 pub fn domain(offset: u32) -> String {
@@ -51,13 +57,23 @@ impl Drop for Guard {
 
 /// Starts `dac ARGS` in `domain` with its JSON summary on a pipe.
 pub fn spawn(domain: &str, args: &[String]) -> Guard {
-    Guard(Some(Command::new(BIN).args(args).env("ROS_DOMAIN_ID", domain).stdout(Stdio::piped()).spawn().unwrap()))
+    Guard(Some(
+        Command::new(BIN)
+            .args(args)
+            .env("ROS_DOMAIN_ID", domain)
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    ))
 }
 
 /// `dac learner --json` with `flags`, its run folder a scratch folder of `domain`'s, and the
 /// ROS parameters `task` (when given) and SMALL_CONFIG plus `params`.
 pub fn learner(domain: &str, flags: &[&str], task: Option<&str>, params: &[(&str, &str)]) -> Guard {
-    let mut args: Vec<String> = ["learner", "--json"].iter().map(|s| s.to_string()).collect();
+    let mut args: Vec<String> = ["learner", "--json"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
     if !flags.contains(&"--resume") {
         args.extend(["--out".to_string(), run_dir(domain).display().to_string()]);
     }
@@ -83,12 +99,18 @@ pub fn checkpoint_dir(domain: &str) -> PathBuf {
 /// `dac sim --json` on `task` with seed 4, a generous action timeout, and `extra` flags.
 pub fn sim(domain: &str, task: &str, extra: &[&str]) -> Guard {
     let base = ["sim", "--task", task, "--seed", "4", "--json"];
-    let args: Vec<String> = base.iter().chain(extra).chain(&["--ros-args", "-p", "action_timeout:=5.0"]).map(|s| s.to_string()).collect();
+    let args: Vec<String> = base
+        .iter()
+        .chain(extra)
+        .chain(&["--ros-args", "-p", "action_timeout:=5.0"])
+        .map(|s| s.to_string())
+        .collect();
     spawn(domain, &args)
 }
 
 pub fn json(output: &[u8]) -> serde_json::Value {
-    serde_json::from_slice(output).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(output)))
+    serde_json::from_slice(output)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(output)))
 }
 
 pub fn no_drops() -> serde_json::Value {
