@@ -12,7 +12,8 @@ use super::args::{Param, RosArgs, declared, to_table};
 use super::join::{DropCounts, DropReason, Joiner};
 use super::learning::{Counters, LearningPlan, Policy, Resumed, StatsTicker};
 use super::msgs::{self, Action, EnvInfo, Header, LearnerStats, Observation, Reward};
-use super::node::{QOS_OVERRIDES, RosNode, check_qos_override, latched, publish, reliable};
+use super::node::{QOS_OVERRIDES, RosNode, check_qos_override, flush, latched, publish, reliable};
+use super::qos_events::IncompatibleQos;
 use super::recording::{Recording, TopicNames};
 use super::robot::{Interface, RobotCounts, RobotSettings};
 use crate::dac::UpdateStats;
@@ -294,25 +295,26 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         return super::robot::run(options, args);
     }
     let mut node = RosNode::open("dac_learner", args, &options.declared()?)?;
-    let observations = node.subscription::<Observation>(
-        "observation",
-        "dac_msgs/Observation",
-        reliable(SUBSCRIPTION_DEPTH),
-    )?;
-    let rewards =
-        node.subscription::<Reward>("reward", "dac_msgs/Reward", reliable(SUBSCRIPTION_DEPTH))?;
-    let env_info = node.subscription::<EnvInfo>("env_info", "dac_msgs/EnvInfo", latched())?;
-    let actions: Publisher<Action> = node.publisher("action", "dac_msgs/Action", reliable(10))?;
-    let stats: Publisher<LearnerStats> =
-        node.publisher("stats", "dac_msgs/LearnerStats", reliable(10))?;
+    let topics = Topics {
+        observations: node.subscription(
+            "observation",
+            "dac_msgs/Observation",
+            reliable(SUBSCRIPTION_DEPTH),
+        )?,
+        rewards: node.subscription("reward", "dac_msgs/Reward", reliable(SUBSCRIPTION_DEPTH))?,
+        env_info: node.subscription("env_info", "dac_msgs/EnvInfo", latched())?,
+        actions: node.publisher("action", "dac_msgs/Action", reliable(10))?,
+        stats: node.publisher("stats", "dac_msgs/LearnerStats", reliable(10))?,
+    };
     super::shutdown::install();
     let live = if options.node.publish_transitions {
         Some(node.publisher("transitions", "dac_msgs/Transition", reliable(100))?)
     } else {
         None
     };
+    let mut incompatible_qos = IncompatibleQos::default();
     let Some(((observation_size, action_size), adopted, first_info)) =
-        shapes(options, &env_info, &node)?
+        shapes(options, &topics, &node, &mut incompatible_qos)?
     else {
         return Ok(Summary::default());
     };
@@ -347,20 +349,21 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     };
     let mut serve = || -> Result<()> {
         while !done(&state.summary) && !super::shutdown::requested() {
-            let got_observations = drain(&observations, &mut state, &done, |state, obs| {
-                state.on_observation(obs, &actions)
+            let got_observations = drain(&topics.observations, &mut state, &done, |state, obs| {
+                state.on_observation(obs, &topics.actions)
             })?;
-            let got_rewards = drain(&rewards, &mut state, &done, |state, reward| {
+            let got_rewards = drain(&topics.rewards, &mut state, &done, |state, reward| {
                 state.on_reward(&reward)
             })?;
-            state.answer(&actions, &node)?;
-            state.follow_env_info(&env_info, &node)?;
+            state.answer(&topics.actions, &node)?;
+            state.follow_env_info(&topics.env_info, &node)?;
+            topics.warn_incompatible_qos(&node, &mut incompatible_qos);
             state
                 .policy
                 .set_paused(node.parameter("pause_learning") == Some(Param::Bool(true)));
             ticker.tick(
                 &node,
-                &stats,
+                &topics.stats,
                 state.counters(),
                 &state.policy,
                 state.recording.as_ref(),
@@ -370,9 +373,10 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
             }
         }
         // The sim waits on the last observation: answer what can be answered before leaving.
-        state.answer(&actions, &node)
+        state.answer(&topics.actions, &node)
     };
     let served = serve();
+    flush(&node, "action", &topics.actions);
     if let Err(e) = &served {
         node.error(&format!("stopping: {e:#}"));
     }
@@ -394,13 +398,34 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     Ok(summary)
 }
 
+/// The dac_msgs topics of the learner (but the live transitions, which are optional).
+struct Topics {
+    observations: Subscription<Observation>,
+    rewards: Subscription<Reward>,
+    env_info: Subscription<EnvInfo>,
+    actions: Publisher<Action>,
+    stats: Publisher<LearnerStats>,
+}
+
+impl Topics {
+    /// Warns of each peer endpoint DDS refused to match with one of ours for its QoS.
+    fn warn_incompatible_qos(&self, node: &RosNode, log: &mut IncompatibleQos) {
+        log.subscription(node, "observation", &self.observations);
+        log.subscription(node, "reward", &self.rewards);
+        log.subscription(node, "env_info", &self.env_info);
+        log.publisher(node, "action", &self.actions);
+        log.publisher(node, "stats", &self.stats);
+    }
+}
+
 /// (observation size, action size): the config task's, or the first EnvInfo's with the
 /// settings for its task (declared anew) when that is a task id; None when stopped before an
 /// EnvInfo came.
 fn shapes(
     options: &Options,
-    env_info: &Subscription<EnvInfo>,
+    topics: &Topics,
     node: &RosNode,
+    incompatible_qos: &mut IncompatibleQos,
 ) -> Result<Option<((usize, usize), Option<Options>, Option<EnvInfo>)>> {
     if !options.shapes_from_env_info {
         let spec = env::make(&options.config.train.task, options.config.train.seed)?
@@ -413,7 +438,9 @@ fn shapes(
         )));
     }
     while !super::shutdown::requested() {
-        match env_info.take() {
+        // A volatile EnvInfo publisher never matches this transient-local subscription.
+        topics.warn_incompatible_qos(node, incompatible_qos);
+        match topics.env_info.take() {
             Ok(Some((info, _))) => {
                 let adopted = match options.with_task(&info.task) {
                     Ok(adopted) => {

@@ -10,6 +10,7 @@ pub mod learning;
 pub mod logging;
 pub mod msgs;
 pub mod node;
+pub mod qos_events;
 pub mod recording;
 pub mod robot;
 pub mod shutdown;

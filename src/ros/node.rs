@@ -295,6 +295,23 @@ pub fn publish<M: Serialize + Clone>(publisher: &Publisher<M>, message: M) -> Re
     anyhow::bail!("cannot publish: the DDS writer stays blocked")
 }
 
+/// How long a closing node waits for its last messages to be acknowledged.
+pub const FLUSH_WAIT: Duration = Duration::from_secs(1);
+
+/// Waits (at most FLUSH_WAIT) until every matched reliable subscription has acknowledged what
+/// `publisher` sent, so that the last messages of a closing node (the sim's last observation,
+/// the robot's safe command) are not lost with it: DDS sends and resends from a thread of its
+/// own, which ends with the process. Warns if some were not acknowledged in time.
+pub fn flush<M: Serialize>(node: &RosNode, topic: &str, publisher: &Publisher<M>) {
+    if !publisher.wait_for_acknowledgments(FLUSH_WAIT) {
+        node.warn(&format!(
+            "closing with messages on {} not acknowledged after {} s",
+            node.topic_name(topic),
+            FLUSH_WAIT.as_secs_f64()
+        ));
+    }
+}
+
 /// The policies a QoS override may set.
 const QOS_POLICIES: [&str; 4] = ["reliability", "durability", "history", "depth"];
 

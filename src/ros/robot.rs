@@ -30,7 +30,8 @@ use super::join::{DropCounts, DropReason};
 use super::learner_node::{Options, Summary, finish_recording};
 use super::learning::{Counters, Policy, StatsTicker};
 use super::msgs::{Bool, Float64, Float64MultiArray, Header, JointState, LearnerStats};
-use super::node::{RosNode, publish, reliable};
+use super::node::{RosNode, flush, publish, reliable};
+use super::qos_events::IncompatibleQos;
 use super::recording::Recording;
 use crate::transition::Transition;
 use anyhow::{Result, anyhow, bail};
@@ -315,6 +316,21 @@ struct Topics {
     stats: Publisher<LearnerStats>,
 }
 
+impl Topics {
+    /// Warns of each peer endpoint DDS refused to match with one of ours for its QoS.
+    fn warn_incompatible_qos(&self, node: &RosNode, log: &mut IncompatibleQos) {
+        log.subscription(node, "joint_states", &self.joint_states);
+        log.subscription(node, "observation_array", &self.arrays);
+        log.subscription(node, "robot_reward", &self.rewards);
+        log.subscription(node, "robot_done", &self.dones);
+        if let Some(seen) = &self.commands_seen {
+            log.subscription(node, "robot_command", seen);
+        }
+        log.publisher(node, "robot_command", &self.commands);
+        log.publisher(node, "stats", &self.stats);
+    }
+}
+
 pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     let settings = &options.robot;
     let interface = options.node.interface;
@@ -398,6 +414,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
             ..Default::default()
         });
         robot.counts.safe_commands += 1;
+        flush(&node, "robot_command", &topics.commands);
     }
     let control = control.unwrap_or_else(|_| Err(anyhow!("the control loop panicked")));
     if let Err(e) = &control {
@@ -426,6 +443,7 @@ fn control_loop(
     let started = Instant::now();
     let (mut next_tick, mut ticker, mut unmatched_checked) =
         (started + period, StatsTicker::new(options.steps), false);
+    let mut incompatible_qos = IncompatibleQos::default();
     let done = |r: &Robot| {
         options.steps.is_some_and(|n| r.formed >= n)
             || options.episodes.is_some_and(|n| r.summary.episodes >= n)
@@ -444,6 +462,7 @@ fn control_loop(
             unmatched_checked = true;
             warn_unmatched(topics, node, interface);
         }
+        topics.warn_incompatible_qos(node, &mut incompatible_qos);
         for reward in take_all(&topics.rewards, &mut robot.drops) {
             // float32 is what the learner reads: a reward beyond it is not finite there.
             if (reward.data as f32).is_finite() {

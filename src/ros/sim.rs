@@ -11,7 +11,7 @@
 
 use super::args::{Param, RosArgs, declared};
 use super::msgs::{Action, Clock, EnvInfo, Observation, Reward, Time};
-use super::node::{RosNode, clock_qos, latched, publish, reliable, stamped};
+use super::node::{RosNode, clock_qos, flush, latched, publish, reliable, stamped};
 use crate::env::{self, Env, EnvSpec};
 use crate::train::rescale;
 use anyhow::{Context as _, Result};
@@ -205,6 +205,9 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
             sim.summary.episodes += 1;
         }
     }
+    // The learner still needs the last observation and its reward.
+    flush(&node, "observation", &sim.observation);
+    flush(&node, "reward", &sim.reward);
     sim.summary.latency = latency(&mut sim.latencies_us);
     Ok(sim.summary)
 }

@@ -365,6 +365,9 @@ def scenario_sim(node, args):
     episode, pending, pending_data, pending_since = 0, None, None, 0.0
 
     env_info = node.create_publisher(EnvInfo, "/dac/env_info", _qos(transient_local=True, depth=1))
+    # A volatile one too, as a sim written without the latched QoS would have: never matched by
+    # the learner's transient-local subscription, which must say so.
+    node.create_publisher(EnvInfo, "/dac/env_info", _qos(depth=1))
     observations = node.create_publisher(Observation, "/dac/observation", _qos(depth=100))
     rewards = node.create_publisher(Reward, "/dac/reward", _qos(depth=100))
     log = dict(transitions=[], actions=[], unexpected=[], republished=[], live=[])
@@ -430,6 +433,9 @@ def scenario_sim(node, args):
             _log("re-publishing", pending.episode, pending.step)
             publish_pending(pending, pending_data)
     log["steps_s"] = time.monotonic() - started
+    # From the first observation to its answer: the learner (started without a task) needs the
+    # EnvInfo first, published before the two matched.
+    log["first_answer_s"] = log["actions"][0]["t"] - started
     _log("steps done; SIGTERM to the learner")
     # Stop stepping: the pending observation stays unanswered by us (the learner may answer it).
     node.destroy_subscription(next(s for s in node.subscriptions if s.topic_name == "/dac/action"))
@@ -576,8 +582,163 @@ def scenario_shutdown(node, args):
     return out
 
 
+def scenario_robot(node, args):
+    """Plays a ROBOT behind `dac learner`'s robot-stack mode, as a ros2_control stack would:
+    Gymnasium's InvertedPendulum-v5 (joints "slider" and "hinge"), its joints as
+    sensor_msgs/JointState on /dac/joint_states (best effort, as SensorDataQoS, unless
+    `args["reliable"]`; positions only where `args["fields"]` is "positions", else positions and
+    velocities; the joints in a new order each time), the step's reward (std_msgs/Float64) and
+    done (std_msgs/Bool) reliable, and the learner's std_msgs/Float64MultiArray commands applied
+    in native units. Steps `args["steps"]` times, each state answered by one command; then, with
+    `args["bad_inputs"]`, each bad input of test_robot_peer.py, waiting after each until
+    LearnerStats counts it, a good state after each. Then SIGTERM to `args["learner_pid"]`,
+    taking the commands that still come (the exit's safe command)."""
+    import gymnasium as gym
+    import numpy as np
+    import rclpy
+    from builtin_interfaces.msg import Time
+    from dac_msgs.msg import LearnerStats
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Bool, Float64, Float64MultiArray
+
+    names, with_velocities = ["slider", "hinge"], args["fields"] != "positions"
+    tick_s = 1.0 / args["control_rate"]
+    env = gym.make("InvertedPendulum-v5", disable_env_checker=True)
+    env.reset(seed=args["seed"])
+    rng = np.random.default_rng(args["seed"])
+    joint_states = node.create_publisher(JointState, "/dac/joint_states", _qos(depth=10) if args["reliable"] else qos_profile_sensor_data)
+    rewards = node.create_publisher(Float64, "/dac/robot_reward", _qos(depth=100))
+    dones = node.create_publisher(Bool, "/dac/robot_done", _qos(depth=100))
+    # A best-effort reward publisher too, which the learner's reliable subscription never matches
+    # and must say so.
+    node.create_publisher(Float64, "/dac/robot_reward", _qos(reliable=False))
+    commands, stats = [], []
+    node.create_subscription(Float64MultiArray, "/dac/robot_command", lambda m: commands.append(_floats(m.data)), _qos(depth=1000))
+    node.create_subscription(LearnerStats, "/dac/stats", lambda m: stats.append(dict(
+        not_finite=m.dropped_not_finite, wrong_size=m.dropped_wrong_size, stale=m.dropped_stale)), _qos(depth=100))
+    out = dict(commands=commands, states=[], answered=0, republished=0, counted={})
+
+    def spin(seconds):
+        until = time.monotonic() + seconds
+        while time.monotonic() < until:
+            rclpy.spin_once(node, timeout_sec=0.002)
+
+    def state(**change):
+        """The joints as a JointState in a new joint order, changed by `change`; the observation
+        the learner should make of the unchanged one (joint_names order, float32)."""
+        data = env.unwrapped.data
+        qpos, qvel = [float(v) for v in data.qpos], [float(v) for v in data.qvel]
+        order = rng.permutation(len(names))
+        now = time.time_ns()
+        message = JointState(name=[names[i] for i in order], position=[qpos[i] for i in order],
+                             velocity=[qvel[i] for i in order] if with_velocities else [])
+        message.header.stamp = Time(sec=now // 10**9, nanosec=now % 10**9)
+        for field, values in change.items():
+            setattr(message, field, values)
+        return message, _floats(np.asarray(qpos + (qvel if with_velocities else []), dtype=np.float32))
+
+    def answer(message, what):
+        """Publishes a state and returns its command: the last that came before the learner fell
+        quiet for three ticks (safe commands from the ticks before it took the state may come
+        first). Published again after a second without a command (best effort may lose it)."""
+        for _ in range(3):
+            before = len(commands)
+            joint_states.publish(message)
+            deadline = time.monotonic() + 1.0
+            while len(commands) == before and time.monotonic() < deadline:
+                rclpy.spin_once(node, timeout_sec=0.002)
+            if len(commands) > before:
+                seen = len(commands)
+                quiet_until = time.monotonic() + 3 * tick_s
+                while time.monotonic() < quiet_until:
+                    rclpy.spin_once(node, timeout_sec=0.002)
+                    if len(commands) > seen:
+                        seen, quiet_until = len(commands), time.monotonic() + 3 * tick_s
+                out["answered"] += 1
+                return commands[-1]
+            out["republished"] += 1
+        raise TimeoutError(f"no command for {what}")
+
+    def good_state(what):
+        message, observation = state()
+        out["states"].append(observation)
+        return answer(message, what)
+
+    _spin_until(node, "the learner's joint_states, reward and done readers, its command writer and its stats", lambda: (
+        joint_states.get_subscription_count() > 0 and rewards.get_subscription_count() > 0 and dones.get_subscription_count() > 0
+        and node.count_publishers("/dac/robot_command") > 0 and stats), args.get("deadline_s", 30))
+    _log("matched; starting")
+    command = good_state("the first state")
+    for step in range(args["steps"]):
+        _, reward, terminated, truncated, _ = env.step(np.asarray(command, dtype=np.float64))
+        rewards.publish(Float64(data=float(reward)))
+        if terminated:
+            dones.publish(Bool(data=True))
+        if terminated or truncated:
+            # The terminal state: no command comes for it; the robot resets itself.
+            message, observation = state()
+            out["states"].append(observation)
+            joint_states.publish(message)
+            spin(0.1)
+            env.reset()
+        command = good_state(f"the state after step {step}")
+
+    if args["bad_inputs"]:
+        def count(reason, n=1):
+            want = out["counted"][reason] = out["counted"].get(reason, 0) + n
+            _spin_until(node, f"{want} dropped as {reason}", lambda: stats and stats[-1][reason] >= want, 10)
+
+        def spoiled(field, value):
+            message, _ = state()
+            values = list(getattr(message, field))
+            values[list(message.name).index("hinge")] = value
+            setattr(message, field, values)
+            return message
+
+        for field, value in [("position", float("nan")), ("velocity", float("inf")), ("position", 1e300), ("velocity", -4e38)]:
+            joint_states.publish(spoiled(field, value))
+            count("not_finite")
+            good_state(f"the good state after a {field} of {value}")
+        message, _ = state()
+        for wrong in [dict(name=list(message.name[:1]), position=list(message.position[:1]), velocity=list(message.velocity[:1])),
+                      dict(name=["slider", "elbow"]), dict(name=["slider", "slider"]), dict(velocity=[])]:
+            joint_states.publish(state(**wrong)[0])
+            count("wrong_size")
+            good_state(f"the good state after {wrong}")
+        for reward in [1e300, -1e300, float("nan"), float("inf")]:
+            rewards.publish(Float64(data=reward))
+            count("not_finite")
+        good_state("the state after the bad rewards")
+        for _ in range(50):
+            dones.publish(Bool(data=True))
+        before = len(commands)
+        joint_states.publish(state()[0])
+        spin(5 * tick_s)
+        out["after_done"] = commands[before:]
+        for sec, nanosec in [(0, 0), (2**31 - 1, 999_999_999)]:
+            message, _ = state()
+            message.header.stamp = Time(sec=sec, nanosec=nanosec)
+            answer(message, f"a state stamped {sec}.{nanosec:09}")
+        stale_before = stats[-1]["stale"]
+        before = len(commands)
+        for _ in range(10):
+            joint_states.publish(state()[0])
+        spin(5 * tick_s)
+        out["burst_answers"] = len(commands) - before
+        _spin_until(node, "the burst counted", lambda: stats[-1]["stale"] - stale_before + out["burst_answers"] >= 10, 10)
+        out["burst_stale"] = stats[-1]["stale"] - stale_before
+        good_state("a state after the burst")
+
+    os.kill(args["learner_pid"], signal.SIGTERM)
+    out["commands_before_exit"] = len(commands)
+    spin(2.0)
+    out["stats"] = stats[-1]
+    return out
+
+
 SCENARIOS = {"graph": scenario_graph, "listen": scenario_listen, "params": scenario_params, "sim": scenario_sim, "learner": scenario_learner,
-             "shutdown": scenario_shutdown}
+             "shutdown": scenario_shutdown, "robot": scenario_robot}
 
 
 def peer_main(scenario, args):

@@ -127,6 +127,14 @@ def test_rclpy_sim_sigterm_checkpoint_and_leaving_the_graph(sim_run):
     assert (checkpoint / "replay.safetensors").is_file(), sorted(p.name for p in checkpoint.iterdir()) if checkpoint.exists() else "no checkpoint"
 
 
+def test_rclpy_sim_a_volatile_env_info_publisher_is_named_at_warn(sim_run):
+    # The peer's second EnvInfo publisher is volatile: DDS refuses to match it with the learner's
+    # transient-local subscription, and the learner says which topic, peer and policy.
+    log_text = (sim_run[3].parent / "learner.log").read_text()
+    refused = [line for line in log_text.splitlines() if "a publisher on /dac/env_info" in line]
+    assert len(refused) == 1 and "WARN" in refused[0] and "incompatible Durability QoS (ours TransientLocal, theirs Volatile)" in refused[0], log_text[-3000:]
+
+
 def test_rclpy_sim_the_checkpoint_replay_buffer_is_the_peer_log(sim_run):
     safetensors = pytest.importorskip("safetensors.numpy")  # requirements-torch.txt, which test.sh installs
     import numpy as np
