@@ -1036,3 +1036,64 @@ mod gradient_tests {
         }
     }
 }
+
+/// A benchmark, not a test (run it with `cargo test --lib update_check_cost -- --ignored
+/// --nocapture`; the dev profile is optimised): the finiteness check before every update against
+/// the update itself, medians side by side, on a Hopper-sized learner (17 / 6, hidden 256x256,
+/// batch 256).
+#[cfg(test)]
+mod update_check_cost {
+    use super::*;
+    use rand::Rng;
+
+    #[test]
+    #[ignore]
+    fn update_check_cost() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let (rows, obs, act) = (256, 17, 6);
+        let mut values =
+            |k: usize| -> Vec<f32> { (0..k).map(|_| rng.random_range(-1.0..1.0)).collect() };
+        let batch = Batch::from_rows(
+            values(rows * obs),
+            values(rows * act),
+            values(rows),
+            values(rows * obs),
+            vec![0.0; rows],
+        )
+        .unwrap();
+        let mut dac = Dac::new(DacConfig::default(), obs, act, 3).unwrap();
+        let eps = dac.noise(rows);
+        let (mut update_s, mut check_s) = (Vec::new(), Vec::new());
+        for _ in 0..15 {
+            let started = std::time::Instant::now();
+            for _ in 0..20 {
+                dac.update_with_noise(&batch, &eps).unwrap();
+            }
+            update_s.push(started.elapsed().as_secs_f64() / 20.0);
+            let gradients = dac.gradients(&batch, &eps);
+            let started = std::time::Instant::now();
+            for _ in 0..2000 {
+                assert!(std::hint::black_box(&gradients).applicable());
+            }
+            check_s.push(started.elapsed().as_secs_f64() / 2000.0);
+        }
+        let median = |mut v: Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let (update, check) = (median(update_s), median(check_s));
+        let values: usize = dac
+            .gradients(&batch, &eps)
+            .grads
+            .iter()
+            .flatten()
+            .map(|m| m.data.len())
+            .sum();
+        println!(
+            "update {:.1} us, its check {:.2} us ({:.2}% of the update; {values} gradient values scanned)",
+            update * 1e6,
+            check * 1e6,
+            100.0 * check / update
+        );
+    }
+}

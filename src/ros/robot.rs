@@ -397,6 +397,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         settings.control_rate, settings.command_interface
     ));
     super::shutdown::install();
+    super::shutdown::hold_for_safe_command();
     let control = std::panic::catch_unwind(AssertUnwindSafe(|| {
         control_loop(
             &mut robot,
@@ -416,6 +417,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         robot.counts.safe_commands += 1;
         flush(&node, "robot_command", &topics.commands);
     }
+    super::shutdown::safe_command_sent();
     let control = control.unwrap_or_else(|_| Err(anyhow!("the control loop panicked")));
     if let Err(e) = &control {
         node.error(&format!("stopping: {e:#}"));
