@@ -5,6 +5,9 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 bash launch_scripts/setup.sh --with-torch --with-ros
+# The code's own standards first: rustfmt-formatted, and clippy-clean with warnings as errors.
+cargo fmt --check
+cargo clippy --locked --all-targets -- -D warnings
 cargo test --locked
 # tests/python drives the dev build of `dac` that cargo test just made.
 cargo build --locked --bin dac

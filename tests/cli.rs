@@ -1,7 +1,7 @@
 //! `dac env list` and `dac env rollout` as the command-line contract states them, and the clear
 //! errors bad input gets.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn dac(args: &[&str]) -> Output {
@@ -24,7 +24,7 @@ fn scratch(test: &str, name: &str, contents: &str) -> PathBuf {
     path
 }
 
-fn rollout(task: &str, actions: &PathBuf, extra: &[&str]) -> Output {
+fn rollout(task: &str, actions: &Path, extra: &[&str]) -> Output {
     let mut args = vec![
         "env",
         "rollout",

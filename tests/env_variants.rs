@@ -4,12 +4,15 @@
 
 use dac::env::{make, physics_reference};
 
+/// A step's reward, terminated and truncated.
+type Outcome = (f64, bool, bool);
+
 /// Plays the same actions on the dense task and on its delayed variant (same seed).
 fn dense_and_delayed(
     task: &str,
     action: impl Fn(u32) -> Vec<f32>,
     steps: u32,
-) -> (Vec<(f64, bool, bool)>, Vec<(f64, bool, bool)>) {
+) -> (Vec<Outcome>, Vec<Outcome>) {
     let mut dense = make(task, 11).unwrap();
     let mut delayed = make(&format!("Delayed{task}"), 11).unwrap();
     assert_eq!(dense.reset(None), delayed.reset(None));

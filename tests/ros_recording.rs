@@ -32,7 +32,7 @@ fn the_bag_holds_every_stored_transition_bit_for_bit() {
     assert_eq!(node["transitions"], 300, "{node}");
     let bag = run_dir(&domain).join("bags").join("bag_000");
     assert_eq!(node["bag"], bag.display().to_string());
-    let recorded = rebuild(&[bag.clone()], false).unwrap();
+    let recorded = rebuild(std::slice::from_ref(&bag), false).unwrap();
     assert_eq!(
         recorded.transitions,
         replay_contents(&domain),

@@ -810,7 +810,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 "domains {domain}-{}: Cyclone refuses 233 and up",
                 last_domain - 1
             );
-            let act_path = (pairs > 0).then(|| bench::record::ActPathOptions {
+            let act_path = (pairs > 0).then_some(bench::record::ActPathOptions {
                 task,
                 rate,
                 steps: act_steps,

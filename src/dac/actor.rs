@@ -43,7 +43,7 @@ impl Actor {
             policy: dac.policy.clone(),
             obs_size: dac.obs_size(),
             action_size: dac.action_size(),
-            noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6163_746f_72),
+            noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x0061_6374_6f72),
             updates: dac.updates(),
         }
     }

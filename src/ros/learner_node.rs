@@ -418,6 +418,9 @@ impl Topics {
     }
 }
 
+/// (observation size, action size), the options adopted for EnvInfo's task, the first EnvInfo.
+type Shapes = ((usize, usize), Option<Options>, Option<EnvInfo>);
+
 /// (observation size, action size): the config task's, or the first EnvInfo's with the
 /// settings for its task (declared anew) when that is a task id; None when stopped before an
 /// EnvInfo came.
@@ -426,7 +429,7 @@ fn shapes(
     topics: &Topics,
     node: &RosNode,
     incompatible_qos: &mut IncompatibleQos,
-) -> Result<Option<((usize, usize), Option<Options>, Option<EnvInfo>)>> {
+) -> Result<Option<Shapes>> {
     if !options.shapes_from_env_info {
         let spec = env::make(&options.config.train.task, options.config.train.seed)?
             .spec()

@@ -290,11 +290,11 @@ impl Sim {
                         self.summary.ignored_actions += 1;
                         continue;
                     }
-                    if let Some((e, t, sent)) = self.awaiting {
-                        if (e, t) == (action.episode, action.step) {
-                            self.latencies_us.push(sent.elapsed().as_secs_f64() * 1e6);
-                            self.awaiting = None;
-                        }
+                    if let Some((e, t, sent)) = self.awaiting
+                        && (e, t) == (action.episode, action.step)
+                    {
+                        self.latencies_us.push(sent.elapsed().as_secs_f64() * 1e6);
+                        self.awaiting = None;
                     }
                     return Some(action);
                 }
