@@ -1,11 +1,13 @@
 //! The learner node against a misbehaving sim over loopback DDS: this test is the peer, with
 //! its own ros2-client node, and sends an observation of the wrong size, NaN and infinite
 //! values and a duplicate reward between valid steps. Each is dropped and counted by reason, and every valid
-//! step is still stored and answered. (A process of its own: it sets ROS_DOMAIN_ID.)
+//! step is still stored and answered. Then, to a learner with no task, EnvInfos that do not
+//! decode or announce sizes past the limits before a good one: refused and counted, not fatal.
+//! (A process of its own: it sets ROS_DOMAIN_ID.)
 
 use dac::ros::args::RosArgs;
-use dac::ros::msgs::{Action, Observation, Reward};
-use dac::ros::node::{RosNode, publish, reliable};
+use dac::ros::msgs::{Action, EnvInfo, Observation, Reward};
+use dac::ros::node::{RosNode, latched, publish, reliable};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -34,6 +36,11 @@ fn malformed_messages_are_counted_and_valid_steps_still_answered() {
     let domain = (200 + std::process::id() % 30).to_string();
     // SAFETY: set before any thread of this test process reads the environment.
     unsafe { std::env::set_var("ROS_DOMAIN_ID", &domain) };
+    malformed_steps();
+    malformed_env_infos();
+}
+
+fn malformed_steps() {
     let learner = Command::new(env!("CARGO_BIN_EXE_dac"))
         .args(["learner", "--steps", "3", "--json", "--out"])
         .arg(std::env::temp_dir().join(format!("dac-malformed-{}", std::process::id())))
@@ -101,4 +108,75 @@ fn malformed_messages_are_counted_and_valid_steps_still_answered() {
         summary["drops"],
         serde_json::json!({"lost": 0, "late": 0, "duplicate": 1, "stale": 0, "wrong_size": 1, "not_finite": 2})
     );
+}
+
+fn malformed_env_infos() {
+    let learner = Command::new(env!("CARGO_BIN_EXE_dac"))
+        .args(["learner", "--steps", "1", "--json", "--out"])
+        .arg(std::env::temp_dir().join(format!("dac-malformed-info-{}", std::process::id())))
+        .args(["--ros-args", "-p", "hidden:=[16,16]"])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut node = RosNode::open("bad_info_sim", RosArgs::default(), &[]).unwrap();
+    let qos = latched().history(ros2_client::qos::History::KeepLast { depth: 10 });
+    let infos = node
+        .publisher::<EnvInfo>("env_info", "dac_msgs/EnvInfo", qos.clone())
+        .unwrap();
+    // A Reward under EnvInfo's type: its env_id, read as the task's length, runs past the end.
+    let not_env_infos = node
+        .publisher::<Reward>("env_info", "dac_msgs/EnvInfo", qos)
+        .unwrap();
+    let observations = node
+        .publisher::<Observation>("observation", "dac_msgs/Observation", reliable(10))
+        .unwrap();
+    let rewards = node
+        .publisher::<Reward>("reward", "dac_msgs/Reward", reliable(10))
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while infos.get_subscription_count(&node.node) == 0
+        || not_env_infos.get_subscription_count(&node.node) == 0
+        || observations.get_subscription_count(&node.node) == 0
+    {
+        assert!(Instant::now() < deadline, "the learner never appeared");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let info = |observation_size: u32| EnvInfo {
+        task: "a robot".into(),
+        observation_size,
+        action_size: 1,
+        action_low: vec![-1.0],
+        action_high: vec![1.0],
+        control_period: 0.02,
+        ..EnvInfo::default()
+    };
+    let undecodable = Reward {
+        env_id: u32::MAX - 1,
+        ..Reward::default()
+    };
+    // One at a time: the learner's EnvInfo subscription keeps the last one only.
+    let pause = || std::thread::sleep(Duration::from_millis(200));
+    publish(&not_env_infos, undecodable).unwrap();
+    pause();
+    publish(&infos, info(1 << 30)).unwrap(); // would size a replay buffer of petabytes
+    pause();
+    publish(&infos, info(0)).unwrap();
+    pause();
+    publish(&infos, info(3)).unwrap();
+    // Sized by the good one: a 3-value step is stored.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut step = 0;
+    let mut learner = learner;
+    while learner.try_wait().unwrap().is_none() {
+        assert!(Instant::now() < deadline, "the learner stored nothing");
+        publish(&observations, observation(step % 2, vec![0.1, 0.2, 0.3])).unwrap();
+        publish(&rewards, reward(0, step % 2, 1.0)).unwrap();
+        step += 1;
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let output = learner.wait_with_output().unwrap();
+    assert!(output.status.success());
+    let summary: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(summary["transitions"], 1, "{summary}");
+    assert_eq!(summary["drops"]["wrong_size"], 3, "{summary}");
 }

@@ -25,9 +25,9 @@ use super::python_helper::PythonHelper;
 use super::ros_loop::{self, Latency};
 use super::timing::{median, thread_cpu_seconds};
 use crate::record::{Qos, Recorder, RecorderOptions, rebuild, transition_message};
+use crate::ros::latency::Latencies;
 use crate::ros::msgs::{Header, Time};
 use crate::ros::recording::{Recording, TopicNames};
-use crate::ros::sim::latency;
 use crate::transition::Transition;
 use anyhow::{Context, Result, ensure};
 use rand::{Rng, SeedableRng};
@@ -327,10 +327,7 @@ fn handover(transitions: &[Transition], bag: &Path) -> Result<Handover> {
         action: name("action"),
     };
     let recording = Recording::start(bag, RecorderOptions::default(), names, false)?;
-    let (mut queued, mut made) = (
-        Vec::with_capacity(transitions.len()),
-        Vec::with_capacity(transitions.len()),
-    );
+    let (mut queued, mut made) = (Latencies::default(), Latencies::default());
     for (i, t) in transitions.iter().enumerate() {
         let header = Header {
             stamp: Time {
@@ -341,11 +338,11 @@ fn handover(transitions: &[Transition], bag: &Path) -> Result<Handover> {
         };
         let start = Instant::now();
         std::hint::black_box(transition_message(t, header.clone()));
-        made.push(start.elapsed().as_secs_f64() * 1e6);
+        made.record(start.elapsed());
         std::thread::sleep(HANDOVER_PACE);
         let start = Instant::now();
         recording.transition(t, header)?;
-        queued.push(start.elapsed().as_secs_f64() * 1e6);
+        queued.record(start.elapsed());
         std::thread::sleep(HANDOVER_PACE);
     }
     let recorded: u64 = recording
@@ -360,8 +357,8 @@ fn handover(transitions: &[Transition], bag: &Path) -> Result<Handover> {
         transitions.len()
     );
     Ok(Handover {
-        queued: latency(&mut queued),
-        made_only: latency(&mut made),
+        queued: queued.summary(),
+        made_only: made.summary(),
     })
 }
 

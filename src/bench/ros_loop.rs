@@ -14,7 +14,7 @@
 
 use super::timing::median;
 use crate::ros::join::DropCounts;
-pub use crate::ros::sim::Latency;
+pub use crate::ros::latency::Latency;
 use anyhow::{Context, Result, bail};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};

@@ -78,6 +78,8 @@ struct Latest {
 #[derive(Debug, Default)]
 struct EnvState {
     latest: Option<Latest>,
+    /// The joiner's message count when this env last sent one (which env to forget first).
+    last_heard: u64,
     /// Observations taken so far: the clock of the waiting window.
     taken: u64,
     /// Transitions whose observation came but whose reward has not, by (episode, step) of
@@ -101,6 +103,23 @@ impl EnvState {
         (before - self.awaiting.len() - self.early_rewards.len()) as u64
     }
 
+    /// What waits in this env, all of it lost if the env is forgotten.
+    fn waiting(&self) -> u64 {
+        (self.awaiting.len() + self.early_rewards.len()) as u64
+    }
+
+    /// Keeps a reward that came before its observation; the oldest kept one is given up (and
+    /// counted lost) past EARLY_REWARDS, so that rewards for steps that never come are bounded.
+    fn keep_early_reward(&mut self, key: (u64, u32), reward: f64) -> u64 {
+        self.early_rewards.insert(key, (self.taken, reward));
+        let mut lost = 0;
+        while self.early_rewards.len() > EARLY_REWARDS {
+            self.early_rewards.pop_first();
+            lost += 1;
+        }
+        lost
+    }
+
     /// Records `key` as joined and hands the transition out.
     fn settle(&mut self, key: (u64, u32), transition: Transition) -> Transition {
         self.joined.insert(key);
@@ -115,12 +134,22 @@ impl EnvState {
 /// observation) before it is given up as lost. In lockstep nothing waits past the next step.
 const WINDOW: u64 = 8;
 
+/// The most rewards one env may hold ahead of their observations.
+const EARLY_REWARDS: usize = 4 * WINDOW as usize;
+
+/// The most envs the joiner keeps state for: past it, the one heard from least recently is
+/// forgotten (what it had waiting counted lost), so messages with ever new env ids cannot grow
+/// the state without bound.
+pub const MAX_ENVS: usize = 256;
+
 /// The join state of every env, with the shapes every message is checked against.
 #[derive(Debug)]
 pub struct Joiner {
     observation_size: usize,
     action_size: usize,
     envs: HashMap<u32, EnvState>,
+    /// Messages taken so far: the clock of `EnvState::last_heard`.
+    messages: u64,
     pub drops: DropCounts,
 }
 
@@ -130,6 +159,7 @@ impl Joiner {
             observation_size,
             action_size,
             envs: HashMap::new(),
+            messages: 0,
             drops: DropCounts::default(),
         }
     }
@@ -156,6 +186,22 @@ impl Joiner {
         self.envs
             .get(&env_id)
             .is_some_and(|env| env.awaiting.range(..=(episode, step)).next().is_some())
+    }
+
+    /// The state of `env_id`, made if new (forgetting the least recently heard env if that
+    /// would pass MAX_ENVS).
+    fn env(&mut self, env_id: u32) -> &mut EnvState {
+        self.messages += 1;
+        if self.envs.len() >= MAX_ENVS && !self.envs.contains_key(&env_id) {
+            let oldest = self.envs.iter().min_by_key(|(_, env)| env.last_heard);
+            if let Some((&id, env)) = oldest {
+                self.drops.lost += env.waiting();
+                self.envs.remove(&id);
+            }
+        }
+        let env = self.envs.entry(env_id).or_default();
+        env.last_heard = self.messages;
+        env
     }
 
     fn tally(&mut self, joined: Result<Option<Transition>, DropReason>) -> Joined {
@@ -193,7 +239,7 @@ impl Joiner {
             data: obs.data.clone(),
             ended: obs.terminated || obs.truncated,
         };
-        let env = self.envs.entry(obs.env_id).or_default();
+        let env = self.env(obs.env_id);
         if env
             .latest
             .as_ref()
@@ -216,9 +262,14 @@ impl Joiner {
                 .is_some_and(|previous| obs.episode <= previous.key.0)
         {
             // A restarted sim counts episodes from its own start: forget the old run.
-            self.drops.lost += env.awaiting.len() as u64 + env.early_rewards.len() as u64;
-            *env = EnvState::default();
+            let lost = env.waiting();
+            *env = EnvState {
+                last_heard: env.last_heard,
+                ..EnvState::default()
+            };
+            self.drops.lost += lost;
         }
+        let env = self.envs.get_mut(&obs.env_id).expect("made above");
         env.taken += 1;
         self.drops.lost += env.expire();
         let Some(previous) = env.latest.replace(latest) else {
@@ -232,7 +283,9 @@ impl Joiner {
         if obs.step == 0 {
             return Ok(None);
         }
-        if previous.ended || key != (previous.key.0, previous.key.1 + 1) {
+        // (A step past u32::MAX follows nothing.)
+        let follows = previous.key.1.checked_add(1) == Some(key.1) && previous.key.0 == key.0;
+        if previous.ended || !follows {
             // A step in between, or the episode's start, went missing.
             return Err(DropReason::Lost);
         }
@@ -268,7 +321,7 @@ impl Joiner {
             return Err(DropReason::NotFinite);
         }
         let key = (reward.episode, reward.step);
-        let env = self.envs.entry(reward.env_id).or_default();
+        let env = self.env(reward.env_id);
         if let Some((_, transition)) = env.awaiting.remove(&key) {
             return Ok(Some(env.settle(
                 key,
@@ -288,7 +341,7 @@ impl Joiner {
             // Its observation came and its transition was given up (or never formed).
             Some(latest) if key <= latest.key => Err(DropReason::Late),
             _ => {
-                env.early_rewards.insert(key, (env.taken, reward.reward));
+                self.drops.lost += env.keep_early_reward(key, reward.reward);
                 Ok(None)
             }
         }
@@ -589,6 +642,56 @@ mod tests {
         assert!(!joiner.awaits_reward(1, 1, 0), "other envs are not held up");
         joiner.on_reward(&reward(0, 0, 1, 0.5));
         assert!(!joiner.awaits_reward(0, 0, 1) && !joiner.awaits_reward(0, 1, 0));
+    }
+
+    #[test]
+    fn a_step_at_u32_max_is_followed_by_nothing() {
+        let (t, drops) = run(&[
+            O(obs(0, 0, u32::MAX, 1.0)),
+            O(obs(0, 0, 0, 2.0)),
+            O(obs(0, 0, u32::MAX, 1.0)),
+            O(obs(0, 1, 1, 3.0)),
+        ]);
+        assert!(t.is_empty());
+        // The first comes mid-episode, the third after a start with nothing between, the last
+        // from another episode's middle.
+        assert_eq!(drops.lost, 3, "{drops:?}");
+    }
+
+    #[test]
+    fn rewards_ahead_of_their_observations_are_bounded_per_env() {
+        let mut joiner = Joiner::new(2, 1);
+        joiner.on_observation(&obs(0, 0, 0, 1.0));
+        for step in 1..=1000 {
+            joiner.on_reward(&reward(0, 0, step, 1.0));
+        }
+        assert_eq!(joiner.envs[&0].early_rewards.len(), EARLY_REWARDS);
+        assert_eq!(joiner.drops.lost, 1000 - EARLY_REWARDS as u64);
+        // The newest are kept: the next step's reward is still there.
+        let last = 1000 - EARLY_REWARDS as u32 + 1;
+        assert!(joiner.envs[&0].early_rewards.contains_key(&(0, last)));
+    }
+
+    #[test]
+    fn ever_new_env_ids_forget_the_least_recently_heard_env() {
+        let mut joiner = Joiner::new(2, 1);
+        joiner.on_observation(&obs(7, 0, 0, 1.0));
+        for env_id in 1000..1000 + 10 * MAX_ENVS as u32 {
+            joiner.on_reward(&reward(env_id, 0, 1, 1.0));
+            if env_id % 64 == 0 {
+                // Env 7 stays in touch: it is never the one forgotten.
+                joiner.on_observation(&obs(7, 0, 1, 2.0));
+                joiner.on_observation(&obs(7, 0, 0, 1.0));
+            }
+        }
+        assert_eq!(joiner.envs.len(), MAX_ENVS);
+        assert!(joiner.envs.contains_key(&7));
+        // Each forgotten env had its one early reward waiting.
+        assert!(
+            joiner.drops.lost >= (9 * MAX_ENVS) as u64,
+            "{:?}",
+            joiner.drops
+        );
     }
 
     /// Bytes from the network into the join (CDR decode of Observation and Reward, then the

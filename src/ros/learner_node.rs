@@ -21,7 +21,7 @@ use crate::env;
 use crate::record::RecorderOptions;
 use crate::train::config::{Resolved, resolve_table, set_keys};
 use crate::transition::Transition;
-use anyhow::{Context as _, Result, bail};
+use anyhow::{Context as _, Result};
 use ros2_client::{Publisher, Subscription};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -313,8 +313,12 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         None
     };
     let mut incompatible_qos = IncompatibleQos::default();
-    let Some(((observation_size, action_size), adopted, first_info)) =
-        shapes(options, &topics, &node, &mut incompatible_qos)?
+    let Some(Shapes {
+        sizes: (observation_size, action_size),
+        adopted,
+        first_info,
+        refused,
+    }) = shapes(options, &topics, &node, &mut incompatible_qos)?
     else {
         return Ok(Summary::default());
     };
@@ -342,6 +346,8 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         live,
     };
     state.summary.resumed = resumed;
+    // EnvInfos refused while waiting for a good one are malformed messages like any other.
+    state.joiner.drops.wrong_size += refused;
     let mut ticker = StatsTicker::new(options.steps);
     let done = |s: &Summary| {
         options.steps.is_some_and(|n| s.transitions >= n)
@@ -418,12 +424,38 @@ impl Topics {
     }
 }
 
-/// (observation size, action size), the options adopted for EnvInfo's task, the first EnvInfo.
-type Shapes = ((usize, usize), Option<Options>, Option<EnvInfo>);
+/// What sizes the learner: the config task's shapes, or the first good EnvInfo's.
+struct Shapes {
+    /// (observation size, action size).
+    sizes: (usize, usize),
+    /// The settings for EnvInfo's task, when it names one.
+    adopted: Option<Options>,
+    first_info: Option<EnvInfo>,
+    /// EnvInfos refused before it: undecodable, or sizes past the limits.
+    refused: u64,
+}
 
-/// (observation size, action size): the config task's, or the first EnvInfo's with the
-/// settings for its task (declared anew) when that is a task id; None when stopped before an
-/// EnvInfo came.
+/// The most observation and action values an EnvInfo may announce: the replay buffer is
+/// allocated for them, so a malformed message must not size it.
+pub const MAX_OBSERVATION_SIZE: usize = 4096;
+pub const MAX_ACTION_SIZE: usize = 256;
+
+/// An EnvInfo's (observation size, action size), when both are within 1 and their limits.
+fn env_info_sizes(info: &EnvInfo) -> Result<(usize, usize)> {
+    let sizes = (info.observation_size as usize, info.action_size as usize);
+    let within = |size: usize, max: usize| (1..=max).contains(&size);
+    anyhow::ensure!(
+        within(sizes.0, MAX_OBSERVATION_SIZE) && within(sizes.1, MAX_ACTION_SIZE),
+        "{} observation and {} action values: this learner takes 1-{MAX_OBSERVATION_SIZE} and 1-{MAX_ACTION_SIZE}",
+        sizes.0,
+        sizes.1
+    );
+    Ok(sizes)
+}
+
+/// The config task's shapes, or the first good EnvInfo's with the settings for its task
+/// (declared anew) when that is a task id; None when stopped before one came. EnvInfos that do
+/// not decode or announce sizes past the limits are refused, logged, and waited past.
 fn shapes(
     options: &Options,
     topics: &Topics,
@@ -434,17 +466,30 @@ fn shapes(
         let spec = env::make(&options.config.train.task, options.config.train.seed)?
             .spec()
             .clone();
-        return Ok(Some((
-            (spec.observation_size, spec.action_size),
-            None,
-            None,
-        )));
+        return Ok(Some(Shapes {
+            sizes: (spec.observation_size, spec.action_size),
+            adopted: None,
+            first_info: None,
+            refused: 0,
+        }));
     }
+    let mut refused = 0;
     while !super::shutdown::requested() {
         // A volatile EnvInfo publisher never matches this transient-local subscription.
         topics.warn_incompatible_qos(node, incompatible_qos);
-        match topics.env_info.take() {
-            Ok(Some((info, _))) => {
+        match topics
+            .env_info
+            .take()
+            .map(|got| got.map(|(info, _)| (env_info_sizes(&info), info)))
+        {
+            Ok(Some((Err(e), info))) => {
+                node.warn(&format!(
+                    "EnvInfo from sim {} ({}) refused: {e:#}",
+                    info.env_id, info.task
+                ));
+                refused += 1;
+            }
+            Ok(Some((Ok(sizes), info))) => {
                 let adopted = match options.with_task(&info.task) {
                     Ok(adopted) => {
                         node.redeclare(&adopted.declared()?);
@@ -455,14 +500,18 @@ fn shapes(
                         None
                     }
                 };
-                return Ok(Some((
-                    (info.observation_size as usize, info.action_size as usize),
+                return Ok(Some(Shapes {
+                    sizes,
                     adopted,
-                    Some(info),
-                )));
+                    first_info: Some(info),
+                    refused,
+                }));
             }
             Ok(None) => std::thread::sleep(Duration::from_millis(10)),
-            Err(e) => bail!("unreadable EnvInfo: {e:?}"),
+            Err(e) => {
+                node.warn(&format!("an EnvInfo that does not decode refused: {e:?}"));
+                refused += 1;
+            }
         }
     }
     Ok(None)
@@ -543,7 +592,15 @@ impl State {
     /// Records every EnvInfo (a sim's shapes, for the bag's readers); warns of one whose shapes
     /// are not this learner's (its messages will be dropped as wrong-sized).
     fn follow_env_info(&mut self, env_info: &Subscription<EnvInfo>, node: &RosNode) -> Result<()> {
-        while let Ok(Some((info, _))) = env_info.take() {
+        loop {
+            let info = match env_info.take() {
+                Ok(Some((info, _))) => info,
+                Ok(None) => return Ok(()),
+                Err(_) => {
+                    self.joiner.drops.count(DropReason::WrongSize);
+                    continue;
+                }
+            };
             if (info.observation_size as usize, info.action_size as usize) != self.joiner.sizes() {
                 node.warn(&format!(
                     "sim {} ({}) has {} observation and {} action values, this learner {:?}",
@@ -558,7 +615,6 @@ impl State {
                 recording.env_info(&info)?;
             }
         }
-        Ok(())
     }
 
     /// Stores a transition: to training, the bag and (on request) the transitions topic,

@@ -5,6 +5,7 @@
 pub mod args;
 pub mod command;
 pub mod join;
+pub mod latency;
 pub mod learner_node;
 pub mod learning;
 pub mod logging;

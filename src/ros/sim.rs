@@ -10,6 +10,7 @@
 //! action it invented. Either way it measures how long each observation took to be answered.
 
 use super::args::{Param, RosArgs, declared};
+use super::latency::{Latencies, Latency};
 use super::msgs::{Action, Clock, EnvInfo, Observation, Reward, Time};
 use super::node::{RosNode, clock_qos, flush, latched, publish, reliable, stamped};
 use crate::env::{self, Env, EnvSpec};
@@ -96,15 +97,6 @@ pub struct Summary {
     pub latency: Latency,
 }
 
-/// Round-trip latency percentiles in microseconds.
-#[derive(Debug, Default, Clone, Serialize, Deserialize)]
-pub struct Latency {
-    pub count: usize,
-    pub p50_us: f64,
-    pub p99_us: f64,
-    pub max_us: f64,
-}
-
 /// Several sims are told apart by name too: `dac_sim`, or `dac_sim_<env_id>` for other ids.
 pub fn node_name(env_id: u32) -> String {
     if env_id == 0 {
@@ -127,7 +119,7 @@ struct Sim {
     summary: Summary,
     /// When the observation awaiting its first answer was published.
     awaiting: Option<(u64, u32, Instant)>,
-    latencies_us: Vec<f64>,
+    latencies: Latencies,
 }
 
 pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
@@ -153,7 +145,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         sim_time: Duration::ZERO,
         summary: Summary::default(),
         awaiting: None,
-        latencies_us: Vec::new(),
+        latencies: Latencies::default(),
     };
     // SIGTERM from here on is a request to stop, also while waiting for a learner (else it
     // killed the process, and peers kept the sim's endpoints until its lease ran out).
@@ -208,7 +200,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     // The learner still needs the last observation and its reward.
     flush(&node, "observation", &sim.observation);
     flush(&node, "reward", &sim.reward);
-    sim.summary.latency = latency(&mut sim.latencies_us);
+    sim.summary.latency = sim.latencies.summary();
     Ok(sim.summary)
 }
 
@@ -293,7 +285,7 @@ impl Sim {
                     if let Some((e, t, sent)) = self.awaiting
                         && (e, t) == (action.episode, action.step)
                     {
-                        self.latencies_us.push(sent.elapsed().as_secs_f64() * 1e6);
+                        self.latencies.record(sent.elapsed());
                         self.awaiting = None;
                     }
                     return Some(action);
@@ -423,19 +415,4 @@ impl Sim {
 
 fn to_f32(values: &[f64]) -> Vec<f32> {
     values.iter().map(|&x| x as f32).collect()
-}
-
-/// The percentiles of `samples` (microseconds; sorted in place).
-pub fn latency(samples: &mut [f64]) -> Latency {
-    if samples.is_empty() {
-        return Latency::default();
-    }
-    samples.sort_by(f64::total_cmp);
-    let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
-    Latency {
-        count: samples.len(),
-        p50_us: at(0.5),
-        p99_us: at(0.99),
-        max_us: samples[samples.len() - 1],
-    }
 }
