@@ -14,7 +14,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 const REPLAY_FILE: &str = "replay.safetensors";
 const SCHEDULE_FILE: &str = "schedule.json";
@@ -237,17 +237,57 @@ impl Acting {
     }
 }
 
-/// Writes a checkpoint into `dir` through `write`, replacing the one there: everything is
-/// written beside it first, then swapped in, so that a crash mid-write leaves the previous one.
+/// Writes a checkpoint into `dir` through `write`, replacing the one there, so that at every
+/// moment one checkpoint can be loaded ([`load_checkpoint`]): the new one is written beside it
+/// first, the old one moved aside to [`previous_checkpoint`], the new one moved in, and only
+/// then the old one removed. A crash mid-write leaves the old one in place; a crash between the
+/// two moves leaves it aside, where loading finds it.
 pub fn save_checkpoint(dir: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let staging = dir.with_extension("partial");
     let _ = std::fs::remove_dir_all(&staging);
     std::fs::create_dir_all(&staging)
         .with_context(|| format!("cannot create {}", staging.display()))?;
     write(&staging)?;
-    let _ = std::fs::remove_dir_all(dir);
+    let previous = previous_checkpoint(dir);
+    let _ = std::fs::remove_dir_all(&previous);
+    if dir.exists() {
+        std::fs::rename(dir, &previous)
+            .with_context(|| format!("cannot move the old checkpoint to {}", previous.display()))?;
+    }
     std::fs::rename(&staging, dir)
-        .with_context(|| format!("cannot move the checkpoint into {}", dir.display()))
+        .with_context(|| format!("cannot move the checkpoint into {}", dir.display()))?;
+    let _ = std::fs::remove_dir_all(&previous);
+    Ok(())
+}
+
+/// Where the checkpoint `dir` is kept while [`save_checkpoint`] swaps in its successor.
+pub fn previous_checkpoint(dir: &Path) -> PathBuf {
+    dir.with_extension("previous")
+}
+
+/// `load` of the checkpoint in `dir`, or, where that fails and the previous one is still there
+/// (a crash mid-swap), of the previous one, with a warning.
+pub fn load_checkpoint<T>(dir: &Path, load: impl Fn(&Path) -> Result<T>) -> Result<T> {
+    let error = match load(dir) {
+        Ok(loaded) => return Ok(loaded),
+        Err(error) => error,
+    };
+    let previous = previous_checkpoint(dir);
+    if !previous.is_dir() {
+        return Err(error);
+    }
+    log::warn!(
+        "the checkpoint {} does not load ({error:#}): loading the one before it, {}",
+        dir.display(),
+        previous.display()
+    );
+    load(&previous).with_context(|| {
+        format!(
+            "neither {} ({error:#}) nor {} loads",
+            dir.display(),
+            previous.display()
+        )
+    })
 }
 
 fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
@@ -269,7 +309,11 @@ mod tests {
     use crate::train::config::TrainConfig;
 
     fn learner(batch_size: usize) -> Learner {
-        let config = Resolved {
+        Learner::new(&config(batch_size), 2, 1).unwrap()
+    }
+
+    fn config(batch_size: usize) -> Resolved {
+        Resolved {
             train: TrainConfig {
                 replay_capacity: 1000,
                 learning_starts: 1,
@@ -280,8 +324,7 @@ mod tests {
                 batch_size,
                 ..DacConfig::default()
             },
-        };
-        Learner::new(&config, 2, 1).unwrap()
+        }
     }
 
     fn transition(k: u32, reward: f64) -> Transition {
@@ -297,6 +340,60 @@ mod tests {
             terminated: false,
             truncated: false,
         }
+    }
+
+    /// A checkpoint of a learner that stored `n` transitions, in a fresh scratch folder.
+    fn saved(name: &str, n: u32) -> (PathBuf, Resolved) {
+        let root = std::env::temp_dir().join(format!("dac-swap-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let mut l = learner(4);
+        for k in 0..n {
+            l.store(&transition(k, 1.0)).unwrap();
+        }
+        let dir = root.join("checkpoint");
+        save_checkpoint(&dir, |d| l.save(d)).unwrap();
+        (dir, config(4))
+    }
+
+    fn stored(dir: &Path, config: &Resolved) -> Result<u64> {
+        load_checkpoint(dir, |d| Learner::load(d, config)).map(|l| l.stored_total)
+    }
+
+    #[test]
+    fn a_checkpoint_can_be_loaded_at_every_point_of_its_swap() {
+        let (dir, config) = saved("points", 5);
+        let mut next = learner(4);
+        for k in 0..9 {
+            next.store(&transition(k, 2.0)).unwrap();
+        }
+        // A crash while writing the new one: the old one is untouched.
+        let failed = save_checkpoint(&dir, |d| {
+            next.save(d)?;
+            anyhow::bail!("killed mid-write")
+        });
+        assert!(failed.is_err());
+        assert_eq!(stored(&dir, &config).unwrap(), 5);
+        // A crash after the old one moved aside, before the new one moved in: the old one.
+        std::fs::rename(&dir, previous_checkpoint(&dir)).unwrap();
+        assert!(!dir.exists());
+        assert_eq!(stored(&dir, &config).unwrap(), 5);
+        // The next save completes the swap and leaves no previous behind.
+        save_checkpoint(&dir, |d| next.save(d)).unwrap();
+        assert_eq!(stored(&dir, &config).unwrap(), 9);
+        assert!(!previous_checkpoint(&dir).exists());
+    }
+
+    #[test]
+    fn a_damaged_checkpoint_falls_back_to_the_previous_and_says_why_when_both_fail() {
+        let (dir, config) = saved("damaged", 3);
+        // As a crash mid-swap leaves it: the old one aside, a damaged one in place.
+        std::fs::rename(&dir, previous_checkpoint(&dir)).unwrap();
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join(SCHEDULE_FILE), "{").unwrap();
+        assert_eq!(stored(&dir, &config).unwrap(), 3);
+        std::fs::remove_dir_all(previous_checkpoint(&dir)).unwrap();
+        let error = format!("{:#}", stored(&dir, &config).unwrap_err());
+        assert!(error.contains(&dir.display().to_string()), "{error}");
     }
 
     #[test]

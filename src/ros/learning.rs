@@ -8,7 +8,7 @@ use super::msgs::{Header, LearnerStats};
 use super::training::{CheckpointPlan, Training};
 use crate::dac::actor::Actor;
 use crate::dac::{Dac, UpdateStats};
-use crate::learner::{Acting, Health, Learner, learnable};
+use crate::learner::{Acting, Health, Learner, learnable, load_checkpoint};
 use crate::train::config::Resolved;
 use crate::transition::Transition;
 use anyhow::{Result, bail};
@@ -214,7 +214,7 @@ impl Policy {
 /// last flush interval of the recording, and the observation in flight) is gone, and the acting
 /// noise starts afresh.
 fn resume(config: &Resolved, checkpoint: &Path, bags: &Path) -> Result<(Learner, Resumed)> {
-    let mut learner = Learner::load(checkpoint, config)?;
+    let mut learner = load_checkpoint(checkpoint, |dir| Learner::load(dir, config))?;
     let mut folders: Vec<PathBuf> = match std::fs::read_dir(bags) {
         Ok(entries) => entries
             .filter_map(|e| e.ok().map(|e| e.path()))

@@ -7,7 +7,7 @@ use super::config::Resolved;
 use super::metrics::MetricsRow;
 use super::{Progress, Trainer};
 use crate::env::{CellVisits, EnvSnapshot};
-use crate::learner::{Acting, Learner, save_checkpoint};
+use crate::learner::{Acting, Learner, load_checkpoint, save_checkpoint};
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -49,9 +49,14 @@ impl Trainer {
         Ok(())
     }
 
-    /// Restores a run from a checkpoint written by [`Trainer::save`]. `steps` (if given)
-    /// replaces the run's target step count.
+    /// Restores a run from a checkpoint written by [`Trainer::save`] (or the one before it,
+    /// where a crash mid-swap left that one: [`load_checkpoint`]). `steps` (if given) replaces
+    /// the run's target step count.
     pub fn resume(dir: &Path, steps: Option<u64>) -> Result<Self> {
+        load_checkpoint(dir, |dir| Self::load(dir, steps))
+    }
+
+    fn load(dir: &Path, steps: Option<u64>) -> Result<Self> {
         let path = dir.join(TRAINER_FILE);
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("cannot read {}", path.display()))?;

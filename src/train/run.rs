@@ -69,7 +69,7 @@ pub fn train(options: &Options) -> Result<Summary> {
         trainer.config.train.eval_interval,
     );
     let (started, updates_before) = (std::time::Instant::now(), trainer.learner.dac.updates());
-    trainer.run(|t| {
+    let ran = trainer.run(|t| {
         let step = t.progress.env_steps;
         bar.set_position(step);
         if step % 100 == 0 {
@@ -82,8 +82,18 @@ pub fn train(options: &Options) -> Result<Summary> {
             t.save(&checkpoint_dir)?;
         }
         Ok(())
-    })?;
+    });
     bar.finish_and_clear();
+    if let Err(error) = ran {
+        // What was learned up to the error is kept: --resume starts from here.
+        return Err(match trainer.save(&checkpoint_dir) {
+            Ok(()) => error.context(format!(
+                "stopped (checkpoint written to {})",
+                checkpoint_dir.display()
+            )),
+            Err(not_saved) => error.context(format!("stopped, and no checkpoint: {not_saved:#}")),
+        });
+    }
     let updates_per_s = (trainer.learner.dac.updates() - updates_before) as f64
         / started.elapsed().as_secs_f64().max(1e-9);
     write_outputs(&trainer, &options.out, &checkpoint_dir)?;
