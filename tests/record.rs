@@ -768,3 +768,73 @@ fn the_commands_read_a_cut_bag_and_refuse_what_is_not_one() {
         );
     }
 }
+
+/// A bag whose transitions carry their indices in the run (as the learner records them),
+/// `ts[i]` being the run's `indices[i]`-th.
+fn record_indexed(dir: &Path, ts: &[Transition], indices: impl Iterator<Item = u64>) {
+    let mut recorder = Recorder::create(dir, RecorderOptions::default()).unwrap();
+    let topic = recorder
+        .add_indexed_topic::<msgs::Transition>("/dac/transitions", Qos::default())
+        .unwrap();
+    for ((i, t), index) in ts.iter().enumerate().zip(indices) {
+        recorder
+            .write_indexed(topic, &transition_message(t, header(i)), log_time(i), index)
+            .unwrap();
+    }
+    recorder.finish().unwrap();
+}
+
+#[test]
+fn transitions_carry_their_run_index_as_the_mcap_sequence_past_u32() {
+    let dir = scratch("indexed");
+    let ts = transitions(12);
+    let first = u64::from(u32::MAX) - 5;
+    record_indexed(&dir, &ts, first..);
+    // The mcap crate reads it as MCAP says: the sequence, and what the channel says it is.
+    let bytes = std::fs::read(dir.join("indexed_0.mcap")).unwrap();
+    let messages: Vec<mcap::Message> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(Result::unwrap)
+        .collect();
+    let sequences: Vec<u32> = messages.iter().map(|m| m.sequence).collect();
+    let low: Vec<u32> = (first..first + 12).map(|i| i as u32).collect();
+    assert_eq!(sequences, low);
+    assert_eq!(
+        messages[0]
+            .channel
+            .metadata
+            .get("dac.sequence")
+            .map(String::as_str),
+        Some("index_in_run")
+    );
+    // The rebuild unwraps the low 32 bits into the run's indices.
+    let rebuilt = record::rebuild(std::slice::from_ref(&dir), false).unwrap();
+    assert_eq!(rebuilt.run_indices, Some((first..first + 12).collect()));
+    // Unindexed bags (written before transitions carried their index) have none.
+    let old = scratch("unindexed");
+    record(&old, RecorderOptions::default(), &ts);
+    assert_eq!(record::rebuild(&[old], false).unwrap().run_indices, None);
+}
+
+/// A crash lost the end of the first bag (transitions 900-999) after the checkpoint took them
+/// in (at 1000); the resumed run recorded 1000-1599 into a second bag and checkpointed at
+/// 1500. A resume now must store 1500-1599 again: by index it does; by count (1500 of the 1500
+/// the bags hold) it would store none.
+#[test]
+fn a_resume_lines_bags_up_with_the_checkpoint_by_run_index() {
+    let ts = transitions(1600);
+    let (first, second) = (scratch("resume_000"), scratch("resume_001"));
+    record_indexed(&first, &ts[..900], 0..);
+    record_indexed(&second, &ts[1000..], 1000..);
+    let bags = [first.clone(), second.clone()];
+    let after = record::rebuild(&bags, false).unwrap().after(1500);
+    assert_eq!(bits(&after), bits(&ts[1500..]));
+    // Bags without indices are lined up by count, as before.
+    let (old_first, old_second) = (scratch("old_000"), scratch("old_001"));
+    record(&old_first, RecorderOptions::default(), &ts[..900]);
+    record(&old_second, RecorderOptions::default(), &ts[1000..]);
+    let by_count = record::rebuild(&[old_first, old_second], false)
+        .unwrap()
+        .after(1200);
+    assert_eq!(bits(&by_count), bits(&ts[1300..]));
+}

@@ -341,7 +341,7 @@ fn handover(transitions: &[Transition], bag: &Path) -> Result<Handover> {
         made.record(start.elapsed());
         std::thread::sleep(HANDOVER_PACE);
         let start = Instant::now();
-        recording.transition(t, header)?;
+        recording.transition(t, header, i as u64)?;
         queued.record(start.elapsed());
         std::thread::sleep(HANDOVER_PACE);
     }

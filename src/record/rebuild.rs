@@ -12,6 +12,7 @@
 
 use super::bag::{self, FileRead};
 use super::cdr;
+use super::recorder::{RUN_INDEX, SEQUENCE_KEY};
 use super::scan::Message;
 use super::time::TimeRange;
 use crate::ros::join::{DropCounts, DropReason, Joiner};
@@ -27,6 +28,10 @@ use std::path::PathBuf;
 #[derive(Debug, Clone)]
 pub struct Rebuilt {
     pub transitions: Vec<Transition>,
+    /// Each transition's index in the run, from the transitions topic of bags that record it
+    /// ([`super::recorder::RUN_INDEX`]); None where some bag does not (bags written before it
+    /// did, or a rebuild from the raw topics).
+    pub run_indices: Option<Vec<u64>>,
     pub summary: Summary,
 }
 
@@ -53,21 +58,69 @@ impl Summary {
     }
 }
 
+impl Rebuilt {
+    /// The transitions recorded after a checkpoint of `from_checkpoint` transitions (what a
+    /// resume stores again): those whose index in the run is past it. Bags that do not record
+    /// the index (written before they did) are lined up by count instead, which is right unless
+    /// a crash lost the end of a bag the checkpoint had already taken in.
+    pub fn after(self, from_checkpoint: u64) -> Vec<Transition> {
+        match self.run_indices {
+            Some(indices) => self
+                .transitions
+                .into_iter()
+                .zip(indices)
+                .filter(|&(_, index)| index >= from_checkpoint)
+                .map(|(transition, _)| transition)
+                .collect(),
+            None => self
+                .transitions
+                .into_iter()
+                .skip(from_checkpoint as usize)
+                .collect(),
+        }
+    }
+}
+
 /// Rebuilds the transitions of the bags at `paths` (folders or .mcap files) from the
 /// transitions topic, or from the raw topics with `from_topics`.
 pub fn rebuild(paths: &[PathBuf], from_topics: bool) -> Result<Rebuilt> {
-    let (transitions, drops, time_range, files) = if from_topics {
-        from_raw_topics(paths)?
+    let ((transitions, drops, time_range, files), run_indices) = if from_topics {
+        (from_raw_topics(paths)?, None)
     } else {
         from_transitions_topic(paths)?
     };
     Ok(Rebuilt {
         summary: summarise(&transitions, drops, time_range, files),
         transitions,
+        run_indices,
     })
 }
 
 type Parts = (Vec<Transition>, DropCounts, TimeRange, Vec<FileRead>);
+
+/// Run indices from their low 32 bits (MCAP sequences), in recording order: each is taken as
+/// the value with those bits nearest to the one before (indices grow by one a transition, and
+/// fall back only where a resumed run records again from its checkpoint).
+fn unwrap_run_indices(sequences: &[u32]) -> Vec<u64> {
+    let mut previous = 0u64;
+    sequences
+        .iter()
+        .map(|&low| {
+            let base = (previous & !u64::from(u32::MAX)) | u64::from(low);
+            let index = [
+                base.checked_sub(1 << 32),
+                Some(base),
+                base.checked_add(1 << 32),
+            ]
+            .into_iter()
+            .flatten()
+            .min_by_key(|candidate| candidate.abs_diff(previous))
+            .unwrap_or(base);
+            previous = index;
+            index
+        })
+        .collect()
+}
 
 /// The CDR bytes of a message of type M.
 fn cdr_payload<'a, M: RosMessage>(message: &Message<'a>) -> Result<&'a [u8]> {
@@ -86,8 +139,10 @@ fn decode<M: RosMessage + DeserializeOwned>(message: &Message) -> Result<M> {
     cdr::decode(cdr_payload::<M>(message)?)
 }
 
-fn from_transitions_topic(paths: &[PathBuf]) -> Result<Parts> {
+fn from_transitions_topic(paths: &[PathBuf]) -> Result<(Parts, Option<Vec<u64>>)> {
     let mut transitions = Vec::new();
+    // Each transition's MCAP sequence, while every one kept has its index in the run there.
+    let mut sequences = Some(Vec::new());
     let mut drops = DropCounts::default();
     let mut times = TimeRange::default();
     // (observation, action) sizes, from the first transition.
@@ -103,7 +158,18 @@ fn from_transitions_topic(paths: &[PathBuf]) -> Result<Parts> {
                     &t,
                     *shape.get_or_insert((t.observation.len(), t.action.len())),
                 ) {
-                    Ok(()) => transitions.push(t),
+                    Ok(()) => {
+                        transitions.push(t);
+                        let indexed = message
+                            .channel
+                            .metadata
+                            .get(SEQUENCE_KEY)
+                            .is_some_and(|v| v == RUN_INDEX);
+                        match sequences.as_mut() {
+                            Some(sequences) if indexed => sequences.push(message.sequence),
+                            _ => sequences = None,
+                        }
+                    }
                     Err(reason) => drops.count(reason),
                 },
                 Err(_) => drops.count(DropReason::WrongSize),
@@ -111,7 +177,8 @@ fn from_transitions_topic(paths: &[PathBuf]) -> Result<Parts> {
         }
         Ok(())
     })?;
-    Ok((transitions, drops, times, files))
+    let run_indices = sequences.map(|sequences| unwrap_run_indices(&sequences));
+    Ok(((transitions, drops, times, files), run_indices))
 }
 
 /// Refuses a recorded transition the learner could not have stored.

@@ -115,6 +115,8 @@ struct TopicState {
     /// Messages in the finished files.
     finished_count: u64,
     sequence: u32,
+    /// The caller gives each message's sequence: its index in the run ([`RUN_INDEX`]).
+    indexed: bool,
 }
 
 /// The .mcap file being written.
@@ -127,6 +129,12 @@ struct OpenFile {
     channels: Vec<(u16, u64)>,
     last_flush: Instant,
 }
+
+/// The channel metadata key that says what a channel's message sequences are.
+pub const SEQUENCE_KEY: &str = "dac.sequence";
+/// Its value for a channel whose sequences are the messages' indices in the run (low 32 bits):
+/// the transitions, so that a resume lines bags up with a checkpoint by index, not by count.
+pub const RUN_INDEX: &str = "index_in_run";
 
 /// Writes a bag folder; see the module documentation. Dropping it finishes the bag as
 /// [`Recorder::finish`] does, errors aside.
@@ -177,8 +185,20 @@ impl Recorder {
         &self.dir
     }
 
-    /// Adds a topic ("/dac/transitions") of message type `M` with the QoS it is offered with.
+    /// Adds a topic ("/dac/stats") of message type `M` with the QoS it is offered with; each
+    /// message's MCAP sequence counts the topic's messages in the bag.
     pub fn add_topic<M: Stamped>(&mut self, name: &str, qos: Qos) -> Result<Topic<M>> {
+        self.add(name, qos, false)
+    }
+
+    /// Adds a topic ("/dac/transitions") whose messages are written with
+    /// [`Recorder::write_indexed`]: each one's MCAP sequence is its index in the run (the low
+    /// 32 bits), which its channel's metadata says ([`SEQUENCE_KEY`]: [`RUN_INDEX`]).
+    pub fn add_indexed_topic<M: Stamped>(&mut self, name: &str, qos: Qos) -> Result<Topic<M>> {
+        self.add(name, qos, true)
+    }
+
+    fn add<M: Stamped>(&mut self, name: &str, qos: Qos, indexed: bool) -> Result<Topic<M>> {
         if self.topics.iter().any(|t| t.name == name) {
             bail!("topic {name} is already recorded");
         }
@@ -189,6 +209,7 @@ impl Recorder {
             qos_yaml: qos.to_rosbag2_yaml(),
             finished_count: 0,
             sequence: 0,
+            indexed,
         };
         let open = self.open.as_mut().context("the recorder is finished")?;
         open.channels
@@ -204,6 +225,29 @@ impl Recorder {
     /// or made). Splits the file first if it has reached a bound, and closes the chunk after
     /// if `flush_interval` has passed.
     pub fn write<M: Stamped>(&mut self, topic: Topic<M>, message: &M, log_time: u64) -> Result<()> {
+        self.write_message(topic, message, log_time, None)
+    }
+
+    /// Records `message` as [`Recorder::write`] does, on a topic of [`Recorder::add_indexed_topic`],
+    /// with `index` (its index in the run) as its sequence.
+    pub fn write_indexed<M: Stamped>(
+        &mut self,
+        topic: Topic<M>,
+        message: &M,
+        log_time: u64,
+        index: u64,
+    ) -> Result<()> {
+        // The low 32 bits: MCAP's sequence is a u32 (the reader unwraps it, as it only grows).
+        self.write_message(topic, message, log_time, Some(index as u32))
+    }
+
+    fn write_message<M: Stamped>(
+        &mut self,
+        topic: Topic<M>,
+        message: &M,
+        log_time: u64,
+        index: Option<u32>,
+    ) -> Result<()> {
         if self.split_due(log_time)? {
             self.split()?;
         }
@@ -211,6 +255,14 @@ impl Recorder {
             .topics
             .get_mut(topic.index)
             .context("a topic of another recorder")?;
+        if state.indexed != index.is_some() {
+            bail!(
+                "{} is {}an indexed topic: write it with write{}",
+                state.name,
+                if state.indexed { "" } else { "not " },
+                if state.indexed { "_indexed" } else { "" }
+            );
+        }
         let data =
             cdr::encode(message).with_context(|| format!("{} on {}", M::NAME, state.name))?;
         let open = self.open.as_mut().context("the recorder is finished")?;
@@ -220,7 +272,7 @@ impl Recorder {
             .context("a topic of another recorder")?;
         let header = mcap::records::MessageHeader {
             channel_id: *channel_id,
-            sequence: state.sequence,
+            sequence: index.unwrap_or(state.sequence),
             log_time,
             publish_time: stamp_ns(message.header()),
         };
@@ -385,7 +437,11 @@ fn add_channel(writer: &mut mcap::Writer<BufWriter<File>>, topic: &TopicState) -
     let schema = writer
         .add_schema(topic.type_name, "ros2msg", topic.schema.as_bytes())
         .with_context(|| format!("schema of {}", topic.name))?;
-    let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), topic.qos_yaml.clone())]);
+    let mut metadata =
+        BTreeMap::from([("offered_qos_profiles".to_string(), topic.qos_yaml.clone())]);
+    if topic.indexed {
+        metadata.insert(SEQUENCE_KEY.to_string(), RUN_INDEX.to_string());
+    }
     writer
         .add_channel(schema, &topic.name, "cdr", &metadata)
         .with_context(|| format!("channel {}", topic.name))

@@ -25,11 +25,14 @@ pub struct Channel {
     pub schema_name: String,
     /// "cdr" for ROS 2.
     pub message_encoding: String,
+    /// Its metadata (rosbag2's "offered_qos_profiles", our "dac.sequence").
+    pub metadata: std::collections::BTreeMap<String, String>,
 }
 
-/// One message: its channel, its log time (ns) and its serialised bytes.
+/// One message: its channel, its sequence, its log time (ns) and its serialised bytes.
 pub struct Message<'a> {
     pub channel: &'a Channel,
+    pub sequence: u32,
     pub log_time: u64,
     pub data: &'a [u8],
 }
@@ -137,6 +140,7 @@ pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> R
                             topic: c.topic.clone(),
                             schema_name,
                             message_encoding: c.message_encoding.clone(),
+                            metadata: c.metadata.clone(),
                         },
                     );
                 }
@@ -162,6 +166,7 @@ pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> R
                     messages += 1;
                     on_message(Message {
                         channel: &channels[&header.channel_id],
+                        sequence: header.sequence,
                         log_time: header.log_time,
                         data: &data,
                     })?;

@@ -626,7 +626,8 @@ impl State {
             return Ok(());
         }
         if let Some(recording) = &self.recording {
-            recording.transition(&transition, header.clone())?;
+            let index = self.policy.run_index(self.summary.transitions);
+            recording.transition(&transition, header.clone(), index)?;
         }
         if let Some(live) = &self.live {
             publish(

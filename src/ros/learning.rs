@@ -149,6 +149,15 @@ impl Policy {
         }
     }
 
+    /// The index in the run of the transition stored after `stored` in this start: a resumed
+    /// run counts on from what it restored.
+    pub fn run_index(&self, stored: u64) -> u64 {
+        match self {
+            Policy::Learning { steps_before, .. } => steps_before + stored,
+            Policy::Evaluating { .. } => stored,
+        }
+    }
+
     /// Hands a transition that [`Policy::accepts`] to training (evaluation stores nothing).
     pub fn store(&mut self, transition: Transition) -> Result<()> {
         match self {
@@ -224,12 +233,11 @@ fn resume(config: &Resolved, checkpoint: &Path, bags: &Path) -> Result<(Learner,
     };
     folders.sort();
     let from_checkpoint = learner.stored_total;
-    let rebuilt = if folders.is_empty() {
+    let after = if folders.is_empty() {
         Vec::new()
     } else {
-        crate::record::rebuild(&folders, false)?.transitions
+        crate::record::rebuild(&folders, false)?.after(from_checkpoint)
     };
-    let after: Vec<Transition> = rebuilt.into_iter().skip(from_checkpoint as usize).collect();
     for transition in &after {
         learner.store(transition)?;
     }

@@ -22,7 +22,8 @@ const BATCH_PERIOD: Duration = Duration::from_millis(20);
 
 /// What the node hands over, with the time it received or made it.
 enum Item {
-    Transition(msgs::Transition),
+    /// With its index in the run.
+    Transition(msgs::Transition, u64),
     Stats(LearnerStats),
     EnvInfo(EnvInfo),
     Observation(Observation),
@@ -58,7 +59,7 @@ impl Recording {
         let flush_interval = options.flush_interval;
         let mut recorder = Recorder::create(dir, options)?;
         let topics = BagTopics {
-            transitions: recorder.add_topic(&names.transitions, Qos::default())?,
+            transitions: recorder.add_indexed_topic(&names.transitions, Qos::default())?,
             stats: recorder.add_topic(&names.stats, Qos::default())?,
             env_info: recorder.add_topic(
                 &names.env_info,
@@ -95,8 +96,13 @@ impl Recording {
         &self.dir
     }
 
-    pub fn transition(&self, transition: &Transition, header: Header) -> Result<()> {
-        self.send(Item::Transition(transition_message(transition, header)))
+    /// Records a stored transition, the `index`-th of the run (counting from 0 over every start
+    /// of a resumed run), which its MCAP sequence carries.
+    pub fn transition(&self, transition: &Transition, header: Header, index: u64) -> Result<()> {
+        self.send(Item::Transition(
+            transition_message(transition, header),
+            index,
+        ))
     }
 
     pub fn stats(&self, stats: &LearnerStats) -> Result<()> {
@@ -199,7 +205,7 @@ fn write(recorder: &mut Recorder, topics: &BagTopics, item: Item, time: u64) -> 
     }
     let raw_topics = topics.raw;
     match item {
-        Item::Transition(m) => recorder.write(topics.transitions, &m, time),
+        Item::Transition(m, index) => recorder.write_indexed(topics.transitions, &m, time, index),
         Item::Stats(m) => recorder.write(topics.stats, &m, time),
         Item::EnvInfo(m) => recorder.write(topics.env_info, &m, time),
         Item::Observation(m) => raw(recorder, raw_topics.map(|t| t.0), &m, time),

@@ -792,7 +792,8 @@ impl Robot<'_> {
             return Ok(());
         }
         if let Some(recording) = &self.recording {
-            recording.transition(&transition, header)?;
+            let index = self.policy.run_index(self.summary.transitions);
+            recording.transition(&transition, header, index)?;
         }
         self.policy.store(transition)?;
         self.summary.transitions += 1;
