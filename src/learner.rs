@@ -333,7 +333,7 @@ mod tests {
                 .dac
                 .named_params()
                 .iter()
-                .all(|(_, m)| m.data.iter().all(|v| v.is_finite()))
+                .all(|(_, m)| m.data().iter().all(|v| v.is_finite()))
         );
     }
 

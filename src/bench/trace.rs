@@ -86,7 +86,10 @@ pub fn write(dir: &Path, options: &Options) -> Result<()> {
 
 fn save(path: impl AsRef<Path>, tensors: impl Iterator<Item = (String, Matrix)>) -> Result<()> {
     let tensors: HashMap<String, Tensor> = tensors
-        .map(|(n, m)| Ok((n, Tensor::from_vec(m.data, (m.rows, m.cols), &Device::Cpu)?)))
+        .map(|(n, m)| {
+            let shape = (m.rows(), m.cols());
+            Ok((n, Tensor::from_vec(m.into_data(), shape, &Device::Cpu)?))
+        })
         .collect::<Result<_>>()?;
     candle_core::safetensors::save(&tensors, path.as_ref())?;
     Ok(())

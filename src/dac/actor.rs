@@ -67,7 +67,7 @@ impl Actor {
             pi.sample(&Matrix::from_vec(1, self.action_size, eps))
                 .action
         };
-        Ok(action.data)
+        Ok(action.into_data())
     }
 
     /// Takes the learner's policy if it changed since the last copy.
@@ -123,6 +123,6 @@ impl PolicySnapshot {
 
 fn copy_params(into: &mut [Matrix], from: &[Matrix]) {
     for (to, from) in into.iter_mut().zip(from) {
-        to.data.copy_from_slice(&from.data);
+        to.data_mut().copy_from_slice(from.data());
     }
 }

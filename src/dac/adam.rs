@@ -26,7 +26,12 @@ impl Adam {
     ) -> Self {
         let moments = params
             .into_iter()
-            .map(|p| (Matrix::zeros(p.rows, p.cols), Matrix::zeros(p.rows, p.cols)))
+            .map(|p| {
+                (
+                    Matrix::zeros(p.rows(), p.cols()),
+                    Matrix::zeros(p.rows(), p.cols()),
+                )
+            })
             .collect();
         Self {
             learning_rate,
@@ -51,10 +56,10 @@ impl Adam {
         );
         for ((param, grad), (m, v)) in params.zip(grads).zip(self.moments.iter_mut()) {
             let elements = param
-                .data
+                .data_mut()
                 .iter_mut()
-                .zip(&grad.data)
-                .zip(m.data.iter_mut().zip(v.data.iter_mut()));
+                .zip(grad.data())
+                .zip(m.data_mut().iter_mut().zip(v.data_mut().iter_mut()));
             match self.epsilon_form {
                 // TF1: p -= lr_t m / (sqrt(v) + eps) with lr_t = lr sqrt(1 - b2^t) / (1 - b1^t).
                 AdamEpsilon::Tf1 => {
@@ -102,7 +107,7 @@ mod tests {
                 1,
                 3,
                 (0..3)
-                    .map(|i| (2.0 * cs[i] * f64::from(p.data[i])) as f32)
+                    .map(|i| (2.0 * cs[i] * f64::from(p.data()[i])) as f32)
                     .collect(),
             );
             adam.step([&mut p].into_iter(), [&grad].into_iter());
@@ -117,14 +122,14 @@ mod tests {
                 };
             }
         }
-        for (i, (&got, want)) in p.data.iter().zip(want).enumerate() {
+        for (i, (&got, want)) in p.data().iter().zip(want).enumerate() {
             assert!(
                 (f64::from(got) - want).abs() < 1e-6,
                 "{form:?} [{i}]: {got} vs {want}"
             );
         }
         // After the first step every component moved by ~lr (Adam's normalised step).
-        assert!((f64::from(p.data[0]) - 1.0).abs() > 0.15);
+        assert!((f64::from(p.data()[0]) - 1.0).abs() > 0.15);
     }
 
     #[test]

@@ -63,19 +63,20 @@ impl Dac {
             let t = tensors
                 .get(name)
                 .with_context(|| format!("{} lacks {name}", weights_path.display()))?;
-            if t.dims() != [into.rows, into.cols] {
+            if t.dims() != [into.rows(), into.cols()] {
                 bail!(
                     "{}: {name} has shape {:?}, expected [{}, {}]",
                     weights_path.display(),
                     t.dims(),
-                    into.rows,
-                    into.cols
+                    into.rows(),
+                    into.cols()
                 );
             }
-            into.data = t
+            let values = t
                 .flatten_all()?
                 .to_vec1::<f32>()
                 .with_context(|| format!("{}: {name} is not float32", weights_path.display()))?;
+            *into = Matrix::from_vec(into.rows(), into.cols(), values);
             Ok(())
         };
         for net in dac.all_nets_mut() {
@@ -104,5 +105,5 @@ impl Dac {
 }
 
 fn to_tensor(m: &Matrix) -> candle_core::Result<Tensor> {
-    Tensor::from_slice(&m.data, (m.rows, m.cols), &Device::Cpu)
+    Tensor::from_slice(m.data(), (m.rows(), m.cols()), &Device::Cpu)
 }

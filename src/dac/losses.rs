@@ -100,7 +100,7 @@ mod tests {
             let column = |v: Vec<f32>| Matrix::from_vec(batch, 1, v);
             let (s, a_pi, a_d) = (column(s), column(a_pi), column(a_d));
             let (pi_pass, d_pass) = (net.forward(&[&s, &a_pi]), net.forward(&[&s, &a_d]));
-            let r = |m: &Matrix| m.data.iter().map(|&z| sigmoid(z)).collect::<Vec<f32>>();
+            let r = |m: &Matrix| m.data().iter().map(|&z| sigmoid(z)).collect::<Vec<f32>>();
             let (_, grad_pi, grad_d) =
                 ratio_loss(&r(&pi_pass.output), &r(&d_pass.output), &alpha_rows);
             let mut grads = net.zero_grads();
@@ -117,7 +117,7 @@ mod tests {
                 let (p, q) = (density(pi_params(state), a), density(q_params(state), a));
                 let optimum = alpha * p / (alpha * p + (1.0 - alpha) * q);
                 let x = |v: f64| Matrix::from_vec(1, 1, vec![v as f32]);
-                let r = sigmoid(net.forward(&[&x(state), &x(a)]).output.data[0]);
+                let r = sigmoid(net.forward(&[&x(state), &x(a)]).output.data()[0]);
                 errors.push((f64::from(r) - optimum).abs());
             }
         }

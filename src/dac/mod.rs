@@ -172,7 +172,7 @@ impl Gradients {
     fn applicable(&self) -> bool {
         // `&` rather than `&&`: no branch per value, so the loop vectorises.
         let within = |m: &Matrix| {
-            m.data
+            m.data()
                 .iter()
                 .fold(true, |ok, g| ok & (g.abs() <= MAX_GRADIENT))
         };
@@ -320,17 +320,20 @@ impl Dac {
     }
 
     fn check_shapes(&self, batch: &Batch, eps: &Matrix) -> Result<(), UpdateError> {
-        if batch.obs.cols != self.obs_size || batch.action.cols != self.action_size {
+        if batch.obs.cols() != self.obs_size || batch.action.cols() != self.action_size {
             return Err(UpdateError::Shape(format!(
                 "batch has {} observation and {} action values per row, the learner takes {} and {}",
-                batch.obs.cols, batch.action.cols, self.obs_size, self.action_size
+                batch.obs.cols(),
+                batch.action.cols(),
+                self.obs_size,
+                self.action_size
             )));
         }
-        if eps.rows != batch.len() || eps.cols != self.action_size {
+        if eps.rows() != batch.len() || eps.cols() != self.action_size {
             return Err(UpdateError::Shape(format!(
                 "noise is {}x{}, the batch needs {}x{}",
-                eps.rows,
-                eps.cols,
+                eps.rows(),
+                eps.cols(),
                 batch.len(),
                 self.action_size
             )));
@@ -396,7 +399,7 @@ impl Dac {
             || self.buffer_passes(batch),
         );
         let (log_pi, log_pi_d) = (&actor.sample.log_prob, &actor.log_pi_d);
-        let (q1_pi, q2_pi) = (&actor.q1.output.data, &actor.q2.output.data);
+        let (q1_pi, q2_pi) = (actor.q1.output.data(), actor.q2.output.data());
         let q_pi_min: Vec<f32> = q1_pi.iter().zip(q2_pi).map(|(a, b)| a.min(*b)).collect();
 
         // Q target (eq. 11 with reward scale 1/beta): y = scale r + (1 - d) gamma Vbar(s').
@@ -406,8 +409,8 @@ impl Dac {
                 batch.reward[i] * scale + (1.0 - batch.terminated[i]) * buffer.v_next[i] * gamma
             })
             .collect();
-        let (q1_loss, q1_grad) = half_mse(&buffer.q1.output.data, &y);
-        let (q2_loss, q2_grad) = half_mse(&buffer.q2.output.data, &y);
+        let (q1_loss, q1_grad) = half_mse(buffer.q1.output.data(), &y);
+        let (q2_loss, q2_grad) = half_mse(buffer.q2.output.data(), &y);
         let mut stats = UpdateStats {
             q1_loss,
             q2_loss,
@@ -439,7 +442,7 @@ impl Dac {
                     pass.as_ref()
                         .expect("0 < alpha < 1 has a ratio network")
                         .output
-                        .data
+                        .data()
                         .iter()
                         .map(|&z| sigmoid(z))
                         .collect()
@@ -489,7 +492,7 @@ impl Dac {
                 if let (Some(net), Some(pass)) = (&self.alpha_net, &buffer.alpha) {
                     let (loss, grad) = self.alpha_loss(
                         net,
-                        &pass.output.data,
+                        pass.output.data(),
                         &alpha,
                         &pi_term,
                         &log_r_d,
@@ -524,14 +527,14 @@ impl Dac {
                 )
             })
         };
-        let (v_loss, v_grad) = half_mse(&buffer.v.output.data, &v_target);
+        let (v_loss, v_grad) = half_mse(buffer.v.output.data(), &v_target);
         stats.v_loss = v_loss;
         let squared = |a: f32, b: f32| (a - b) * (a - b);
         let bad_rows = (0..rows)
             .filter(|&i| {
-                let q = squared(buffer.q1.output.data[i], y[i])
-                    + squared(buffer.q2.output.data[i], y[i]);
-                let v = squared(buffer.v.output.data[i], v_target[i]);
+                let q = squared(buffer.q1.output.data()[i], y[i])
+                    + squared(buffer.q2.output.data()[i], y[i]);
+                let v = squared(buffer.v.output.data()[i], v_target[i]);
                 !(q + v + policy_rows[i] - q_for_policy[i] + log_pi[i] + log_pi_d[i]).is_finite()
             })
             .collect();
@@ -651,7 +654,7 @@ impl Dac {
                     || {
                         rayon::join(
                             || self.v.forward(&[s]),
-                            || self.v_target.forward(&[&batch.next_obs]).output.data,
+                            || self.v_target.forward(&[&batch.next_obs]).output.into_data(),
                         )
                     },
                     || {
@@ -699,7 +702,7 @@ impl Dac {
         {
             net.backward(pass, grad, Some(g), None);
             for (g, p) in g.iter_mut().zip(net.params()) {
-                for (g, &p) in g.data.iter_mut().zip(&p.data) {
+                for (g, &p) in g.data_mut().iter_mut().zip(p.data()) {
                     *g += self.config.alpha_l2 as f32 * p;
                 }
             }
@@ -717,7 +720,7 @@ impl Dac {
                 let pass = pass.expect("an adaptive learner always runs its alpha network");
                 AlphaRows::Mixed(
                     pass.output
-                        .data
+                        .data()
                         .iter()
                         .map(|&z| 0.49 * sigmoid(z) + 0.5)
                         .collect(),
@@ -765,7 +768,7 @@ impl Dac {
         let l2: f64 = net
             .params()
             .iter()
-            .flat_map(|p| &p.data)
+            .flat_map(|p| p.data())
             .map(|&p| f64::from(p * p))
             .sum();
         (mean(&rows) + self.config.alpha_l2 * l2 / 2.0, grad)
@@ -808,7 +811,7 @@ fn column(values: Vec<f32>) -> Matrix {
 }
 
 fn add_into(acc: &mut Matrix, x: &Matrix) {
-    for (a, &x) in acc.data.iter_mut().zip(&x.data) {
+    for (a, &x) in acc.data_mut().iter_mut().zip(x.data()) {
         *a += x;
     }
 }
@@ -883,7 +886,7 @@ mod tests {
             let params = |dac: &Dac| {
                 dac.named_params()
                     .into_iter()
-                    .map(|(n, m)| (n, m.data.clone()))
+                    .map(|(n, m)| (n, m.data().to_vec()))
                     .collect::<Vec<_>>()
             };
             let before = (params(&dac), dac.updates());
@@ -891,10 +894,10 @@ mod tests {
             let mut rewards = good.reward.clone();
             (rewards[3], rewards[17]) = (1e30, -3e38);
             let bad = Batch::from_rows(
-                good.obs.data.clone(),
-                good.action.data.clone(),
+                good.obs.data().to_vec(),
+                good.action.data().to_vec(),
                 rewards,
-                good.next_obs.data.clone(),
+                good.next_obs.data().to_vec(),
                 good.terminated.clone(),
             )?;
             assert_eq!(
@@ -957,12 +960,17 @@ mod gradient_tests {
     /// A batch with two action dimensions, half of it terminal, s' != s.
     fn mixed_batch() -> Batch {
         let b = bandit_batch(&mut ChaCha8Rng::seed_from_u64(2), 64);
-        let actions = b.action.data.iter().flat_map(|&a| [a, -0.5 * a]).collect();
+        let actions = b
+            .action
+            .data()
+            .iter()
+            .flat_map(|&a| [a, -0.5 * a])
+            .collect();
         let mut terminated = vec![0.0f32; 64];
         terminated[..32].fill(1.0);
-        let next_obs = b.next_obs.data.iter().map(|&x| 0.5 * x + 0.1).collect();
+        let next_obs = b.next_obs.data().iter().map(|&x| 0.5 * x + 0.1).collect();
         Batch::from_rows(
-            b.obs.data.clone(),
+            b.obs.data().to_vec(),
             actions,
             b.reward.clone(),
             next_obs,
@@ -1011,19 +1019,19 @@ mod gradient_tests {
                 for (net, loss_of) in losses.into_iter().enumerate().take(nets) {
                     let names = dac.trained_nets()[net].param_names();
                     for (p, name) in names.iter().enumerate() {
-                        let count = analytic[net][p].data.len();
+                        let count = analytic[net][p].data().len();
                         for index in [0, count / 2, count - 1] {
                             let h = 2e-4f32;
                             let mut at = |delta: f32| {
-                                dac.optimiser_and_trained_nets().1[net].params_mut()[p].data
-                                    [index] += delta;
+                                dac.optimiser_and_trained_nets().1[net].params_mut()[p]
+                                    .data_mut()[index] += delta;
                                 loss_of(&dac.gradients(&batch, &eps).stats)
                             };
                             let up = at(h);
                             let down = at(-2.0 * h);
                             at(h);
                             let numeric = (up - down) / (2.0 * f64::from(h));
-                            let got = f64::from(analytic[net][p].data[index]);
+                            let got = f64::from(analytic[net][p].data()[index]);
                             let tolerance = 2e-3 + 3e-2 * numeric.abs().max(got.abs());
                             assert!(
                                 (numeric - got).abs() < tolerance,
@@ -1087,7 +1095,7 @@ mod update_check_cost {
             .grads
             .iter()
             .flatten()
-            .map(|m| m.data.len())
+            .map(|m| m.data().len())
             .sum();
         println!(
             "update {:.1} us, its check {:.2} us ({:.2}% of the update; {values} gradient values scanned)",

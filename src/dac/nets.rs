@@ -80,7 +80,7 @@ impl Mlp {
     pub fn zero_grads(&self) -> Vec<Matrix> {
         self.params
             .iter()
-            .map(|p| Matrix::zeros(p.rows, p.cols))
+            .map(|p| Matrix::zeros(p.rows(), p.cols()))
             .collect()
     }
 
@@ -106,14 +106,14 @@ impl Mlp {
             self.name,
             self.inputs
         );
-        let batch = inputs[0].rows;
+        let batch = inputs[0].rows();
         let mut x = self.params[self.bias_index(0)].repeat_row(batch);
         for (i, input) in inputs.iter().enumerate() {
             matmul_into(&mut x, input.view(), self.input_weight(i).view(), true);
         }
         let mut hidden = Vec::with_capacity(self.layers - 1);
         for l in 1..self.layers {
-            x.data.iter_mut().for_each(|v| *v = v.max(0.0));
+            x.data_mut().iter_mut().for_each(|v| *v = v.max(0.0));
             let mut next = self.params[self.bias_index(l)].repeat_row(batch);
             matmul_into(
                 &mut next,
@@ -150,7 +150,7 @@ impl Mlp {
             let mut gh = matmul(g.view(), self.params[self.weight_index(l)].t());
             // ReLU passes gradient where its output was positive (a select, not a branch: the
             // sign pattern is random and mispredictions would cost more than the matmuls).
-            for (d, &v) in gh.data.iter_mut().zip(&h.data) {
+            for (d, &v) in gh.data_mut().iter_mut().zip(h.data()) {
                 *d = if v > 0.0 { *d } else { 0.0 };
             }
             g = gh;
@@ -181,7 +181,7 @@ fn glorot(fan_in: usize, fan_out: usize, rng: &mut ChaCha8Rng) -> Matrix {
 pub fn ema_update(target: &mut Mlp, source: &Mlp, tau: f64) {
     let (keep, take) = ((1.0 - tau) as f32, tau as f32);
     for (t, s) in target.params.iter_mut().zip(&source.params) {
-        for (t, &s) in t.data.iter_mut().zip(&s.data) {
+        for (t, &s) in t.data_mut().iter_mut().zip(s.data()) {
             *t = keep * *t + take * s;
         }
     }

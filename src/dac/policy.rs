@@ -33,9 +33,9 @@ pub struct Sample {
 impl Gaussian {
     /// Splits the policy network's output (B, 2 |A|) into mu and the clipped log_sigma.
     pub fn from_head(head: &Matrix) -> Self {
-        let a = head.cols / 2;
+        let a = head.cols() / 2;
         let (mut mu, mut log_sigma, mut unclipped) = (Vec::new(), Vec::new(), Vec::new());
-        for r in 0..head.rows {
+        for r in 0..head.rows() {
             let row = head.row(r);
             mu.extend_from_slice(&row[..a]);
             for &raw in &row[a..] {
@@ -44,8 +44,8 @@ impl Gaussian {
             }
         }
         Self {
-            mu: Matrix::from_vec(head.rows, a, mu),
-            log_sigma: Matrix::from_vec(head.rows, a, log_sigma),
+            mu: Matrix::from_vec(head.rows(), a, mu),
+            log_sigma: Matrix::from_vec(head.rows(), a, log_sigma),
             unclipped,
         }
     }
@@ -53,30 +53,30 @@ impl Gaussian {
     /// tanh(mu): the deterministic action.
     pub fn mode(&self) -> Matrix {
         Matrix::from_vec(
-            self.mu.rows,
-            self.mu.cols,
-            self.mu.data.iter().map(|m| m.tanh()).collect(),
+            self.mu.rows(),
+            self.mu.cols(),
+            self.mu.data().iter().map(|m| m.tanh()).collect(),
         )
     }
 
     /// a = tanh(mu + sigma eps) for standard-normal `eps`, and log pi(a|s). The Gaussian term
     /// uses (u - mu) / sigma = eps, which is what it equals along the reparameterised path.
     pub fn sample(&self, eps: &Matrix) -> Sample {
-        let cols = self.mu.cols;
+        let cols = self.mu.cols();
         let action: Vec<f32> = self
             .mu
-            .data
+            .data()
             .iter()
-            .zip(&self.log_sigma.data)
-            .zip(&eps.data)
+            .zip(self.log_sigma.data())
+            .zip(eps.data())
             .map(|((&m, &ls), &e)| (m + ls.exp() * e).tanh())
             .collect();
-        let log_prob = (0..self.mu.rows)
+        let log_prob = (0..self.mu.rows())
             .map(|r| {
                 let span = r * cols..(r + 1) * cols;
-                let gaussian: f32 = eps.data[span.clone()]
+                let gaussian: f32 = eps.data()[span.clone()]
                     .iter()
-                    .zip(&self.log_sigma.data[span.clone()])
+                    .zip(&self.log_sigma.data()[span.clone()])
                     .map(|(&e, &ls)| gaussian_log_density(e, ls))
                     .sum();
                 let squash: f32 = action[span]
@@ -87,7 +87,7 @@ impl Gaussian {
             })
             .collect();
         Sample {
-            action: Matrix::from_vec(self.mu.rows, cols, action),
+            action: Matrix::from_vec(self.mu.rows(), cols, action),
             log_prob,
         }
     }
@@ -96,8 +96,8 @@ impl Gaussian {
     /// corrections `sum log(1 - tanh(u_d)^2 + 1e-6)` (both from [`pre_squash`]), shape (B, 1).
     /// No gradient flows through it: the authors score buffer actions with pi held fixed.
     pub fn buffer_log_prob(&self, u_d: &Matrix, squash_d: &[f32]) -> Vec<f32> {
-        let cols = self.mu.cols;
-        (0..self.mu.rows)
+        let cols = self.mu.cols();
+        (0..self.mu.rows())
             .map(|r| {
                 let (mu, ls, u) = (self.mu.row(r), self.log_sigma.row(r), u_d.row(r));
                 let gaussian: f32 = (0..cols)
@@ -118,18 +118,18 @@ impl Gaussian {
         grad_action: &Matrix,
         grad_log_prob: &[f32],
     ) -> Matrix {
-        let (rows, cols) = (self.mu.rows, self.mu.cols);
+        let (rows, cols) = (self.mu.rows(), self.mu.cols());
         let mut grad = Matrix::zeros(rows, 2 * cols);
         for (r, &g_lp) in grad_log_prob.iter().enumerate().take(rows) {
             for j in 0..cols {
                 let k = r * cols + j;
-                let a = sample.action.data[k];
+                let a = sample.action.data()[k];
                 // d log pi / d a = 2a / (1 - a^2 + 1e-6) through the squash correction.
-                let g_a = grad_action.data[k] + g_lp * 2.0 * a / (1.0 - a * a + SQUASH_EPS);
+                let g_a = grad_action.data()[k] + g_lp * 2.0 * a / (1.0 - a * a + SQUASH_EPS);
                 let g_u = g_a * (1.0 - a * a);
-                let g_log_sigma = g_u * self.log_sigma.data[k].exp() * eps.data[k] - g_lp;
-                grad.data[r * 2 * cols + j] = g_u;
-                grad.data[r * 2 * cols + cols + j] =
+                let g_log_sigma = g_u * self.log_sigma.data()[k].exp() * eps.data()[k] - g_lp;
+                grad.data_mut()[r * 2 * cols + j] = g_u;
+                grad.data_mut()[r * 2 * cols + cols + j] =
                     if self.unclipped[k] { g_log_sigma } else { 0.0 };
             }
         }
@@ -192,7 +192,7 @@ mod tests {
         let log_sigma = [-0.5f32, 0.2, -1.5];
         let eps = row(&[0.7f32, -1.1, 0.4]);
         let sample = Gaussian::from_head(&head(&mu, &log_sigma)).sample(&eps);
-        let a: Vec<f64> = sample.action.data.iter().map(|&v| f64::from(v)).collect();
+        let a: Vec<f64> = sample.action.data().iter().map(|&v| f64::from(v)).collect();
         let f = |v: &[f32]| v.iter().map(|&x| f64::from(x)).collect::<Vec<f64>>();
         let want = independent_log_prob(&a, &f(&mu), &f(&log_sigma));
         let got = sample.log_prob[0];
@@ -223,7 +223,7 @@ mod tests {
     fn log_sigma_is_clipped_and_passes_no_gradient_outside_the_clip() {
         let head = Matrix::from_vec(2, 2, vec![0.0, 5.0, 0.0, -30.0]);
         let policy = Gaussian::from_head(&head);
-        assert_eq!(policy.log_sigma.data, vec![2.0, -20.0]);
+        assert_eq!(policy.log_sigma.data(), vec![2.0, -20.0]);
         let eps = Matrix::from_vec(2, 1, vec![0.5, 0.5]);
         let sample = policy.sample(&eps);
         let grad = policy.head_gradient(
@@ -232,7 +232,7 @@ mod tests {
             &Matrix::from_vec(2, 1, vec![1.0, 1.0]),
             &[1.0, 1.0],
         );
-        assert_eq!((grad.data[1], grad.data[3]), (0.0, 0.0));
+        assert_eq!((grad.data()[1], grad.data()[3]), (0.0, 0.0));
     }
 
     /// The loss L = sum(w * a) + sum(c * log pi) against central differences in the head.
@@ -245,9 +245,9 @@ mod tests {
             let sample = Gaussian::from_head(head).sample(&eps);
             let linear: f64 = sample
                 .action
-                .data
+                .data()
                 .iter()
-                .zip(&w.data)
+                .zip(w.data())
                 .map(|(&a, &w)| f64::from(a * w))
                 .sum();
             linear
@@ -262,14 +262,14 @@ mod tests {
         let policy = Gaussian::from_head(&head);
         let sample = policy.sample(&eps);
         let analytic = policy.head_gradient(&eps, &sample, &w, &c);
-        for k in 0..head.data.len() {
+        for k in 0..head.data().len() {
             let h = 1e-3f32;
             let mut up = head.clone();
-            up.data[k] += h;
+            up.data_mut()[k] += h;
             let mut down = head.clone();
-            down.data[k] -= h;
+            down.data_mut()[k] -= h;
             let numeric = (loss(&up) - loss(&down)) / (2.0 * f64::from(h));
-            let got = f64::from(analytic.data[k]);
+            let got = f64::from(analytic.data()[k]);
             assert!(
                 (numeric - got).abs() < 2e-3 + 1e-2 * numeric.abs(),
                 "head[{k}]: numeric {numeric} vs analytic {got}"
