@@ -430,7 +430,7 @@ mod tests {
                 .dac
                 .named_params()
                 .iter()
-                .all(|(_, m)| m.data.iter().all(|v| v.is_finite()))
+                .all(|(_, m)| m.data().iter().all(|v| v.is_finite()))
         );
     }
 
