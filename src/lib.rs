@@ -9,6 +9,7 @@ pub mod dac;
 pub mod env;
 pub mod learner;
 pub mod play;
+pub mod protocol;
 pub mod record;
 pub mod replay;
 pub mod rollout;

@@ -5,9 +5,9 @@
 //! /dac/transitions — which makes small sample bags for `dac replay` (bags/ holds one).
 
 use crate::env;
+use crate::protocol::join::Joiner;
+use crate::protocol::msgs::{Action, EnvInfo, Header, Observation, Reward, Time, Transition};
 use crate::record::{Qos, Recorder, RecorderOptions, Topic, now_ns, transition_message};
-use crate::ros::join::Joiner;
-use crate::ros::msgs::{Action, EnvInfo, Header, Observation, Reward, Time, Transition};
 use anyhow::Result;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

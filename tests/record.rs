@@ -1,8 +1,8 @@
 //! Bags written by the recorder and read back: bit-exact round trips, file splits, files cut off
 //! as a crash leaves them, the raw-topic rebuild, and malformed input.
 
+use dac::protocol::msgs::{self, Header, Observation, Reward, Time};
 use dac::record::{self, Compression, Qos, Recorder, RecorderOptions, Topic, transition_message};
-use dac::ros::msgs::{self, Header, Observation, Reward, Time};
 use dac::transition::Transition;
 use std::path::{Path, PathBuf};
 use std::time::Duration;

@@ -5,9 +5,9 @@
 //! rcutils' format, and a first SIGINT stops it cleanly. (A process of its own: it sets
 //! ROS_DOMAIN_ID.)
 
+use dac::protocol::msgs::LearnerStats;
 use dac::ros::args::RosArgs;
 use dac::ros::logging::rosout_qos;
-use dac::ros::msgs::LearnerStats;
 use dac::ros::node::{RosNode, reliable};
 use ros2_client::log::Log;
 use std::process::{Command, Stdio};

@@ -5,8 +5,8 @@
 //! decode or announce sizes past the limits before a good one: refused and counted, not fatal.
 //! (A process of its own: it sets ROS_DOMAIN_ID.)
 
+use dac::protocol::msgs::{Action, EnvInfo, Observation, Reward};
 use dac::ros::args::RosArgs;
-use dac::ros::msgs::{Action, EnvInfo, Observation, Reward};
 use dac::ros::node::{RosNode, latched, publish, reliable};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};

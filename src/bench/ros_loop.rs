@@ -13,7 +13,7 @@
 //! targets are printed beside the figures.
 
 use super::timing::median;
-use crate::ros::join::DropCounts;
+use crate::protocol::join::DropCounts;
 pub use crate::ros::latency::Latency;
 use anyhow::{Context, Result, bail};
 use serde::de::DeserializeOwned;

@@ -2,7 +2,7 @@
 //! plain CDR. Serialised with cdr-encoding, the crate ros2-client itself uses, so that a bag
 //! holds exactly the bytes that go on the wire.
 
-use crate::ros::msgs::{Header, Time, Transition};
+use crate::protocol::msgs::{Header, Time, Transition};
 use anyhow::{Context, Result, bail};
 use byteorder::{BigEndian, LittleEndian};
 use serde::{Serialize, de::DeserializeOwned};
@@ -131,7 +131,7 @@ impl Body<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ros::msgs::{Header, Reward, Time, Transition};
+    use crate::protocol::msgs::{Header, Reward, Time, Transition};
 
     #[test]
     fn a_message_round_trips_with_the_little_endian_header() {

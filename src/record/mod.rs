@@ -15,7 +15,6 @@
 mod bag;
 mod cdr;
 mod chunk;
-mod convert;
 mod info;
 mod metadata;
 mod qos;
@@ -25,8 +24,8 @@ mod scan;
 mod schema;
 mod time;
 
+pub use crate::protocol::convert::transition_message;
 pub use bag::FileRead;
-pub use convert::transition_message;
 pub use info::{BagInfo, TopicInfo, info};
 pub use metadata::{BagMetadata, FileEntry, TopicEntry};
 pub use qos::Qos;

@@ -24,7 +24,7 @@ use super::metadata::{BagMetadata, FileEntry, TopicEntry};
 use super::qos::Qos;
 use super::schema;
 use super::time::{TimeRange, stamp_ns};
-use crate::ros::msgs::{self, Header, RosMessage};
+use crate::protocol::msgs::{self, Header, RosMessage};
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use std::collections::BTreeMap;

@@ -1,6 +1,6 @@
 //! Message times as MCAP and rosbag2 hold them: ns since the epoch.
 
-use crate::ros::msgs::Header;
+use crate::protocol::msgs::Header;
 use serde::Serialize;
 use std::time::{SystemTime, UNIX_EPOCH};
 

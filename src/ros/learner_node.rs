@@ -1,5 +1,5 @@
 //! `dac learner`: the DAC learner as a ROS 2 node. It joins Observation and Reward messages into
-//! transitions ([`super::join`]) and answers observations with actions; training runs on a
+//! transitions ([`crate::protocol::join`]) and answers observations with actions; training runs on a
 //! thread of its own ([`super::training`]), the same [`Learner`] `dac train` runs.
 //!
 //! Lockstep: an observation is answered once the transition that led to it is stored and its
@@ -9,15 +9,15 @@
 //! Whatever cannot be joined is dropped and counted. LearnerStats go out once a second.
 
 use super::args::{Param, RosArgs, declared, to_table};
-use super::join::{DropCounts, DropReason, Joiner};
 use super::learning::{Counters, LearningPlan, Policy, Resumed, StatsTicker};
-use super::msgs::{self, Action, EnvInfo, Header, LearnerStats, Observation, Reward};
 use super::node::{QOS_OVERRIDES, RosNode, check_qos_override, flush, latched, publish, reliable};
 use super::qos_events::IncompatibleQos;
 use super::recording::{Recording, TopicNames};
 use super::robot::{Interface, RobotCounts, RobotSettings};
 use crate::dac::UpdateStats;
 use crate::env;
+use crate::protocol::join::{DropCounts, DropReason, Joiner};
+use crate::protocol::msgs::{self, Action, EnvInfo, Header, LearnerStats, Observation, Reward};
 use crate::record::RecorderOptions;
 use crate::train::config::{Resolved, resolve_table, set_keys};
 use crate::transition::Transition;

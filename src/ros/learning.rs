@@ -3,12 +3,12 @@
 //! the warm-up schedule) or evaluates a checkpoint (deterministic, nothing stored), and the
 //! LearnerStats message both publish once a second.
 
-use super::join::DropCounts;
-use super::msgs::{Header, LearnerStats};
 use super::training::{CheckpointPlan, Training};
 use crate::dac::actor::Actor;
 use crate::dac::{Dac, UpdateStats};
 use crate::learner::{Acting, Health, Learner, learnable, load_checkpoint};
+use crate::protocol::join::DropCounts;
+use crate::protocol::msgs::{Header, LearnerStats};
 use crate::train::config::Resolved;
 use crate::transition::Transition;
 use anyhow::{Result, bail};

@@ -4,12 +4,10 @@
 
 pub mod args;
 pub mod command;
-pub mod join;
 pub mod latency;
 pub mod learner_node;
 pub mod learning;
 pub mod logging;
-pub mod msgs;
 pub mod node;
 pub mod qos_events;
 pub mod recording;

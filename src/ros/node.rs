@@ -7,8 +7,8 @@
 
 use super::args::{Param, RosArgs};
 use super::logging::{NodeLog, logger_name};
-use super::msgs::{Clock, Header, Time};
 use super::type_description::{NodeTypes, TypeDescriptionService};
+use crate::protocol::msgs::{Clock, Header, Time};
 use anyhow::{Context as _, Result, bail};
 use log::Level;
 use ros2_client::qos::{Durability, History};

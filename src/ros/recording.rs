@@ -6,7 +6,7 @@
 //! take a core from acting) once a message. The open chunk reaches the disk at least every
 //! `flush_interval`, and the bag is finished when the node stops.
 
-use super::msgs::{self, Action, EnvInfo, Header, LearnerStats, Observation, Reward};
+use crate::protocol::msgs::{self, Action, EnvInfo, Header, LearnerStats, Observation, Reward};
 use crate::record::{
     BagMetadata, Qos, Recorder, RecorderOptions, Stamped, Topic, now_ns, transition_message,
 };

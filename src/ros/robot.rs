@@ -26,13 +26,13 @@ use super::command::{
     CommandInterface, CommandStart, Commander, Limits, SAFE_COMMAND_CHOICES, SafeCommand,
     check_safe_command,
 };
-use super::join::{DropCounts, DropReason};
 use super::learner_node::{Options, Summary, finish_recording};
 use super::learning::{Counters, Policy, StatsTicker};
-use super::msgs::{Bool, Float64, Float64MultiArray, Header, JointState, LearnerStats};
 use super::node::{RosNode, flush, publish, reliable};
 use super::qos_events::IncompatibleQos;
 use super::recording::Recording;
+use crate::protocol::join::{DropCounts, DropReason};
+use crate::protocol::msgs::{Bool, Float64, Float64MultiArray, Header, JointState, LearnerStats};
 use crate::transition::Transition;
 use anyhow::{Result, anyhow, bail};
 use ros2_client::{Publisher, Subscription};

@@ -11,9 +11,9 @@
 
 use super::args::{Param, RosArgs, declared};
 use super::latency::{Latencies, Latency};
-use super::msgs::{Action, Clock, EnvInfo, Observation, Reward, Time};
 use super::node::{RosNode, clock_qos, flush, latched, publish, reliable, stamped};
 use crate::env::{self, Env, EnvSpec};
+use crate::protocol::msgs::{Action, Clock, EnvInfo, Observation, Reward, Time};
 use crate::train::rescale;
 use anyhow::{Context as _, Result};
 use ros2_client::{Publisher, Subscription};

@@ -12,7 +12,7 @@
 //! files, and msg/msg/ for dac_msgs, are also the type sources `~/get_type_description` hands
 //! out, as rosidl_generator_c embeds them.
 
-use super::msgs::*;
+use crate::protocol::msgs::*;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::collections::{BTreeMap, BTreeSet};

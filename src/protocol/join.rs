@@ -757,7 +757,13 @@ mod tests {
             }
             for t in out {
                 joined += 1;
-                assert!(crate::learner::learnable(&t, 1.0), "{t:?}");
+                let finite = t
+                    .observation
+                    .iter()
+                    .chain(&t.action)
+                    .chain(&t.next_observation)
+                    .all(|v| v.is_finite());
+                assert!(finite && (t.reward as f32).is_finite(), "{t:?}");
             }
         }
         assert!(

@@ -1,6 +1,6 @@
 //! Between the one [`Transition`] type the learner stores and its dac_msgs message.
 
-use crate::ros::msgs::{self, Header};
+use crate::protocol::msgs::{self, Header};
 use crate::transition::Transition;
 
 /// The message of a transition, with the header the owner stamps it with.
