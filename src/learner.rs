@@ -4,10 +4,10 @@
 //! [`Acting`] acts: uniform random actions during warm-up, samples of a copy of the policy
 //! after. The node runs the two on separate threads; `dac train` runs them in turn.
 
+use crate::config::Resolved;
 use crate::dac::actor::{Actor, ActorState};
 use crate::dac::{Batch, Dac, UpdateError, UpdateStats};
 use crate::replay::ReplayBuffer;
-use crate::train::config::Resolved;
 use crate::transition::Transition;
 use anyhow::{Context, Result};
 use rand::{Rng, SeedableRng};
@@ -305,8 +305,8 @@ fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::TrainConfig;
     use crate::dac::DacConfig;
-    use crate::train::config::TrainConfig;
 
     fn learner(batch_size: usize) -> Learner {
         Learner::new(&config(batch_size), 2, 1).unwrap()

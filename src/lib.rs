@@ -5,6 +5,7 @@
 //! and reads MCAP bags; [`rollout`], [`play`] and [`bench`] are command-line tools built on them.
 
 pub mod bench;
+pub mod config;
 pub mod dac;
 pub mod env;
 pub mod learner;

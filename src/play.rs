@@ -59,7 +59,7 @@ pub fn play(
             let action: Vec<f32> = (0..spec.action_size)
                 .map(|_| rng.random_range(-1.0f32..=1.0))
                 .collect();
-            let step = env.step(&crate::train::rescale(&action, &spec))?;
+            let step = env.step(&spec.native_action(&action))?;
             episode.steps += 1;
             episode.episode_return += step.reward;
             let next = Observation {

@@ -3,8 +3,8 @@
 //! 950 within 20k env steps (seed 0); the same run with updates switched off does not, so the
 //! threshold measures learning rather than an easy task.
 
+use dac::config::{Overrides, resolve};
 use dac::train::Trainer;
-use dac::train::config::{Overrides, resolve};
 
 const STEPS: u64 = 20_000;
 const THRESHOLD: f64 = 950.0;

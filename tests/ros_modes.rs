@@ -114,11 +114,15 @@ fn without_a_task_the_learner_takes_its_shapes_from_env_info() {
     let dac = dac::dac::Dac::load(&checkpoint_dir(&domain)).unwrap();
     assert_eq!(
         dac.config.reward_scale,
-        dac::dac::default_reward_scale("Hopper-v5")
+        dac::config::tasks::task_defaults("Hopper-v5")
+            .unwrap()
+            .reward_scale
     );
     assert_ne!(
         dac.config.reward_scale,
-        dac::dac::default_reward_scale("InvertedPendulum-v5")
+        dac::config::tasks::task_defaults("InvertedPendulum-v5")
+            .unwrap()
+            .reward_scale
     );
 }
 

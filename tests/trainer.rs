@@ -2,11 +2,11 @@
 //! gives the same run, save/load gives the same actions, and a run resumed from a mid-episode
 //! checkpoint continues exactly like the uninterrupted one.
 
+use dac::config::{Overrides, Resolved, resolve};
 use dac::dac::Alpha;
 use dac::dac::actor::Actor;
 use dac::learner::{Acting, Learner};
 use dac::train::Trainer;
-use dac::train::config::{Overrides, Resolved, resolve};
 use dac::train::metrics::MetricsRow;
 
 fn small(task: &str, steps: u64, alpha: Alpha) -> Resolved {
@@ -85,7 +85,7 @@ fn the_same_seed_gives_the_same_run() {
         );
         assert_eq!(probe_actions(&mut a, false), probe_actions(&mut b, false));
         let mut other = Trainer::new(Resolved {
-            train: dac::train::config::TrainConfig {
+            train: dac::config::TrainConfig {
                 seed: 4,
                 ..small("InvertedPendulum-v5", 800, alpha).train
             },

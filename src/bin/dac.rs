@@ -184,14 +184,14 @@ impl LearnerArgs {
         task: Option<String>,
         steps: Option<u64>,
         sac: bool,
-    ) -> Result<dac::train::config::Overrides> {
+    ) -> Result<dac::config::Overrides> {
         let alpha = self
             .alpha
             .as_deref()
             .map(str::parse)
             .transpose()
             .map_err(anyhow::Error::msg)?;
-        Ok(dac::train::config::Overrides {
+        Ok(dac::config::Overrides {
             task,
             steps,
             seed: self.seed,
@@ -581,7 +581,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             if print_config {
                 print!(
                     "{}",
-                    dac::train::config::resolve(config.as_deref(), &overrides)?.to_toml()
+                    dac::config::resolve(config.as_deref(), &overrides)?.to_toml()
                 );
                 return Ok(());
             }

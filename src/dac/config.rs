@@ -158,20 +158,3 @@ impl DacConfig {
         Ok(())
     }
 }
-
-/// The authors' reward scale (1/beta) for a task id (REFERENCE: dense and delayed 5, except
-/// HumanoidStandup 1; sparse 25 / 50 / 50 / 100; the maze 1).
-pub fn default_reward_scale(task: &str) -> f64 {
-    match task {
-        "SparseHopper-v5" => 25.0,
-        "SparseHalfCheetah-v5" | "SparseWalker2d-v5" => 50.0,
-        "SparseAnt-v5" => 100.0,
-        "FourRoomMaze-v0" => 1.0,
-        // Not among the authors' tasks. Its reward (1 per step alive, returns up to 1000) at
-        // scale 5 stalls near an evaluation return of 100 through 20k steps; at 1 it is solved
-        // by ~12k (README, "Learning").
-        "InvertedPendulum-v5" => 1.0,
-        t if t.contains("HumanoidStandup") => 1.0,
-        _ => 5.0,
-    }
-}

@@ -16,7 +16,7 @@ pub mod matrix;
 pub mod nets;
 pub mod policy;
 
-pub use config::{AdamEpsilon, Alpha, DacConfig, PolicyQ, default_reward_scale};
+pub use config::{AdamEpsilon, Alpha, DacConfig, PolicyQ};
 
 use adam::Adam;
 use anyhow::{Result, ensure};

@@ -37,6 +37,17 @@ pub struct EnvSpec {
     pub episode_step_limit: u32,
 }
 
+impl EnvSpec {
+    /// An action from the learner's [-1, 1] (clamped) to the task's native bounds.
+    pub fn native_action(&self, action: &[f32]) -> Vec<f32> {
+        action
+            .iter()
+            .zip(self.action_low.iter().zip(&self.action_high))
+            .map(|(&a, (&lo, &hi))| lo + (a.clamp(-1.0, 1.0) + 1.0) * 0.5 * (hi - lo))
+            .collect()
+    }
+}
+
 /// The result of one env step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Step {

@@ -14,12 +14,12 @@ use super::node::{QOS_OVERRIDES, RosNode, check_qos_override, flush, latched, pu
 use super::qos_events::IncompatibleQos;
 use super::recording::{Recording, TopicNames};
 use super::robot::{Interface, RobotCounts, RobotSettings};
+use crate::config::{Resolved, resolve_table, set_keys};
 use crate::dac::UpdateStats;
 use crate::env;
 use crate::protocol::join::{DropCounts, DropReason, Joiner};
 use crate::protocol::msgs::{self, Action, EnvInfo, Header, LearnerStats, Observation, Reward};
 use crate::record::RecorderOptions;
-use crate::train::config::{Resolved, resolve_table, set_keys};
 use crate::transition::Transition;
 use anyhow::{Context as _, Result};
 use ros2_client::{Publisher, Subscription};

@@ -4,12 +4,12 @@
 //! LearnerStats message both publish once a second.
 
 use super::training::{CheckpointPlan, Training};
+use crate::config::Resolved;
 use crate::dac::actor::Actor;
 use crate::dac::{Dac, UpdateStats};
 use crate::learner::{Acting, Health, Learner, learnable, load_checkpoint};
 use crate::protocol::join::DropCounts;
 use crate::protocol::msgs::{Header, LearnerStats};
-use crate::train::config::Resolved;
 use crate::transition::Transition;
 use anyhow::{Result, bail};
 use std::path::{Path, PathBuf};

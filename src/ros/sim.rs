@@ -14,7 +14,6 @@ use super::latency::{Latencies, Latency};
 use super::node::{RosNode, clock_qos, flush, latched, publish, reliable, stamped};
 use crate::env::{self, Env, EnvSpec};
 use crate::protocol::msgs::{Action, Clock, EnvInfo, Observation, Reward, Time};
-use crate::train::rescale;
 use anyhow::{Context as _, Result};
 use ros2_client::{Publisher, Subscription};
 use serde::{Deserialize, Serialize};
@@ -237,7 +236,7 @@ impl Sim {
     /// Applies `action` to reach the step after `current`; publishes /clock, the observation
     /// and its reward.
     fn step(&mut self, current: &Observation, action: Vec<f32>) -> Result<Observation> {
-        let step = self.env.step(&rescale(&action, &self.spec))?;
+        let step = self.env.step(&self.spec.native_action(&action))?;
         self.summary.steps += 1;
         self.sim_time += Duration::from_secs_f64(self.spec.control_period);
         if let Some(clock) = &self.clock {

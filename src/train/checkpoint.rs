@@ -3,9 +3,9 @@
 //! exact state, metrics) in trainer.json. Resuming from one continues exactly like the
 //! uninterrupted run.
 
-use super::config::Resolved;
 use super::metrics::MetricsRow;
 use super::{Progress, Trainer};
+use crate::config::Resolved;
 use crate::env::{CellVisits, EnvSnapshot};
 use crate::learner::{Acting, Learner, load_checkpoint, save_checkpoint};
 use anyhow::{Context, Result};

@@ -4,18 +4,17 @@
 //! episode on a separate env (never stored).
 
 pub mod checkpoint;
-pub mod config;
 pub mod metrics;
 pub mod offline;
 pub mod plots;
 pub mod run;
 
+use crate::config::Resolved;
 use crate::dac::UpdateStats;
 use crate::env::{self, CellVisits, Env, FourRoomMaze};
 use crate::learner::{Acting, Learner};
 use crate::transition::Transition;
 use anyhow::Result;
-use config::Resolved;
 use metrics::MetricsRow;
 use std::time::Instant;
 
@@ -106,7 +105,7 @@ impl Trainer {
         let obs32 = to_f32(&self.obs);
         self.acting.actor.sync(&self.learner.dac);
         let action = self.acting.act(&obs32, self.progress.env_steps)?;
-        let step = self.env.step(&rescale(&action, self.env.spec()))?;
+        let step = self.env.step(&self.env.spec().native_action(&action))?;
         let next32 = to_f32(&step.observation);
         self.learner.observe(&Transition {
             env_id: 0,
@@ -158,7 +157,7 @@ pub fn evaluation_episode(env: &mut dyn Env, actor: &mut crate::dac::actor::Acto
     let mut total = 0.0;
     loop {
         let action = actor.act(&to_f32(&obs), true)?;
-        let step = env.step(&rescale(&action, env.spec()))?;
+        let step = env.step(&env.spec().native_action(&action))?;
         total += step.reward;
         if step.terminated || step.truncated {
             return Ok(total);
@@ -170,13 +169,4 @@ pub fn evaluation_episode(env: &mut dyn Env, actor: &mut crate::dac::actor::Acto
 /// The learner works in float32; the envs return float64 as Gymnasium does.
 fn to_f32(values: &[f64]) -> Vec<f32> {
     values.iter().map(|&v| v as f32).collect()
-}
-
-/// From the learner's [-1, 1] to the task's native bounds.
-pub fn rescale(action: &[f32], spec: &env::EnvSpec) -> Vec<f32> {
-    action
-        .iter()
-        .zip(spec.action_low.iter().zip(&spec.action_high))
-        .map(|(&a, (&lo, &hi))| lo + (a.clamp(-1.0, 1.0) + 1.0) * 0.5 * (hi - lo))
-        .collect()
 }

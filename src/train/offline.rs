@@ -3,8 +3,8 @@
 //! fill the replay buffer, then `updates` updates run on it; the deterministic policy is
 //! evaluated on the task before and after, and the checkpoint goes to `out/checkpoint`.
 
-use super::config::{self, Overrides};
 use super::evaluation_episode;
+use crate::config::{self, Overrides};
 use crate::dac::UpdateStats;
 use crate::dac::actor::Actor;
 use crate::env;

@@ -2,8 +2,8 @@
 //! folder (config.toml, metrics.csv, learning_curve.png, maze_visits.png on the maze,
 //! checkpoint/) behind.
 
-use super::config::{self, Overrides};
 use super::{Trainer, metrics, plots};
+use crate::config::{self, Overrides};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;

@@ -1,12 +1,15 @@
-//! The TOML config of `dac train`: a `[train]` table for the run and a `[dac]` table for the
-//! learner, every key defaulted to the paper's setting. Unknown keys and bad values are errors
-//! that name the key.
+//! The TOML config of a run (`dac train`, `dac learner`): a `[train]` table for the run and a
+//! `[dac]` table for the learner, every key defaulted to the paper's setting, the task's own
+//! defaults from [`tasks`]. Unknown keys and bad values are errors that name the key.
 
-use crate::dac::{Alpha, DacConfig, default_reward_scale};
+pub mod tasks;
+
+use crate::dac::{Alpha, DacConfig};
 use crate::env::TASK_IDS;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use tasks::task_defaults;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -46,14 +49,10 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
+    /// `warmup_steps`, else the task's default (1000 for a task of no id).
     pub fn warmup(&self) -> u64 {
-        self.warmup_steps.unwrap_or(
-            if self.task.contains("HalfCheetah") || self.task.contains("Ant") {
-                10_000
-            } else {
-                1000
-            },
-        )
+        self.warmup_steps
+            .unwrap_or_else(|| task_defaults(&self.task).map_or(1000, |d| d.warmup_steps))
     }
 }
 
@@ -166,8 +165,9 @@ pub fn resolve_table(table: toml::Table, origin: &str, overrides: &Overrides) ->
 
     let mut keys = config.dac;
     let file_alpha = keys.contains_key("alpha");
-    keys.entry("reward_scale")
-        .or_insert(toml::Value::Float(default_reward_scale(&train.task)));
+    keys.entry("reward_scale").or_insert(toml::Value::Float(
+        task_defaults(&train.task).map_or(DacConfig::default().reward_scale, |d| d.reward_scale),
+    ));
     let mut dac: DacConfig = keys.try_into().context("[dac]")?;
     if overrides.sac {
         let from_file = (file_alpha && dac.alpha != Alpha::Fixed(1.0)).then_some(dac.alpha);
