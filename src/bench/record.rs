@@ -27,7 +27,7 @@ use super::timing::{median, thread_cpu_seconds};
 use crate::protocol::msgs::{Header, Time};
 use crate::record::{Qos, Recorder, RecorderOptions, rebuild, transition_message};
 use crate::ros::latency::Latencies;
-use crate::ros::recording::{Recording, TopicNames};
+use crate::ros::learner::bag_writer::{Recording, TopicNames};
 use crate::transition::Transition;
 use anyhow::{Context, Result, ensure};
 use rand::{Rng, SeedableRng};

@@ -87,7 +87,7 @@ enum Command {
         #[arg(long)]
         task: Option<String>,
         #[arg(long, value_enum)]
-        pacing: Option<dac::ros::learner_node::Pacing>,
+        pacing: Option<dac::ros::learner::Pacing>,
         /// Act deterministically with this checkpoint's policy; store and train nothing.
         #[arg(long)]
         eval: Option<PathBuf>,
@@ -459,7 +459,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             let path_param = |p: Option<PathBuf>| p.map(|p| Param::String(p.display().to_string()));
             let pacing = pacing.map(|p| {
                 Param::String(
-                    if p == dac::ros::learner_node::Pacing::Realtime {
+                    if p == dac::ros::learner::Pacing::Realtime {
                         "realtime"
                     } else {
                         "lockstep"
@@ -494,9 +494,9 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                     .into_iter()
                     .filter_map(|(k, v)| Some((k.to_string(), v?))),
             );
-            let options = dac::ros::learner_node::Options::from_parameters(file, &params)?
+            let options = dac::ros::learner::Options::from_parameters(file, &params)?
                 .with_limits(steps, episodes);
-            let summary = dac::ros::learner_node::run(&options, ros_args)?;
+            let summary = dac::ros::learner::run(&options, ros_args)?;
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {

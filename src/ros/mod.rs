@@ -1,19 +1,17 @@
-//! The ROS 2 side of the product: message types mirroring msg/ (dac_msgs) and the standard
-//! packages the nodes speak, the step protocol's join of observations and rewards, and the
-//! standard `--ros-args` command-line section.
+//! The ROS 2 side of the product: the nodes (`dac sim` in [`sim`], `dac learner` in
+//! [`learner`]) and what they share — a node with its parameters, QoS overrides and graph
+//! conformance ([`node`], [`qos_events`], [`type_description`], [`type_hash`]), rcl's
+//! `--ros-args` ([`args`]), logging to stderr and /rosout ([`logging`]), signals
+//! ([`shutdown`]) and latency statistics ([`latency`]). The messages themselves are in
+//! [`crate::protocol`].
 
 pub mod args;
-pub mod command;
 pub mod latency;
-pub mod learner_node;
-pub mod learning;
+pub mod learner;
 pub mod logging;
 pub mod node;
 pub mod qos_events;
-pub mod recording;
-pub mod robot;
 pub mod shutdown;
 pub mod sim;
-pub mod training;
 pub mod type_description;
 pub mod type_hash;

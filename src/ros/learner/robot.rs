@@ -21,246 +21,26 @@
 //! observation taken, however the ticks fall between them; observations a newer one in the same
 //! tick supersedes are counted as stale. Training never makes a tick wait.
 
-use super::args::{Param, RosArgs};
-use super::command::{
-    CommandInterface, CommandStart, Commander, Limits, SAFE_COMMAND_CHOICES, SafeCommand,
-    check_safe_command,
-};
-use super::learner_node::{Options, Summary, finish_recording};
-use super::learning::{Counters, Policy, StatsTicker};
-use super::node::{RosNode, flush, publish, reliable};
-use super::qos_events::IncompatibleQos;
-use super::recording::Recording;
+use super::bag_writer::Recording;
+use super::command::{CommandStart, Commander};
+use super::options::{Options, Summary, finish_recording};
+use super::policy::{Counters, Policy, StatsTicker};
+use super::robot_settings::{Interface, JointFields, RobotCounts, RobotSettings};
 use crate::protocol::join::{DropCounts, DropReason};
 use crate::protocol::msgs::{Bool, Float64, Float64MultiArray, Header, JointState, LearnerStats};
+use crate::ros::args::{Param, RosArgs};
+use crate::ros::node::{RosNode, flush, publish, reliable};
+use crate::ros::qos_events::IncompatibleQos;
 use crate::transition::Transition;
-use anyhow::{Result, anyhow, bail};
+use anyhow::{Result, anyhow};
 use ros2_client::{Publisher, Subscription};
 use serde::de::DeserializeOwned;
-use serde::{Deserialize, Serialize};
 use std::panic::AssertUnwindSafe;
 use std::time::{Duration, Instant};
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Interface {
-    /// dac_msgs Observation/Reward/Action with `dac sim` (or a peer speaking them).
-    Dac,
-    /// Robot-stack mode with sensor_msgs/JointState observations on `joint_states`.
-    JointState,
-    /// Robot-stack mode with std_msgs/Float64MultiArray observations on `observation_array`.
-    Array,
-}
-
-/// The JointState fields an observation is made of, each in `joint_names` order.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum JointFields {
-    Positions,
-    PositionsVelocities,
-    PositionsVelocitiesEfforts,
-}
-
-impl JointFields {
-    fn count(self) -> usize {
-        match self {
-            JointFields::Positions => 1,
-            JointFields::PositionsVelocities => 2,
-            JointFields::PositionsVelocitiesEfforts => 3,
-        }
-    }
-}
 
 /// Seconds after the start at which topics nobody publishes (or, for commands, nobody
 /// subscribes) are warned about.
 const UNMATCHED_WARNING: Duration = Duration::from_secs(5);
-
-/// Robot-stack settings, each a ROS parameter.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RobotSettings {
-    /// Control ticks per second.
-    pub control_rate: f64,
-    /// The joints observed, in observation order (JointState interface).
-    pub joint_names: Vec<String>,
-    /// The JointState fields observed.
-    pub joint_fields: JointFields,
-    /// Values per observation (Float64MultiArray interface).
-    pub observation_size: u32,
-    /// Native command bounds, one per action dimension.
-    pub action_low: Vec<f64>,
-    pub action_high: Vec<f64>,
-    /// Largest change of a command between ticks, native units (0: no limit).
-    pub max_action_change: f64,
-    /// Ticks after which an episode is cut as truncated (0: no limit).
-    pub max_episode_steps: u32,
-    /// Seconds without an observation before the watchdog takes over.
-    pub watchdog_timeout: f64,
-    /// Uniform random actions during warm-up (off by default on a robot).
-    pub random_warmup: bool,
-    /// What the robot's controller takes (required; "" while not given).
-    #[serde(with = "empty_is_none")]
-    pub command_interface: Option<CommandInterface>,
-    /// What is sent when the policy must not act (required; "" while not given).
-    #[serde(with = "empty_is_none")]
-    pub safe_command: Option<SafeCommand>,
-    /// Where the first command ramps from ("": measured for position, zero otherwise).
-    #[serde(with = "empty_is_none")]
-    pub command_start: Option<CommandStart>,
-    /// The joints commanded, in command order, for the measured positions (default:
-    /// joint_names when there is one per action dimension).
-    pub command_joints: Vec<String>,
-    /// false: send the safe command and store nothing (may change at run time).
-    pub enable_commands: bool,
-}
-
-/// An optional setting as a parameter: "" while it is not given, so that the node still
-/// declares it (and `ros2 param list` shows it).
-mod empty_is_none {
-    use serde::{Deserialize, Deserializer, Serialize, Serializer, de::DeserializeOwned};
-
-    pub fn serialize<T: Serialize, S: Serializer>(
-        value: &Option<T>,
-        serializer: S,
-    ) -> Result<S::Ok, S::Error> {
-        match value {
-            Some(value) => value.serialize(serializer),
-            None => serializer.serialize_str(""),
-        }
-    }
-
-    pub fn deserialize<'de, T: DeserializeOwned, D: Deserializer<'de>>(
-        deserializer: D,
-    ) -> Result<Option<T>, D::Error> {
-        let value = toml::Value::deserialize(deserializer)?;
-        if value.as_str() == Some("") {
-            return Ok(None);
-        }
-        value.try_into().map(Some).map_err(serde::de::Error::custom)
-    }
-}
-
-impl Default for RobotSettings {
-    fn default() -> Self {
-        Self {
-            control_rate: 50.0,
-            joint_names: Vec::new(),
-            joint_fields: JointFields::PositionsVelocities,
-            observation_size: 0,
-            action_low: Vec::new(),
-            action_high: Vec::new(),
-            max_action_change: 0.0,
-            max_episode_steps: 1000,
-            watchdog_timeout: 0.5,
-            random_warmup: false,
-            command_interface: None,
-            safe_command: None,
-            command_start: None,
-            command_joints: Vec::new(),
-            enable_commands: true,
-        }
-    }
-}
-
-impl RobotSettings {
-    /// The commander these settings describe, or why they are refused.
-    fn commander(&self, interface: Interface) -> Result<Commander> {
-        let rate_ok = self.control_rate > 0.0 && self.control_rate.is_finite();
-        let watchdog_ok = self.watchdog_timeout > 0.0 && self.watchdog_timeout.is_finite();
-        if !rate_ok || !watchdog_ok {
-            bail!(
-                "control_rate must be a positive number of ticks per second and watchdog_timeout positive seconds"
-            );
-        }
-        match interface {
-            Interface::JointState if self.joint_names.is_empty() => {
-                bail!("the joint_state interface needs joint_names")
-            }
-            Interface::Array if self.observation_size == 0 => {
-                bail!("the array interface needs observation_size")
-            }
-            _ => {}
-        }
-        let limits = Limits::new(
-            self.action_low.clone(),
-            self.action_high.clone(),
-            self.max_action_change,
-        )
-        .map_err(anyhow::Error::msg)?;
-        let Some(command_interface) = self.command_interface else {
-            bail!(
-                "robot-stack mode needs command_interface: position, velocity or effort (what the robot's controller takes)"
-            );
-        };
-        let Some(safe) = self.safe_command.clone() else {
-            bail!(
-                "robot-stack mode needs safe_command, what is sent when the policy must not act: {SAFE_COMMAND_CHOICES}"
-            );
-        };
-        let measured = self.measured_joints(interface, limits.size())?.is_some();
-        check_safe_command(command_interface, &safe, &limits, measured)
-            .map_err(anyhow::Error::msg)?;
-        let start = self
-            .command_start
-            .unwrap_or(CommandStart::default_for(command_interface));
-        if start == CommandStart::Measured && !measured {
-            bail!(
-                "command_start measured needs the measured positions of the commanded joints (the joint_state interface with command_joints, or joint_names, one per action dimension); or choose zero or command_topic"
-            );
-        }
-        Ok(Commander::new(limits, safe, start))
-    }
-
-    /// The indices in `joint_names` of the commanded joints, when known.
-    fn measured_joints(
-        &self,
-        interface: Interface,
-        action_size: usize,
-    ) -> Result<Option<Vec<usize>>> {
-        if interface != Interface::JointState {
-            return Ok(None);
-        }
-        let joints = if self.command_joints.is_empty() {
-            &self.joint_names
-        } else {
-            &self.command_joints
-        };
-        if joints.len() != action_size {
-            if self.command_joints.is_empty() {
-                return Ok(None);
-            }
-            bail!(
-                "command_joints names {} joints for {action_size} action dimensions",
-                joints.len()
-            );
-        }
-        let index = |j: &String| {
-            self.joint_names
-                .iter()
-                .position(|n| n == j)
-                .ok_or_else(|| anyhow!("command joint '{j}' is not among joint_names"))
-        };
-        Ok(Some(joints.iter().map(index).collect::<Result<_>>()?))
-    }
-
-    fn observation_size(&self, interface: Interface) -> usize {
-        if interface == Interface::JointState {
-            self.joint_fields.count() * self.joint_names.len()
-        } else {
-            self.observation_size as usize
-        }
-    }
-}
-
-#[derive(Debug, Default, Clone, PartialEq, Serialize)]
-pub struct RobotCounts {
-    pub ticks: u64,
-    /// Ticks with no new observation.
-    pub idle_ticks: u64,
-    pub watchdog_trips: u64,
-    /// Ticks on which the safe command went out.
-    pub safe_commands: u64,
-}
 
 /// The previous tick's observation and the command sent for it (as an action in [-1, 1]).
 struct Previous {
@@ -396,8 +176,8 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         "robot-stack mode: {interface:?} observations at {} Hz, {:?} commands on robot_command",
         settings.control_rate, settings.command_interface
     ));
-    super::shutdown::install();
-    super::shutdown::hold_for_safe_command();
+    crate::ros::shutdown::install();
+    crate::ros::shutdown::hold_for_safe_command();
     let control = std::panic::catch_unwind(AssertUnwindSafe(|| {
         control_loop(
             &mut robot,
@@ -417,7 +197,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         robot.counts.safe_commands += 1;
         flush(&node, "robot_command", &topics.commands);
     }
-    super::shutdown::safe_command_sent();
+    crate::ros::shutdown::safe_command_sent();
     let control = control.unwrap_or_else(|_| Err(anyhow!("the control loop panicked")));
     if let Err(e) = &control {
         node.error(&format!("stopping: {e:#}"));
@@ -450,7 +230,7 @@ fn control_loop(
         options.steps.is_some_and(|n| r.formed >= n)
             || options.episodes.is_some_and(|n| r.summary.episodes >= n)
     };
-    while !done(robot) && !super::shutdown::requested() {
+    while !done(robot) && !crate::ros::shutdown::requested() {
         let now = Instant::now();
         if now < next_tick {
             std::thread::sleep((next_tick - now).min(Duration::from_micros(500)));
@@ -846,6 +626,7 @@ impl Robot<'_> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::command::{CommandInterface, Limits, SafeCommand};
     use super::*;
 
     fn message() -> JointState {

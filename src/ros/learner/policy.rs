@@ -3,7 +3,7 @@
 //! the warm-up schedule) or evaluates a checkpoint (deterministic, nothing stored), and the
 //! LearnerStats message both publish once a second.
 
-use super::training::{CheckpointPlan, Training};
+use super::updates::{CheckpointPlan, Training};
 use crate::config::Resolved;
 use crate::dac::actor::Actor;
 use crate::dac::{Dac, UpdateStats};
@@ -334,11 +334,11 @@ impl StatsTicker {
     /// Publishes (and records) LearnerStats if a second has passed.
     pub fn tick(
         &mut self,
-        node: &super::node::RosNode,
+        node: &crate::ros::node::RosNode,
         stats: &ros2_client::Publisher<LearnerStats>,
         counters: Counters,
         policy: &Policy,
-        recording: Option<&super::recording::Recording>,
+        recording: Option<&super::bag_writer::Recording>,
     ) -> Result<()> {
         if std::time::Instant::now() < self.next {
             return Ok(());
@@ -385,7 +385,7 @@ impl StatsTicker {
         if let Some(recording) = recording {
             recording.stats(&message)?;
         }
-        super::node::publish(stats, message)?;
+        crate::ros::node::publish(stats, message)?;
         (self.next, self.updates_at_last) =
             (self.next + std::time::Duration::from_secs(1), updates);
         Ok(())

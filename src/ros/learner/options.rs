@@ -1,0 +1,272 @@
+//! What a `dac learner` is configured with — its ROS parameters: the run's config keys, the
+//! node's own settings and robot-stack mode's ([`super::robot_settings`]) — and the summary it
+//! reports when it stops.
+
+use super::bag_writer::{Recording, TopicNames};
+use super::policy::{LearningPlan, Resumed};
+use super::robot_settings::{Interface, RobotCounts, RobotSettings};
+use crate::config::{Resolved, resolve_table, set_keys};
+use crate::dac::UpdateStats;
+use crate::protocol::join::DropCounts;
+use crate::record::RecorderOptions;
+use crate::ros::args::{Param, declared, to_table};
+use crate::ros::node::{QOS_OVERRIDES, RosNode, check_qos_override};
+use anyhow::{Context as _, Result};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Pacing {
+    Lockstep,
+    Realtime,
+}
+
+/// The node's own settings, each a ROS parameter beside the config's keys.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NodeSettings {
+    /// dac_msgs with sims, or robot-stack mode (joint_state, array: [`super::robot`]).
+    pub interface: Interface,
+    pub pacing: Pacing,
+    /// A checkpoint to evaluate: deterministic actions, nothing stored or trained ("": learn).
+    pub eval: String,
+    /// The run's folder: checkpoint/ (every `checkpoint_interval` transitions and when the node
+    /// stops) and bags/ (one bag a start).
+    pub out: String,
+    /// Continue the run in `out`: its checkpoint, and the transitions its bags hold after it.
+    pub resume: bool,
+    /// Record every stored transition (with LearnerStats and EnvInfo) into out/bags/.
+    pub record: bool,
+    /// Record the observation, reward and action messages too.
+    pub record_raw: bool,
+    /// Start a new bag file past this many bytes (0: never).
+    pub max_bag_size: u64,
+    /// Start a new bag file after this many seconds (0: never).
+    pub max_bag_duration: f64,
+    /// Seconds between flushes of the recording: at most this much is lost in a crash.
+    pub flush_interval: f64,
+    /// Also publish every stored transition live on `transitions`.
+    pub publish_transitions: bool,
+    /// While true, transitions are stored but no updates run (may change at run time).
+    pub pause_learning: bool,
+    /// Stamp messages with /clock's time (may change at run time).
+    pub use_sim_time: bool,
+    /// Threads the updates run on (0: one per core). Acting has its own thread either way.
+    pub train_threads: u32,
+}
+
+impl Default for NodeSettings {
+    fn default() -> Self {
+        Self {
+            interface: Interface::Dac,
+            pacing: Pacing::Lockstep,
+            eval: String::new(),
+            out: "runs/learner".into(),
+            resume: false,
+            record: true,
+            record_raw: false,
+            max_bag_size: 0,
+            max_bag_duration: 0.0,
+            flush_interval: 1.0,
+            publish_transitions: false,
+            pause_learning: false,
+            use_sim_time: false,
+            train_threads: 0,
+        }
+    }
+}
+
+pub struct Options {
+    pub config: Resolved,
+    pub node: NodeSettings,
+    pub robot: RobotSettings,
+    /// `qos_overrides.*` parameters, declared as given (the node reads them back per topic).
+    qos_overrides: Vec<(String, Param)>,
+    /// Take the task and its shapes from the first EnvInfo: no task was configured.
+    pub shapes_from_env_info: bool,
+    /// The config file's tree and the parameters all this came from.
+    sources: (toml::Table, Vec<(String, Param)>),
+    /// Stop after this many transitions (None: no limit).
+    pub steps: Option<u64>,
+    /// Stop after this many episodes' last transitions (None: no limit).
+    pub episodes: Option<u64>,
+}
+
+impl Options {
+    /// The node's settings and the config from a config file's tree and the node's parameters
+    /// (which override it); unknown names and wrong types are errors.
+    pub fn from_parameters(file: toml::Table, params: &[(String, Param)]) -> Result<Self> {
+        let sources = (file.clone(), params.to_vec());
+        let (qos_overrides, params): (Vec<_>, Vec<_>) = params
+            .iter()
+            .cloned()
+            .partition(|(k, _)| k.starts_with(QOS_OVERRIDES));
+        for (key, value) in &qos_overrides {
+            check_qos_override(key, value)?;
+        }
+        let (node, rest) = settings_from::<NodeSettings>(params)?;
+        let (robot, config_keys) = settings_from::<RobotSettings>(rest)?;
+        let task_given = config_keys.iter().any(|(k, _)| k == "task")
+            || file.get("train").and_then(|t| t.get("task")).is_some();
+        let table = set_keys(
+            file,
+            config_keys
+                .into_iter()
+                .map(|(k, v)| (k, v.to_toml()))
+                .collect(),
+        )?;
+        let config = resolve_table(table, "config and parameters", &Default::default())?;
+        Ok(Self {
+            config,
+            node,
+            robot,
+            qos_overrides,
+            shapes_from_env_info: !task_given,
+            sources,
+            steps: None,
+            episodes: None,
+        })
+    }
+
+    /// These settings, stopping after `steps` transitions or `episodes` episodes.
+    pub fn with_limits(self, steps: Option<u64>, episodes: Option<u64>) -> Self {
+        Self {
+            steps,
+            episodes,
+            ..self
+        }
+    }
+
+    /// The same settings for `task` (its defaults too: reward scale, warm-up).
+    pub(super) fn with_task(&self, task: &str) -> Result<Self> {
+        let mut params = self.sources.1.clone();
+        params.push(("task".into(), Param::String(task.into())));
+        Ok(Self {
+            steps: self.steps,
+            episodes: self.episodes,
+            ..Self::from_parameters(self.sources.0.clone(), &params)?
+        })
+    }
+
+    /// Every setting as the parameters the node declares.
+    pub fn declared(&self) -> Result<Vec<(String, Param)>> {
+        let mut params = declared(&self.node)?;
+        if self.node.interface != Interface::Dac {
+            params.extend(declared(&self.robot)?);
+        }
+        params.extend(declared(&self.config.train)?);
+        params.extend(declared(&self.config.dac)?);
+        params.extend(self.qos_overrides.iter().cloned());
+        Ok(params)
+    }
+
+    pub(super) fn eval(&self) -> Option<PathBuf> {
+        (!self.node.eval.is_empty()).then(|| PathBuf::from(&self.node.eval))
+    }
+
+    pub fn checkpoint_dir(&self) -> PathBuf {
+        Path::new(&self.node.out).join("checkpoint")
+    }
+
+    fn bags_dir(&self) -> PathBuf {
+        Path::new(&self.node.out).join("bags")
+    }
+
+    pub(super) fn learning_plan(&self, lockstep: bool, random_warmup: bool) -> LearningPlan {
+        LearningPlan {
+            checkpoint: self.checkpoint_dir(),
+            train_threads: self.node.train_threads as usize,
+            lockstep,
+            random_warmup,
+            resume_from_bags: self.node.resume.then(|| self.bags_dir()),
+        }
+    }
+
+    /// A new bag under out/bags/ (bag_000, bag_001, ... in the order of the starts), unless
+    /// recording is off or the node evaluates.
+    pub(super) fn start_recording(&self, node: &RosNode) -> Result<Option<Recording>> {
+        if !self.node.record || self.eval().is_some() {
+            return Ok(None);
+        }
+        let bags = self.bags_dir();
+        let taken = std::fs::read_dir(&bags).map_or(0, |entries| entries.count());
+        let dir = (taken..)
+            .map(|i| bags.join(format!("bag_{i:03}")))
+            .find(|d| !d.exists())
+            .expect("a free name");
+        let seconds = |s: f64| (s > 0.0).then(|| Duration::from_secs_f64(s));
+        let options = RecorderOptions {
+            max_bag_size: (self.node.max_bag_size > 0).then_some(self.node.max_bag_size),
+            max_bag_duration: seconds(self.node.max_bag_duration),
+            flush_interval: seconds(self.node.flush_interval)
+                .context("flush_interval must be positive seconds")?,
+            ..RecorderOptions::default()
+        };
+        let names = TopicNames {
+            transitions: node.topic_name("transitions"),
+            stats: node.topic_name("stats"),
+            env_info: node.topic_name("env_info"),
+            observation: node.topic_name("observation"),
+            reward: node.topic_name("reward"),
+            action: node.topic_name("action"),
+        };
+        node.info(&format!("recording into {}", dir.display()));
+        Ok(Some(Recording::start(
+            &dir,
+            options,
+            names,
+            self.node.record_raw,
+        )?))
+    }
+}
+
+/// The settings of type `T` among `params` (those named like its fields), and the others.
+fn settings_from<T: Default + Serialize + DeserializeOwned>(
+    params: Vec<(String, Param)>,
+) -> Result<(T, Vec<(String, Param)>)> {
+    let keys = toml::Table::try_from(T::default()).expect("settings serialise");
+    let (own, rest): (Vec<_>, Vec<_>) = params.into_iter().partition(|(k, _)| keys.contains_key(k));
+    Ok((
+        to_table(&own)
+            .try_into()
+            .context("dac learner parameters")?,
+        rest,
+    ))
+}
+
+#[derive(Debug, Default, Clone, Serialize)]
+pub struct Summary {
+    /// Transitions joined (and, unless evaluating, stored).
+    pub transitions: u64,
+    pub updates: u64,
+    pub actions: u64,
+    pub episodes: u64,
+    pub last_episode_return: Option<f64>,
+    pub drops: DropCounts,
+    /// The latest update's losses and figures.
+    pub last_stats: UpdateStats,
+    /// Robot-stack mode's tick counts.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot: Option<RobotCounts>,
+    /// The bag this start recorded into, and how many messages it holds.
+    pub bag: Option<PathBuf>,
+    pub recorded: u64,
+    /// What `resume` restored.
+    pub resumed: Option<Resumed>,
+}
+
+/// Finishes the bag: its folder and message count.
+pub(super) fn finish_recording(recording: Option<Recording>) -> Result<(Option<PathBuf>, u64)> {
+    let Some(recording) = recording else {
+        return Ok((None, 0));
+    };
+    let dir = recording.dir().to_path_buf();
+    let metadata = recording.finish()?;
+    Ok((
+        Some(dir),
+        metadata.files.iter().map(|f| f.message_count).sum(),
+    ))
+}
