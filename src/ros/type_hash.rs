@@ -5,7 +5,7 @@
 //! `FieldType` type id, capacity, string capacity and nested type name) and the individual
 //! descriptions of every type it references, directly or not, sorted by name. Its hash is the
 //! SHA-256 of the description as rosidl writes it to JSON (default values left out), prefixed
-//! `RIHS01_`. Types the project mirrors (src/ros/msgs.rs) are described from the mirrors, the
+//! `RIHS01_`. Types the project mirrors (src/protocol/msgs.rs) are described from the mirrors, the
 //! form the nodes really put on the wire; the others the nodes speak through ros2-client (its
 //! /rosout and parameter events, the parameter services, ~/get_type_description) from their
 //! .msg/.srv files, copied from the ROS 2 Jazzy packages into src/ros/type_sources/. Those
@@ -287,7 +287,7 @@ const DAC_SOURCES: &[(&str, &str)] = &[
 ];
 
 impl Registry {
-    /// The standard types above, the project's mirrors (src/ros/msgs.rs) and dac_msgs.
+    /// The standard types above, the project's mirrors (src/protocol/msgs.rs) and dac_msgs.
     pub fn new() -> Self {
         let mut types = BTreeMap::new();
         let source = |name: &str, encoding: &str, text: &str| TypeSource {

@@ -1,4 +1,4 @@
-"""Robot-stack mode (src/ros/robot.rs) with rclpy (ROS 2 Jazzy's wheels, rmw_fastrtps_cpp) as the
+"""Robot-stack mode (src/ros/learner/robot.rs) with rclpy (ROS 2 Jazzy's wheels, rmw_fastrtps_cpp) as the
 robot: rclpy_helpers.py's "robot" scenario, each test in a private network namespace and a ROS
 domain of its own (64, 65). test_robot_peer.py holds the same robot over Cyclone DDS, with the
 replay buffer compared to the robot's log bit for bit.

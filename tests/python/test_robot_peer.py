@@ -1,4 +1,4 @@
-"""`dac learner`'s robot-stack mode (src/ros/robot.rs) against an independent DDS peer playing a
+"""`dac learner`'s robot-stack mode (src/ros/learner/robot.rs) against an independent DDS peer playing a
 robot: the cyclonedds Python binding with ROS's standard message types (ros_std_idl.py) over
 loopback, simulating InvertedPendulum-v5 with gymnasium (its joints are "slider" and "hinge";
 the observation is [qpos, qvel]).
@@ -24,7 +24,7 @@ between them (the last test sends them three ticks ahead of their state).
 - Learning: after N stored transitions the learner exits, and the replay buffer it saved
   (CHECKPOINT/replay.safetensors) must be the robot's own log of the run, bit for bit and in
   order: observations in joint_names order as float32, the command it applied mapped to [-1, 1]
-  as robot.rs does, the summed reward, the next observation, terminated, truncated, episode and
+  as src/ros/learner/robot.rs does, the summed reward, the next observation, terminated, truncated, episode and
   step. Training must have run, nothing may be dropped, every state must have been its own
   tick, no command may come for a terminal (or truncated) state, and every command within the
   bounds. Once with the brief's max_episode_steps of 1000, once with 8 so that the learner cuts
