@@ -1,10 +1,11 @@
 //! Diversity Actor-Critic (DAC) for ROS 2: the tasks, the learner, and the tools around them.
 //!
-//! Layout: [`env`] holds the tasks and [`dac`] the learner, neither knowing of the other (nor of
-//! ROS); [`replay`] and [`transition`] are shared by everything that learns; [`record`] writes
-//! and reads MCAP bags; [`rollout`], [`play`] and [`bench`] are command-line tools built on them.
+//! Layers, each importing only from those below it (ARCHITECTURE.md): [`transition`], [`env`]
+//! (the tasks) and [`dac`] (the learner core, knowing no env, no ROS and no task id); then
+//! [`protocol`] (the nodes' messages and their join), [`replay`] and [`config`] (a run's
+//! settings and every per-task default); [`learner`] and [`record`] (MCAP bags); then [`train`],
+//! [`rollout`], [`play`] and [`ros`] (the nodes). The benchmarks live in the binary.
 
-pub mod bench;
 pub mod config;
 pub mod dac;
 pub mod env;

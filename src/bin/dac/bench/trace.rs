@@ -5,10 +5,10 @@
 //! torch.optim.Adam is the reference.
 
 use super::learner::{ACTION_SIZE, OBS_SIZE, random_batch};
-use crate::dac::matrix::Matrix;
-use crate::dac::{AdamEpsilon, Alpha, Dac, DacConfig, PolicyQ};
 use anyhow::{Context, Result};
 use candle_core::{Device, Tensor};
+use dac::dac::matrix::Matrix;
+use dac::dac::{AdamEpsilon, Alpha, Dac, DacConfig, PolicyQ};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;

@@ -11,8 +11,8 @@
 
 use super::python_helper::PythonHelper;
 use super::timing::{median, thread_cpu_seconds};
-use crate::env::{self, Env, MujocoEnv};
 use anyhow::Result;
+use dac::env::{self, Env, MujocoEnv};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};

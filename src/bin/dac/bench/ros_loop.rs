@@ -13,9 +13,9 @@
 //! targets are printed beside the figures.
 
 use super::timing::median;
-use crate::protocol::join::DropCounts;
-pub use crate::ros::latency::Latency;
 use anyhow::{Context, Result, bail};
+use dac::protocol::join::DropCounts;
+pub use dac::ros::latency::Latency;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, BufReader, Read};

@@ -9,8 +9,8 @@
 
 use super::python_helper::PythonHelper;
 use super::timing::median;
-use crate::dac::{Alpha, Batch, Dac, DacConfig};
 use anyhow::{Context, Result};
+use dac::dac::{Alpha, Batch, Dac, DacConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;

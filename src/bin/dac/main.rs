@@ -1,8 +1,10 @@
-//! The `dac` command line: one binary, one subcommand per job.
+//! The `dac` command line: one binary, one subcommand per job. The benchmarks (`dac bench`) are
+//! part of the binary, not of the library's API.
+
+mod bench;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-use dac::bench;
 use dac::env::TASK_IDS;
 use std::path::PathBuf;
 use std::process::ExitCode;
