@@ -8,6 +8,7 @@
 use dac::protocol::msgs::{Action, EnvInfo, Observation, Reward};
 use dac::ros::args::RosArgs;
 use dac::ros::node::{RosNode, latched, publish, reliable};
+use ros2_client::Publisher;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -40,31 +41,49 @@ fn malformed_messages_are_counted_and_valid_steps_still_answered() {
     malformed_env_infos();
 }
 
-fn malformed_steps() {
-    let learner = Command::new(env!("CARGO_BIN_EXE_dac"))
-        .args(["learner", "--steps", "3", "--json", "--out"])
-        .arg(std::env::temp_dir().join(format!("dac-malformed-{}", std::process::id())))
-        .args(["--ros-args", "-p", "task:=InvertedPendulum-v5"])
+/// `dac learner --steps STEPS --json` with `params`, into a scratch folder `name`.
+fn learner(steps: &str, name: &str, params: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_dac"))
+        .args(["learner", "--steps", steps, "--json", "--out"])
+        .arg(std::env::temp_dir().join(format!("dac-{name}-{}", std::process::id())))
+        .arg("--ros-args")
+        .args(params.iter().flat_map(|p| ["-p", p]))
         .stdout(Stdio::piped())
         .spawn()
-        .unwrap();
-    let mut node = RosNode::open("bad_sim", RosArgs::default(), &[]).unwrap();
+        .unwrap()
+}
+
+/// A sim's observation and reward publishers.
+fn sim_publishers(node: &mut RosNode) -> (Publisher<Observation>, Publisher<Reward>) {
     let observations = node
-        .publisher::<Observation>("observation", "dac_msgs/Observation", reliable(10))
+        .publisher("observation", "dac_msgs/Observation", reliable(10))
         .unwrap();
     let rewards = node
-        .publisher::<Reward>("reward", "dac_msgs/Reward", reliable(10))
+        .publisher("reward", "dac_msgs/Reward", reliable(10))
         .unwrap();
-    let actions = node
-        .subscription::<Action>("action", "dac_msgs/Action", reliable(100))
-        .unwrap();
+    (observations, rewards)
+}
+
+/// Waits (at most 30 s) until the learner's endpoints are matched.
+fn wait_for_learner(matched: impl Fn() -> bool) {
     let deadline = Instant::now() + Duration::from_secs(30);
-    while actions.get_publisher_count(&node.node) == 0
-        || observations.get_subscription_count(&node.node) == 0
-    {
+    while !matched() {
         assert!(Instant::now() < deadline, "the learner never appeared");
         std::thread::sleep(Duration::from_millis(20));
     }
+}
+
+fn malformed_steps() {
+    let learner = learner("3", "malformed", &["task:=InvertedPendulum-v5"]);
+    let mut node = RosNode::open("bad_sim", RosArgs::default(), &[]).unwrap();
+    let (observations, rewards) = sim_publishers(&mut node);
+    let actions = node
+        .subscription::<Action>("action", "dac_msgs/Action", reliable(100))
+        .unwrap();
+    wait_for_learner(|| {
+        actions.get_publisher_count(&node.node) > 0
+            && observations.get_subscription_count(&node.node) > 0
+    });
     let answer = |step: u32| -> Action {
         let deadline = Instant::now() + Duration::from_secs(10);
         loop {
@@ -111,13 +130,7 @@ fn malformed_steps() {
 }
 
 fn malformed_env_infos() {
-    let learner = Command::new(env!("CARGO_BIN_EXE_dac"))
-        .args(["learner", "--steps", "1", "--json", "--out"])
-        .arg(std::env::temp_dir().join(format!("dac-malformed-info-{}", std::process::id())))
-        .args(["--ros-args", "-p", "hidden:=[16,16]"])
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let learner = learner("1", "malformed-info", &["hidden:=[16,16]"]);
     let mut node = RosNode::open("bad_info_sim", RosArgs::default(), &[]).unwrap();
     let qos = latched().history(ros2_client::qos::History::KeepLast { depth: 10 });
     let infos = node
@@ -127,20 +140,12 @@ fn malformed_env_infos() {
     let not_env_infos = node
         .publisher::<Reward>("env_info", "dac_msgs/EnvInfo", qos)
         .unwrap();
-    let observations = node
-        .publisher::<Observation>("observation", "dac_msgs/Observation", reliable(10))
-        .unwrap();
-    let rewards = node
-        .publisher::<Reward>("reward", "dac_msgs/Reward", reliable(10))
-        .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(30);
-    while infos.get_subscription_count(&node.node) == 0
-        || not_env_infos.get_subscription_count(&node.node) == 0
-        || observations.get_subscription_count(&node.node) == 0
-    {
-        assert!(Instant::now() < deadline, "the learner never appeared");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let (observations, rewards) = sim_publishers(&mut node);
+    wait_for_learner(|| {
+        infos.get_subscription_count(&node.node) > 0
+            && not_env_infos.get_subscription_count(&node.node) > 0
+            && observations.get_subscription_count(&node.node) > 0
+    });
     let info = |observation_size: u32| EnvInfo {
         task: "a robot".into(),
         observation_size,
