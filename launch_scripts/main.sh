@@ -13,7 +13,8 @@ export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
 curve() {
   stop_all
   if compgen -G "$out/bags/*" >/dev/null; then
-    "$dac" replay --bag "$out"/bags/* --plot "$out/learning_curve.png"
+    "$dac" bag rebuild "$out"/bags/*
+    "$dac" bag plot "$out"/bags/* --out "$out/learning_curve.png"
     echo "main: $out/ holds bags/, checkpoint/ and learning_curve.png" >&2
   fi
 }

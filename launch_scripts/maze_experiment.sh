@@ -11,7 +11,11 @@ steps="${1:-30000}"
 bash launch_scripts/setup.sh
 cargo build --locked --release --bin dac
 export RAYON_NUM_THREADS=1
-run() { ./target/release/dac train --task FourRoomMaze-v0 --steps "$steps" --algo "$1" --seed "$2" --out "runs/maze/$1-$2" --json > "runs/maze/$1-$2.json"; }
+run() {
+  local algo="$1" seed="$2"
+  ./target/release/dac train --task FourRoomMaze-v0 --steps "$steps" --algo "$algo" --seed "$seed" \
+    --out "runs/maze/$algo-$seed" --json > "runs/maze/$algo-$seed.json"
+}
 mkdir -p runs/maze
 for seed in 0 1 2; do
   run dac "$seed" & run sac "$seed" & wait

@@ -2,7 +2,7 @@
 //! returns), the smallest end-to-end run of a task. With a bag folder it also records what a sim
 //! and a learner would exchange over those episodes — EnvInfo, Observation, Action and Reward on
 //! /dac/env_info, /dac/observation, /dac/action and /dac/reward, and the joined transitions on
-//! /dac/transitions — which makes small sample bags for `dac replay` (bags/ holds one).
+//! /dac/transitions — which makes small sample bags for `dac bag rebuild` (bags/ holds one).
 
 use crate::env;
 use crate::protocol::join::Joiner;

@@ -726,7 +726,7 @@ fn the_commands_read_a_cut_bag_and_refuse_what_is_not_one() {
     std::fs::write(cut.join("pendulum_random_0.mcap"), &bytes[..200]).unwrap();
     let cut = cut.to_str().unwrap();
 
-    let out = dac(&["replay", "--bag", cut]);
+    let out = dac(&["bag", "rebuild", cut]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success()
@@ -743,12 +743,9 @@ fn the_commands_read_a_cut_bag_and_refuse_what_is_not_one() {
     );
 
     for (args, message) in [
+        (vec!["bag", "rebuild", "/nonexistent/bag"], "does not exist"),
         (
-            vec!["replay", "--bag", "/nonexistent/bag"],
-            "does not exist",
-        ),
-        (
-            vec!["replay", "--bag", env!("CARGO_MANIFEST_DIR")],
+            vec!["bag", "rebuild", env!("CARGO_MANIFEST_DIR")],
             "holds no .mcap file",
         ),
         (

@@ -1,5 +1,5 @@
 //! [`Recorder`]: a rosbag2-style bag folder that `ros2 bag info/play`, rosbags, Foxglove and
-//! `dac replay` open: `<dir>/metadata.yaml` and `<dir>/<name>_0.mcap`, `<name>_1.mcap`, ...
+//! `dac bag rebuild` open: `<dir>/metadata.yaml` and `<dir>/<name>_0.mcap`, `<name>_1.mcap`, ...
 //! (`<name>` is the folder's name), split by size or by duration as `ros2 bag record
 //! --max-bag-size / --max-bag-duration` split theirs.
 //!
@@ -11,7 +11,7 @@
 //! - every finished file whole (summary and footer), and metadata.yaml describing exactly those
 //!   files: it is rewritten, atomically, when the recorder starts, at each split and at
 //!   [`Recorder::finish`];
-//! - the file being written without its summary: `dac replay` and `dac bag info` read it up to its
+//! - the file being written without its summary: `dac bag rebuild` and `dac bag info` read it up to its
 //!   last complete chunk and say how many bytes they could not read; rosbags and `ros2 bag` read
 //!   the files metadata.yaml lists (`ros2 bag reindex` would add the last one).
 //!

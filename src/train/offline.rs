@@ -1,4 +1,4 @@
-//! `dac train-offline`: DAC trained from recorded bags instead of an env. The transitions
+//! `dac bag train`: DAC trained from recorded bags instead of an env. The transitions
 //! rebuilt from the bags (their transitions topic, or their raw topics through the live join)
 //! fill the replay buffer, then `updates` updates run on it; the deterministic policy is
 //! evaluated on the task before and after, and the checkpoint goes to `out/checkpoint`.

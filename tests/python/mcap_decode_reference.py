@@ -2,7 +2,7 @@
 
 Runs as a helper process so that its rounds interleave with the Rust rebuild's: it prints
 {"ready": true}, then for every "round" line on stdin decodes every message of every .mcap file
-of the bag folder (in file order, as `dac replay` reads them) and prints
+of the bag folder (in file order, as `dac bag rebuild` reads them) and prints
 {"messages": n, "seconds": s}. Time is the thread's CPU time, as on the Rust side; the decoded
 messages are kept until the round ends, as the rebuild keeps its transitions.
 """

@@ -6,7 +6,7 @@ every message with types registered from msg/, mcap-ros2-support (0.6.0) must de
 message of every file to the same values, and both must agree with what `dac` says it wrote.
 The other way round, a bag written by rosbags' own writer (storage mcap) holding only the raw
 topics, with a duplicate, log times out of file order, a missing reward and an observation
-with both flags set, must rebuild (`dac replay --from-topics`) into exactly the transitions
+with both flags set, must rebuild (`dac bag rebuild --from-topics`) into exactly the transitions
 computed here from the step protocol.
 """
 
@@ -123,11 +123,11 @@ def test_dac_replay_and_bag_info_agree_with_rosbags(played):
     bag, episodes = played
     returns = [e["episode_return"] for e in episodes]
     for extra in ([], ["--from-topics"]):
-        summary = json.loads(dac("replay", "--bag", str(bag), "--json", *extra))
+        summary = json.loads(dac("bag", "rebuild", str(bag), "--json", *extra))
         assert summary["transitions"] == sum(e["steps"] for e in episodes)
         assert (summary["episodes"], summary["episode_returns"]["0"], summary["return_last"]) == (4, returns, returns[-1])
         assert all(v == 0 for v in summary["drops"].values()) and summary["files"][0]["truncation"] is None
-    text = dac("replay", "--bag", str(bag))
+    text = dac("bag", "rebuild", str(bag))
     assert f"{summary['transitions']} transitions, 4 episodes" in text
     _, connections = rosbags_messages(bag)
     info = json.loads(dac("bag", "info", str(bag), "--json"))
@@ -183,7 +183,7 @@ def test_a_bag_written_by_rosbags_rebuilds_into_the_transitions_computed_here(tm
             connections[topic] = writer.add_connection(topic, msgtype, typestore=store)
         for t, topic, message in messages:
             writer.write(connections[topic], t, store.serialize_cdr(message, message.__msgtype__))
-    out = json.loads(dac("replay", "--bag", str(bag), "--from-topics", "--json", "--transitions"))
+    out = json.loads(dac("bag", "rebuild", str(bag), "--from-topics", "--json", "--transitions"))
     got = [
         (t["env_id"], t["episode"], t["step"], floats(t["observation"]), floats(t["action"]), t["reward"], floats(t["next_observation"]), t["terminated"], t["truncated"])
         for t in out["transition_list"]
@@ -199,8 +199,8 @@ def test_a_bag_written_by_rosbags_rebuilds_into_the_transitions_computed_here(tm
 def test_bad_input_is_a_clear_error(tmp_path):
     (tmp_path / "notes.txt").write_text("not a bag")
     for args, message in [
-        (["replay", "--bag", str(tmp_path / "missing")], "does not exist"),
-        (["replay", "--bag", str(tmp_path / "notes.txt")], "not an MCAP file"),
+        (["bag", "rebuild", str(tmp_path / "missing")], "does not exist"),
+        (["bag", "rebuild", str(tmp_path / "notes.txt")], "not an MCAP file"),
         (["bag", "info", str(tmp_path)], "holds no .mcap file"),
     ]:
         out = subprocess.run([dac_binary(), *args], capture_output=True, text=True, timeout=60)
@@ -228,8 +228,8 @@ def test_the_learner_sample_bag_opens_in_both_readers_and_replays_from_either_so
         with path.open("rb") as f:
             decoded += sum(1 for _ in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages())
     assert decoded == len(messages)
-    recorded = json.loads(dac("replay", "--bag", str(bag), "--json", "--transitions"))
-    joined = json.loads(dac("replay", "--bag", str(bag), "--from-topics", "--json", "--transitions"))
+    recorded = json.loads(dac("bag", "rebuild", str(bag), "--json", "--transitions"))
+    joined = json.loads(dac("bag", "rebuild", str(bag), "--from-topics", "--json", "--transitions"))
     assert recorded["transitions"] == 300 and recorded["transition_list"] == joined["transition_list"]
     stored = [m for topic, _, m in messages if topic == "/dac/transitions"]
     assert [floats(t.observation) for t in stored] == [floats(t["observation"]) for t in recorded["transition_list"]]

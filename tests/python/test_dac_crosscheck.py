@@ -1,6 +1,6 @@
 """The Rust DAC update against the independent PyTorch one (dac_reference.py).
 
-`dac bench trace` writes the initial weights, and for each of 5 consecutive updates the batch,
+`dac debug trace` writes the initial weights, and for each of 5 consecutive updates the batch,
 the policy noise, the losses, every gradient and every parameter after the step (HalfCheetah
 sizes, 256-256 networks, batch 256). The PyTorch reference starts from the same weights, is fed
 the same batches and noise, and must agree on every loss, every gradient and every parameter
@@ -34,7 +34,7 @@ def relative_error(ours, theirs, floor=1e-12):
 @pytest.mark.parametrize("alpha,policy_q", [("0.5", "min"), ("adaptive", "min"), ("1", "min"), ("0", "min"), ("0.5", "q1")])
 def test_every_loss_gradient_and_parameter_matches_pytorch(tmp_path, alpha, policy_q):
     torch.set_num_threads(1)
-    subprocess.run([dac_binary(), "bench", "trace", "--out", str(tmp_path), "--alpha", alpha, "--policy-q", policy_q,
+    subprocess.run([dac_binary(), "debug", "trace", "--out", str(tmp_path), "--alpha", alpha, "--policy-q", policy_q,
                     "--updates", str(UPDATES)], check=True)
     config = json.loads((tmp_path / "config.json").read_text())
     assert config["adam_epsilon"] == "pytorch"
@@ -70,7 +70,7 @@ def test_every_loss_gradient_and_parameter_matches_pytorch(tmp_path, alpha, poli
 
 def test_the_check_notices_a_wrong_gradient(tmp_path):
     """A reference with a different discount must disagree: the comparison has teeth."""
-    subprocess.run([dac_binary(), "bench", "trace", "--out", str(tmp_path), "--updates", "1"], check=True)
+    subprocess.run([dac_binary(), "debug", "trace", "--out", str(tmp_path), "--updates", "1"], check=True)
     config = json.loads((tmp_path / "config.json").read_text())
     config["gamma"] = 0.98
     reference = DacReference(safetensors.numpy.load_file(tmp_path / "initial.safetensors"), config, config["action_size"])

@@ -2,6 +2,7 @@
 //! part of the binary, not of the library's API.
 
 mod bench;
+mod trace;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -35,9 +36,8 @@ enum Command {
         /// Env steps (the last one given counts).
         #[arg(long, overrides_with = "steps")]
         steps: Option<u64>,
-        /// dac (default) or sac (alpha = 1).
-        #[arg(long, value_parser = ["dac", "sac"])]
-        algo: Option<String>,
+        #[arg(long, value_enum)]
+        algo: Option<Algo>,
         #[command(flatten)]
         learner: LearnerArgs,
         /// Run folder: config.toml, metrics.csv, checkpoint/ (default: the --resume folder, else
@@ -111,51 +111,8 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Rebuild the transitions recorded in bags (bag folders or .mcap files, several in order)
-    /// and summarise them.
-    Replay {
-        #[arg(long, required = true, num_args = 1..)]
-        bag: Vec<PathBuf>,
-        /// Join the raw observation and reward topics (as the learner does) instead of reading
-        /// the transitions topic.
-        #[arg(long)]
-        from_topics: bool,
-        /// Print one JSON object instead of the summary.
-        #[arg(long)]
-        json: bool,
-        /// With --json: every transition too, in recorded order.
-        #[arg(long, requires = "json")]
-        transitions: bool,
-        /// Draw the training episodes' returns over the transitions stored (a learning curve)
-        /// into this PNG.
-        #[arg(long)]
-        plot: Option<PathBuf>,
-    },
-    /// Train DAC from the transitions rebuilt from bags (no env but for evaluation).
-    TrainOffline {
-        #[arg(long, required = true, num_args = 1..)]
-        bag: Vec<PathBuf>,
-        /// Rebuild from the raw observation and reward topics instead of the transitions topic.
-        #[arg(long)]
-        from_topics: bool,
-        #[arg(long)]
-        updates: u64,
-        /// The task the bags were recorded on (for the shapes, its defaults and evaluation).
-        #[arg(long)]
-        task: Option<String>,
-        #[command(flatten)]
-        learner: LearnerArgs,
-        /// Where the checkpoint goes (OUT/checkpoint).
-        #[arg(long, default_value = "runs/offline")]
-        out: PathBuf,
-        /// Deterministic evaluation episodes before and after training (0: none).
-        #[arg(long, default_value_t = 5)]
-        eval_episodes: u32,
-        /// Print one JSON object instead of the summary.
-        #[arg(long)]
-        json: bool,
-    },
-    /// Bags: what they hold.
+    /// Bags: what they hold, the transitions they rebuild into, their learning curve, and
+    /// training from them.
     Bag {
         #[command(subcommand)]
         command: BagCommand,
@@ -165,14 +122,149 @@ enum Command {
         #[command(subcommand)]
         command: BenchCommand,
     },
+    /// Tools for checking the learner against other implementations.
+    Debug {
+        #[command(subcommand)]
+        command: DebugCommand,
+    },
+    /// Replaced by `dac bag rebuild` (and `dac bag plot` for --plot).
+    #[command(hide = true)]
+    Replay {
+        #[command(flatten)]
+        bags: LegacyBags,
+        #[command(flatten)]
+        output: RebuildOutput,
+        #[arg(long)]
+        plot: Option<PathBuf>,
+    },
+    /// Replaced by `dac bag train`.
+    #[command(hide = true)]
+    TrainOffline {
+        #[command(flatten)]
+        bags: LegacyBags,
+        #[command(flatten)]
+        training: BagTraining,
+    },
 }
 
-/// The learner's settings that `dac train` and `dac train-offline` take as flags.
+/// The bags a command reads, and how their transitions are rebuilt.
+#[derive(clap::Args)]
+struct Bags {
+    /// Bag folders or .mcap files, several in order.
+    #[arg(required = true)]
+    bags: Vec<PathBuf>,
+    /// Join the raw observation and reward topics (as the learner does) instead of reading
+    /// the transitions topic.
+    #[arg(long)]
+    from_topics: bool,
+}
+
+/// The bags as the old commands named them (`--bag PATH...`).
+#[derive(clap::Args)]
+struct LegacyBags {
+    #[arg(long = "bag", required = true, num_args = 1..)]
+    bags: Vec<PathBuf>,
+    #[arg(long)]
+    from_topics: bool,
+}
+
+impl From<LegacyBags> for Bags {
+    fn from(old: LegacyBags) -> Self {
+        Self {
+            bags: old.bags,
+            from_topics: old.from_topics,
+        }
+    }
+}
+
+/// What `dac bag rebuild` prints.
+#[derive(clap::Args)]
+struct RebuildOutput {
+    /// Print one JSON object instead of the summary.
+    #[arg(long)]
+    json: bool,
+    /// With --json: every transition too, in recorded order.
+    #[arg(long, requires = "json")]
+    transitions: bool,
+}
+
+/// Training from bags: `dac bag train`.
+#[derive(clap::Args)]
+struct BagTraining {
+    #[arg(long)]
+    updates: u64,
+    /// The task the bags were recorded on (for the shapes, its defaults and evaluation).
+    #[arg(long)]
+    task: Option<String>,
+    #[command(flatten)]
+    learner: LearnerArgs,
+    /// Where the checkpoint goes (OUT/checkpoint).
+    #[arg(long, default_value = "runs/offline")]
+    out: PathBuf,
+    /// Deterministic evaluation episodes before and after training (0: none).
+    #[arg(long, default_value_t = 5)]
+    eval_episodes: u32,
+    /// Print one JSON object instead of the summary.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `dac debug trace`'s settings.
+#[derive(clap::Args)]
+struct TraceArgs {
+    #[arg(long)]
+    out: PathBuf,
+    /// A number in [0, 1] or "adaptive".
+    #[arg(long, default_value = "0.5")]
+    alpha: dac::dac::Alpha,
+    /// Which Q the policy loss reads.
+    #[arg(long, value_enum, default_value_t = PolicyQArg::Min)]
+    policy_q: PolicyQArg,
+    #[arg(long, default_value_t = 5)]
+    updates: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum PolicyQArg {
+    /// The smaller of the two Qs.
+    Min,
+    /// The first Q.
+    Q1,
+}
+
+impl From<PolicyQArg> for dac::dac::PolicyQ {
+    fn from(arg: PolicyQArg) -> Self {
+        match arg {
+            PolicyQArg::Min => Self::Min,
+            PolicyQArg::Q1 => Self::Q1,
+        }
+    }
+}
+
+#[derive(Subcommand)]
+enum DebugCommand {
+    /// Write a few updates' weights, batches, noise, losses, gradients and parameters, for
+    /// cross-checking against another implementation (tests/python/test_dac_crosscheck.py).
+    Trace(TraceArgs),
+}
+
+/// The algorithm `dac train` runs.
+#[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
+enum Algo {
+    /// Diversity Actor-Critic (the default).
+    Dac,
+    /// Soft Actor-Critic: DAC with alpha = 1.
+    Sac,
+}
+
+/// The learner's settings that `dac train` and `dac bag train` take as flags.
 #[derive(clap::Args)]
 struct LearnerArgs {
     /// A number in [0, 1] or "adaptive".
     #[arg(long)]
-    alpha: Option<String>,
+    alpha: Option<dac::dac::Alpha>,
     #[arg(long)]
     seed: Option<u64>,
     /// TOML file with [train] and [dac] tables.
@@ -186,20 +278,14 @@ impl LearnerArgs {
         task: Option<String>,
         steps: Option<u64>,
         sac: bool,
-    ) -> Result<dac::config::Overrides> {
-        let alpha = self
-            .alpha
-            .as_deref()
-            .map(str::parse)
-            .transpose()
-            .map_err(anyhow::Error::msg)?;
-        Ok(dac::config::Overrides {
+    ) -> dac::config::Overrides {
+        dac::config::Overrides {
             task,
             steps,
             seed: self.seed,
-            alpha,
+            alpha: self.alpha,
             sac,
-        })
+        }
     }
 }
 
@@ -247,6 +333,28 @@ enum BagCommand {
         /// Print one JSON object instead of the summary.
         #[arg(long)]
         json: bool,
+    },
+    /// Rebuild the transitions the bags recorded and summarise them (episodes, returns, drops).
+    Rebuild {
+        #[command(flatten)]
+        bags: Bags,
+        #[command(flatten)]
+        output: RebuildOutput,
+    },
+    /// Draw the training episodes' returns over the transitions stored (a learning curve).
+    Plot {
+        #[command(flatten)]
+        bags: Bags,
+        /// The PNG to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Train DAC from the transitions the bags rebuild into (no env but for evaluation).
+    Train {
+        #[command(flatten)]
+        bags: Bags,
+        #[command(flatten)]
+        training: BagTraining,
     },
 }
 
@@ -356,22 +464,9 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
-    /// Write a few updates' weights, batches, noise, losses, gradients and parameters, for
-    /// cross-checking against another implementation (tests/python/test_dac_crosscheck.py).
-    Trace {
-        #[arg(long)]
-        out: PathBuf,
-        /// A number in [0, 1] or "adaptive".
-        #[arg(long, default_value = "0.5")]
-        alpha: dac::dac::Alpha,
-        /// Which Q the policy loss reads: min or q1.
-        #[arg(long, default_value = "min")]
-        policy_q: String,
-        #[arg(long, default_value_t = 5)]
-        updates: usize,
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-    },
+    /// Replaced by `dac debug trace`.
+    #[command(hide = true)]
+    Trace(TraceArgs),
 }
 
 fn main() -> ExitCode {
@@ -578,7 +673,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             print_config,
             json,
         } => {
-            let overrides = learner.overrides(task, steps, algo.as_deref() == Some("sac"))?;
+            let overrides = learner.overrides(task, steps, algo == Some(Algo::Sac));
             let config = learner.config;
             if print_config {
                 print!(
@@ -614,73 +709,38 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 );
             }
         }
-        Command::TrainOffline {
-            bag,
-            from_topics,
-            updates,
-            task,
-            learner,
-            out,
-            eval_episodes,
-            json,
-        } => {
-            let overrides = learner.overrides(task, None, false)?;
-            let options = dac::train::offline::Options {
-                bags: bag,
-                from_topics,
-                updates,
-                config_file: learner.config,
-                overrides,
-                out,
-                eval_episodes,
-            };
-            let summary = dac::train::offline::train_offline(&options)?;
-            if json {
-                println!("{}", serde_json::to_string(&summary)?);
-            } else {
-                println!(
-                    "{}: {} transitions, {} updates ({:.0}/s); evaluation return {} before, {} after; checkpoint {}",
-                    summary.task,
-                    summary.transitions,
-                    summary.updates,
-                    summary.updates_per_s,
-                    fmt_return(summary.eval_return_before),
-                    fmt_return(summary.eval_return_after),
-                    summary.checkpoint.display()
-                );
+        Command::Bag {
+            command: BagCommand::Rebuild { bags, output },
+        } => bag_rebuild(&bags, &output)?,
+        Command::Bag {
+            command: BagCommand::Plot { bags, out },
+        } => bag_plot(&bags, &out)?,
+        Command::Bag {
+            command: BagCommand::Train { bags, training },
+        } => bag_train(bags, training)?,
+        Command::Replay { bags, output, plot } => {
+            replaced(
+                "dac replay --bag PATH...",
+                "dac bag rebuild PATH... (and dac bag plot PATH... --out PNG)",
+            );
+            let bags = bags.into();
+            if let Some(out) = &plot {
+                bag_plot(&bags, out)?;
             }
+            bag_rebuild(&bags, &output)?;
         }
-        Command::Replay {
-            bag,
-            from_topics,
-            json,
-            transitions,
-            plot,
+        Command::TrainOffline { bags, training } => {
+            replaced("dac train-offline --bag PATH...", "dac bag train PATH...");
+            bag_train(bags.into(), training)?;
+        }
+        Command::Debug {
+            command: DebugCommand::Trace(args),
+        } => trace(args)?,
+        Command::Bench {
+            command: BenchCommand::Trace(args),
         } => {
-            let rebuilt = dac::record::rebuild(&bag, from_topics)?;
-            if let Some(path) = &plot {
-                let points: Vec<(f64, f64)> = dac::record::ended_episodes(&rebuilt.transitions)
-                    .iter()
-                    .map(|e| (e.ended_at as f64, e.episode_return))
-                    .collect();
-                let title = format!(
-                    "{}: training episodes",
-                    bag.iter()
-                        .map(|b| b.display().to_string())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                );
-                dac::train::plots::episode_returns(path, &title, &points, 20)?;
-            }
-            if json {
-                let mut object = serde_json::to_value(&rebuilt.summary)?;
-                if transitions {
-                    object["transition_list"] = serde_json::to_value(&rebuilt.transitions)?;
-                }
-                println!("{object}");
-            } else {
-                print!("{}", replay_text(&rebuilt.summary));
-            }
+            replaced("dac bench trace", "dac debug trace");
+            trace(args)?;
         }
         Command::Bag {
             command: BagCommand::Info { path, json },
@@ -828,30 +888,79 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             })?;
             print_report(json, "record", &report, bench::record::table)?;
         }
-        Command::Bench {
-            command:
-                BenchCommand::Trace {
-                    out,
-                    alpha,
-                    policy_q,
-                    updates,
-                    seed,
-                },
-        } => {
-            let policy_q = serde_json::from_value(serde_json::Value::String(policy_q.clone()))
-                .map_err(|_| anyhow::anyhow!("--policy-q must be min or q1, got '{policy_q}'"))?;
-            bench::trace::write(
-                &out,
-                &bench::trace::Options {
-                    alpha,
-                    policy_q,
-                    updates,
-                    seed,
-                },
-            )?;
-        }
     }
     Ok(())
+}
+
+/// Says on stderr that `old` is now `new` (the old commands still work, hidden from --help).
+fn replaced(old: &str, new: &str) {
+    eprintln!("note: `{old}` is now `{new}`");
+}
+
+fn bag_rebuild(bags: &Bags, output: &RebuildOutput) -> Result<()> {
+    let rebuilt = dac::record::rebuild(&bags.bags, bags.from_topics)?;
+    if output.json {
+        let mut object = serde_json::to_value(&rebuilt.summary)?;
+        if output.transitions {
+            object["transition_list"] = serde_json::to_value(&rebuilt.transitions)?;
+        }
+        println!("{object}");
+    } else {
+        print!("{}", rebuild_text(&rebuilt.summary));
+    }
+    Ok(())
+}
+
+fn bag_plot(bags: &Bags, out: &std::path::Path) -> Result<()> {
+    let rebuilt = dac::record::rebuild(&bags.bags, bags.from_topics)?;
+    let points: Vec<(f64, f64)> = dac::record::ended_episodes(&rebuilt.transitions)
+        .iter()
+        .map(|e| (e.ended_at as f64, e.episode_return))
+        .collect();
+    let names: Vec<String> = bags.bags.iter().map(|b| b.display().to_string()).collect();
+    let title = format!("{}: training episodes", names.join(", "));
+    dac::train::plots::episode_returns(out, &title, &points, 20)
+}
+
+fn bag_train(bags: Bags, training: BagTraining) -> Result<()> {
+    let overrides = training.learner.overrides(training.task, None, false);
+    let options = dac::train::offline::Options {
+        bags: bags.bags,
+        from_topics: bags.from_topics,
+        updates: training.updates,
+        config_file: training.learner.config,
+        overrides,
+        out: training.out,
+        eval_episodes: training.eval_episodes,
+    };
+    let summary = dac::train::offline::train_offline(&options)?;
+    if training.json {
+        println!("{}", serde_json::to_string(&summary)?);
+    } else {
+        println!(
+            "{}: {} transitions, {} updates ({:.0}/s); evaluation return {} before, {} after; checkpoint {}",
+            summary.task,
+            summary.transitions,
+            summary.updates,
+            summary.updates_per_s,
+            fmt_return(summary.eval_return_before),
+            fmt_return(summary.eval_return_after),
+            summary.checkpoint.display()
+        );
+    }
+    Ok(())
+}
+
+fn trace(args: TraceArgs) -> Result<()> {
+    trace::write(
+        &args.out,
+        &trace::Options {
+            alpha: args.alpha,
+            policy_q: args.policy_q.into(),
+            updates: args.updates,
+            seed: args.seed,
+        },
+    )
 }
 
 /// A bench's report: its table, or with `json` one object naming the bench.
@@ -871,8 +980,8 @@ fn print_report<R: serde::Serialize>(
     Ok(())
 }
 
-/// `dac replay`'s summary.
-fn replay_text(s: &dac::record::Summary) -> String {
+/// `dac bag rebuild`'s summary.
+fn rebuild_text(s: &dac::record::Summary) -> String {
     let fmt = |v: Option<f64>| v.map_or("-".to_string(), |r| format!("{r:.3}"));
     let d = &s.drops;
     let mut text = format!(
@@ -952,4 +1061,197 @@ fn files_text(files: &[dac::record::FileRead]) -> String {
 /// A return for the human summaries ("-" before there is one).
 fn fmt_return(value: Option<f64>) -> String {
     value.map_or_else(|| "-".into(), |r| format!("{r:.1}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    /// The `dac` argument lists that a launch script's arguments become (how each script
+    /// starts `dac`; the other nodes it starts take no arguments of the caller's).
+    fn through_script(script: &str, args: &[String]) -> Option<Vec<String>> {
+        let own = |fixed: &[&str], rest: &[String]| -> Vec<String> {
+            fixed
+                .iter()
+                .map(|s| s.to_string())
+                .chain(rest.iter().cloned())
+                .collect()
+        };
+        // TASK, then the learner's options (sims_and_learner.sh: N first).
+        let with_task = |rest: &[String]| match rest.first() {
+            Some(task) if !task.starts_with('-') => own(&["learner", "--task", task], &rest[1..]),
+            _ => own(&["learner"], rest),
+        };
+        Some(match script {
+            "main.sh" => own(&["learner", "--steps", "15000", "--out", "runs/main"], args),
+            "learner.sh" => own(&["learner"], args),
+            "sim.sh" => own(&["sim"], args),
+            "sim_and_learner.sh" => with_task(args),
+            "sims_and_learner.sh" => with_task(args.get(1..).unwrap_or_default()),
+            _ => return None,
+        })
+    }
+
+    /// Every command line of `text` (code and comments alike, `\` continuations joined) that
+    /// runs `dac` or a launch script: as (where, its `dac` arguments). Synopses (`[--flag]`,
+    /// `PATH...`, `a|b`) are not command lines.
+    fn command_lines(name: &str, text: &str) -> Vec<(String, Vec<String>)> {
+        let mut joined: Vec<(usize, String)> = Vec::new();
+        let mut continued = false;
+        for (number, line) in text.lines().enumerate() {
+            let line = line.trim_start().trim_start_matches('#').trim();
+            if continued {
+                let (_, last) = joined.last_mut().expect("a line to continue");
+                last.push(' ');
+                last.push_str(line.trim_end_matches('\\'));
+            } else {
+                joined.push((number + 1, line.trim_end_matches('\\').to_string()));
+            }
+            continued = line.ends_with('\\');
+        }
+        let mut found = Vec::new();
+        for (number, line) in joined {
+            // The command, from where `dac` or a script starts (after `e.g.`, `VAR=x`, ...).
+            let words = line.split_whitespace().collect::<Vec<_>>();
+            // (Not `cargo build --bin dac`, nor a shell function's argument `run dac`.)
+            let Some(start) = words.iter().enumerate().position(|(i, w)| {
+                let after = |previous: &str| i > 0 && words[i - 1] == previous;
+                !after("--bin")
+                    && !after("run")
+                    && (matches!(
+                        *w,
+                        "dac" | "\"$dac\"" | "./target/release/dac" | "target/release/dac"
+                    ) || w.ends_with(".sh")
+                        && !w.contains('/')
+                        && through_script(w, &[]).is_some()
+                        || w.starts_with("launch_scripts/") && w.ends_with(".sh"))
+            }) else {
+                continue;
+            };
+            // `ros2 run dac dac ...`: the package, then the executable.
+            let start = start + usize::from(words.get(start..start + 2) == Some(&["dac", "dac"]));
+            let command = words[start..].join(" ");
+            let command = command.split(" # ").next().unwrap_or_default();
+            // Up to the end of the command: a redirect, `&`, `;` or a closing backtick.
+            let command = command
+                .split([';', '`', '>', '&'])
+                .next()
+                .unwrap_or_default();
+            if command.contains(" [") || command.contains("...") || command.contains(" | ") {
+                continue;
+            }
+            let Some(mut argv) = shlex::split(command) else {
+                panic!("{name}:{number}: unbalanced quotes in `{command}`");
+            };
+            let program = argv.remove(0);
+            if argv == ["$@"] {
+                continue; // a launcher's own forwarding (ros_common.sh's `start`)
+            }
+            let script = program.rsplit('/').next().unwrap_or_default();
+            let args = if script.ends_with(".sh") {
+                match through_script(script, &argv) {
+                    Some(args) => args,
+                    None => continue,
+                }
+            } else {
+                argv
+            };
+            // Shell variables: the values the scripts give them (the others are parts of paths).
+            let values = [
+                ("$steps", "100"),
+                ("$task", "Hopper-v5"),
+                ("$algo", "sac"),
+                ("$seed", "1"),
+            ];
+            let args = args
+                .into_iter()
+                .filter(|a| a != "$@")
+                .map(|a| {
+                    let a = values
+                        .iter()
+                        .fold(a, |a, (var, value)| a.replace(var, value));
+                    a.replace('$', "")
+                })
+                .collect();
+            found.push((format!("{name}:{number}"), args));
+        }
+        found
+    }
+
+    /// The lines of a Markdown text's shell code blocks (```sh; others blanked, so that line
+    /// numbers stay the file's).
+    fn code_blocks(markdown: &str) -> String {
+        let mut inside = false;
+        let mut out = String::new();
+        for line in markdown.lines() {
+            let fence = line.trim_start().starts_with("```");
+            if fence {
+                inside = !inside && line.trim_start() == "```sh";
+            }
+            if inside && !fence {
+                out.push_str(line);
+            }
+            out.push('\n');
+        }
+        out
+    }
+
+    #[test]
+    fn every_command_line_in_the_readme_and_the_scripts_parses() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let mut files = vec![
+            root.join("README.md"),
+            root.join("bags/make_learner_sample.sh"),
+        ];
+        for entry in std::fs::read_dir(root.join("launch_scripts")).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "sh") {
+                files.push(path);
+            }
+        }
+        let mut checked = 0;
+        for file in files {
+            let mut text = std::fs::read_to_string(&file).unwrap();
+            if file.extension().is_some_and(|e| e == "md") {
+                text = code_blocks(&text);
+            }
+            let name = file.strip_prefix(root).unwrap().display().to_string();
+            for (at, args) in command_lines(&name, &text) {
+                let argv: Vec<String> = std::iter::once("dac".to_string()).chain(args).collect();
+                let (own, ros) = dac::ros::args::split(&argv);
+                if let Err(e) = Cli::try_parse_from(&own) {
+                    panic!("{at}: `{}` does not parse:\n{e}", argv.join(" "));
+                }
+                if let Err(e) = dac::ros::args::RosArgs::parse(&ros) {
+                    panic!("{at}: the --ros-args of `{}`: {e:#}", argv.join(" "));
+                }
+                checked += 1;
+                println!("{at}: {}", argv.join(" "));
+            }
+        }
+        // 30 when this was written: fewer means the extraction broke.
+        assert!(checked >= 30, "only {checked} command lines found");
+    }
+
+    #[test]
+    fn the_old_commands_still_parse_hidden() {
+        for old in [
+            &["dac", "replay", "--bag", "b", "--plot", "p.png"][..],
+            &["dac", "train-offline", "--bag", "b", "--updates", "3"],
+            &["dac", "bench", "trace", "--out", "t"],
+        ] {
+            assert!(Cli::try_parse_from(old).is_ok(), "{old:?}");
+        }
+        let command = Cli::command();
+        let shown: Vec<&str> = command
+            .get_subcommands()
+            .filter(|c| !c.is_hide_set())
+            .map(|c| c.get_name())
+            .collect();
+        assert_eq!(
+            shown,
+            ["env", "train", "sim", "learner", "bag", "bench", "debug"]
+        );
+    }
 }

@@ -6,4 +6,3 @@ pub mod python_helper;
 pub mod record;
 pub mod ros_loop;
 pub mod timing;
-pub mod trace;

@@ -456,7 +456,7 @@ pub fn table(report: &Report) -> String {
     );
     out += &format!(
         "{:<40} {:>14.0}   target >= 1M: {}\n",
-        "rebuilt (dac replay's rebuild)",
+        "rebuilt (dac bag rebuild)",
         report.rebuild_per_s,
         met(report.targets.rebuild_per_s)
     );
