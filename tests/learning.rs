@@ -9,7 +9,9 @@ use dac::train::Trainer;
 const STEPS: u64 = 20_000;
 const THRESHOLD: f64 = 950.0;
 
-/// The best evaluation return over the run (evaluations every 1000 steps).
+/// The best evaluation return over the run (evaluations every 1000 steps), which stops at the
+/// first evaluation that reaches the threshold (the rest of the run could not change the
+/// verdict).
 fn best_eval_return(updates_per_step: u32) -> f64 {
     let overrides = Overrides {
         task: Some("InvertedPendulum-v5".into()),
@@ -25,13 +27,26 @@ fn best_eval_return(updates_per_step: u32) -> f64 {
     );
     config.train.updates_per_step = updates_per_step;
     let mut trainer = Trainer::new(config).unwrap();
-    trainer.run(|_| Ok(())).unwrap();
-    trainer
-        .metrics
-        .iter()
-        .map(|m| m.eval_return)
-        .fold(f64::NEG_INFINITY, f64::max)
+    let best = |t: &Trainer| {
+        t.metrics
+            .iter()
+            .map(|m| m.eval_return)
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let ran = trainer.run(|t| {
+        if best(t) >= THRESHOLD {
+            anyhow::bail!(REACHED)
+        }
+        Ok(())
+    });
+    if let Err(e) = ran {
+        assert_eq!(e.to_string(), REACHED, "the run failed");
+    }
+    best(&trainer)
 }
+
+/// What stops a run early.
+const REACHED: &str = "the threshold is reached";
 
 #[test]
 fn dac_learns_inverted_pendulum_within_20k_steps_and_not_without_updates() {
