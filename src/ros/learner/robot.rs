@@ -13,8 +13,8 @@
 //! within the rate limit, goes out while the watchdog holds (no observation for
 //! `watchdog_timeout`: the episode is cut, recorded as truncated), from the tick that ends an
 //! episode until the next one's first action, and while `enable_commands` is false; on every
-//! exit path, errors and panics included, it is sent at once before the checkpoint and the bag
-//! are finished. The policy acts from the first tick (uniform random warm-up only with
+//! exit path, errors and panics included, it is sent at once, and acknowledged by the robot
+//! (waited for up to 1 s), before the checkpoint and the bag are finished. The policy acts from the first tick (uniform random warm-up only with
 //! `random_warmup`); what is stored is the action actually commanded, after the limits. The
 //! newest transition is held back one tick, so that an episode cut by the watchdog or a stop
 //! ends with a transition marked truncated. Rewards and done flags count towards the next
