@@ -12,6 +12,7 @@
 use super::args::{Param, RosArgs, declared};
 use super::latency::{Latencies, Latency};
 use super::node::{RosNode, clock_qos, flush, latched, publish, reliable, stamped};
+use super::qos_events::IncompatibleQos;
 use crate::env::{self, Env, EnvSpec};
 use crate::protocol::msgs::{Action, Clock, EnvInfo, Observation, Reward, Time};
 use anyhow::{Context as _, Result};
@@ -150,11 +151,13 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     // killed the process, and peers kept the sim's endpoints until its lease ran out).
     super::shutdown::install();
     // Wait for the learner's endpoints, so that the first observation is not published into
-    // the void.
+    // the void (saying why, where a peer's QoS keeps it from matching).
+    let mut incompatible_qos = IncompatibleQos::default();
     while (sim.action.get_publisher_count(&node.node) == 0
         || sim.observation.get_subscription_count(&node.node) == 0)
         && !super::shutdown::requested()
     {
+        sim.warn_incompatible_qos(&node, &mut incompatible_qos);
         std::thread::sleep(Duration::from_millis(20));
     }
     let info = EnvInfo {
@@ -186,6 +189,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
             && !super::shutdown::requested()
     };
     while more(&sim.summary) {
+        sim.warn_incompatible_qos(&node, &mut incompatible_qos);
         let episode = sim.summary.episodes;
         let finished = if sim.settings.rate > 0.0 {
             sim.run_realtime_episode(episode, options.steps)?
@@ -204,6 +208,13 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
 }
 
 impl Sim {
+    /// Warns of each peer endpoint DDS refused to match with one of ours for its QoS.
+    fn warn_incompatible_qos(&self, node: &RosNode, log: &mut IncompatibleQos) {
+        log.subscription(node, "action", &self.action);
+        log.publisher(node, "observation", &self.observation);
+        log.publisher(node, "reward", &self.reward);
+    }
+
     fn time(&self) -> Time {
         Time {
             sec: self.sim_time.as_secs() as i32,

@@ -482,6 +482,9 @@ def scenario_learner(node, args):
 
     log = dict(env_info=[], observations=[], rewards=[], clocks=[])
     actions = node.create_publisher(Action, "/dac/action", _qos(depth=1000))
+    # A best-effort one too, which the sim's reliable action subscription never matches and
+    # must say so.
+    node.create_publisher(Action, "/dac/action", _qos(reliable=False))
     last = [time.monotonic()]
 
     def on_observation(o):

@@ -172,6 +172,12 @@ def learner_run(tmp_path_factory):
     return result, summary, tmp
 
 
+def test_rclpy_learner_a_best_effort_action_publisher_is_named_at_warn(learner_run):
+    log_text = (learner_run[2] / "sim.log").read_text()
+    refused = [line for line in log_text.splitlines() if "a publisher on /dac/action" in line]
+    assert len(refused) == 1 and "WARN" in refused[0] and "incompatible Reliability QoS" in refused[0], log_text[-3000:]
+
+
 def test_rclpy_learner_decodes_env_info(learner_run):
     log, _, _ = learner_run
     assert log["env_info"], "no EnvInfo (transient-local) reached rclpy"
