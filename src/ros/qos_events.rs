@@ -11,13 +11,29 @@ use serde::Serialize;
 use std::collections::BTreeSet;
 
 /// The refusals warned of so far. `subscription` and `publisher` drain an endpoint's status
-/// queue: call them every tick (RustDDS keeps a few statuses and drops newer ones while full).
+/// queue: call them often, after [`IncompatibleQos::due`] (RustDDS keeps a few statuses and drops
+/// newer ones while full).
 #[derive(Default)]
 pub struct IncompatibleQos {
     warned: BTreeSet<(GUID, QosPolicyId)>,
+    last_drained: Option<std::time::Instant>,
 }
 
+/// How often the status queues are drained: often enough that they do not fill, rarely enough
+/// that a node's busy loop does not pay for it on every turn.
+const DRAIN_EVERY: std::time::Duration = std::time::Duration::from_millis(20);
+
 impl IncompatibleQos {
+    /// Whether the queues are due to be drained (at most every DRAIN_EVERY).
+    pub fn due(&mut self) -> bool {
+        let now = std::time::Instant::now();
+        let due = self.last_drained.is_none_or(|t| now - t >= DRAIN_EVERY);
+        if due {
+            self.last_drained = Some(now);
+        }
+        due
+    }
+
     /// Remote publishers refused by our subscription on `topic` (its name before remapping).
     pub fn subscription<M: 'static>(
         &mut self,

@@ -99,6 +99,9 @@ struct Topics {
 impl Topics {
     /// Warns of each peer endpoint DDS refused to match with one of ours for its QoS.
     fn warn_incompatible_qos(&self, node: &RosNode, log: &mut IncompatibleQos) {
+        if !log.due() {
+            return;
+        }
         log.subscription(node, "joint_states", &self.joint_states);
         log.subscription(node, "observation_array", &self.arrays);
         log.subscription(node, "robot_reward", &self.rewards);
