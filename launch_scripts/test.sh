@@ -1,15 +1,53 @@
 #!/usr/bin/env bash
-# Every test: the Rust unit and integration tests, then the checks against third-party
-# implementations in tests/python. Does its own setup on a fresh machine.
+# Every test: the code's standards (rustfmt, clippy), the Rust unit and integration tests, then
+# the checks against third-party implementations in tests/python. Does its own setup on a fresh
+# machine. The steps overlap where two cores allow: PyTorch and ROS 2 install while the Rust
+# tests build, and the long learning test (CPU only, no DDS) runs niced beside the others, which
+# keep their timing. Logs of the background steps: target/test-logs/.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-bash launch_scripts/setup.sh --with-torch --with-ros
-# The code's own standards first: rustfmt-formatted, and clippy-clean with warnings as errors.
+logs="$root/target/test-logs"
+mkdir -p "$logs"
+
+# Each background step in a process group of its own, so that an early exit stops all of it.
+set -m
+background=()
+trap 'for pid in "${background[@]}"; do kill -- -"$pid" 2>/dev/null || true; done' EXIT
+# Waits for background step $1 (pid $2); on failure shows its log ($3) and fails.
+finish() {
+  if ! wait "$2"; then
+    tail -50 "$3" >&2
+    echo "test: $1 failed (whole log: $3)" >&2
+    exit 1
+  fi
+}
+
+# What the build needs (the MuJoCo library); the rest of the setup downloads and builds beside it.
+bash launch_scripts/setup.sh
+bash launch_scripts/setup.sh --with-torch --with-ros > "$logs/setup.log" 2>&1 &
+setup=$!
+background+=("$setup")
+
 cargo fmt --check
-cargo clippy --locked --all-targets -- -D warnings
-cargo test --locked
-# tests/python drives the dev build of `dac` that cargo test just made.
-cargo build --locked --bin dac
-# The rclpy peer tests must run here, not skip for want of ROS 2 (setup installed it).
+# `cargo clippy --all-targets -- -D warnings` as part of the test build: clippy-driver compiles
+# this package (its lints, with warnings as errors, then the same code rustc would make), so the
+# dependencies are built once instead of once more as clippy's check-only build (~3 min here).
+# Exported: every later cargo run (and colcon's, in tests/python) reuses these artifacts.
+command -v clippy-driver > /dev/null || { echo "test: needs clippy (rustup component add clippy)" >&2; exit 1; }
+export RUSTC_WORKSPACE_WRAPPER=clippy-driver CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
+cargo test --locked --no-run
+
+finish setup "$setup" "$logs/setup.log"
+cat "$logs/setup.log" >&2
+
+learning_test=dac_learns_inverted_pendulum_within_20k_steps_and_not_without_updates
+nice -n 19 cargo test --locked --test learning -- --exact "$learning_test" > "$logs/learning.log" 2>&1 &
+learning=$!
+background+=("$learning")
+cargo test --locked -- --skip "$learning_test" --exact
+# The rclpy peer tests must run here, not skip for want of ROS 2 (setup installed it); they drive
+# the dev build of `dac` that cargo test made.
 DAC_REQUIRE_RCLPY=1 .venv/bin/python -m pytest -q tests/python
+finish "the learning test" "$learning" "$logs/learning.log"
+cat "$logs/learning.log"

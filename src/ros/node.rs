@@ -69,24 +69,60 @@ pub fn latched() -> QosProfile {
     reliable(1).durability(Durability::TransientLocal)
 }
 
-impl RosNode {
-    /// Opens the node with its settings `declared` as parameters.
-    pub fn open(default_name: &str, args: RosArgs, declared: &[(String, Param)]) -> Result<Self> {
-        let domain = match std::env::var("ROS_DOMAIN_ID") {
+/// Where a node's DDS participant talks, as rcl reads it from the environment: the domain from
+/// ROS_DOMAIN_ID (0 when unset), loopback only unless ROS_AUTOMATIC_DISCOVERY_RANGE opens it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Discovery {
+    pub domain_id: u16,
+    pub localhost_only: bool,
+}
+
+impl Discovery {
+    pub fn from_env() -> Result<Self> {
+        let domain_id = match std::env::var("ROS_DOMAIN_ID") {
             Ok(text) if !text.is_empty() => text
                 .parse::<u16>()
                 .with_context(|| format!("ROS_DOMAIN_ID '{text}' is not a domain id"))?,
             _ => 0,
         };
-        let mut participant = DomainParticipantBuilder::new(domain);
-        match std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE").as_deref() {
-            Ok("SUBNET") | Ok("SYSTEM_DEFAULT") => {}
-            Ok("LOCALHOST") | Ok("") | Err(_) => {
-                participant = participant.with_only_networks([Ipv4Addr::LOCALHOST])
-            }
+        let localhost_only = match std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE").as_deref() {
+            Ok("SUBNET") | Ok("SYSTEM_DEFAULT") => false,
+            Ok("LOCALHOST") | Ok("") | Err(_) => true,
             Ok(other) => bail!(
                 "ROS_AUTOMATIC_DISCOVERY_RANGE '{other}': expected LOCALHOST, SUBNET or SYSTEM_DEFAULT"
             ),
+        };
+        Ok(Self {
+            domain_id,
+            localhost_only,
+        })
+    }
+
+    /// `domain_id` over loopback only.
+    pub fn localhost(domain_id: u16) -> Self {
+        Self {
+            domain_id,
+            localhost_only: true,
+        }
+    }
+}
+
+impl RosNode {
+    /// Opens the node with its settings `declared` as parameters, where the environment says.
+    pub fn open(default_name: &str, args: RosArgs, declared: &[(String, Param)]) -> Result<Self> {
+        Self::open_with(&Discovery::from_env()?, default_name, args, declared)
+    }
+
+    /// Opens the node where `discovery` says (a process that runs nodes in several domains).
+    pub fn open_with(
+        discovery: &Discovery,
+        default_name: &str,
+        args: RosArgs,
+        declared: &[(String, Param)],
+    ) -> Result<Self> {
+        let mut participant = DomainParticipantBuilder::new(discovery.domain_id);
+        if discovery.localhost_only {
+            participant = participant.with_only_networks([Ipv4Addr::LOCALHOST]);
         }
         let context =
             Context::from_domain_participant(participant.build().context("cannot start DDS")?)

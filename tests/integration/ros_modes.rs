@@ -2,9 +2,7 @@
 //! checkpoint, shapes taken from the sim's EnvInfo, periodic checkpoints that survive a crash,
 //! and learning paused by its parameter. Each test uses a domain id of its own.
 
-mod common;
-
-use common::{checkpoint_dir, domain, json, learner, no_drops, sim};
+use crate::common::{checkpoint_dir, domain, json, learner, no_drops, sim};
 use dac::replay::ReplayBuffer;
 
 #[test]

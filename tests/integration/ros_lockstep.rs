@@ -2,9 +2,7 @@
 //! joins with no drop, and the run learns exactly what `dac train` learns with the same seed
 //! and config (only the transport differs). Each test uses a domain id of its own.
 
-mod common;
-
-use common::{SMALL_CONFIG, domain, json, learner, no_drops, sim};
+use crate::common::{self, SMALL_CONFIG, domain, json, learner, no_drops, sim};
 use std::path::PathBuf;
 use std::process::Command;
 

@@ -2,24 +2,22 @@
 //! remapped namespace publishes its stats where a fully qualified remap rule sends them (and
 //! not where a later rule for the same topic would), logs under rcl's logger name on /rosout
 //! (reliable, transient-local, so a late subscriber still gets it) and on standard error in
-//! rcutils' format, and a first SIGINT stops it cleanly. (A process of its own: it sets
-//! ROS_DOMAIN_ID.)
+//! rcutils' format, and a first SIGINT stops it cleanly.
 
+use crate::common::{BIN, domain, peer_node};
 use dac::protocol::msgs::LearnerStats;
-use dac::ros::args::RosArgs;
 use dac::ros::logging::rosout_qos;
-use dac::ros::node::{RosNode, reliable};
+use dac::ros::node::reliable;
 use ros2_client::log::Log;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 #[test]
 fn remaps_and_the_log_are_as_rcl_has_them() {
-    let domain = (200 + (std::process::id() + 7) % 30).to_string();
-    // SAFETY: set before any thread of this test process reads the environment.
-    unsafe { std::env::set_var("ROS_DOMAIN_ID", &domain) };
+    let domain = domain(31);
     let out = std::env::temp_dir().join(format!("dac-ros-args-{}", std::process::id()));
-    let mut learner = Command::new(env!("CARGO_BIN_EXE_dac"))
+    let mut learner = Command::new(BIN)
+        .env("ROS_DOMAIN_ID", &domain)
         .args(["learner", "--json", "--out"])
         .arg(&out)
         .args([
@@ -42,7 +40,7 @@ fn remaps_and_the_log_are_as_rcl_has_them() {
         .unwrap();
     let stopped = |learner: &mut std::process::Child| learner.try_wait().unwrap().is_some();
 
-    let mut probe = RosNode::open("probe", RosArgs::default(), &[]).unwrap();
+    let mut probe = peer_node("probe", &domain);
     let rosout = probe
         .subscription::<Log>("/rosout", "rcl_interfaces/Log", rosout_qos())
         .unwrap();

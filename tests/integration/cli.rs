@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn dac(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dac"))
+    Command::new(crate::common::BIN)
         .args(args)
         .output()
         .expect("run dac")

@@ -3,10 +3,9 @@
 //! values and a duplicate reward between valid steps. Each is dropped and counted by reason, and every valid
 //! step is still stored and answered. Then, to a learner with no task, EnvInfos that do not
 //! decode or announce sizes past the limits before a good one: refused and counted, not fatal.
-//! (A process of its own: it sets ROS_DOMAIN_ID.)
 
+use crate::common::{domain, peer_node};
 use dac::protocol::msgs::{Action, EnvInfo, Observation, Reward};
-use dac::ros::args::RosArgs;
 use dac::ros::node::{RosNode, latched, publish, reliable};
 use ros2_client::Publisher;
 use std::process::{Command, Stdio};
@@ -34,16 +33,15 @@ fn reward(episode: u64, step: u32, reward: f64) -> Reward {
 
 #[test]
 fn malformed_messages_are_counted_and_valid_steps_still_answered() {
-    let domain = (200 + std::process::id() % 30).to_string();
-    // SAFETY: set before any thread of this test process reads the environment.
-    unsafe { std::env::set_var("ROS_DOMAIN_ID", &domain) };
-    malformed_steps();
-    malformed_env_infos();
+    let domain = domain(30);
+    malformed_steps(&domain);
+    malformed_env_infos(&domain);
 }
 
-/// `dac learner --steps STEPS --json` with `params`, into a scratch folder `name`.
-fn learner(steps: &str, name: &str, params: &[&str]) -> std::process::Child {
-    Command::new(env!("CARGO_BIN_EXE_dac"))
+/// `dac learner --steps STEPS --json` in `domain` with `params`, into a scratch folder `name`.
+fn learner(domain: &str, steps: &str, name: &str, params: &[&str]) -> std::process::Child {
+    Command::new(crate::common::BIN)
+        .env("ROS_DOMAIN_ID", domain)
         .args(["learner", "--steps", steps, "--json", "--out"])
         .arg(std::env::temp_dir().join(format!("dac-{name}-{}", std::process::id())))
         .arg("--ros-args")
@@ -73,9 +71,9 @@ fn wait_for_learner(matched: impl Fn() -> bool) {
     }
 }
 
-fn malformed_steps() {
-    let learner = learner("3", "malformed", &["task:=InvertedPendulum-v5"]);
-    let mut node = RosNode::open("bad_sim", RosArgs::default(), &[]).unwrap();
+fn malformed_steps(domain: &str) {
+    let learner = learner(domain, "3", "malformed", &["task:=InvertedPendulum-v5"]);
+    let mut node = peer_node("bad_sim", domain);
     let (observations, rewards) = sim_publishers(&mut node);
     let actions = node
         .subscription::<Action>("action", "dac_msgs/Action", reliable(100))
@@ -129,9 +127,9 @@ fn malformed_steps() {
     );
 }
 
-fn malformed_env_infos() {
-    let learner = learner("1", "malformed-info", &["hidden:=[16,16]"]);
-    let mut node = RosNode::open("bad_info_sim", RosArgs::default(), &[]).unwrap();
+fn malformed_env_infos(domain: &str) {
+    let learner = learner(domain, "1", "malformed-info", &["hidden:=[16,16]"]);
+    let mut node = peer_node("bad_info_sim", domain);
     let qos = latched().history(ros2_client::qos::History::KeepLast { depth: 10 });
     let infos = node
         .publisher::<EnvInfo>("env_info", "dac_msgs/EnvInfo", qos.clone())

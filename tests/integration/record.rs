@@ -184,7 +184,7 @@ fn the_file_is_ros2_mcap_as_an_independent_mcap_reader_sees_it() {
         ("dac_msgs/msg/Transition", "ros2msg")
     );
     let text = String::from_utf8(schema.data.to_vec()).unwrap();
-    assert!(text.starts_with(include_str!("../msg/msg/Transition.msg")));
+    assert!(text.starts_with(include_str!("../../msg/msg/Transition.msg")));
     assert!(
         text.contains(&format!("{}\nMSG: std_msgs/Header\n", "=".repeat(80)))
             && text.contains("MSG: builtin_interfaces/Time\n")
@@ -712,7 +712,7 @@ fn the_sample_bag_reads_the_same_from_either_source() {
 #[test]
 fn the_commands_read_a_cut_bag_and_refuse_what_is_not_one() {
     let dac = |args: &[&str]| {
-        std::process::Command::new(env!("CARGO_BIN_EXE_dac"))
+        std::process::Command::new(crate::common::BIN)
             .args(args)
             .output()
             .unwrap()

@@ -2,9 +2,7 @@
 //! stored; killed with SIGKILL mid-run, the bag still gives back every transition up to its last
 //! flush, and `--resume` continues from the checkpoint plus what the bag holds after it.
 
-mod common;
-
-use common::{checkpoint_dir, domain, json, learner, run_dir, sim};
+use crate::common::{checkpoint_dir, domain, json, learner, run_dir, sim};
 use dac::record::rebuild;
 use dac::replay::ReplayBuffer;
 use dac::transition::Transition;

@@ -1,7 +1,7 @@
 //! Helpers of the tests that run `dac` nodes as processes over loopback DDS.
 
-#![allow(dead_code)] // each test binary uses its own share
-
+use dac::ros::args::RosArgs;
+use dac::ros::node::{Discovery, RosNode};
 use std::path::PathBuf;
 use std::process::{Child, Command, Output, Stdio};
 
@@ -16,9 +16,16 @@ pub const SMALL_CONFIG: [(&str, &str); 5] = [
     ("seed", "4"),
 ];
 
-/// A domain id of this test process's own (tests of one binary run at once: distinct offsets).
+/// A domain id of this test process's own: the tests run at once, each with an offset of its own.
+/// They take 100-149, tests/python 150-199, so that the two suites can run at the same time.
 pub fn domain(offset: u32) -> String {
-    (100 + (std::process::id() + offset) % 100).to_string()
+    (100 + (std::process::id() + offset) % 50).to_string()
+}
+
+/// A node of the test's own in `domain`, over loopback, as a peer of the `dac` processes.
+pub fn peer_node(name: &str, domain: &str) -> RosNode {
+    let discovery = Discovery::localhost(domain.parse().unwrap());
+    RosNode::open_with(&discovery, name, RosArgs::default(), &[]).unwrap()
 }
 
 /// A scratch folder of this test process.

@@ -1,0 +1,16 @@
+//! The integration tests, one module a subject, in one test binary (one link of the whole tree
+//! instead of one per file; the modules' tests run at once, each DDS test in a domain of its
+//! own). tests/learning.rs, the long one, is a binary of its own so that it can run beside these.
+
+mod cli;
+mod common;
+mod env_state;
+mod env_variants;
+mod maze;
+mod record;
+mod ros_args;
+mod ros_lockstep;
+mod ros_malformed;
+mod ros_modes;
+mod ros_recording;
+mod trainer;
