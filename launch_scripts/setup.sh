@@ -96,8 +96,9 @@ fi
 # build type ament_cargo): colcon-ros-cargo runs `cargo ament-build`.
 ament_build_version=0.1.11
 if [ "$with_ros" = 1 ] && [ "$(cat "$deps/cargo/.stamp" 2>/dev/null)" != "$ament_build_version" ]; then
-  echo "setup: building cargo-ament-build $ament_build_version into $deps/cargo (about a minute, once)" >&2
-  cargo install --quiet --locked --root "$deps/cargo" "cargo-ament-build@$ament_build_version"
+  echo "setup: building cargo-ament-build $ament_build_version into $deps/cargo (about 15 s, once)" >&2
+  # A debug build: it runs once per colcon build, and compiles in half the CPU time.
+  cargo install --quiet --locked --debug --root "$deps/cargo" "cargo-ament-build@$ament_build_version"
   echo "$ament_build_version" > "$deps/cargo/.stamp"
 fi
 

@@ -41,8 +41,11 @@ cargo test --locked --no-run
 finish setup "$setup" "$logs/setup.log"
 cat "$logs/setup.log" >&2
 
+# On one thread: beside the other tests a second one mostly contends (the update is the same
+# bit for bit on any number of threads).
 learning_test=dac_learns_inverted_pendulum_within_20k_steps_and_not_without_updates
-nice -n 19 cargo test --locked --test learning -- --exact "$learning_test" > "$logs/learning.log" 2>&1 &
+RAYON_NUM_THREADS=1 nice -n 19 cargo test --locked --test learning -- --exact "$learning_test" \
+  > "$logs/learning.log" 2>&1 &
 learning=$!
 background+=("$learning")
 cargo test --locked -- --skip "$learning_test" --exact
