@@ -36,16 +36,15 @@ cargo fmt --check
 # Exported: every later cargo run (and colcon's, in tests/python) reuses these artifacts.
 command -v clippy-driver > /dev/null || { echo "test: needs clippy (rustup component add clippy)" >&2; exit 1; }
 export RUSTC_WORKSPACE_WRAPPER=clippy-driver CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
+# Built once from nothing here: incremental compilation's bookkeeping would only cost.
+export CARGO_INCREMENTAL=0
 cargo test --locked --no-run
 
 finish setup "$setup" "$logs/setup.log"
 cat "$logs/setup.log" >&2
 
-# On one thread: beside the other tests a second one mostly contends (the update is the same
-# bit for bit on any number of threads).
 learning_test=dac_learns_inverted_pendulum_within_20k_steps_and_not_without_updates
-RAYON_NUM_THREADS=1 nice -n 19 cargo test --locked --test learning -- --exact "$learning_test" \
-  > "$logs/learning.log" 2>&1 &
+nice -n 19 cargo test --locked --test learning -- --exact "$learning_test" > "$logs/learning.log" 2>&1 &
 learning=$!
 background+=("$learning")
 cargo test --locked -- --skip "$learning_test" --exact
