@@ -32,7 +32,7 @@ background+=("$setup")
 cargo fmt --check
 # `cargo clippy --all-targets -- -D warnings` as part of the test build: clippy-driver compiles
 # this package (its lints, with warnings as errors, then the same code rustc would make), so the
-# dependencies are built once instead of once more as clippy's check-only build (~3 min here).
+# dependencies are built once instead of once more as clippy's check-only build (55 s more here).
 # Exported: every later cargo run (and colcon's, in tests/python) reuses these artifacts.
 command -v clippy-driver > /dev/null || { echo "test: needs clippy (rustup component add clippy)" >&2; exit 1; }
 export RUSTC_WORKSPACE_WRAPPER=clippy-driver CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
