@@ -43,8 +43,16 @@ cargo test --locked --no-run
 finish setup "$setup" "$logs/setup.log"
 cat "$logs/setup.log" >&2
 
+# The learning test straight from its executable: a second cargo would wait for the first's
+# lock on target/ until all of the other tests had run.
+learning_exe="$(cargo test --locked --no-run --test learning --message-format=json | python3 -c '
+import json, sys
+for line in sys.stdin:
+    m = json.loads(line)
+    if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["name"] == "learning":
+        print(m["executable"])')"
 learning_test=dac_learns_inverted_pendulum_within_20k_steps_and_not_without_updates
-nice -n 19 cargo test --locked --test learning -- --exact "$learning_test" > "$logs/learning.log" 2>&1 &
+nice -n 19 "$learning_exe" --exact "$learning_test" > "$logs/learning.log" 2>&1 &
 learning=$!
 background+=("$learning")
 cargo test --locked -- --skip "$learning_test" --exact
