@@ -159,9 +159,10 @@ impl Learner {
         write_json(&dir.join(SCHEDULE_FILE), &state)
     }
 
-    /// Restores what [`Learner::save`] wrote, under the schedule of `config`.
+    /// Restores what [`Learner::save`] wrote, under the schedule of `config`, on its backend.
     pub fn load(dir: &Path, config: &Resolved) -> Result<Self> {
-        let dac = Dac::load(dir)?;
+        let mut dac = Dac::load(dir)?;
+        dac.set_backend(config.dac.backend)?;
         let mut learner = Self::new(config, dac.obs_size(), dac.action_size())?;
         learner.dac = dac;
         learner.replay = ReplayBuffer::load(&dir.join(REPLAY_FILE), config.train.replay_capacity)?;
@@ -429,6 +430,7 @@ mod tests {
             learner
                 .dac
                 .named_params()
+                .unwrap()
                 .iter()
                 .all(|(_, m)| m.data().iter().all(|v| v.is_finite()))
         );

@@ -4,7 +4,7 @@
 
 pub mod tasks;
 
-use crate::dac::{Alpha, DacConfig};
+use crate::dac::{Alpha, Backend, DacConfig};
 use crate::env::TASK_IDS;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
@@ -77,6 +77,7 @@ pub struct Overrides {
     pub alpha: Option<Alpha>,
     /// `--algo sac`: alpha = 1.
     pub sac: bool,
+    pub backend: Option<Backend>,
 }
 
 /// The resolved run: file, then flags, then task defaults.
@@ -129,7 +130,7 @@ pub fn set_keys(mut table: toml::Table, keys: Vec<(String, toml::Value)>) -> Res
 }
 
 /// The keys of [dac] (DacConfig's fields).
-const DAC_KEYS: [&str; 11] = [
+const DAC_KEYS: [&str; 12] = [
     "alpha",
     "reward_scale",
     "gamma",
@@ -141,6 +142,7 @@ const DAC_KEYS: [&str; 11] = [
     "policy_q",
     "alpha_control",
     "alpha_l2",
+    "backend",
 ];
 
 /// Resolves a config tree (from a file, ROS parameters, or both); `origin` names it in errors.
@@ -184,6 +186,7 @@ pub fn resolve_table(table: toml::Table, origin: &str, overrides: &Overrides) ->
     } else if let Some(alpha) = overrides.alpha {
         dac.alpha = alpha;
     }
+    dac.backend = overrides.backend.unwrap_or(dac.backend);
     dac.validate().map_err(anyhow::Error::msg)?;
     Ok(Resolved { train, dac })
 }

@@ -40,7 +40,7 @@ impl Actor {
     /// The learner's current policy, with noise drawn from a generator seeded from `seed`.
     pub fn new(dac: &Dac, seed: u64) -> Self {
         Self {
-            policy: dac.policy.clone(),
+            policy: dac.policy().clone(),
             obs_size: dac.obs_size(),
             action_size: dac.action_size(),
             noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x0061_6374_6f72),
@@ -73,7 +73,7 @@ impl Actor {
     /// Takes the learner's policy if it changed since the last copy.
     pub fn sync(&mut self, dac: &Dac) {
         if dac.updates() != self.updates {
-            copy_params(self.policy.params_mut(), dac.policy.params());
+            copy_params(self.policy.params_mut(), dac.policy().params());
             self.updates = dac.updates();
         }
     }
@@ -109,14 +109,14 @@ impl Actor {
 impl PolicySnapshot {
     pub fn of(dac: &Dac) -> Self {
         Self {
-            params: dac.policy.params().to_vec(),
+            params: dac.policy().params().to_vec(),
             updates: dac.updates(),
         }
     }
 
     /// Overwrites this snapshot with the learner's policy, reusing its buffers.
     pub fn update_from(&mut self, dac: &Dac) {
-        copy_params(&mut self.params, dac.policy.params());
+        copy_params(&mut self.params, dac.policy().params());
         self.updates = dac.updates();
     }
 }

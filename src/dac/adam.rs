@@ -10,8 +10,8 @@ pub const EPSILON: f32 = 1e-8;
 
 #[derive(Debug, Clone)]
 pub struct Adam {
-    learning_rate: f64,
-    epsilon_form: AdamEpsilon,
+    pub learning_rate: f64,
+    pub epsilon_form: AdamEpsilon,
     /// Updates taken so far (t in the bias corrections).
     pub steps: u64,
     /// First and second moments, one pair per parameter, in parameter order.

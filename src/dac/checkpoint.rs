@@ -1,10 +1,13 @@
 //! Learner checkpoints: every network (the target V included) and the Adam moments in one
-//! safetensors file, and the counters, noise generator and config in a JSON file beside it.
+//! safetensors file, and the counters, noise generator and config in a JSON file beside it. Both
+//! backends write the same file: a checkpoint of either resumes on either.
 
 use super::matrix::Matrix;
+use super::native::NativeNets;
 use super::{Dac, DacConfig};
 use anyhow::{Context, Result, bail};
 use candle_core::{Device, Tensor};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -26,13 +29,14 @@ impl Dac {
     /// Writes the learner into `dir` (created if needed).
     pub fn save(&self, dir: &Path) -> Result<()> {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let nets = self.nets.to_native()?;
         let mut tensors: HashMap<String, Tensor> = HashMap::new();
-        for net in self.all_nets() {
+        for net in nets.all_nets() {
             for (name, param) in net.param_names().into_iter().zip(net.params()) {
                 tensors.insert(name, to_tensor(param)?);
             }
         }
-        for (name, (m, v)) in self.trained_param_names().iter().zip(&self.adam.moments) {
+        for (name, (m, v)) in nets.trained_param_names().iter().zip(&nets.adam.moments) {
             tensors.insert(format!("adam.m.{name}"), to_tensor(m)?);
             tensors.insert(format!("adam.v.{name}"), to_tensor(v)?);
         }
@@ -41,21 +45,28 @@ impl Dac {
             config: self.config.clone(),
             obs_size: self.obs_size,
             action_size: self.action_size,
-            adam_steps: self.adam.steps,
+            adam_steps: nets.adam.steps,
             noise_rng: self.noise_rng.clone(),
         };
         std::fs::write(dir.join(STATE_FILE), serde_json::to_string_pretty(&state)?)?;
         Ok(())
     }
 
-    /// Reads a learner written by [`Dac::save`]; it continues exactly where the saved one was.
+    /// Reads a learner written by [`Dac::save`] onto the backend it was saved from; it continues
+    /// exactly where the saved one was.
     pub fn load(dir: &Path) -> Result<Self> {
         let state_path = dir.join(STATE_FILE);
         let text = std::fs::read_to_string(&state_path)
             .with_context(|| format!("cannot read {}", state_path.display()))?;
         let state: LearnerState = serde_json::from_str(&text)
             .with_context(|| format!("{} is not a learner state", state_path.display()))?;
-        let mut dac = Dac::new(state.config, state.obs_size, state.action_size, 0)?;
+        state.config.validate().map_err(anyhow::Error::msg)?;
+        let mut nets = NativeNets::new(
+            &state.config,
+            state.obs_size,
+            state.action_size,
+            &mut ChaCha8Rng::seed_from_u64(0),
+        );
         let weights_path = dir.join(WEIGHTS_FILE);
         let tensors = candle_core::safetensors::load(&weights_path, &Device::Cpu)
             .with_context(|| format!("cannot read {}", weights_path.display()))?;
@@ -79,28 +90,25 @@ impl Dac {
             *into = Matrix::from_vec(into.rows(), into.cols(), values);
             Ok(())
         };
-        for net in dac.all_nets_mut() {
+        for net in nets.all_nets_mut() {
             let names = net.param_names();
             for (name, param) in names.iter().zip(net.params_mut()) {
                 read_into(name, param)?;
             }
         }
-        let names = dac.trained_param_names();
-        for (name, (m, v)) in names.iter().zip(dac.adam.moments.iter_mut()) {
+        let names = nets.trained_param_names();
+        for (name, (m, v)) in names.iter().zip(nets.adam.moments.iter_mut()) {
             read_into(&format!("adam.m.{name}"), m)?;
             read_into(&format!("adam.v.{name}"), v)?;
         }
-        dac.adam.steps = state.adam_steps;
-        dac.noise_rng = state.noise_rng;
-        Ok(dac)
-    }
-
-    /// The trained networks' parameter names, in the optimiser's order.
-    fn trained_param_names(&self) -> Vec<String> {
-        self.trained_nets()
-            .iter()
-            .flat_map(|n| n.param_names())
-            .collect()
+        nets.adam.steps = state.adam_steps;
+        Dac::from_parts(
+            state.config,
+            state.obs_size,
+            state.action_size,
+            nets,
+            state.noise_rng,
+        )
     }
 }
 

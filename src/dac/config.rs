@@ -83,6 +83,33 @@ pub enum AdamEpsilon {
     Pytorch,
 }
 
+/// Which implementation computes the updates. Both train the same networks with the same
+/// losses and optimiser, and read and write the same checkpoints.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Backend {
+    /// The update written out on gemm, gradients in closed form (the fastest on a CPU).
+    #[default]
+    Native,
+    /// The update as candle ops, gradients from candle's autograd (on a GPU where the build
+    /// has candle's `cuda` or `metal` feature).
+    Candle,
+}
+
+impl std::str::FromStr for Backend {
+    type Err = String;
+    /// "native" or "candle".
+    fn from_str(text: &str) -> Result<Self, String> {
+        match text {
+            "native" => Ok(Backend::Native),
+            "candle" => Ok(Backend::Candle),
+            _ => Err(format!(
+                "the backend is \"native\" or \"candle\", got '{text}'"
+            )),
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DacConfig {
@@ -101,6 +128,7 @@ pub struct DacConfig {
     pub alpha_control: f64,
     /// L2 weight penalty of the alpha network: coefficient * sum(w^2) / 2.
     pub alpha_l2: f64,
+    pub backend: Backend,
 }
 
 impl Default for DacConfig {
@@ -117,6 +145,7 @@ impl Default for DacConfig {
             policy_q: PolicyQ::Min,
             alpha_control: 2.0,
             alpha_l2: 1e-3,
+            backend: Backend::Native,
         }
     }
 }

@@ -52,6 +52,26 @@ impl Mlp {
         }
     }
 
+    /// A network from its parameters in [`Mlp::params`] order (one trained elsewhere, brought
+    /// back), the first `inputs` of them its first layer's input weights.
+    pub(crate) fn from_params(name: &str, inputs: usize, params: Vec<Matrix>) -> Self {
+        Self {
+            name: name.to_string(),
+            inputs,
+            layers: (params.len() + 1 - inputs) / 2,
+            params,
+        }
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// How many inputs the first layer concatenates.
+    pub fn input_count(&self) -> usize {
+        self.inputs
+    }
+
     /// Stable parameter names, `<net>.<layer>.weight[_<input>]` and `<net>.<layer>.bias`, in
     /// the order of [`Mlp::params`].
     pub fn param_names(&self) -> Vec<String> {

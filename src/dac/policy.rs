@@ -13,7 +13,7 @@ pub const LOG_SIGMA_MAX: f32 = 2.0;
 pub const SQUASH_EPS: f32 = 1e-6;
 /// How far buffer actions are pulled in from +-1 before atanh.
 pub const BUFFER_ACTION_SHRINK: f32 = 1e-3;
-const HALF_LOG_2PI: f32 = 0.918_938_5;
+pub const HALF_LOG_2PI: f32 = 0.918_938_5;
 
 /// The policy at a batch of states: the network's head split into mu and clipped log_sigma.
 pub struct Gaussian {

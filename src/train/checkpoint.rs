@@ -6,6 +6,7 @@
 use super::metrics::MetricsRow;
 use super::{Progress, Trainer};
 use crate::config::Resolved;
+use crate::dac::Backend;
 use crate::env::{CellVisits, EnvSnapshot};
 use crate::learner::{Acting, Learner, load_checkpoint, save_checkpoint};
 use anyhow::{Context, Result};
@@ -51,12 +52,12 @@ impl Trainer {
 
     /// Restores a run from a checkpoint written by [`Trainer::save`] (or the one before it,
     /// where a crash mid-swap left that one: [`load_checkpoint`]). `steps` (if given) replaces
-    /// the run's target step count.
-    pub fn resume(dir: &Path, steps: Option<u64>) -> Result<Self> {
-        load_checkpoint(dir, |dir| Self::load(dir, steps))
+    /// the run's target step count, `backend` (if given) the one that computes its updates.
+    pub fn resume(dir: &Path, steps: Option<u64>, backend: Option<Backend>) -> Result<Self> {
+        load_checkpoint(dir, |dir| Self::load(dir, steps, backend))
     }
 
-    fn load(dir: &Path, steps: Option<u64>) -> Result<Self> {
+    fn load(dir: &Path, steps: Option<u64>, backend: Option<Backend>) -> Result<Self> {
         let path = dir.join(TRAINER_FILE);
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("cannot read {}", path.display()))?;
@@ -64,6 +65,7 @@ impl Trainer {
             .with_context(|| format!("{} is not a trainer state", path.display()))?;
         let mut config = state.config;
         config.train.steps = steps.unwrap_or(config.train.steps);
+        config.dac.backend = backend.unwrap_or(config.dac.backend);
         let mut trainer = Trainer::new(config)?;
         trainer.learner = Learner::load(dir, &trainer.config)?;
         trainer.acting = Acting::load(dir, &trainer.learner.dac, &trainer.config)?;

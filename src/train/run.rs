@@ -46,11 +46,11 @@ pub fn train(options: &Options) -> Result<Summary> {
             || o.sac)
     {
         anyhow::bail!(
-            "--resume continues a run with its own config: only --steps and --out may be given with it"
+            "--resume continues a run with its own config: only --steps, --out and --backend may be given with it"
         );
     }
     let mut trainer = match &options.resume {
-        Some(dir) => Trainer::resume(&dir.join("checkpoint"), options.overrides.steps)
+        Some(dir) => Trainer::resume(&dir.join("checkpoint"), o.steps, o.backend)
             .with_context(|| format!("cannot resume from {}", dir.display()))?,
         None => Trainer::new(config::resolve(
             options.config_file.as_deref(),

@@ -3,8 +3,8 @@
 //! checkpoint continues exactly like the uninterrupted one.
 
 use dac::config::{Overrides, Resolved, resolve};
-use dac::dac::Alpha;
 use dac::dac::actor::Actor;
+use dac::dac::{Alpha, Backend};
 use dac::learner::{Acting, Learner};
 use dac::train::Trainer;
 use dac::train::metrics::MetricsRow;
@@ -17,7 +17,7 @@ fn small(task: &str, steps: u64, alpha: Alpha) -> Resolved {
             steps: Some(steps),
             seed: Some(3),
             alpha: Some(alpha),
-            sac: false,
+            ..Overrides::default()
         },
     )
     .unwrap();
@@ -146,7 +146,7 @@ fn a_resumed_run_continues_exactly() {
         first.save(&dir).unwrap();
         drop(first);
 
-        let mut resumed = Trainer::resume(&dir, Some(900)).unwrap();
+        let mut resumed = Trainer::resume(&dir, Some(900), None).unwrap();
         resumed.run(|_| Ok(())).unwrap();
         assert_eq!(
             timeless(&resumed.metrics),
@@ -161,4 +161,30 @@ fn a_resumed_run_continues_exactly() {
             "{task}"
         );
     }
+}
+
+/// `dac train --resume <run> --backend candle`: a run checkpointed on the native backend trains
+/// on to its end on candle, with the same update schedule, and its checkpoint says candle.
+#[test]
+fn a_run_resumes_on_the_other_backend() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut first = Trainer::new(small("InvertedPendulum-v5", 613, Alpha::Fixed(0.5))).unwrap();
+    first.run(|_| Ok(())).unwrap();
+    first.save(dir.path()).unwrap();
+    let updates_before = first.learner.dac.updates();
+    drop(first);
+
+    let mut resumed = Trainer::resume(dir.path(), Some(900), Some(Backend::Candle)).unwrap();
+    assert_eq!(resumed.learner.dac.config.backend, Backend::Candle);
+    assert_eq!(resumed.learner.dac.updates(), updates_before);
+    resumed.run(|_| Ok(())).unwrap();
+    assert_eq!(resumed.progress.env_steps, 900);
+    assert_eq!(resumed.learner.dac.updates(), updates_before + 900 - 613);
+    resumed.save(dir.path()).unwrap();
+    let again = Trainer::resume(dir.path(), None, None).unwrap();
+    assert_eq!(again.learner.dac.config.backend, Backend::Candle);
+    assert_eq!(
+        again.learner.dac.named_params().unwrap(),
+        resumed.learner.dac.named_params().unwrap()
+    );
 }

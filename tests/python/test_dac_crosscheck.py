@@ -1,4 +1,6 @@
-"""The Rust DAC update against the independent PyTorch one (dac_reference.py).
+"""The Rust DAC update against the independent PyTorch one (dac_reference.py), on the native backend
+in every mode and on the candle one in the adaptive mode (the in-tree cross-check holds candle to
+native in every mode).
 
 `dac debug trace` writes the initial weights, and for each of 5 consecutive updates the batch,
 the policy noise, the losses, every gradient and every parameter after the step (HalfCheetah
@@ -31,11 +33,12 @@ def relative_error(ours, theirs, floor=1e-12):
     return float(torch.linalg.norm(ours - theirs) / max(float(torch.linalg.norm(theirs)), floor))
 
 
-@pytest.mark.parametrize("alpha,policy_q", [("0.5", "min"), ("adaptive", "min"), ("1", "min"), ("0", "min"), ("0.5", "q1")])
-def test_every_loss_gradient_and_parameter_matches_pytorch(tmp_path, alpha, policy_q):
+@pytest.mark.parametrize("alpha,policy_q,backend", [("0.5", "min", "native"), ("adaptive", "min", "native"), ("1", "min", "native"),
+                                                    ("0", "min", "native"), ("0.5", "q1", "native"), ("adaptive", "min", "candle")])
+def test_every_loss_gradient_and_parameter_matches_pytorch(tmp_path, alpha, policy_q, backend):
     torch.set_num_threads(1)
     subprocess.run([dac_binary(), "debug", "trace", "--out", str(tmp_path), "--alpha", alpha, "--policy-q", policy_q,
-                    "--updates", str(UPDATES)], check=True)
+                    "--updates", str(UPDATES), "--backend", backend], check=True)
     config = json.loads((tmp_path / "config.json").read_text())
     assert config["adam_epsilon"] == "pytorch"
     initial = safetensors.numpy.load_file(tmp_path / "initial.safetensors")
@@ -65,7 +68,7 @@ def test_every_loss_gradient_and_parameter_matches_pytorch(tmp_path, alpha, poli
             error = relative_error(trace[f"param.{name}"], theirs, floor=config["learning_rate"] * theirs.numel() ** 0.5)
             worst["param"] = max(worst["param"], error)
             assert error <= TOLERANCE, f"after update {k}: {name} off by {error:.2e}"
-    print(f"alpha {alpha} policy_q {policy_q}: worst relative errors {worst}")
+    print(f"alpha {alpha} policy_q {policy_q} backend {backend}: worst relative errors {worst}")
 
 
 def test_the_check_notices_a_wrong_gradient(tmp_path):

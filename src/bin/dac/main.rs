@@ -224,6 +224,9 @@ struct TraceArgs {
     updates: usize,
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// What computes the updates, "native" or "candle".
+    #[arg(long, default_value = "native")]
+    backend: dac::dac::Backend,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -270,6 +273,10 @@ struct LearnerArgs {
     /// TOML file with [train] and [dac] tables.
     #[arg(long)]
     config: Option<PathBuf>,
+    /// What computes the updates, "native" or "candle" (dac.backend; with --resume, the run
+    /// continues on this one).
+    #[arg(long)]
+    backend: Option<dac::dac::Backend>,
 }
 
 impl LearnerArgs {
@@ -285,6 +292,7 @@ impl LearnerArgs {
             seed: self.seed,
             alpha: self.alpha,
             sac,
+            backend: self.backend,
         }
     }
 }
@@ -959,6 +967,7 @@ fn trace(args: TraceArgs) -> Result<()> {
             policy_q: args.policy_q.into(),
             updates: args.updates,
             seed: args.seed,
+            backend: args.backend,
         },
     )
 }

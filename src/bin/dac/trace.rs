@@ -8,7 +8,7 @@ use crate::bench::learner::{ACTION_SIZE, OBS_SIZE, random_batch};
 use anyhow::{Context, Result};
 use candle_core::{Device, Tensor};
 use dac::dac::matrix::Matrix;
-use dac::dac::{AdamEpsilon, Alpha, Dac, DacConfig, PolicyQ};
+use dac::dac::{AdamEpsilon, Alpha, Backend, Dac, DacConfig, PolicyQ};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -20,6 +20,7 @@ pub struct Options {
     pub policy_q: PolicyQ,
     pub updates: usize,
     pub seed: u64,
+    pub backend: Backend,
 }
 
 pub fn write(dir: &Path, options: &Options) -> Result<()> {
@@ -27,6 +28,7 @@ pub fn write(dir: &Path, options: &Options) -> Result<()> {
     let config = DacConfig {
         alpha: options.alpha,
         policy_q: options.policy_q,
+        backend: options.backend,
         adam_epsilon: AdamEpsilon::Pytorch,
         reward_scale: 5.0,
         ..DacConfig::default()
@@ -42,7 +44,7 @@ pub fn write(dir: &Path, options: &Options) -> Result<()> {
     )?;
     save(
         dir.join("initial.safetensors"),
-        dac.named_params().into_iter().map(|(n, m)| (n, m.clone())),
+        dac.named_params()?.into_iter(),
     )?;
 
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed ^ 0x0074_7261_6365);
@@ -68,9 +70,9 @@ pub fn write(dir: &Path, options: &Options) -> Result<()> {
         ];
         tensors.extend(grads.into_iter().map(|(n, g)| (format!("grad.{n}"), g)));
         tensors.extend(
-            dac.named_params()
+            dac.named_params()?
                 .into_iter()
-                .map(|(n, m)| (format!("param.{n}"), m.clone())),
+                .map(|(n, m)| (format!("param.{n}"), m)),
         );
         save(
             dir.join(format!("update_{k}.safetensors")),
