@@ -1,5 +1,6 @@
 //! The run's pictures: the learning curve (learning_curve.png) and, on the maze, the visit
-//! heatmap with the walls (maze_visits.png, as in the paper's Figure 1).
+//! heatmap with the walls (maze_visits.png, as in the paper's Figure 1); and the font every
+//! picture of the project's draws with.
 
 use super::metrics::MetricsRow;
 use crate::env::CellVisits;
@@ -14,7 +15,8 @@ static FONT: &[u8] = include_bytes!(concat!(
     "/.deps/fonts/DejaVuSans.ttf"
 ));
 
-fn register_font() {
+/// Makes "sans-serif" the embedded font; call before drawing text.
+pub fn register_font() {
     static REGISTER: Once = Once::new();
     REGISTER.call_once(|| {
         if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
@@ -23,7 +25,7 @@ fn register_font() {
     });
 }
 
-fn draw_error<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+pub fn draw_error<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("drawing failed: {e:?}")
 }
 

@@ -388,7 +388,8 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
-    /// Milliseconds per DAC update (batch 256, 256-256, HalfCheetah sizes) vs eager PyTorch.
+    /// Milliseconds per DAC update (batch 256, 256-256, HalfCheetah sizes) on the native backend,
+    /// its FLOPs and fraction of the GEMM peak, vs the candle backend, eager PyTorch and JAX.
     Learner {
         /// Rounds per figure (the median is reported).
         #[arg(long, default_value_t = 15)]
@@ -399,9 +400,27 @@ enum BenchCommand {
         /// Thread counts to measure (both sides).
         #[arg(long, value_delimiter = ',', default_value = "1,2")]
         threads: Vec<usize>,
-        /// Leave out the PyTorch reference.
+        /// Leave out the Python peers (PyTorch and JAX).
         #[arg(long)]
-        skip_pytorch: bool,
+        skip_peers: bool,
+        /// Print one JSON object instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// How the native update's time grows with batch size and width (64-1024), with FLOPs and
+    /// the fraction of the GEMM peak.
+    Scaling {
+        /// Rounds per point (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        rounds: usize,
+        /// Updates timed per round.
+        #[arg(long, default_value_t = 5)]
+        updates: usize,
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Also draw both sweeps into this PNG.
+        #[arg(long)]
+        plot: Option<PathBuf>,
         /// Print one JSON object instead of the table.
         #[arg(long)]
         json: bool,
@@ -798,7 +817,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                     rounds,
                     updates,
                     threads,
-                    skip_pytorch,
+                    skip_peers,
                     json,
                 },
         } => {
@@ -806,17 +825,31 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 rounds: rounds.max(1),
                 updates_per_round: updates.max(1),
                 threads,
-                skip_pytorch,
+                skip_peers,
             };
-            let figures = bench::learner::run(&options)?;
-            if json {
-                println!(
-                    "{}",
-                    serde_json::json!({ "bench": "learner", "rounds": options.rounds, "updates_per_round": options.updates_per_round, "figures": figures })
-                );
-            } else {
-                print!("{}", bench::learner::table(&figures));
+            let report = bench::learner::run(&options)?;
+            print_report(json, "learner", &report, bench::learner::table)?;
+        }
+        Command::Bench {
+            command:
+                BenchCommand::Scaling {
+                    rounds,
+                    updates,
+                    threads,
+                    plot,
+                    json,
+                },
+        } => {
+            let options = bench::scaling::Options {
+                rounds: rounds.max(1),
+                updates_per_round: updates.max(1),
+                threads: threads.max(1),
+            };
+            let report = bench::scaling::run(&options)?;
+            if let Some(path) = &plot {
+                bench::scaling::plot(&report, path)?;
             }
+            print_report(json, "scaling", &report, bench::scaling::table)?;
         }
         Command::Bench {
             command:

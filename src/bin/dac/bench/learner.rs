@@ -1,16 +1,19 @@
 //! `dac bench learner`: milliseconds per DAC update (batch 256, 256-256 networks, HalfCheetah
-//! sizes, fixed and adaptive alpha) at 1 and 2 threads, next to tests/python/dac_reference.py
-//! (eager PyTorch, float32) doing the same update in the same run.
+//! sizes, fixed and adaptive alpha) at 1 and 2 threads on the native backend, next to the
+//! candle backend, tests/python/dac_reference.py (eager PyTorch, float32) and
+//! tests/python/dac_jax.py (jax.jit) doing the same update in the same run; with the update's matrix-product FLOPs and the fraction of this
+//! machine's GEMM peak (measured first, same kernels) that the native update reaches.
 //!
-//! Each round times a few Rust updates and then a few PyTorch updates (a helper process kept
-//! alive between rounds), so machine noise hits both; figures are medians over rounds, and the
-//! ratio is the median of per-round ratios. Time is wall-clock, since both sides may use two
-//! threads.
+//! Each round times a few native updates, then a few candle ones, then a few PyTorch and a few
+//! JAX ones (helper processes kept alive between rounds), so machine noise hits all sides; figures are
+//! medians over rounds, and ratios the medians of per-round ratios. Time is wall-clock, since
+//! every side may use two threads.
 
+use super::flops::{GemmPeak, gemm_peak, update_flops};
 use super::python_helper::PythonHelper;
 use super::timing::median;
 use anyhow::{Context, Result};
-use dac::dac::{Alpha, Batch, Dac, DacConfig};
+use dac::dac::{Alpha, Backend, Batch, Dac, DacConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -26,48 +29,85 @@ pub struct Options {
     pub rounds: usize,
     pub updates_per_round: usize,
     pub threads: Vec<usize>,
-    /// Leave out the PyTorch reference (no Python needed).
-    pub skip_pytorch: bool,
+    /// Leave out the Python peers, PyTorch and JAX (no Python needed).
+    pub skip_peers: bool,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    pub rounds: usize,
+    pub updates_per_round: usize,
+    pub gemm_peak: Vec<GemmPeak>,
+    pub figures: Vec<Figures>,
 }
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Figures {
     pub alpha: String,
     pub threads: usize,
+    /// The native backend's.
     pub ms_per_update: f64,
     pub updates_per_s: f64,
+    /// Matrix-product FLOPs of one update, the rate the native update ran them at, and that
+    /// rate over the GEMM peak at the same thread count.
+    pub gflop_per_update: f64,
+    pub gflops: f64,
+    pub fraction_of_gemm_peak: f64,
+    pub candle_ms_per_update: f64,
+    /// Candle time / native time (median over rounds).
+    pub speedup_vs_candle: f64,
     pub pytorch_ms_per_update: Option<f64>,
     /// PyTorch time / our time (median over rounds): above 1 means faster than PyTorch.
     pub speedup_vs_pytorch: Option<f64>,
+    /// The same for tests/python/dac_jax.py (jax.jit).
+    pub jax_ms_per_update: Option<f64>,
+    pub speedup_vs_jax: Option<f64>,
 }
 
 #[derive(Deserialize)]
-struct TorchReply {
+struct PeerReply {
     ms_per_update: f64,
 }
 
-pub fn run(options: &Options) -> Result<Vec<Figures>> {
+pub fn run(options: &Options) -> Result<Report> {
+    let gemm_peak = options
+        .threads
+        .iter()
+        .map(|&threads| gemm_peak(threads, options.rounds))
+        .collect::<Result<Vec<_>>>()?;
     let mut figures = Vec::new();
     for alpha in [Alpha::Fixed(0.5), Alpha::Adaptive] {
-        for &threads in &options.threads {
-            figures.push(measure(alpha, threads, options)?);
+        for (&threads, peak) in options.threads.iter().zip(&gemm_peak) {
+            figures.push(measure(alpha, threads, peak.gflops, options)?);
         }
     }
-    Ok(figures)
+    Ok(Report {
+        rounds: options.rounds,
+        updates_per_round: options.updates_per_round,
+        gemm_peak,
+        figures,
+    })
 }
 
-fn measure(alpha: Alpha, threads: usize, options: &Options) -> Result<Figures> {
+fn measure(alpha: Alpha, threads: usize, peak_gflops: f64, options: &Options) -> Result<Figures> {
     let config = DacConfig {
         alpha,
         ..DacConfig::default()
     };
     let batch = random_batch(config.batch_size, 0)?;
-    let mut dac = Dac::new(config, OBS_SIZE, ACTION_SIZE, 0)?;
+    let on = |backend| {
+        let config = DacConfig {
+            backend,
+            ..config.clone()
+        };
+        Dac::new(config, OBS_SIZE, ACTION_SIZE, 0)
+    };
+    let (mut native, mut candle) = (on(Backend::Native)?, on(Backend::Candle)?);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .context("cannot start the thread pool")?;
-    let mut time_round = || -> Result<f64> {
+    let time_round = |dac: &mut Dac| -> Result<f64> {
         pool.install(|| {
             let start = Instant::now();
             for _ in 0..options.updates_per_round {
@@ -76,44 +116,79 @@ fn measure(alpha: Alpha, threads: usize, options: &Options) -> Result<Figures> {
             Ok(start.elapsed().as_secs_f64() * 1e3 / options.updates_per_round as f64)
         })
     };
-    time_round()?; // warm-up
-    let mut torch = if options.skip_pytorch {
-        None
-    } else {
-        let args = [
-            "--threads",
-            &threads.to_string(),
-            "--alpha",
-            &alpha.to_string(),
-            "--updates",
-            &options.updates_per_round.to_string(),
-        ]
-        .map(String::from);
-        Some(PythonHelper::start(
-            "dac_reference.py",
-            &args,
-            "--skip-pytorch",
-        )?)
-    };
-    let (mut ours, mut theirs, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    // Warm-up.
+    time_round(&mut native)?;
+    time_round(&mut candle)?;
+    let args = [
+        "--threads",
+        &threads.to_string(),
+        "--alpha",
+        &alpha.to_string(),
+        "--updates",
+        &options.updates_per_round.to_string(),
+    ]
+    .map(String::from);
+    let mut peers = Vec::new();
+    if !options.skip_peers {
+        for script in ["dac_reference.py", "dac_jax.py"] {
+            peers.push((
+                PythonHelper::start(script, &args, "--skip-peers")?,
+                Side::default(),
+            ));
+        }
+    }
+    let (mut ours, mut candle_side) = (Vec::new(), Side::default());
     for _ in 0..options.rounds {
-        let ms = time_round()?;
+        let ms = time_round(&mut native)?;
         ours.push(ms);
-        if let Some(torch) = torch.as_mut() {
-            let torch_ms = torch.round::<TorchReply>()?.ms_per_update;
-            theirs.push(torch_ms);
-            ratios.push(torch_ms / ms);
+        candle_side.record(time_round(&mut candle)?, ms);
+        for (helper, side) in peers.iter_mut() {
+            side.record(helper.round::<PeerReply>()?.ms_per_update, ms);
         }
     }
     let ms = median(&mut ours).unwrap_or(f64::NAN);
+    let flops = update_flops(&native.config, OBS_SIZE, ACTION_SIZE);
+    let gflops = flops / (ms * 1e-3) / 1e9;
+    let mut peer_figures = peers.into_iter().map(|(_, side)| side.figures());
+    let (pytorch, jax) = (peer_figures.next(), peer_figures.next());
+    let candle = candle_side.figures();
     Ok(Figures {
         alpha: alpha.to_string(),
         threads,
         ms_per_update: ms,
         updates_per_s: 1e3 / ms,
-        pytorch_ms_per_update: median(&mut theirs),
-        speedup_vs_pytorch: median(&mut ratios),
+        gflop_per_update: flops / 1e9,
+        gflops,
+        fraction_of_gemm_peak: gflops / peak_gflops,
+        candle_ms_per_update: candle.0,
+        speedup_vs_candle: candle.1,
+        pytorch_ms_per_update: pytorch.map(|f| f.0),
+        speedup_vs_pytorch: pytorch.map(|f| f.1),
+        jax_ms_per_update: jax.map(|f| f.0),
+        speedup_vs_jax: jax.map(|f| f.1),
     })
+}
+
+/// One side's times per round, and per round its time over the native one's.
+#[derive(Default)]
+struct Side {
+    ms: Vec<f64>,
+    ratios: Vec<f64>,
+}
+
+impl Side {
+    fn record(&mut self, ms: f64, native_ms: f64) {
+        self.ms.push(ms);
+        self.ratios.push(ms / native_ms);
+    }
+
+    /// (median ms per update, median ratio)
+    fn figures(mut self) -> (f64, f64) {
+        (
+            median(&mut self.ms).unwrap_or(f64::NAN),
+            median(&mut self.ratios).unwrap_or(f64::NAN),
+        )
+    }
 }
 
 /// A batch shaped like HalfCheetah's: standard-normal states and rewards, uniform actions (the
@@ -136,21 +211,49 @@ pub fn random_batch(rows: usize, seed: u64) -> Result<Batch> {
 }
 
 /// The human-readable table.
-pub fn table(figures: &[Figures]) -> String {
+pub fn table(report: &Report) -> String {
     let opt = |v: Option<f64>, f: &dyn Fn(f64) -> String| v.map(f).unwrap_or_else(|| "-".into());
-    let mut out = format!(
-        "{:<9} {:>7} {:>10} {:>10} {:>11} {:>10}\n",
-        "alpha", "threads", "ms/update", "updates/s", "pytorch ms", "vs pytorch"
-    );
-    for f in figures {
+    let mut out = String::new();
+    for peak in &report.gemm_peak {
         out += &format!(
-            "{:<9} {:>7} {:>10.2} {:>10.1} {:>11} {:>10}\n",
+            "GEMM peak, {} thread(s): {:.1} GFLOP/s (float32 products of {n}x{n}x{n}, one per thread; the best of 128-1024)\n",
+            peak.threads,
+            peak.gflops,
+            n = peak.size
+        );
+    }
+    out += &format!(
+        "{:<9} {:>7} {:>10} {:>10} {:>7} {:>7} {:>7} {:>10} {:>10} {:>11} {:>10} {:>7} {:>7}\n",
+        "alpha",
+        "threads",
+        "ms/update",
+        "updates/s",
+        "GFLOP",
+        "GFLOP/s",
+        "of peak",
+        "candle ms",
+        "vs candle",
+        "pytorch ms",
+        "vs pytorch",
+        "jax ms",
+        "vs jax"
+    );
+    for f in &report.figures {
+        out += &format!(
+            "{:<9} {:>7} {:>10.2} {:>10.1} {:>7.3} {:>7.1} {:>6.0}% {:>10.2} {:>9.2}x {:>11} {:>10} {:>7} {:>7}\n",
             f.alpha,
             f.threads,
             f.ms_per_update,
             f.updates_per_s,
+            f.gflop_per_update,
+            f.gflops,
+            100.0 * f.fraction_of_gemm_peak,
+            f.candle_ms_per_update,
+            f.speedup_vs_candle,
             opt(f.pytorch_ms_per_update, &|v| format!("{v:.2}")),
             opt(f.speedup_vs_pytorch, &|v| format!("{v:.2}x")),
+            opt(f.jax_ms_per_update, &|v| format!("{v:.2}")),
+            opt(f.speedup_vs_jax, &|v| format!("{v:.2}x")),
         );
     }
     out

@@ -1,8 +1,10 @@
 //! `dac bench ...`: commands that print speed figures next to a reference measured in the same run.
 
 pub mod env;
+pub mod flops;
 pub mod learner;
 pub mod python_helper;
 pub mod record;
 pub mod ros_loop;
+pub mod scaling;
 pub mod timing;
