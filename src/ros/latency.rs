@@ -12,6 +12,9 @@ pub struct Latency {
     pub count: usize,
     pub p50_us: f64,
     pub p99_us: f64,
+    /// The 99.9th percentile (absent from the summaries of earlier versions).
+    #[serde(default)]
+    pub p999_us: f64,
     pub max_us: f64,
 }
 
@@ -31,7 +34,7 @@ impl Latencies {
         self.0.saturating_record(nanos);
     }
 
-    /// The median, the 99th percentile and the largest, each within 0.1%.
+    /// The median, the 99th and 99.9th percentiles and the largest, each within 0.1%.
     pub fn summary(&self) -> Latency {
         if self.0.is_empty() {
             return Latency::default();
@@ -41,6 +44,7 @@ impl Latencies {
             count: self.0.len() as usize,
             p50_us: us(self.0.value_at_quantile(0.5)),
             p99_us: us(self.0.value_at_quantile(0.99)),
+            p999_us: us(self.0.value_at_quantile(0.999)),
             max_us: us(self.0.max()),
         }
     }
@@ -74,6 +78,7 @@ mod tests {
         let close = |got: f64, want: f64| (got - want).abs() <= want * 1e-3;
         assert!(close(summary.p50_us, 500.0), "{summary:?}");
         assert!(close(summary.p99_us, 990.0), "{summary:?}");
+        assert!(close(summary.p999_us, 999.0), "{summary:?}");
         assert!(close(summary.max_us, 1000.0), "{summary:?}");
         // Past the hour: counted, as an hour.
         latencies.record(Duration::from_secs(86_400));

@@ -11,6 +11,7 @@ pub mod learner;
 pub mod logging;
 pub mod node;
 pub mod qos_events;
+pub mod reader_events;
 pub mod shutdown;
 pub mod sim;
 pub mod type_description;

@@ -13,12 +13,16 @@ use super::args::{Param, RosArgs, declared};
 use super::latency::{Latencies, Latency};
 use super::node::{RosNode, clock_qos, flush, latched, publish, reliable, stamped};
 use super::qos_events::IncompatibleQos;
+use super::reader_events::{IDLE_WAKE, ReaderEvents};
 use crate::env::{self, Env, EnvSpec};
 use crate::protocol::msgs::{Action, Clock, EnvInfo, Observation, Reward, Time};
 use anyhow::{Context as _, Result};
 use ros2_client::{Publisher, Subscription};
 use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
+
+/// The longest a real-time wait lasts (see `run_realtime_episode`).
+const TICK_WAKE: Duration = Duration::from_micros(200);
 
 /// The sim's settings, each a ROS parameter.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -120,6 +124,8 @@ struct Sim {
     /// When the observation awaiting its first answer was published.
     awaiting: Option<(u64, u32, Instant)>,
     latencies: Latencies,
+    /// Wakes the sim when an action arrives.
+    events: ReaderEvents,
 }
 
 pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
@@ -146,7 +152,9 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         summary: Summary::default(),
         awaiting: None,
         latencies: Latencies::default(),
+        events: ReaderEvents::new()?,
     };
+    sim.events.watch(&mut sim.action)?;
     // SIGTERM from here on is a request to stop, also while waiting for a learner (else it
     // killed the process, and peers kept the sim's endpoints until its lease ran out).
     super::shutdown::install();
@@ -334,7 +342,7 @@ impl Sim {
             if max_steps.is_some_and(|n| self.summary.steps >= n) {
                 // The answer proves the learner has the last observation and its reward (it
                 // answers once the step is stored): then they need not outlive this process.
-                self.wait_for_answer(&next);
+                self.wait_for_answer(&next)?;
                 return Ok(false);
             }
             pending = next;
@@ -359,7 +367,11 @@ impl Sim {
                     Some(action) if action.step == pending.step => return Ok(Some(action.data)),
                     // An answer to an earlier step, late: not this step's.
                     Some(_) => self.summary.ignored_actions += 1,
-                    None => std::thread::sleep(Duration::from_micros(50)),
+                    None => self.events.wait(
+                        deadline
+                            .saturating_duration_since(Instant::now())
+                            .min(IDLE_WAKE),
+                    )?,
                 }
             }
         }
@@ -367,14 +379,20 @@ impl Sim {
     }
 
     /// Waits (up to the action timeout) for the answer to `last`, without stepping.
-    fn wait_for_answer(&mut self, last: &Observation) {
+    fn wait_for_answer(&mut self, last: &Observation) -> Result<()> {
         let deadline = Instant::now() + Duration::from_secs_f64(self.settings.action_timeout);
         while Instant::now() < deadline && !super::shutdown::requested() {
             match self.take_action(last.episode, last.step) {
-                Some(action) if action.step == last.step => return,
-                _ => std::thread::sleep(Duration::from_micros(200)),
+                Some(action) if action.step == last.step => return Ok(()),
+                Some(_) => {}
+                None => self.events.wait(
+                    deadline
+                        .saturating_duration_since(Instant::now())
+                        .min(IDLE_WAKE),
+                )?,
             }
         }
+        Ok(())
     }
 
     /// One real-time episode: a step every period with the newest action held; false when it
@@ -396,7 +414,11 @@ impl Sim {
                 if now >= next_tick || super::shutdown::requested() {
                     break;
                 }
-                std::thread::sleep((next_tick - now).min(Duration::from_micros(200)));
+                // Woken by an action (taken at once, for its latency) or at the tick, and at
+                // least every TICK_WAKE: on a VM a vCPU left idle for most of a period wakes
+                // late for its tick (measured at 1 kHz: p99 2.0-2.6 ms and 3x the overruns
+                // with waits to the tick, 1.0-1.3 ms capped).
+                self.events.wait((next_tick - now).min(TICK_WAKE))?;
             }
             if super::shutdown::requested() {
                 return Ok(false);

@@ -17,6 +17,7 @@ use crate::protocol::msgs::{self, Action, EnvInfo, Header, LearnerStats, Observa
 use crate::ros::args::{Param, RosArgs};
 use crate::ros::node::{RosNode, flush, latched, publish, reliable};
 use crate::ros::qos_events::IncompatibleQos;
+use crate::ros::reader_events::{IDLE_WAKE, ReaderEvents};
 use crate::transition::Transition;
 use anyhow::Result;
 use ros2_client::{Publisher, Subscription};
@@ -46,7 +47,7 @@ struct State {
 
 pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     let mut node = RosNode::open("dac_learner", args, &options.declared()?)?;
-    let topics = Topics {
+    let mut topics = Topics {
         observations: node.subscription(
             "observation",
             "dac_msgs/Observation",
@@ -57,6 +58,11 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         actions: node.publisher("action", "dac_msgs/Action", reliable(10))?,
         stats: node.publisher("stats", "dac_msgs/LearnerStats", reliable(10))?,
     };
+    // The loop waits on its readers rather than polling them.
+    let mut events = ReaderEvents::new()?;
+    events.watch(&mut topics.observations)?;
+    events.watch(&mut topics.rewards)?;
+    events.watch(&mut topics.env_info)?;
     crate::ros::shutdown::install();
     let live = if options.node.publish_transitions {
         Some(node.publisher("transitions", "dac_msgs/Transition", reliable(100))?)
@@ -126,7 +132,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
                 state.recording.as_ref(),
             )?;
             if !got_observations && !got_rewards {
-                std::thread::sleep(Duration::from_micros(50));
+                events.wait(IDLE_WAKE)?;
             }
         }
         // The sim waits on the last observation: answer what can be answered before leaving.

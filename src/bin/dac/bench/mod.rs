@@ -6,5 +6,6 @@ pub mod learner;
 pub mod python_helper;
 pub mod record;
 pub mod ros_loop;
+pub mod rustdds_floor;
 pub mod scaling;
 pub mod timing;

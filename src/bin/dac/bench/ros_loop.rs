@@ -1,8 +1,9 @@
 //! `dac bench loop`: the sim-learner loop over loopback DDS, end to end, with both nodes run as
 //! they ship (child processes of this executable, `--json` summaries on stdout), next to Cyclone
-//! DDS's `ddsperf` ping-pong measured in the same run: the round trip any DDS pays on this
-//! machine, which the sim's answer latency (observation published to action received, one
-//! round trip plus the learner's acting) cannot beat.
+//! DDS's `ddsperf` ping-pong measured in the same run (the round trip a DDS can reach on this
+//! machine) and a bare RustDDS ping-pong ([`super::rustdds_floor`]: the floor of the stack the
+//! nodes are built on). The sim's answer latency, observation published to action received, is
+//! one round trip plus the learner's acting.
 //!
 //! Scenarios, each in a ROS domain of its own so that no run hears another: real time at the
 //! sim's rate with training on and with updates off (target: p99 latency at most 2 ms), lockstep
@@ -73,6 +74,10 @@ pub struct Report {
     /// ddsperf's round trip at the same rate (None: `ddsperf_note` says why).
     pub ddsperf: Option<DdsperfFigures>,
     pub ddsperf_note: Option<String>,
+    /// A bare RustDDS ping-pong at the same rate: the floor this stack can reach (None:
+    /// `rustdds_floor_note` says why).
+    pub rustdds_floor: Option<Latency>,
+    pub rustdds_floor_note: Option<String>,
 }
 
 /// One scenario's figures.
@@ -140,16 +145,23 @@ struct LearnerSummary {
 
 pub fn run(options: &Options) -> Result<Report> {
     let scenarios = scenarios(options);
-    let last_domain = options.first_domain.saturating_add(scenarios.len() as u16);
+    let ddsperf_domain = options.first_domain.saturating_add(scenarios.len() as u16);
+    let floor_domain = ddsperf_domain + 1;
     anyhow::ensure!(
-        last_domain <= 232,
-        "domains {}-{last_domain}: Cyclone's ddsperf refuses 233 and up",
+        floor_domain <= 232,
+        "domains {}-{floor_domain}: Cyclone's ddsperf refuses 233 and up",
         options.first_domain
     );
-    let (ddsperf, ddsperf_note) = match ddsperf(options, last_domain) {
+    let (ddsperf, ddsperf_note) = match ddsperf(options, ddsperf_domain) {
         Ok(figures) => (Some(figures), None),
         Err(note) => (None, Some(note)),
     };
+    let pings = (options.rate * options.ddsperf_seconds.max(1) as f64) as u64;
+    let (rustdds_floor, rustdds_floor_note) =
+        match super::rustdds_floor::run(floor_domain, options.rate, pings) {
+            Ok(latency) => (Some(latency), None),
+            Err(e) => (None, Some(format!("{e:#}"))),
+        };
     let scratch = std::env::temp_dir().join(format!("dac-bench-loop-{}", std::process::id()));
     let rows: Result<Vec<Row>> = scenarios
         .iter()
@@ -172,6 +184,8 @@ pub fn run(options: &Options) -> Result<Report> {
         scenarios: rows?,
         ddsperf,
         ddsperf_note,
+        rustdds_floor,
+        rustdds_floor_note,
     })
 }
 
@@ -481,6 +495,7 @@ fn worst<'a>(latencies: impl Iterator<Item = &'a Latency>) -> Latency {
         count: w.count + l.count,
         p50_us: w.p50_us.max(l.p50_us),
         p99_us: w.p99_us.max(l.p99_us),
+        p999_us: w.p999_us.max(l.p999_us),
         max_us: w.max_us.max(l.max_us),
     })
 }
@@ -710,12 +725,13 @@ pub fn table(report: &Report) -> String {
     out +=
         "steps/s: first step to the sims' exit (which includes a node's ~0.3 s linger on close)\n";
     out += &format!(
-        "{:<34} {:>7} {:>8} {:>6} {:>6} {:>7} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
+        "{:<34} {:>7} {:>8} {:>6} {:>6} {:>6} {:>7} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
         "scenario",
         "steps",
         "steps/s",
         "p50",
         "p99",
+        "p99.9",
         "max",
         "episodes",
         "overruns",
@@ -731,12 +747,13 @@ pub fn table(report: &Report) -> String {
         let rate = r.steps_per_s.map_or("-".into(), |v| format!("{v:.0}"));
         let l = &r.latency;
         out += &format!(
-            "{:<34} {:>7} {:>8} {:>6.0} {:>6.0} {:>7.0} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
+            "{:<34} {:>7} {:>8} {:>6.0} {:>6.0} {:>6.0} {:>7.0} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
             r.scenario,
             r.steps,
             rate,
             l.p50_us,
             l.p99_us,
+            l.p999_us,
             l.max_us,
             r.episodes,
             r.overruns,
@@ -752,8 +769,8 @@ pub fn table(report: &Report) -> String {
     match (&report.ddsperf, &report.ddsperf_note) {
         (Some(d), _) => {
             out += &format!(
-                "{:<34} {:>7} {:>8} {:>6.0} {:>6.0} {:>7.0}  (reference)\n",
-                "ddsperf ping/pong round trip", d.samples, "-", d.p50_us, d.p99_us, d.max_us
+                "{:<34} {:>7} {:>8} {:>6.0} {:>6.0} {:>6} {:>7.0}  (reference)\n",
+                "ddsperf ping/pong round trip", d.samples, "-", d.p50_us, d.p99_us, "-", d.max_us
             );
             out += &format!(
                 "ddsperf: medians over {} one-second windows; worst window p99 {:.0} us\n",
@@ -762,6 +779,39 @@ pub fn table(report: &Report) -> String {
         }
         (None, Some(note)) => out += &format!("ddsperf: none ({note})\n"),
         (None, None) => {}
+    }
+    match (&report.rustdds_floor, &report.rustdds_floor_note) {
+        (Some(f), _) => {
+            out += &format!(
+                "{:<34} {:>7} {:>8} {:>6.0} {:>6.0} {:>6.0} {:>7.0}  (floor)\n",
+                "RustDDS ping/pong round trip",
+                f.count,
+                "-",
+                f.p50_us,
+                f.p99_us,
+                f.p999_us,
+                f.max_us
+            );
+        }
+        (None, Some(note)) => out += &format!("RustDDS floor: none ({note})\n"),
+        (None, None) => {}
+    }
+    for r in report
+        .scenarios
+        .iter()
+        .filter(|r| r.scenario.starts_with("real time"))
+    {
+        let ratio = |reference: Option<f64>, goal: f64| {
+            reference.map_or("-".to_string(), |p50| {
+                format!("{:.2}x (goal <= {goal}x)", r.latency.p50_us / p50)
+            })
+        };
+        out += &format!(
+            "{}: p50 {} the RustDDS floor's, {} ddsperf's\n",
+            r.scenario,
+            ratio(report.rustdds_floor.as_ref().map(|f| f.p50_us), 1.5),
+            ratio(report.ddsperf.as_ref().map(|d| d.p50_us), 3.0),
+        );
     }
     for r in report.scenarios.iter().filter(|r| r.learner_stopped) {
         out += &format!(
