@@ -12,12 +12,8 @@ updates and prints {"ms_per_update": ...}. --threads pins the process to that ma
 XLA starts, which is what bounds XLA's CPU thread pools.
 """
 
-import argparse
-import json
 import math
 import os
-import sys
-import time
 
 HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 LOG_SIGMA_MIN, LOG_SIGMA_MAX = -20.0, 2.0
@@ -152,36 +148,25 @@ class DacJax:
 
 
 def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--alpha", default="0.5", help="a number or 'adaptive'")
-    parser.add_argument("--updates", type=int, default=10, help="updates per round")
-    parser.add_argument("--obs-size", type=int, default=17)
-    parser.add_argument("--action-size", type=int, default=6)
-    parser.add_argument("--hidden", type=int, nargs="+", default=[256, 256])
-    parser.add_argument("--batch-size", type=int, default=256)
-    args = parser.parse_args()
+    from dac_reference import helper_args, random_setup, serve
+
+    args = helper_args()
+    # Before XLA starts: its CPU thread pools size themselves to the CPUs allowed.
     os.sched_setaffinity(0, set(sorted(os.sched_getaffinity(0))[: args.threads]))
     import numpy as np
 
-    from dac_reference import random_setup
-
-    alpha = args.alpha if args.alpha == "adaptive" else float(args.alpha)
-    params, config, batch = random_setup(args.obs_size, args.action_size, args.hidden, alpha, args.batch_size, 0)
+    params, config, batch = random_setup(args.obs_size, args.action_size, args.hidden, args.alpha, args.batch_size, 0)
     dac = DacJax({k: np.asarray(v) for k, v in params.items()}, config, args.action_size)
     batch = {k: v.numpy() for k, v in batch.items()}
     rng = np.random.default_rng(0)
-    noise = lambda: rng.standard_normal((args.batch_size, args.action_size)).astype(np.float32)
-    dac.jax.block_until_ready(dac.update(batch, noise()))  # compiles
-    print(json.dumps({"ready": True}), flush=True)
-    for line in sys.stdin:
-        if line.strip() != "round":
-            break
-        start = time.perf_counter()
-        for _ in range(args.updates):
-            result = dac.update(batch, noise())
+
+    def run(updates):
+        for _ in range(updates):
+            result = dac.update(batch, rng.standard_normal((args.batch_size, args.action_size)).astype(np.float32))
         dac.jax.block_until_ready(result)
-        print(json.dumps({"ms_per_update": (time.perf_counter() - start) * 1e3 / args.updates}), flush=True)
+
+    run(1)  # compiles
+    serve(run, args.updates)
 
 
 if __name__ == "__main__":

@@ -192,7 +192,8 @@ def random_setup(obs_size, action_size, hidden, alpha, batch_size, seed):
     return params, config, batch
 
 
-def main():
+def helper_args():
+    """The bench helper's command line (dac_jax.py's too); alpha as a number or "adaptive"."""
     parser = argparse.ArgumentParser()
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--alpha", default="0.5", help="a number or 'adaptive'")
@@ -202,21 +203,35 @@ def main():
     parser.add_argument("--hidden", type=int, nargs="+", default=[256, 256])
     parser.add_argument("--batch-size", type=int, default=256)
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
-    alpha = args.alpha if args.alpha == "adaptive" else float(args.alpha)
-    params, config, batch = random_setup(args.obs_size, args.action_size, args.hidden, alpha, args.batch_size, 0)
-    dac = DacReference(params, config, args.action_size)
-    generator = torch.Generator().manual_seed(0)
-    noise = lambda: torch.randn((args.batch_size, args.action_size), generator=generator)
-    dac.update(batch, noise())  # warm-up
+    args.alpha = args.alpha if args.alpha == "adaptive" else float(args.alpha)
+    return args
+
+
+def serve(run, updates):
+    """The bench helper protocol: {"ready": true}, then for every "round" line on stdin the time of
+    run(updates) (which returns once they are done) as {"ms_per_update": ...}; any other line ends it."""
     print(json.dumps({"ready": True}), flush=True)
     for line in sys.stdin:
         if line.strip() != "round":
             break
         start = time.perf_counter()
-        for _ in range(args.updates):
-            dac.update(batch, noise())
-        print(json.dumps({"ms_per_update": (time.perf_counter() - start) * 1e3 / args.updates}), flush=True)
+        run(updates)
+        print(json.dumps({"ms_per_update": (time.perf_counter() - start) * 1e3 / updates}), flush=True)
+
+
+def main():
+    args = helper_args()
+    torch.set_num_threads(args.threads)
+    params, config, batch = random_setup(args.obs_size, args.action_size, args.hidden, args.alpha, args.batch_size, 0)
+    dac = DacReference(params, config, args.action_size)
+    generator = torch.Generator().manual_seed(0)
+
+    def run(updates):
+        for _ in range(updates):
+            dac.update(batch, torch.randn((args.batch_size, args.action_size), generator=generator))
+
+    run(1)  # warm-up
+    serve(run, args.updates)
 
 
 if __name__ == "__main__":

@@ -35,8 +35,9 @@ const STARTUP: Duration = Duration::from_secs(30);
 const LEARNER_GRACE: Duration = Duration::from_secs(5);
 const LEARNER_STOP: Duration = Duration::from_secs(30);
 const POLL: Duration = Duration::from_millis(20);
-/// What the sim logs once discovery is over and it starts stepping: step rates count from there.
-const STEPPING_MARK: &str = "] stepping ";
+/// What the sim logs once discovery is over and it starts stepping (`[INFO] [time] [name]:
+/// stepping ...`, ros::logging's format): step rates count from there.
+const STEPPING_MARK: &str = "]: stepping ";
 /// Cyclone DDS on loopback only (tests/python/conftest.py's LOOPBACK), as our nodes are by default.
 const CYCLONE_LOOPBACK: &str = concat!(
     r#"<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any"><General><Interfaces>"#,
