@@ -40,6 +40,17 @@ impl From<Alpha> for AlphaRepr {
     }
 }
 
+impl Alpha {
+    /// Whether the losses need the ratio network R: for 0 < alpha < 1 and adaptive alpha (the
+    /// limits 0 and 1 have log R = 0 or no entropy terms).
+    pub fn uses_ratio(self) -> bool {
+        match self {
+            Alpha::Fixed(a) => a > 0.0 && a < 1.0,
+            Alpha::Adaptive => true,
+        }
+    }
+}
+
 impl std::fmt::Display for Alpha {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {

@@ -276,11 +276,11 @@ impl Dac {
         eps: &Matrix,
     ) -> Result<(UpdateStats, Vec<(String, Matrix)>)> {
         self.check_shapes(batch, eps)?;
-        let (stats, grads) = match &self.nets {
+        let (stats, names, grads) = match &self.nets {
             Nets::Native(nets) => {
                 let gradients = nets.gradients(&self.config, batch, eps);
                 let grads = gradients.grads.into_iter().flatten().collect();
-                (gradients.stats, grads)
+                (gradients.stats, nets.trained_param_names(), grads)
             }
             Nets::Candle { nets, .. } => {
                 let gradients = nets.gradients(&self.config, batch, eps)?;
@@ -289,10 +289,9 @@ impl Dac {
                     .iter()
                     .map(candle::to_matrix)
                     .collect::<candle_core::Result<Vec<_>>>()?;
-                (gradients.stats, grads)
+                (gradients.stats, nets.trained_param_names(), grads)
             }
         };
-        let names = self.nets.to_native()?.trained_param_names();
         Ok((stats, names.into_iter().zip(grads).collect()))
     }
 

@@ -44,11 +44,10 @@ impl NativeNets {
         let mut v_target = Mlp::new("v_target", &[obs_size], h, 1, rng);
         // The authors start the target with one EMA step from V, not a hard copy.
         ema_update(&mut v_target, &v, config.tau);
-        let uses_ratio = match config.alpha {
-            Alpha::Fixed(a) => a > 0.0 && a < 1.0,
-            Alpha::Adaptive => true,
-        };
-        let ratio = uses_ratio.then(|| Mlp::new("ratio", &[obs_size, action_size], h, 1, rng));
+        let ratio = config
+            .alpha
+            .uses_ratio()
+            .then(|| Mlp::new("ratio", &[obs_size, action_size], h, 1, rng));
         let alpha_net =
             (config.alpha == Alpha::Adaptive).then(|| Mlp::new("alpha", &[obs_size], h, 1, rng));
         let mut nets = Self {

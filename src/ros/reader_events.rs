@@ -11,7 +11,7 @@ use rustdds::mio1::unix::SourceFd;
 use rustdds::mio1::{Events, Interest, Poll, Token};
 use std::io::ErrorKind;
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// The longest a node's wait lasts with nothing arriving: its loop notices a stop request (a
 /// signal on another thread does not end the wait) and keeps its periodic duties at least this
@@ -81,6 +81,15 @@ impl ReaderEvents {
         }
     }
 
+    /// [`ReaderEvents::wait`] until `deadline`, and no longer than [`IDLE_WAKE`].
+    pub fn wait_until(&mut self, deadline: Instant) -> Result<()> {
+        self.wait(
+            deadline
+                .saturating_duration_since(Instant::now())
+                .min(IDLE_WAKE),
+        )
+    }
+
     /// Sets the timer to expire once, `timeout` from now; that also clears an earlier expiry,
     /// so that the next one is an edge the poll reports.
     fn arm(&self, timeout: Duration) -> Result<()> {
@@ -111,7 +120,6 @@ impl ReaderEvents {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::time::Instant;
 
     /// A wait never ends before its timeout, and an expired timer does not end the next wait:
     /// after short waits (each timer expiring, unread), a long one still lasts its timeout.

@@ -13,7 +13,7 @@ use super::args::{Param, RosArgs, declared};
 use super::latency::{Latencies, Latency};
 use super::node::{RosNode, clock_qos, flush, latched, publish, reliable, stamped};
 use super::qos_events::IncompatibleQos;
-use super::reader_events::{IDLE_WAKE, ReaderEvents};
+use super::reader_events::ReaderEvents;
 use crate::env::{self, Env, EnvSpec};
 use crate::protocol::msgs::{Action, Clock, EnvInfo, Observation, Reward, Time};
 use anyhow::{Context as _, Result};
@@ -367,11 +367,7 @@ impl Sim {
                     Some(action) if action.step == pending.step => return Ok(Some(action.data)),
                     // An answer to an earlier step, late: not this step's.
                     Some(_) => self.summary.ignored_actions += 1,
-                    None => self.events.wait(
-                        deadline
-                            .saturating_duration_since(Instant::now())
-                            .min(IDLE_WAKE),
-                    )?,
+                    None => self.events.wait_until(deadline)?,
                 }
             }
         }
@@ -385,11 +381,7 @@ impl Sim {
             match self.take_action(last.episode, last.step) {
                 Some(action) if action.step == last.step => return Ok(()),
                 Some(_) => {}
-                None => self.events.wait(
-                    deadline
-                        .saturating_duration_since(Instant::now())
-                        .min(IDLE_WAKE),
-                )?,
+                None => self.events.wait_until(deadline)?,
             }
         }
         Ok(())

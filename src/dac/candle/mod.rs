@@ -105,13 +105,22 @@ impl CandleNets {
         Ok(())
     }
 
-    /// The trained networks' variables, in the optimiser's order (that of the native backend).
-    fn trained_vars(&self) -> Vec<&Var> {
+    /// The networks the optimiser steps, in its order (that of the native backend).
+    fn trained_nets(&self) -> impl Iterator<Item = &CandleMlp> {
         [&self.policy, &self.q1, &self.q2, &self.v]
             .into_iter()
             .chain(self.ratio.as_ref())
             .chain(self.alpha_net.as_ref())
-            .flat_map(CandleMlp::vars)
+    }
+
+    fn trained_vars(&self) -> Vec<&Var> {
+        self.trained_nets().flat_map(CandleMlp::vars).collect()
+    }
+
+    /// The trained parameters' names, in the optimiser's order.
+    pub(super) fn trained_param_names(&self) -> Vec<String> {
+        self.trained_nets()
+            .flat_map(|n| n.var_names().iter().cloned())
             .collect()
     }
 
@@ -124,11 +133,13 @@ impl CandleNets {
     ) -> Result<CandleGradients> {
         let losses = self.losses(cfg, batch, &to_tensor(eps, &self.device)?)?;
         let mut total = (&losses.q1 + &losses.q2)?;
-        for loss in [Some(&losses.v), Some(&losses.policy), losses.ratio.as_ref()]
-            .into_iter()
-            .chain([losses.alpha.as_ref()])
-            .flatten()
-        {
+        let others = [
+            Some(&losses.v),
+            Some(&losses.policy),
+            losses.ratio.as_ref(),
+            losses.alpha.as_ref(),
+        ];
+        for loss in others.into_iter().flatten() {
             total = (total + loss)?;
         }
         let store = total.backward()?;
@@ -238,7 +249,8 @@ impl CandleNets {
                 // alpha(s) = 0.49 sigmoid(f(s)) + 0.5 (section 5), or the fixed value.
                 let alpha = match (&self.alpha_net, cfg.alpha) {
                     (Some(net), _) => sigmoid(&net.forward(&[&s])?)?.affine(0.49, 0.5)?,
-                    (None, a) => Tensor::full(fixed(a), (rows, 1), device)?,
+                    (None, Alpha::Fixed(a)) => Tensor::full(a as f32, (rows, 1), device)?,
+                    (None, Alpha::Adaptive) => unreachable!("adaptive alpha has its network"),
                 };
                 // alpha is a constant in every loss but its own.
                 let alpha_c = alpha.detach();
@@ -343,13 +355,6 @@ fn device() -> Result<Device> {
     match Device::cuda_if_available(0)? {
         Device::Cpu => Device::metal_if_available(0),
         gpu => Ok(gpu),
-    }
-}
-
-fn fixed(alpha: Alpha) -> f32 {
-    match alpha {
-        Alpha::Fixed(a) => a as f32,
-        Alpha::Adaptive => unreachable!("an adaptive alpha comes from its network"),
     }
 }
 

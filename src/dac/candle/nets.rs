@@ -14,8 +14,10 @@ use candle_nn::{Linear, Module};
 
 pub struct CandleMlp {
     name: String,
-    /// In [`Mlp::params`] order, with the native shapes: weights (n_in, n_out), biases (1, n_out).
+    /// In [`Mlp::params`] order, with the native shapes: weights (n_in, n_out), biases (1, n_out);
+    /// named as [`Mlp::param_names`] names them.
     vars: Vec<Var>,
+    var_names: Vec<String>,
     trained: Layers,
     frozen: Layers,
 }
@@ -40,6 +42,7 @@ impl CandleMlp {
         let inputs = mlp.input_count();
         Ok(Self {
             name: mlp.name().to_string(),
+            var_names: mlp.param_names(),
             trained: Layers::over(&tensors, inputs)?,
             frozen: Layers::over(&detached, inputs)?,
             vars,
@@ -62,6 +65,10 @@ impl CandleMlp {
 
     pub fn vars(&self) -> &[Var] {
         &self.vars
+    }
+
+    pub fn var_names(&self) -> &[String] {
+        &self.var_names
     }
 
     /// The output for a batch, differentiable in the parameters.

@@ -23,7 +23,6 @@ use anyhow::Result;
 use ros2_client::{Publisher, Subscription};
 use serde::de::DeserializeOwned;
 use std::collections::HashMap;
-use std::time::Duration;
 
 /// Deep enough that several sims bursting at once lose nothing (an unkeyed topic's keep-last
 /// history is shared by all of its writers).
@@ -75,7 +74,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         adopted,
         first_info,
         refused,
-    }) = shapes(options, &topics, &node, &mut incompatible_qos)?
+    }) = shapes(options, &topics, &node, &mut events, &mut incompatible_qos)?
     else {
         return Ok(Summary::default());
     };
@@ -220,6 +219,7 @@ fn shapes(
     options: &Options,
     topics: &Topics,
     node: &RosNode,
+    events: &mut ReaderEvents,
     incompatible_qos: &mut IncompatibleQos,
 ) -> Result<Option<Shapes>> {
     if !options.shapes_from_env_info {
@@ -267,7 +267,7 @@ fn shapes(
                     refused,
                 }));
             }
-            Ok(None) => std::thread::sleep(Duration::from_millis(10)),
+            Ok(None) => events.wait(IDLE_WAKE)?,
             Err(e) => {
                 node.warn(&format!("an EnvInfo that does not decode refused: {e:?}"));
                 refused += 1;

@@ -25,11 +25,7 @@ pub fn update_flops(config: &DacConfig, obs: usize, act: usize) -> f64 {
     // pi; Q1 and Q2 on a_D (trained) and on a_pi (read); V(s) trained and Vbar(s') forward.
     let mut per_row = trained(&policy) + 2.0 * (trained(&q) + read_for_policy(&q));
     per_row += trained(&v) + v.forward();
-    let uses_ratio = match config.alpha {
-        Alpha::Fixed(a) => a > 0.0 && a < 1.0,
-        Alpha::Adaptive => true,
-    };
-    if uses_ratio {
+    if config.alpha.uses_ratio() {
         // R on a_D and a_pi, both trained, and read on a_pi (one forward pass serves both).
         per_row += trained(&q) + read_for_policy(&q) + q.parameter_grads() + q.hidden_grads();
     }

@@ -107,15 +107,7 @@ fn measure(alpha: Alpha, threads: usize, peak_gflops: f64, options: &Options) ->
         .num_threads(threads)
         .build()
         .context("cannot start the thread pool")?;
-    let time_round = |dac: &mut Dac| -> Result<f64> {
-        pool.install(|| {
-            let start = Instant::now();
-            for _ in 0..options.updates_per_round {
-                dac.update(&batch)?;
-            }
-            Ok(start.elapsed().as_secs_f64() * 1e3 / options.updates_per_round as f64)
-        })
-    };
+    let time_round = |dac: &mut Dac| ms_per_update(&pool, dac, &batch, options.updates_per_round);
     // Warm-up.
     time_round(&mut native)?;
     time_round(&mut candle)?;
@@ -166,6 +158,22 @@ fn measure(alpha: Alpha, threads: usize, peak_gflops: f64, options: &Options) ->
         speedup_vs_pytorch: pytorch.map(|f| f.1),
         jax_ms_per_update: jax.map(|f| f.0),
         speedup_vs_jax: jax.map(|f| f.1),
+    })
+}
+
+/// Milliseconds per update over `updates` updates of `dac` on `batch`, on `pool`'s threads.
+pub fn ms_per_update(
+    pool: &rayon::ThreadPool,
+    dac: &mut Dac,
+    batch: &Batch,
+    updates: usize,
+) -> Result<f64> {
+    pool.install(|| {
+        let start = Instant::now();
+        for _ in 0..updates {
+            dac.update(batch)?;
+        }
+        Ok(start.elapsed().as_secs_f64() * 1e3 / updates as f64)
     })
 }
 

@@ -5,7 +5,7 @@
 //! line of time proportional to FLOPs through the batch-256, width-256 point.
 
 use super::flops::{gemm_peak, update_flops};
-use super::learner::{ACTION_SIZE, OBS_SIZE, random_batch};
+use super::learner::{ACTION_SIZE, OBS_SIZE, ms_per_update, random_batch};
 use super::timing::median;
 use anyhow::{Context, Result};
 use dac::dac::{Dac, DacConfig};
@@ -13,7 +13,6 @@ use dac::train::plots::{draw_error, register_font};
 use plotters::prelude::*;
 use serde::Serialize;
 use std::path::Path;
-use std::time::Instant;
 
 pub const SIZES: [usize; 5] = [64, 128, 256, 512, 1024];
 /// Where each sweep holds the other size.
@@ -64,15 +63,7 @@ pub fn run(options: &Options) -> Result<Report> {
         let flops = update_flops(&config, OBS_SIZE, ACTION_SIZE);
         let batch = random_batch(batch_size, 0)?;
         let mut dac = Dac::new(config, OBS_SIZE, ACTION_SIZE, 0)?;
-        let mut round = || -> Result<f64> {
-            pool.install(|| {
-                let start = Instant::now();
-                for _ in 0..options.updates_per_round {
-                    dac.update(&batch)?;
-                }
-                Ok(start.elapsed().as_secs_f64() * 1e3 / options.updates_per_round as f64)
-            })
-        };
+        let mut round = || ms_per_update(&pool, &mut dac, &batch, options.updates_per_round);
         round()?; // warm-up
         let mut times = (0..options.rounds)
             .map(|_| round())
