@@ -158,11 +158,12 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     // SIGTERM from here on is a request to stop, also while waiting for a learner (else it
     // killed the process, and peers kept the sim's endpoints until its lease ran out).
     super::shutdown::install();
-    // Wait for the learner's endpoints, so that the first observation is not published into
-    // the void (saying why, where a peer's QoS keeps it from matching).
+    // Wait for the learner's endpoints, so that neither the first observation nor its reward is
+    // published into the void (saying why, where a peer's QoS keeps it from matching).
     let mut incompatible_qos = IncompatibleQos::default();
     while (sim.action.get_publisher_count(&node.node) == 0
-        || sim.observation.get_subscription_count(&node.node) == 0)
+        || sim.observation.get_subscription_count(&node.node) == 0
+        || sim.reward.get_subscription_count(&node.node) == 0)
         && !super::shutdown::requested()
     {
         sim.warn_incompatible_qos(&node, &mut incompatible_qos);
