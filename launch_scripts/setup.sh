@@ -2,8 +2,9 @@
 # One-time, idempotent setup: the pinned Python tools (.venv), the MuJoCo 3.17.0 shared library and
 # the Gymnasium task models (.deps). Everything lands in git-ignored folders of the project.
 # Fast when already done: each part is skipped while its stamp matches its inputs.
-#   --with-torch  also installs PyTorch (the learner's cross-check and `dac bench learner`
-#                 reference; PyPI's Linux wheel brings ~6 GB of CUDA libraries, used on CPU).
+#   --with-torch  also installs PyTorch, JAX, SB3 and SBX (the learner's cross-check and the
+#                 peers of `dac bench learner` and `dac bench train`; PyPI's Linux torch wheel
+#                 brings ~6 GB of CUDA libraries, used on CPU).
 #   --with-ros    also installs ROS 2 Jazzy's wheels (rclpy, rmw_fastrtps_cpp, colcon) into the
 #                 venv and builds msg/ (dac_msgs) with colcon into .deps/ros_ws/install, for the
 #                 rclpy peer tests (their environment: tests/python/rclpy_helpers.py), and

@@ -343,17 +343,17 @@ mod tests {
         }
     }
 
-    /// A checkpoint of a learner that stored `n` transitions, in a fresh scratch folder.
-    fn saved(name: &str, n: u32) -> (PathBuf, Resolved) {
-        let root = std::env::temp_dir().join(format!("dac-swap-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&root);
+    /// A checkpoint of a learner that stored `n` transitions, in a fresh scratch folder (removed
+    /// with the returned guard).
+    fn saved(n: u32) -> (tempfile::TempDir, PathBuf, Resolved) {
+        let root = tempfile::tempdir().unwrap();
         let mut l = learner(4);
         for k in 0..n {
             l.store(&transition(k, 1.0)).unwrap();
         }
-        let dir = root.join("checkpoint");
+        let dir = root.path().join("checkpoint");
         save_checkpoint(&dir, |d| l.save(d)).unwrap();
-        (dir, config(4))
+        (root, dir, config(4))
     }
 
     fn stored(dir: &Path, config: &Resolved) -> Result<u64> {
@@ -362,7 +362,7 @@ mod tests {
 
     #[test]
     fn a_checkpoint_can_be_loaded_at_every_point_of_its_swap() {
-        let (dir, config) = saved("points", 5);
+        let (_root, dir, config) = saved(5);
         let mut next = learner(4);
         for k in 0..9 {
             next.store(&transition(k, 2.0)).unwrap();
@@ -386,7 +386,7 @@ mod tests {
 
     #[test]
     fn a_damaged_checkpoint_falls_back_to_the_previous_and_says_why_when_both_fail() {
-        let (dir, config) = saved("damaged", 3);
+        let (_root, dir, config) = saved(3);
         // As a crash mid-swap leaves it: the old one aside, a damaged one in place.
         std::fs::rename(&dir, previous_checkpoint(&dir)).unwrap();
         std::fs::create_dir_all(&dir).unwrap();

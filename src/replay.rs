@@ -391,8 +391,8 @@ mod tests {
         for k in 0..13 {
             buffer.push(&transition(k as f32)).unwrap();
         }
-        let path =
-            std::env::temp_dir().join(format!("dac-replay-{}.safetensors", std::process::id()));
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("replay.safetensors");
         buffer.save(&path).unwrap();
         let loaded = ReplayBuffer::load(&path, 5).unwrap();
         assert_eq!(

@@ -202,11 +202,8 @@ mod tests {
     use super::*;
 
     fn from_text(text: &str, overrides: &Overrides) -> Result<Resolved> {
-        let path = std::env::temp_dir().join(format!(
-            "dac-config-{}-{}.toml",
-            std::process::id(),
-            text.len()
-        ));
+        let dir = tempfile::tempdir()?;
+        let path = dir.path().join("config.toml");
         std::fs::write(&path, text)?;
         resolve(Some(&path), overrides)
     }

@@ -142,8 +142,8 @@ mod tests {
 
     #[test]
     fn missing_paths_and_empty_folders_are_errors() {
-        let dir = std::env::temp_dir().join(format!("dac-bagfiles-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let scratch = tempfile::tempdir().unwrap();
+        let dir = scratch.path().to_path_buf();
         assert!(
             files(&[dir.join("nope")])
                 .unwrap_err()
@@ -167,6 +167,5 @@ mod tests {
                 .to_string()
                 .contains("which is missing")
         );
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -268,11 +268,11 @@ mod tests {
 
     #[test]
     fn written_metadata_lists_its_files() {
-        let dir = std::env::temp_dir().join(format!("dac-metadata-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        assert_eq!(listed_files(&dir).unwrap(), None);
-        sample().write(&dir).unwrap();
-        let listed = listed_files(&dir).unwrap().unwrap();
+        let scratch = tempfile::tempdir().unwrap();
+        let dir = scratch.path();
+        assert_eq!(listed_files(dir).unwrap(), None);
+        sample().write(dir).unwrap();
+        let listed = listed_files(dir).unwrap().unwrap();
         assert_eq!(
             listed,
             vec![
@@ -292,11 +292,10 @@ mod tests {
         )
         .unwrap();
         assert!(
-            listed_files(&dir)
+            listed_files(dir)
                 .unwrap_err()
                 .to_string()
                 .contains("relative_file_paths")
         );
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -931,9 +931,8 @@ mod tests {
 
     #[test]
     fn parameters_from_files_and_assignments_apply_in_order() {
-        let dir = std::env::temp_dir().join(format!("dac-ros-args-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let file = dir.join("params.yaml");
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("params.yaml");
         std::fs::write(
             &file,
             "/**:\n  ros__parameters:\n    seed: 1\n    gamma: 0.98\n/dac/dac_learner:\n  ros__parameters:\n    task: Hopper-v5\n    hidden: [64, 64]\n    nested:\n      key: true\n/dac/dac_sim:\n  ros__parameters:\n    task: Ant-v5\n",
@@ -1008,9 +1007,8 @@ mod tests {
                 .to_string()
                 .contains("cannot read parameters file")
         );
-        let dir = std::env::temp_dir().join(format!("dac-ros-args-bad-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let bad = dir.join("bad.yaml");
+        let dir = tempfile::tempdir().unwrap();
+        let bad = dir.path().join("bad.yaml");
         std::fs::write(&bad, "/**:\n  not_params: 1\n").unwrap();
         let args = RosArgs::parse(&strings(&["--params-file", bad.to_str().unwrap()])).unwrap();
         assert!(
@@ -1640,11 +1638,10 @@ mod tests {
     // node, files in order, later values winning.
     #[test]
     fn rcl_parameter_vectors() {
-        let dir = std::env::temp_dir().join(format!("dac-ros-args-rcl-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = tempfile::tempdir().unwrap();
         let (one, two) = (
-            dir.join("test_parameters.1.yaml"),
-            dir.join("test_parameters.2.yaml"),
+            dir.path().join("test_parameters.1.yaml"),
+            dir.path().join("test_parameters.2.yaml"),
         );
         std::fs::write(&one, "some_node:\n  ros__parameters:\n    int_param: 1\n    param_group:\n      string_param: foo\n").unwrap();
         std::fs::write(&two, "some_node:\n  ros__parameters:\n    int_param: 3\nanother_node:\n  ros__parameters:\n    double_param: 1.0\n    param_group:\n      bool_array_param: [true, false, false]\n").unwrap();

@@ -100,8 +100,8 @@ impl Trainer {
         Ok(())
     }
 
-    /// One env step: act, step, store, learn.
-    fn env_step(&mut self) -> Result<()> {
+    /// One env step: act, step, store, learn (`run` adds the evaluations).
+    pub fn env_step(&mut self) -> Result<()> {
         let obs32 = to_f32(&self.obs);
         self.acting.actor.sync(&self.learner.dac);
         let action = self.acting.act(&obs32, self.progress.env_steps)?;

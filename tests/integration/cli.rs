@@ -1,7 +1,8 @@
 //! `dac env list` and `dac env rollout` as the command-line contract states them, and the clear
 //! errors bad input gets.
 
-use std::path::{Path, PathBuf};
+use std::io::Write;
+use std::path::Path;
 use std::process::{Command, Output};
 
 fn dac(args: &[&str]) -> Output {
@@ -15,13 +16,11 @@ fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
-/// A file in a per-test scratch folder.
-fn scratch(test: &str, name: &str, contents: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("dac-cli-{}-{test}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(name);
-    std::fs::write(&path, contents).unwrap();
-    path
+/// A file holding `contents`, removed when the returned guard drops.
+fn scratch(contents: &str) -> tempfile::TempPath {
+    let mut file = tempfile::NamedTempFile::new().unwrap();
+    file.write_all(contents.as_bytes()).unwrap();
+    file.into_temp_path()
 }
 
 fn rollout(task: &str, actions: &Path, extra: &[&str]) -> Output {
@@ -61,7 +60,7 @@ fn env_list_prints_every_task_id() {
 
 #[test]
 fn rollout_prints_json_lines_and_stops_at_the_time_limit() {
-    let actions = scratch("limit", "a.csv", &"0.5,-0.5,1,-1,0.25,1.5\n".repeat(1005));
+    let actions = scratch(&"0.5,-0.5,1,-1,0.25,1.5\n".repeat(1005));
     let out = rollout("HalfCheetah-v5", &actions, &["--seed", "4"]);
     assert!(out.status.success(), "{}", stderr(&out));
     let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
@@ -88,7 +87,7 @@ fn rollout_prints_json_lines_and_stops_at_the_time_limit() {
 
 #[test]
 fn rollout_stops_after_a_terminal_step() {
-    let actions = scratch("terminal", "a.csv", &"1,1,1\n".repeat(500));
+    let actions = scratch(&"1,1,1\n".repeat(500));
     let out = rollout("Hopper-v5", &actions, &[]);
     let text = String::from_utf8(out.stdout).unwrap();
     let last: serde_json::Value = serde_json::from_str(text.lines().last().unwrap()).unwrap();
@@ -98,8 +97,8 @@ fn rollout_stops_after_a_terminal_step() {
 
 #[test]
 fn init_state_replaces_the_reset_noise() {
-    let actions = scratch("init", "a.csv", "0\n");
-    let init = scratch("init", "s.json", r#"{"qpos":[0.1,0.02],"qvel":[0.5,0.6]}"#);
+    let actions = scratch("0\n");
+    let init = scratch(r#"{"qpos":[0.1,0.02],"qvel":[0.5,0.6]}"#);
     for seed in ["1", "2"] {
         let out = rollout(
             "InvertedPendulum-v5",
@@ -122,7 +121,7 @@ fn init_state_replaces_the_reset_noise() {
 
 #[test]
 fn an_unknown_task_lists_the_valid_ids() {
-    let actions = scratch("unknown", "a.csv", "0\n");
+    let actions = scratch("0\n");
     let out = rollout("Hopper-v4", &actions, &[]);
     assert!(!out.status.success());
     let err = stderr(&out);
@@ -136,13 +135,13 @@ fn an_unknown_task_lists_the_valid_ids() {
 
 #[test]
 fn a_bad_action_row_names_its_line() {
-    let wrong_length = scratch("rows", "len.csv", "0,0,0\n0,0\n");
+    let wrong_length = scratch("0,0,0\n0,0\n");
     let err = stderr(&rollout("Hopper-v5", &wrong_length, &[]));
     assert!(
         err.contains("line 2") && err.contains("2 values") && err.contains("3"),
         "{err}"
     );
-    let not_a_number = scratch("rows", "nan.csv", "0,0,0\n0,0,0\n0,x1,0\n");
+    let not_a_number = scratch("0,0,0\n0,0,0\n0,x1,0\n");
     let err = stderr(&rollout("Hopper-v5", &not_a_number, &[]));
     assert!(
         err.contains("line 3") && err.contains("'x1' is not a number"),
@@ -152,12 +151,8 @@ fn a_bad_action_row_names_its_line() {
 
 #[test]
 fn an_init_state_of_the_wrong_size_is_refused() {
-    let actions = scratch("size", "a.csv", "0,0,0\n");
-    let init = scratch(
-        "size",
-        "s.json",
-        r#"{"qpos":[0,1.25,0,0,0,0],"qvel":[0,0,0]}"#,
-    );
+    let actions = scratch("0,0,0\n");
+    let init = scratch(r#"{"qpos":[0,1.25,0,0,0,0],"qvel":[0,0,0]}"#);
     let out = rollout(
         "Hopper-v5",
         &actions,
@@ -169,7 +164,7 @@ fn an_init_state_of_the_wrong_size_is_refused() {
         err.contains("qvel has 3 values but Hopper-v5 expects 6"),
         "{err}"
     );
-    let malformed = scratch("size", "bad.json", r#"{"qpos":[0]}"#);
+    let malformed = scratch(r#"{"qpos":[0]}"#);
     let err = stderr(&rollout(
         "Hopper-v5",
         &actions,
@@ -194,7 +189,7 @@ fn missing_files_are_named() {
         err.contains("/nonexistent/actions.csv") && err.contains("No such file"),
         "{err}"
     );
-    let actions = scratch("missing", "a.csv", "0,0,0\n");
+    let actions = scratch("0,0,0\n");
     let err = stderr(&rollout(
         "Hopper-v5",
         &actions,

@@ -7,13 +7,11 @@ use dac::transition::Transition;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-/// A fresh scratch path of this test process (not created).
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("dac-record-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(name);
-    let _ = std::fs::remove_dir_all(&path);
-    path
+/// `name` in a fresh temporary folder (not created itself), removed with the returned guard.
+fn scratch(name: &str) -> (tempfile::TempDir, PathBuf) {
+    let root = tempfile::tempdir().unwrap();
+    let path = root.path().join(name);
+    (root, path)
 }
 
 /// Transitions with values that only an exact round trip keeps: -0, subnormals, extremes,
@@ -116,7 +114,7 @@ fn mcap_files(dir: &Path) -> Vec<PathBuf> {
 fn transitions_read_back_bit_for_bit_with_every_compression() {
     let written = transitions(200);
     for compression in [Compression::Zstd, Compression::Lz4, Compression::None] {
-        let dir = scratch(&format!("roundtrip-{compression:?}"));
+        let (_dir_root, dir) = scratch(&format!("roundtrip-{compression:?}"));
         let metadata = record(
             &dir,
             RecorderOptions {
@@ -157,7 +155,7 @@ fn transitions_read_back_bit_for_bit_with_every_compression() {
 
 #[test]
 fn the_file_is_ros2_mcap_as_an_independent_mcap_reader_sees_it() {
-    let dir = scratch("layout");
+    let (_dir_root, dir) = scratch("layout");
     let written = transitions(20);
     record(&dir, RecorderOptions::default(), &written);
     let bytes = std::fs::read(dir.join("layout_0.mcap")).unwrap();
@@ -219,7 +217,7 @@ fn the_file_is_ros2_mcap_as_an_independent_mcap_reader_sees_it() {
 
 #[test]
 fn a_bag_split_by_size_keeps_every_message_across_its_files() {
-    let dir = scratch("split-size");
+    let (_dir_root, dir) = scratch("split-size");
     let written = transitions(300);
     let options = RecorderOptions {
         max_bag_size: Some(8 * 1024),
@@ -267,7 +265,7 @@ fn a_bag_split_by_size_keeps_every_message_across_its_files() {
 
 #[test]
 fn a_bag_split_by_duration_starts_a_file_per_period() {
-    let dir = scratch("split-duration");
+    let (_dir_root, dir) = scratch("split-duration");
     let written = transitions(100);
     // Messages 1 ms apart, files of 10 ms: 10 messages each.
     let metadata = record(
@@ -312,7 +310,7 @@ fn chunk_ends(file: &Path) -> Vec<u64> {
 fn a_file_cut_anywhere_yields_exactly_the_transitions_of_its_complete_chunks() {
     let written = transitions(40);
     for compression in [Compression::Zstd, Compression::None] {
-        let dir = scratch(&format!("cut-{compression:?}"));
+        let (_dir_root, dir) = scratch(&format!("cut-{compression:?}"));
         // A zero flush interval closes a chunk after every message: one message per chunk.
         record(
             &dir,
@@ -327,7 +325,7 @@ fn a_file_cut_anywhere_yields_exactly_the_transitions_of_its_complete_chunks() {
         let ends = chunk_ends(&file);
         assert_eq!(ends.len(), 40);
         let bytes = std::fs::read(&file).unwrap();
-        let cut_dir = scratch(&format!("cut-{compression:?}-copy"));
+        let (_cut_dir_root, cut_dir) = scratch(&format!("cut-{compression:?}-copy"));
         std::fs::create_dir_all(&cut_dir).unwrap();
         let cut_file = cut_dir.join("cut.mcap");
         // Every offset over the first chunks, around the last one and at the end, a stride
@@ -362,7 +360,7 @@ fn a_file_cut_anywhere_yields_exactly_the_transitions_of_its_complete_chunks() {
 
 #[test]
 fn a_recorder_killed_mid_file_leaves_what_it_flushed_and_metadata_for_its_finished_files() {
-    let dir = scratch("crash");
+    let (_dir_root, dir) = scratch("crash");
     let written = transitions(60);
     let options = RecorderOptions {
         flush_interval: Duration::from_millis(100),
@@ -388,7 +386,7 @@ fn a_recorder_killed_mid_file_leaves_what_it_flushed_and_metadata_for_its_finish
             .unwrap();
     }
     // The crash: the folder as it is on disk now, and the recorder never finishes.
-    let copy = scratch("crash-copy");
+    let (_copy_root, copy) = scratch("crash-copy");
     std::fs::create_dir_all(&copy).unwrap();
     for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
@@ -481,7 +479,7 @@ fn the_raw_topics_rebuild_into_the_transitions_they_make() {
     let (mut messages, expected) = raw_stream();
     // Files hold messages as the recorder received them; the reader orders by log time.
     messages.reverse();
-    let dir = scratch("raw");
+    let (_dir_root, dir) = scratch("raw");
     let options = RecorderOptions {
         max_bag_size: Some(2048),
         flush_interval: Duration::ZERO,
@@ -516,7 +514,7 @@ fn the_raw_topics_rebuild_into_the_transitions_they_make() {
 
 #[test]
 fn a_played_bag_gives_the_same_transitions_from_either_source() {
-    let dir = scratch("play");
+    let (_dir_root, dir) = scratch("play");
     let episodes = dac::play::play("FourRoomMaze-v0", 3, 5, Some(&dir), |_, _| {}).unwrap();
     let from_transitions = record::rebuild(std::slice::from_ref(&dir), false).unwrap();
     let from_topics = record::rebuild(&[dir], true).unwrap();
@@ -565,7 +563,7 @@ fn foreign_file(path: &Path, schema_name: &str, payloads: &[Vec<u8>]) {
 
 #[test]
 fn malformed_input_is_an_error_or_a_counted_drop() {
-    let dir = scratch("malformed");
+    let (_dir_root, dir) = scratch("malformed");
     std::fs::create_dir_all(&dir).unwrap();
     let err = |paths: &[PathBuf]| format!("{:#}", record::rebuild(paths, false).unwrap_err());
     assert!(err(&[dir.join("missing")]).contains("does not exist"));
@@ -620,7 +618,7 @@ fn malformed_input_is_an_error_or_a_counted_drop() {
     );
 
     // A damaged chunk stops the reading there, with the reason.
-    let bag = scratch("damaged");
+    let (_bag_root, bag) = scratch("damaged");
     record(
         &bag,
         RecorderOptions {
@@ -660,7 +658,7 @@ fn dac_cdr<M: serde::Serialize>(message: &M) -> Vec<u8> {
 
 #[test]
 fn a_recorder_refuses_a_folder_in_use_and_a_topic_twice() {
-    let dir = scratch("in-use");
+    let (_dir_root, dir) = scratch("in-use");
     let mut recorder = Recorder::create(&dir, RecorderOptions::default()).unwrap();
     recorder.add_topic::<Reward>("/r", Qos::default()).unwrap();
     assert!(recorder.add_topic::<Reward>("/r", Qos::default()).is_err());
@@ -717,7 +715,7 @@ fn the_commands_read_a_cut_bag_and_refuse_what_is_not_one() {
             .output()
             .unwrap()
     };
-    let cut = scratch("cli-cut");
+    let (_cut_root, cut) = scratch("cli-cut");
     std::fs::create_dir_all(&cut).unwrap();
     let sample = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("bags/pendulum_random");
     std::fs::copy(sample.join("metadata.yaml"), cut.join("metadata.yaml")).unwrap();
@@ -783,7 +781,7 @@ fn record_indexed(dir: &Path, ts: &[Transition], indices: impl Iterator<Item = u
 
 #[test]
 fn transitions_carry_their_run_index_as_the_mcap_sequence_past_u32() {
-    let dir = scratch("indexed");
+    let (_dir_root, dir) = scratch("indexed");
     let ts = transitions(12);
     let first = u64::from(u32::MAX) - 5;
     record_indexed(&dir, &ts, first..);
@@ -808,7 +806,7 @@ fn transitions_carry_their_run_index_as_the_mcap_sequence_past_u32() {
     let rebuilt = record::rebuild(std::slice::from_ref(&dir), false).unwrap();
     assert_eq!(rebuilt.run_indices, Some((first..first + 12).collect()));
     // Unindexed bags (written before transitions carried their index) have none.
-    let old = scratch("unindexed");
+    let (_old_root, old) = scratch("unindexed");
     record(&old, RecorderOptions::default(), &ts);
     assert_eq!(record::rebuild(&[old], false).unwrap().run_indices, None);
 }
@@ -820,14 +818,16 @@ fn transitions_carry_their_run_index_as_the_mcap_sequence_past_u32() {
 #[test]
 fn a_resume_lines_bags_up_with_the_checkpoint_by_run_index() {
     let ts = transitions(1600);
-    let (first, second) = (scratch("resume_000"), scratch("resume_001"));
+    let ((_first_root, first), (_second_root, second)) =
+        (scratch("resume_000"), scratch("resume_001"));
     record_indexed(&first, &ts[..900], 0..);
     record_indexed(&second, &ts[1000..], 1000..);
     let bags = [first.clone(), second.clone()];
     let after = record::rebuild(&bags, false).unwrap().after(1500);
     assert_eq!(bits(&after), bits(&ts[1500..]));
     // Bags without indices are lined up by count, as before.
-    let (old_first, old_second) = (scratch("old_000"), scratch("old_001"));
+    let ((_old_first_root, old_first), (_old_second_root, old_second)) =
+        (scratch("old_000"), scratch("old_001"));
     record(&old_first, RecorderOptions::default(), &ts[..900]);
     record(&old_second, RecorderOptions::default(), &ts[1000..]);
     let by_count = record::rebuild(&[old_first, old_second], false)

@@ -15,11 +15,11 @@ use std::time::{Duration, Instant};
 #[test]
 fn remaps_and_the_log_are_as_rcl_has_them() {
     let domain = domain(31);
-    let out = std::env::temp_dir().join(format!("dac-ros-args-{}", std::process::id()));
+    let out = tempfile::tempdir().unwrap();
     let mut learner = Command::new(BIN)
         .env("ROS_DOMAIN_ID", &domain)
         .args(["learner", "--json", "--out"])
-        .arg(&out)
+        .arg(out.path())
         .args([
             "--ros-args",
             "-p",

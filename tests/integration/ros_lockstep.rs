@@ -36,8 +36,8 @@ fn a_lockstep_run_over_dds_equals_dac_train() {
     assert_eq!(node["transitions"], STEPS);
     assert_eq!(node["drops"], no_drops());
 
-    let dir = std::env::temp_dir().join(format!("dac-lockstep-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let config: PathBuf = dir.join("config.toml");
     let train_keys: Vec<String> = SMALL_CONFIG
         .iter()

@@ -8,6 +8,7 @@ use crate::common::{domain, peer_node};
 use dac::protocol::msgs::{Action, EnvInfo, Observation, Reward};
 use dac::ros::node::{RosNode, latched, publish, reliable};
 use ros2_client::Publisher;
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -38,12 +39,12 @@ fn malformed_messages_are_counted_and_valid_steps_still_answered() {
     malformed_env_infos(&domain);
 }
 
-/// `dac learner --steps STEPS --json` in `domain` with `params`, into a scratch folder `name`.
-fn learner(domain: &str, steps: &str, name: &str, params: &[&str]) -> std::process::Child {
+/// `dac learner --steps STEPS --json` in `domain` with `params`, into the run folder `out`.
+fn learner(domain: &str, steps: &str, out: &Path, params: &[&str]) -> std::process::Child {
     Command::new(crate::common::BIN)
         .env("ROS_DOMAIN_ID", domain)
         .args(["learner", "--steps", steps, "--json", "--out"])
-        .arg(std::env::temp_dir().join(format!("dac-{name}-{}", std::process::id())))
+        .arg(out)
         .arg("--ros-args")
         .args(params.iter().flat_map(|p| ["-p", p]))
         .stdout(Stdio::piped())
@@ -72,7 +73,8 @@ fn wait_for_learner(matched: impl Fn() -> bool) {
 }
 
 fn malformed_steps(domain: &str) {
-    let learner = learner(domain, "3", "malformed", &["task:=InvertedPendulum-v5"]);
+    let run = tempfile::tempdir().unwrap();
+    let learner = learner(domain, "3", run.path(), &["task:=InvertedPendulum-v5"]);
     let mut node = peer_node("bad_sim", domain);
     let (observations, rewards) = sim_publishers(&mut node);
     let actions = node
@@ -128,7 +130,8 @@ fn malformed_steps(domain: &str) {
 }
 
 fn malformed_env_infos(domain: &str) {
-    let learner = learner(domain, "1", "malformed-info", &["hidden:=[16,16]"]);
+    let run = tempfile::tempdir().unwrap();
+    let learner = learner(domain, "1", run.path(), &["hidden:=[16,16]"]);
     let mut node = peer_node("bad_info_sim", domain);
     let qos = latched().history(ros2_client::qos::History::KeepLast { depth: 10 });
     let infos = node

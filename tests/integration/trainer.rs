@@ -105,11 +105,12 @@ fn the_same_seed_gives_the_same_run() {
 fn save_and_load_give_identical_actions() {
     let mut t = Trainer::new(small("InvertedPendulum-v5", 600, Alpha::Adaptive)).unwrap();
     t.run(|_| Ok(())).unwrap();
-    let dir = std::env::temp_dir().join(format!("dac-saveload-{}", std::process::id()));
-    t.learner.save(&dir).unwrap();
-    t.acting.save(&dir).unwrap();
-    let loaded = Learner::load(&dir, &t.config).unwrap();
-    let mut acting = Acting::load(&dir, &loaded.dac, &t.config).unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
+    t.learner.save(dir).unwrap();
+    t.acting.save(dir).unwrap();
+    let loaded = Learner::load(dir, &t.config).unwrap();
+    let mut acting = Acting::load(dir, &loaded.dac, &t.config).unwrap();
     assert_eq!(
         probe(&mut acting.actor, 4, true),
         probe_actions(&mut t, true)
@@ -132,7 +133,8 @@ fn a_resumed_run_continues_exactly() {
         let mut straight = Trainer::new(small(task, 900, alpha)).unwrap();
         straight.run(|_| Ok(())).unwrap();
 
-        let dir = std::env::temp_dir().join(format!("dac-resume-{}-{task}", std::process::id()));
+        let scratch = tempfile::tempdir().unwrap();
+        let dir = scratch.path();
         let mut first = Trainer::new(small(task, 613, alpha)).unwrap();
         first.run(|_| Ok(())).unwrap();
         assert!(
@@ -143,10 +145,10 @@ fn a_resumed_run_continues_exactly() {
             first.learner.dac.updates() > 0,
             "{task}: and after training started"
         );
-        first.save(&dir).unwrap();
+        first.save(dir).unwrap();
         drop(first);
 
-        let mut resumed = Trainer::resume(&dir, Some(900), None).unwrap();
+        let mut resumed = Trainer::resume(dir, Some(900), None).unwrap();
         resumed.run(|_| Ok(())).unwrap();
         assert_eq!(
             timeless(&resumed.metrics),

@@ -148,7 +148,7 @@ class DacJax:
 
 
 def main():
-    from dac_reference import helper_args, random_setup, serve
+    from dac_reference import helper_args, random_setup, serve, timed
 
     args = helper_args()
     # Before XLA starts: its CPU thread pools size themselves to the CPUs allowed.
@@ -166,7 +166,7 @@ def main():
         dac.jax.block_until_ready(result)
 
     run(1)  # compiles
-    serve(run, args.updates)
+    serve(lambda: timed(run, args.updates))
 
 
 if __name__ == "__main__":

@@ -207,16 +207,21 @@ def helper_args():
     return args
 
 
-def serve(run, updates):
-    """The bench helper protocol: {"ready": true}, then for every "round" line on stdin the time of
-    run(updates) (which returns once they are done) as {"ms_per_update": ...}; any other line ends it."""
+def serve(round_figures):
+    """The bench helper protocol: {"ready": true}, then for every "round" line on stdin the dict
+    round_figures() returns, as one JSON line; any other line ends it."""
     print(json.dumps({"ready": True}), flush=True)
     for line in sys.stdin:
         if line.strip() != "round":
             break
-        start = time.perf_counter()
-        run(updates)
-        print(json.dumps({"ms_per_update": (time.perf_counter() - start) * 1e3 / updates}), flush=True)
+        print(json.dumps(round_figures()), flush=True)
+
+
+def timed(run, count, unit="update"):
+    """{"ms_per_<unit>": ...} of run(count), which returns once they are done."""
+    start = time.perf_counter()
+    run(count)
+    return {f"ms_per_{unit}": (time.perf_counter() - start) * 1e3 / count}
 
 
 def main():
@@ -231,7 +236,7 @@ def main():
             dac.update(batch, torch.randn((args.batch_size, args.action_size), generator=generator))
 
     run(1)  # warm-up
-    serve(run, args.updates)
+    serve(lambda: timed(run, args.updates))
 
 
 if __name__ == "__main__":

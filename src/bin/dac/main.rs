@@ -407,6 +407,28 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Env steps per second of `dac train --algo sac` on HalfCheetah-v5, one update per step,
+    /// vs Stable-Baselines3's and SBX's SAC training alike in the same run.
+    Train {
+        /// Rounds per figure (the median is reported).
+        #[arg(long, default_value_t = 10)]
+        rounds: usize,
+        /// Env steps timed per round on each side.
+        #[arg(long, default_value_t = 200)]
+        steps: u64,
+        /// Env steps each side trains, untimed, before the rounds (updates start at 1000).
+        #[arg(long, default_value_t = 2000)]
+        start_at: u64,
+        /// Thread counts to measure (every side).
+        #[arg(long, value_delimiter = ',', default_value = "1,2")]
+        threads: Vec<usize>,
+        /// Leave out the Python peers (SB3 and SBX).
+        #[arg(long)]
+        skip_peers: bool,
+        /// Print one JSON object instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
     /// How the native update's time grows with batch size and width (64-1024), with FLOPs and
     /// the fraction of the GEMM peak.
     Scaling {
@@ -829,6 +851,27 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             };
             let report = bench::learner::run(&options)?;
             print_report(json, "learner", &report, bench::learner::table)?;
+        }
+        Command::Bench {
+            command:
+                BenchCommand::Train {
+                    rounds,
+                    steps,
+                    start_at,
+                    threads,
+                    skip_peers,
+                    json,
+                },
+        } => {
+            let options = bench::train::Options {
+                rounds: rounds.max(1),
+                steps_per_round: steps.max(1),
+                start_at,
+                threads,
+                skip_peers,
+            };
+            let report = bench::train::run(&options)?;
+            print_report(json, "train", &report, bench::train::table)?;
         }
         Command::Bench {
             command:

@@ -1,8 +1,10 @@
 //! `dac bench learner`: milliseconds per DAC update (batch 256, 256-256 networks, HalfCheetah
 //! sizes, fixed and adaptive alpha) at 1 and 2 threads on the native backend, next to the
 //! candle backend, tests/python/dac_reference.py (eager PyTorch, float32) and
-//! tests/python/dac_jax.py (jax.jit) doing the same update in the same run; with the update's matrix-product FLOPs and the fraction of this
-//! machine's GEMM peak (measured first, same kernels) that the native update reaches.
+//! tests/python/dac_jax.py (jax.jit) doing the same update in the same run; with the update's
+//! matrix-product FLOPs and the fraction of this machine's GEMM peak (measured first, same
+//! kernels) that the native update reaches, and of the best peak with NumPy's OpenBLAS and
+//! PyTorch's kernels measured alike (tests/python/gemm_rate.py) among them.
 //!
 //! Each round times a few native updates, then a few candle ones, then a few PyTorch and a few
 //! JAX ones (helper processes kept alive between rounds), so machine noise hits all sides; figures are
@@ -11,7 +13,7 @@
 
 use super::flops::{GemmPeak, gemm_peak, update_flops};
 use super::python_helper::PythonHelper;
-use super::timing::median;
+use super::timing::{Side, median};
 use anyhow::{Context, Result};
 use dac::dac::{Alpha, Backend, Batch, Dac, DacConfig};
 use rand::{Rng, SeedableRng};
@@ -38,7 +40,18 @@ pub struct Report {
     pub rounds: usize,
     pub updates_per_round: usize,
     pub gemm_peak: Vec<GemmPeak>,
+    /// The same measurement with the Python peers' BLAS libraries (absent with --skip-peers).
+    pub blas_peaks: Vec<BlasPeak>,
     pub figures: Vec<Figures>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct BlasPeak {
+    #[serde(default)]
+    pub threads: usize,
+    pub library: String,
+    pub size: usize,
+    pub gflops: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -53,6 +66,8 @@ pub struct Figures {
     pub gflop_per_update: f64,
     pub gflops: f64,
     pub fraction_of_gemm_peak: f64,
+    /// That rate over the best peak of the gemm crate's and the BLAS libraries'.
+    pub fraction_of_best_peak: Option<f64>,
     pub candle_ms_per_update: f64,
     /// Candle time / native time (median over rounds).
     pub speedup_vs_candle: f64,
@@ -69,24 +84,64 @@ struct PeerReply {
     ms_per_update: f64,
 }
 
+#[derive(Deserialize)]
+struct BlasReply {
+    peaks: Vec<BlasPeak>,
+}
+
 pub fn run(options: &Options) -> Result<Report> {
     let gemm_peak = options
         .threads
         .iter()
         .map(|&threads| gemm_peak(threads, options.rounds))
         .collect::<Result<Vec<_>>>()?;
+    let blas_peaks = if options.skip_peers {
+        Vec::new()
+    } else {
+        blas_peaks(&options.threads, options.rounds)?
+    };
     let mut figures = Vec::new();
     for alpha in [Alpha::Fixed(0.5), Alpha::Adaptive] {
         for (&threads, peak) in options.threads.iter().zip(&gemm_peak) {
-            figures.push(measure(alpha, threads, peak.gflops, options)?);
+            let mut f = measure(alpha, threads, peak.gflops, options)?;
+            f.fraction_of_best_peak = blas_peaks
+                .iter()
+                .filter(|p| p.threads == threads)
+                .map(|p| p.gflops)
+                .reduce(f64::max)
+                .map(|blas| f.gflops / blas.max(peak.gflops));
+            figures.push(f);
         }
     }
     Ok(Report {
         rounds: options.rounds,
         updates_per_round: options.updates_per_round,
         gemm_peak,
+        blas_peaks,
         figures,
     })
+}
+
+/// tests/python/gemm_rate.py's peaks at each thread count.
+fn blas_peaks(threads: &[usize], rounds: usize) -> Result<Vec<BlasPeak>> {
+    let mut peaks = Vec::new();
+    for &t in threads {
+        let args = [
+            "--threads".into(),
+            t.to_string(),
+            "--rounds".into(),
+            rounds.min(5).to_string(),
+        ];
+        let mut helper = PythonHelper::start("gemm_rate.py", &args, "--skip-peers")?;
+        peaks.extend(
+            helper
+                .round::<BlasReply>()?
+                .peaks
+                .into_iter()
+                .map(|p| BlasPeak { threads: t, ..p }),
+        );
+    }
+    Ok(peaks)
 }
 
 fn measure(alpha: Alpha, threads: usize, peak_gflops: f64, options: &Options) -> Result<Figures> {
@@ -152,6 +207,7 @@ fn measure(alpha: Alpha, threads: usize, peak_gflops: f64, options: &Options) ->
         gflop_per_update: flops / 1e9,
         gflops,
         fraction_of_gemm_peak: gflops / peak_gflops,
+        fraction_of_best_peak: None,
         candle_ms_per_update: candle.0,
         speedup_vs_candle: candle.1,
         pytorch_ms_per_update: pytorch.map(|f| f.0),
@@ -175,28 +231,6 @@ pub fn ms_per_update(
         }
         Ok(start.elapsed().as_secs_f64() * 1e3 / updates as f64)
     })
-}
-
-/// One side's times per round, and per round its time over the native one's.
-#[derive(Default)]
-struct Side {
-    ms: Vec<f64>,
-    ratios: Vec<f64>,
-}
-
-impl Side {
-    fn record(&mut self, ms: f64, native_ms: f64) {
-        self.ms.push(ms);
-        self.ratios.push(ms / native_ms);
-    }
-
-    /// (median ms per update, median ratio)
-    fn figures(mut self) -> (f64, f64) {
-        (
-            median(&mut self.ms).unwrap_or(f64::NAN),
-            median(&mut self.ratios).unwrap_or(f64::NAN),
-        )
-    }
 }
 
 /// A batch shaped like HalfCheetah's: standard-normal states and rewards, uniform actions (the
@@ -230,8 +264,17 @@ pub fn table(report: &Report) -> String {
             n = peak.size
         );
     }
+    for peak in &report.blas_peaks {
+        out += &format!(
+            "  {}, {} thread(s): {:.1} GFLOP/s ({n}x{n}x{n})\n",
+            peak.library,
+            peak.threads,
+            peak.gflops,
+            n = peak.size
+        );
+    }
     out += &format!(
-        "{:<9} {:>7} {:>10} {:>10} {:>7} {:>7} {:>7} {:>10} {:>10} {:>11} {:>10} {:>7} {:>7}\n",
+        "{:<9} {:>7} {:>10} {:>10} {:>7} {:>7} {:>7} {:>7} {:>10} {:>10} {:>11} {:>10} {:>7} {:>7}\n",
         "alpha",
         "threads",
         "ms/update",
@@ -239,6 +282,7 @@ pub fn table(report: &Report) -> String {
         "GFLOP",
         "GFLOP/s",
         "of peak",
+        "of best",
         "candle ms",
         "vs candle",
         "pytorch ms",
@@ -248,7 +292,7 @@ pub fn table(report: &Report) -> String {
     );
     for f in &report.figures {
         out += &format!(
-            "{:<9} {:>7} {:>10.2} {:>10.1} {:>7.3} {:>7.1} {:>6.0}% {:>10.2} {:>9.2}x {:>11} {:>10} {:>7} {:>7}\n",
+            "{:<9} {:>7} {:>10.2} {:>10.1} {:>7.3} {:>7.1} {:>6.0}% {:>7} {:>10.2} {:>9.2}x {:>11} {:>10} {:>7} {:>7}\n",
             f.alpha,
             f.threads,
             f.ms_per_update,
@@ -256,6 +300,7 @@ pub fn table(report: &Report) -> String {
             f.gflop_per_update,
             f.gflops,
             100.0 * f.fraction_of_gemm_peak,
+            opt(f.fraction_of_best_peak, &|v| format!("{:.0}%", 100.0 * v)),
             f.candle_ms_per_update,
             f.speedup_vs_candle,
             opt(f.pytorch_ms_per_update, &|v| format!("{v:.2}")),

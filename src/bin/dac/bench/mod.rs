@@ -9,3 +9,4 @@ pub mod ros_loop;
 pub mod rustdds_floor;
 pub mod scaling;
 pub mod timing;
+pub mod train;

@@ -22,3 +22,25 @@ pub fn median(values: &mut [f64]) -> Option<f64> {
         _ => Some((values[mid - 1] + values[mid]) / 2.0),
     }
 }
+
+/// One side's times per round, and per round its time over the reference side's.
+#[derive(Default)]
+pub struct Side {
+    times: Vec<f64>,
+    ratios: Vec<f64>,
+}
+
+impl Side {
+    pub fn record(&mut self, time: f64, reference_time: f64) {
+        self.times.push(time);
+        self.ratios.push(time / reference_time);
+    }
+
+    /// (median time, median ratio)
+    pub fn figures(mut self) -> (f64, f64) {
+        (
+            median(&mut self.times).unwrap_or(f64::NAN),
+            median(&mut self.ratios).unwrap_or(f64::NAN),
+        )
+    }
+}
