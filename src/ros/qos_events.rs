@@ -24,8 +24,15 @@ pub struct IncompatibleQos {
 const DRAIN_EVERY: std::time::Duration = std::time::Duration::from_millis(20);
 
 impl IncompatibleQos {
-    /// Whether the queues are due to be drained (at most every DRAIN_EVERY).
-    pub fn due(&mut self) -> bool {
+    /// Runs `drain` (this log's `subscription` and `publisher` calls for a node's endpoints)
+    /// when the queues are due to be drained: at most every DRAIN_EVERY.
+    pub fn when_due(&mut self, drain: impl FnOnce(&mut Self)) {
+        if self.due() {
+            drain(self);
+        }
+    }
+
+    fn due(&mut self) -> bool {
         let now = std::time::Instant::now();
         let due = self.last_drained.is_none_or(|t| now - t >= DRAIN_EVERY);
         if due {

@@ -219,12 +219,11 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
 impl Sim {
     /// Warns of each peer endpoint DDS refused to match with one of ours for its QoS.
     fn warn_incompatible_qos(&self, node: &RosNode, log: &mut IncompatibleQos) {
-        if !log.due() {
-            return;
-        }
-        log.subscription(node, "action", &self.action);
-        log.publisher(node, "observation", &self.observation);
-        log.publisher(node, "reward", &self.reward);
+        log.when_due(|log| {
+            log.subscription(node, "action", &self.action);
+            log.publisher(node, "observation", &self.observation);
+            log.publisher(node, "reward", &self.reward);
+        });
     }
 
     fn time(&self) -> Time {

@@ -172,14 +172,13 @@ struct Topics {
 impl Topics {
     /// Warns of each peer endpoint DDS refused to match with one of ours for its QoS.
     fn warn_incompatible_qos(&self, node: &RosNode, log: &mut IncompatibleQos) {
-        if !log.due() {
-            return;
-        }
-        log.subscription(node, "observation", &self.observations);
-        log.subscription(node, "reward", &self.rewards);
-        log.subscription(node, "env_info", &self.env_info);
-        log.publisher(node, "action", &self.actions);
-        log.publisher(node, "stats", &self.stats);
+        log.when_due(|log| {
+            log.subscription(node, "observation", &self.observations);
+            log.subscription(node, "reward", &self.rewards);
+            log.subscription(node, "env_info", &self.env_info);
+            log.publisher(node, "action", &self.actions);
+            log.publisher(node, "stats", &self.stats);
+        });
     }
 }
 

@@ -99,18 +99,17 @@ struct Topics {
 impl Topics {
     /// Warns of each peer endpoint DDS refused to match with one of ours for its QoS.
     fn warn_incompatible_qos(&self, node: &RosNode, log: &mut IncompatibleQos) {
-        if !log.due() {
-            return;
-        }
-        log.subscription(node, "joint_states", &self.joint_states);
-        log.subscription(node, "observation_array", &self.arrays);
-        log.subscription(node, "robot_reward", &self.rewards);
-        log.subscription(node, "robot_done", &self.dones);
-        if let Some(seen) = &self.commands_seen {
-            log.subscription(node, "robot_command", seen);
-        }
-        log.publisher(node, "robot_command", &self.commands);
-        log.publisher(node, "stats", &self.stats);
+        log.when_due(|log| {
+            log.subscription(node, "joint_states", &self.joint_states);
+            log.subscription(node, "observation_array", &self.arrays);
+            log.subscription(node, "robot_reward", &self.rewards);
+            log.subscription(node, "robot_done", &self.dones);
+            if let Some(seen) = &self.commands_seen {
+                log.subscription(node, "robot_command", seen);
+            }
+            log.publisher(node, "robot_command", &self.commands);
+            log.publisher(node, "stats", &self.stats);
+        });
     }
 }
 
