@@ -4,11 +4,13 @@
 //! (the tasks) and [`dac`] (the learner core, knowing no env, no ROS and no task id); then
 //! [`protocol`] (the nodes' messages and their join), [`replay`] and [`config`] (a run's
 //! settings and every per-task default); [`learner`] and [`record`] (MCAP bags); then [`train`],
-//! [`rollout`], [`play`] and [`ros`] (the nodes). The benchmarks live in the binary.
+//! [`rollout`], [`play`] and [`ros`] (the nodes); then [`experiment`] (grids of `dac train`
+//! runs). The benchmarks live in the binary.
 
 pub mod config;
 pub mod dac;
 pub mod env;
+pub mod experiment;
 pub mod learner;
 pub mod play;
 pub mod protocol;

@@ -6,8 +6,9 @@ use super::{Trainer, metrics, plots};
 use crate::config::{self, Overrides};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 pub struct Options {
     pub config_file: Option<PathBuf>,
@@ -19,7 +20,7 @@ pub struct Options {
 }
 
 /// The final figures of a run (`--json`).
-#[derive(Debug, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     pub task: String,
     pub env_steps: u64,
@@ -49,7 +50,7 @@ pub fn train(options: &Options) -> Result<Summary> {
             "--resume continues a run with its own config: only --steps, --out and --backend may be given with it"
         );
     }
-    let mut trainer = match &options.resume {
+    let trainer = match &options.resume {
         Some(dir) => Trainer::resume(&dir.join("checkpoint"), o.steps, o.backend)
             .with_context(|| format!("cannot resume from {}", dir.display()))?,
         None => Trainer::new(config::resolve(
@@ -57,13 +58,24 @@ pub fn train(options: &Options) -> Result<Summary> {
             &options.overrides,
         )?)?,
     };
-    std::fs::create_dir_all(&options.out)
-        .with_context(|| format!("cannot create {}", options.out.display()))?;
-    std::fs::write(options.out.join("config.toml"), trainer.config.to_toml())?;
+    train_to_end(trainer, &options.out, options.quiet, None)
+}
 
-    let bar = progress_bar(trainer.config.train.steps, options.quiet);
+/// Trains `trainer` to its step count with `out` as its run folder (config.toml, the reports
+/// at every evaluation, checkpoints every `checkpoint_interval` steps and at the end), with a
+/// progress bar unless `quiet`; `progress`, when given, follows the env steps.
+pub fn train_to_end(
+    mut trainer: Trainer,
+    out: &Path,
+    quiet: bool,
+    progress: Option<&AtomicU64>,
+) -> Result<Summary> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    std::fs::write(out.join("config.toml"), trainer.config.to_toml())?;
+
+    let bar = progress_bar(trainer.config.train.steps, quiet);
     bar.set_position(trainer.progress.env_steps);
-    let checkpoint_dir = options.out.join("checkpoint");
+    let checkpoint_dir = out.join("checkpoint");
     let (checkpoint_every, eval_every) = (
         trainer.config.train.checkpoint_interval,
         trainer.config.train.eval_interval,
@@ -72,11 +84,14 @@ pub fn train(options: &Options) -> Result<Summary> {
     let ran = trainer.run(|t| {
         let step = t.progress.env_steps;
         bar.set_position(step);
+        if let Some(progress) = progress {
+            progress.store(step, Ordering::Relaxed);
+        }
         if step % 100 == 0 {
             bar.set_message(status(t));
         }
         if step % eval_every == 0 {
-            write_reports(t, &options.out)?;
+            write_reports(t, out)?;
         }
         if checkpoint_every > 0 && step % checkpoint_every == 0 {
             t.save(&checkpoint_dir)?;
@@ -96,8 +111,8 @@ pub fn train(options: &Options) -> Result<Summary> {
     }
     let updates_per_s = (trainer.learner.dac.updates() - updates_before) as f64
         / started.elapsed().as_secs_f64().max(1e-9);
-    write_outputs(&trainer, &options.out, &checkpoint_dir)?;
-    Ok(summary(&trainer, &options.out, updates_per_s))
+    write_outputs(&trainer, out, &checkpoint_dir)?;
+    Ok(summary(&trainer, out, updates_per_s))
 }
 
 fn write_outputs(trainer: &Trainer, out: &Path, checkpoint_dir: &Path) -> Result<()> {
@@ -120,7 +135,7 @@ fn write_reports(trainer: &Trainer, out: &Path) -> Result<()> {
     Ok(())
 }
 
-fn progress_bar(steps: u64, quiet: bool) -> ProgressBar {
+pub fn progress_bar(steps: u64, quiet: bool) -> ProgressBar {
     if quiet {
         return ProgressBar::hidden();
     }

@@ -6,6 +6,7 @@ mod cli;
 mod common;
 mod env_state;
 mod env_variants;
+mod experiment;
 mod maze;
 mod record;
 mod ros_args;

@@ -30,7 +30,7 @@ fn small(task: &str, steps: u64, alpha: Alpha) -> Resolved {
 }
 
 /// Metrics without the wall-clock column.
-fn timeless(rows: &[MetricsRow]) -> Vec<MetricsRow> {
+pub fn timeless(rows: &[MetricsRow]) -> Vec<MetricsRow> {
     rows.iter()
         .cloned()
         .map(|r| MetricsRow {
@@ -41,7 +41,7 @@ fn timeless(rows: &[MetricsRow]) -> Vec<MetricsRow> {
 }
 
 /// The trained policy's actions at fixed observations (sampled ones draw on the actor's noise).
-fn probe_actions(t: &mut Trainer, deterministic: bool) -> Vec<Vec<f32>> {
+pub fn probe_actions(t: &mut Trainer, deterministic: bool) -> Vec<Vec<f32>> {
     t.acting.actor.sync(&t.learner.dac);
     probe(&mut t.acting.actor, t.learner.dac.obs_size(), deterministic)
 }

@@ -117,6 +117,11 @@ enum Command {
         #[command(subcommand)]
         command: BagCommand,
     },
+    /// Grids of `dac train` runs (task x variant x seed) from one TOML file, resumable.
+    Experiment {
+        #[command(subcommand)]
+        command: ExperimentCommand,
+    },
     /// Speed figures next to a reference measured in the same run.
     Bench {
         #[command(subcommand)]
@@ -328,6 +333,25 @@ enum EnvCommand {
         /// Also record the episodes into this new bag folder (the sim's and learner's topics).
         #[arg(long)]
         record: Option<PathBuf>,
+    },
+}
+
+#[derive(Subcommand)]
+enum ExperimentCommand {
+    /// Trains every run of the grid that has not finished: skips finished ones, resumes
+    /// interrupted ones from their checkpoints, starts the rest.
+    Run {
+        /// The experiment's TOML file.
+        file: PathBuf,
+        /// Where the runs' folders go: RUNS/<name>/<task>/<variant>/seed_<seed>/.
+        #[arg(long, default_value = "runs/experiments")]
+        runs: PathBuf,
+        /// Runs at once (default: one per core).
+        #[arg(long)]
+        parallel: Option<usize>,
+        /// Print one JSON object of what was done instead of the summary.
+        #[arg(long)]
+        json: bool,
     },
 }
 
@@ -785,6 +809,45 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
         Command::Debug {
             command: DebugCommand::Trace(args),
         } => trace(args)?,
+        Command::Experiment {
+            command:
+                ExperimentCommand::Run {
+                    file,
+                    runs,
+                    parallel,
+                    json,
+                },
+        } => {
+            let experiment = dac::experiment::Experiment::load(&file, &runs)?;
+            let parallel = parallel.unwrap_or_else(|| {
+                std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+            });
+            let options = dac::experiment::runner::Options {
+                parallel,
+                quiet: json,
+            };
+            let outcome = dac::experiment::runner::run(&experiment, &options)?;
+            if json {
+                println!("{}", serde_json::to_string(&outcome)?);
+            } else {
+                println!(
+                    "{}: {} runs, {} finished earlier, {} finished now ({} of them resumed), {} failed; run folders under {}",
+                    experiment.name,
+                    outcome.runs,
+                    outcome.skipped,
+                    outcome.finished,
+                    outcome.resumed,
+                    outcome.failed.len(),
+                    runs.join(&experiment.name).display()
+                );
+            }
+            for (run, error) in &outcome.failed {
+                eprintln!("{run}: {error}");
+            }
+            if !outcome.failed.is_empty() {
+                anyhow::bail!("{} of the runs failed", outcome.failed.len());
+            }
+        }
         Command::Bench {
             command: BenchCommand::Trace(args),
         } => {
@@ -1336,7 +1399,16 @@ mod tests {
             .collect();
         assert_eq!(
             shown,
-            ["env", "train", "sim", "learner", "bag", "bench", "debug"]
+            [
+                "env",
+                "train",
+                "sim",
+                "learner",
+                "bag",
+                "experiment",
+                "bench",
+                "debug"
+            ]
         );
     }
 }

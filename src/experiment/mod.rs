@@ -1,0 +1,198 @@
+//! `dac experiment`: a grid of task x variant (alpha) x seed from one TOML file, each cell a
+//! `dac train` run in a folder of its own, so that an experiment can span several sittings:
+//! finished runs are skipped, interrupted ones resume from their last checkpoint (exactly as if
+//! uninterrupted), the rest start fresh.
+//!
+//! ```toml
+//! name = "maze"                 # runs go to <runs>/maze/<task>/<variant>/seed_<seed>/
+//! tasks = ["FourRoomMaze-v0"]
+//! seeds = [0, 1, 2, 3, 4]
+//! steps = 100000
+//! threads = 1                   # each run's (default 1)
+//!
+//! [[variants]]
+//! name = "dac"
+//! alpha = 0.5                   # a number in [0, 1] or "adaptive"; 1 is SAC
+//!
+//! [[variants]]
+//! name = "sac"
+//! alpha = 1.0
+//!
+//! [train]                       # [train] and [dac] keys for every run, as in `dac train`'s config
+//! checkpoint_interval = 10000   # (default 10000 here, so that a stopped run loses little)
+//! [dac]
+//! hidden = [256, 256]
+//! ```
+
+pub mod runner;
+
+use crate::config::{self, Overrides, Resolved};
+use crate::dac::Alpha;
+use crate::learner::previous_checkpoint;
+use crate::train::run::Summary;
+use anyhow::{Context, Result, bail};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Checkpoints every this many env steps unless the file's [train] says otherwise.
+pub const DEFAULT_CHECKPOINT_INTERVAL: u64 = 10_000;
+/// The file a run leaves when it has finished: its final figures.
+pub const SUMMARY_FILE: &str = "summary.json";
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    name: String,
+    tasks: Vec<String>,
+    seeds: Vec<u64>,
+    steps: u64,
+    #[serde(default = "one")]
+    threads: usize,
+    variants: Vec<Variant>,
+    #[serde(default)]
+    train: toml::Table,
+    #[serde(default)]
+    dac: toml::Table,
+}
+
+fn one() -> usize {
+    1
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Variant {
+    /// Its folder name and its label in results.
+    pub name: String,
+    pub alpha: Alpha,
+}
+
+/// An experiment: its grid of runs, each with its resolved config.
+#[derive(Debug, Clone)]
+pub struct Experiment {
+    pub name: String,
+    /// Threads of each run.
+    pub threads: usize,
+    pub runs: Vec<Run>,
+}
+
+/// One cell of the grid.
+#[derive(Debug, Clone)]
+pub struct Run {
+    pub task: String,
+    pub variant: String,
+    pub seed: u64,
+    pub config: Resolved,
+    /// Its `dac train` run folder.
+    pub dir: PathBuf,
+}
+
+/// Where a run stands, from what its folder holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum State {
+    Finished,
+    /// A checkpoint and no summary: stopped before its end.
+    Interrupted,
+    NotStarted,
+}
+
+impl Experiment {
+    /// Reads an experiment file; its runs' folders lie under `runs_root`/<name>/.
+    pub fn load(path: &Path, runs_root: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read experiment {}", path.display()))?;
+        Self::parse(&text, runs_root).with_context(|| format!("experiment {}", path.display()))
+    }
+
+    pub fn parse(text: &str, runs_root: &Path) -> Result<Self> {
+        let file: File = toml::from_str(text)?;
+        if file.tasks.is_empty() || file.seeds.is_empty() || file.variants.is_empty() {
+            bail!("tasks, seeds and variants must each name at least one");
+        }
+        if file.threads == 0 {
+            bail!("threads must be at least 1");
+        }
+        let mut names: Vec<&str> = file.variants.iter().map(|v| v.name.as_str()).collect();
+        names.sort_unstable();
+        if names.windows(2).any(|w| w[0] == w[1]) {
+            bail!("two variants share a name: {names:?}");
+        }
+        for name in [&file.name]
+            .into_iter()
+            .chain(file.variants.iter().map(|v| &v.name))
+        {
+            if name.is_empty()
+                || !name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+            {
+                bail!("'{name}' is not a folder name (letters, digits, '-', '_', '.')");
+            }
+        }
+        let mut train = file.train.clone();
+        train
+            .entry("checkpoint_interval")
+            .or_insert(toml::Value::Integer(DEFAULT_CHECKPOINT_INTERVAL as i64));
+        let mut table = toml::Table::new();
+        table.insert("train".into(), toml::Value::Table(train));
+        table.insert("dac".into(), toml::Value::Table(file.dac.clone()));
+        let root = runs_root.join(&file.name);
+        let mut runs = Vec::new();
+        for task in &file.tasks {
+            for variant in &file.variants {
+                for &seed in &file.seeds {
+                    let overrides = Overrides {
+                        task: Some(task.clone()),
+                        steps: Some(file.steps),
+                        seed: Some(seed),
+                        alpha: Some(variant.alpha),
+                        ..Overrides::default()
+                    };
+                    let config =
+                        config::resolve_table(table.clone(), "[train] / [dac]", &overrides)?;
+                    runs.push(Run {
+                        task: task.clone(),
+                        variant: variant.name.clone(),
+                        seed,
+                        config,
+                        dir: root
+                            .join(task)
+                            .join(&variant.name)
+                            .join(format!("seed_{seed}")),
+                    });
+                }
+            }
+        }
+        Ok(Self {
+            name: file.name,
+            threads: file.threads,
+            runs,
+        })
+    }
+}
+
+impl Run {
+    /// Finished once its summary counts the run's steps: a run whose `steps` grew since it
+    /// finished is interrupted, and resumes to the new count.
+    pub fn state(&self) -> State {
+        let summary = std::fs::read_to_string(self.dir.join(SUMMARY_FILE))
+            .ok()
+            .and_then(|text| serde_json::from_str::<Summary>(&text).ok());
+        if summary.is_some_and(|s| s.env_steps >= self.config.train.steps) {
+            State::Finished
+        } else if self.checkpoint().exists() || previous_checkpoint(&self.checkpoint()).exists() {
+            State::Interrupted
+        } else {
+            State::NotStarted
+        }
+    }
+
+    pub fn checkpoint(&self) -> PathBuf {
+        self.dir.join("checkpoint")
+    }
+
+    /// "task / variant / seed N", for progress and errors.
+    pub fn label(&self) -> String {
+        format!("{} / {} / seed {}", self.task, self.variant, self.seed)
+    }
+}

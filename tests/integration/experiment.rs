@@ -1,0 +1,142 @@
+//! `dac experiment run`'s grid: every run trained once, finished runs skipped, an interrupted
+//! run resumed from its checkpoint to exactly what the uninterrupted run gives, and a run whose
+//! checkpoint no longer matches the experiment refused.
+
+use crate::trainer::{probe_actions, timeless};
+use dac::experiment::runner::{self, Options};
+use dac::experiment::{Experiment, State};
+use dac::train::Trainer;
+use std::path::Path;
+
+const GRID: &str = r#"
+name = "tiny"
+tasks = ["InvertedPendulum-v5"]
+seeds = [0, 1]
+steps = 400
+
+[[variants]]
+name = "dac"
+alpha = 0.5
+
+[[variants]]
+name = "adaptive"
+alpha = "adaptive"
+
+[train]
+learning_starts = 100
+warmup_steps = 50
+eval_interval = 100
+checkpoint_interval = 200
+
+[dac]
+hidden = [16, 16]
+batch_size = 16
+"#;
+
+const OPTIONS: Options = Options {
+    parallel: 2,
+    quiet: true,
+};
+
+fn final_state(dir: &Path) -> Trainer {
+    Trainer::resume(&dir.join("checkpoint"), None, None).unwrap()
+}
+
+#[test]
+fn every_run_trains_once_and_an_interrupted_one_resumes_exactly() {
+    let straight_root = tempfile::tempdir().unwrap();
+    let straight = Experiment::parse(GRID, straight_root.path()).unwrap();
+    assert_eq!(straight.runs.len(), 4);
+    let outcome = runner::run(&straight, &OPTIONS).unwrap();
+    assert_eq!(
+        (outcome.finished, outcome.skipped, outcome.resumed),
+        (4, 0, 0)
+    );
+    assert!(outcome.failed.is_empty(), "{:?}", outcome.failed);
+    assert!(straight.runs.iter().all(|r| r.state() == State::Finished));
+    let again = runner::run(&straight, &OPTIONS).unwrap();
+    assert_eq!((again.finished, again.skipped), (0, 4));
+
+    // A run stopped after its checkpoint at step 200, as a kill leaves it.
+    let resumed_root = tempfile::tempdir().unwrap();
+    let resumed = Experiment::parse(GRID, resumed_root.path()).unwrap();
+    let cut = &resumed.runs[3];
+    let mut first_half = cut.config.clone();
+    first_half.train.steps = 200;
+    let mut trainer = Trainer::new(first_half).unwrap();
+    trainer.run(|_| Ok(())).unwrap();
+    trainer.save(&cut.checkpoint()).unwrap();
+    assert_eq!(cut.state(), State::Interrupted);
+    let outcome = runner::run(&resumed, &OPTIONS).unwrap();
+    assert_eq!((outcome.finished, outcome.resumed), (4, 1));
+
+    for (a, b) in straight.runs.iter().zip(&resumed.runs) {
+        let (mut a_end, mut b_end) = (final_state(&a.dir), final_state(&b.dir));
+        assert_eq!(a_end.progress, b_end.progress, "{}", a.label());
+        assert_eq!(a_end.progress.env_steps, 400);
+        assert_eq!(
+            timeless(&a_end.metrics),
+            timeless(&b_end.metrics),
+            "{}",
+            a.label()
+        );
+        assert_eq!(
+            probe_actions(&mut a_end, false),
+            probe_actions(&mut b_end, false),
+            "{}",
+            a.label()
+        );
+    }
+}
+
+#[test]
+fn more_steps_resume_finished_runs_and_a_changed_config_is_refused() {
+    let root = tempfile::tempdir().unwrap();
+    let short =
+        Experiment::parse(&GRID.replace("seeds = [0, 1]", "seeds = [0]"), root.path()).unwrap();
+    runner::run(&short, &OPTIONS).unwrap();
+    let longer = Experiment::parse(
+        &GRID
+            .replace("seeds = [0, 1]", "seeds = [0]")
+            .replace("steps = 400", "steps = 500"),
+        root.path(),
+    )
+    .unwrap();
+    assert!(longer.runs.iter().all(|r| r.state() == State::Interrupted));
+    let outcome = runner::run(&longer, &OPTIONS).unwrap();
+    assert_eq!((outcome.finished, outcome.resumed), (2, 2));
+    assert_eq!(final_state(&longer.runs[0].dir).progress.env_steps, 500);
+
+    let changed = Experiment::parse(
+        &GRID
+            .replace("seeds = [0, 1]", "seeds = [0]")
+            .replace("steps = 400", "steps = 600")
+            .replace("batch_size = 16", "batch_size = 8"),
+        root.path(),
+    )
+    .unwrap();
+    let outcome = runner::run(&changed, &OPTIONS).unwrap();
+    assert_eq!((outcome.finished, outcome.failed.len()), (0, 2));
+    assert!(
+        outcome.failed[0]
+            .1
+            .contains("another config than the experiment's"),
+        "{:?}",
+        outcome.failed
+    );
+}
+
+#[test]
+fn malformed_experiments_are_clear_errors() {
+    let root = Path::new("unused");
+    let error = |text: &str| format!("{:#}", Experiment::parse(text, root).unwrap_err());
+    assert!(error(&GRID.replace("name = \"adaptive\"", "name = \"dac\"")).contains("share a name"));
+    assert!(error(&GRID.replace("seeds = [0, 1]", "seeds = []")).contains("at least one"));
+    assert!(
+        error(&GRID.replace("name = \"tiny\"", "name = \"a/b\"")).contains("not a folder name")
+    );
+    assert!(error(&GRID.replace("steps = 400", "steps = 400\nstep = 1")).contains("unknown field"));
+    assert!(error(&GRID.replace("InvertedPendulum-v5", "Nope-v0")).contains("unknown task id"));
+    assert!(error(&GRID.replace("alpha = 0.5", "alpha = 2")).contains("alpha"));
+    assert!(error(&GRID.replace("hidden = [16, 16]", "hiden = [16, 16]")).contains("hiden"));
+}
