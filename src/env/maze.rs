@@ -250,4 +250,12 @@ impl CellVisits {
     pub fn counts(&self) -> &[u64] {
         &self.visits
     }
+
+    /// Adds another run's visits to these (a heatmap over several seeds).
+    pub fn add(&mut self, other: &CellVisits) {
+        for (mine, &theirs) in self.visits.iter_mut().zip(&other.visits) {
+            *mine += theirs;
+        }
+        self.distinct = self.visits.iter().filter(|&&n| n > 0).count();
+    }
 }

@@ -8,6 +8,7 @@
 //! tasks = ["FourRoomMaze-v0"]
 //! seeds = [0, 1, 2, 3, 4]
 //! steps = 100000
+//! report_steps = [10000, 50000, 100000]   # the summary table's (default: steps)
 //! threads = 1                   # each run's (default 1)
 //!
 //! [[variants]]
@@ -24,7 +25,9 @@
 //! hidden = [256, 256]
 //! ```
 
+mod plots;
 pub mod runner;
+pub mod summary;
 
 use crate::config::{self, Overrides, Resolved};
 use crate::dac::Alpha;
@@ -46,6 +49,8 @@ struct File {
     tasks: Vec<String>,
     seeds: Vec<u64>,
     steps: u64,
+    /// The steps `summarize`'s table reports (default: `steps`).
+    report_steps: Option<Vec<u64>>,
     #[serde(default = "one")]
     threads: usize,
     variants: Vec<Variant>,
@@ -73,6 +78,10 @@ pub struct Experiment {
     pub name: String,
     /// Threads of each run.
     pub threads: usize,
+    /// The evaluation steps the summary's table reports.
+    pub report_steps: Vec<u64>,
+    /// The folder of its runs' folders.
+    pub dir: PathBuf,
     pub runs: Vec<Run>,
 }
 
@@ -166,6 +175,8 @@ impl Experiment {
         Ok(Self {
             name: file.name,
             threads: file.threads,
+            report_steps: file.report_steps.unwrap_or(vec![file.steps]),
+            dir: root,
             runs,
         })
     }

@@ -26,6 +26,27 @@ struct TrainerState {
     metrics: Vec<MetricsRow>,
 }
 
+/// What a checkpoint holds of a run's history: its metrics rows and maze visits.
+#[derive(Deserialize)]
+pub struct History {
+    pub metrics: Vec<MetricsRow>,
+    pub visits: Option<CellVisits>,
+}
+
+impl History {
+    /// Reads them from the checkpoint in `dir` (or the one before it), without loading its
+    /// networks and buffer.
+    pub fn read(dir: &Path) -> Result<Self> {
+        load_checkpoint(dir, |dir| {
+            let path = dir.join(TRAINER_FILE);
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            serde_json::from_str(&text)
+                .with_context(|| format!("{} is not a trainer state", path.display()))
+        })
+    }
+}
+
 impl Trainer {
     /// Writes a checkpoint into `dir`, replacing the one there.
     pub fn save(&self, dir: &Path) -> Result<()> {

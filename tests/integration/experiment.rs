@@ -4,7 +4,7 @@
 
 use crate::trainer::{probe_actions, timeless};
 use dac::experiment::runner::{self, Options};
-use dac::experiment::{Experiment, State};
+use dac::experiment::{Experiment, State, summary};
 use dac::train::Trainer;
 use std::path::Path;
 
@@ -56,6 +56,7 @@ fn every_run_trains_once_and_an_interrupted_one_resumes_exactly() {
     assert!(straight.runs.iter().all(|r| r.state() == State::Finished));
     let again = runner::run(&straight, &OPTIONS).unwrap();
     assert_eq!((again.finished, again.skipped), (0, 4));
+    summary_agrees_with_the_runs(&straight);
 
     // A run stopped after its checkpoint at step 200, as a kill leaves it.
     let resumed_root = tempfile::tempdir().unwrap();
@@ -139,4 +140,54 @@ fn malformed_experiments_are_clear_errors() {
     assert!(error(&GRID.replace("InvertedPendulum-v5", "Nope-v0")).contains("unknown task id"));
     assert!(error(&GRID.replace("alpha = 0.5", "alpha = 2")).contains("alpha"));
     assert!(error(&GRID.replace("hidden = [16, 16]", "hiden = [16, 16]")).contains("hiden"));
+}
+
+/// The summary's mean and spread at every evaluation are those of the seeds' own metrics, in the
+/// CSV and the table, and its plots are written.
+fn summary_agrees_with_the_runs(experiment: &Experiment) {
+    let out = tempfile::tempdir().unwrap();
+    let curves = summary::summarize(experiment, out.path()).unwrap();
+    assert_eq!(curves.len(), 2);
+    let csv = std::fs::read_to_string(out.path().join("curves.csv")).unwrap();
+    let table = std::fs::read_to_string(out.path().join("table.md")).unwrap();
+    for curve in &curves {
+        let seeds: Vec<Trainer> = experiment
+            .runs
+            .iter()
+            .filter(|r| r.variant == curve.variant)
+            .map(|r| final_state(&r.dir))
+            .collect();
+        assert_eq!(
+            (curve.seeds, curve.points.len()),
+            (2, 4),
+            "{}",
+            curve.variant
+        );
+        for (k, point) in curve.points.iter().enumerate() {
+            let (a, b) = (
+                seeds[0].metrics[k].eval_return,
+                seeds[1].metrics[k].eval_return,
+            );
+            assert_eq!(point.env_steps, seeds[0].metrics[k].env_steps);
+            assert_eq!(point.eval_return.mean, (a + b) / 2.0);
+            assert!((point.eval_return.std - (a - b).abs() / 2.0).abs() < 1e-9);
+            let line = format!(
+                "InvertedPendulum-v5,{},{},2,{},{},,",
+                curve.variant, point.env_steps, point.eval_return.mean, point.eval_return.std
+            );
+            assert!(csv.contains(&line), "{line} not in\n{csv}");
+        }
+        let last = curve.points.last().unwrap().eval_return;
+        let row = format!(
+            "| InvertedPendulum-v5 | {} | 2 | {:.1} ± {:.1} (2) |",
+            curve.variant, last.mean, last.std
+        );
+        assert!(table.contains(&row), "{row} not in\n{table}");
+    }
+    let png = std::fs::read(out.path().join("curves.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    assert!(
+        !out.path().join("cells.png").exists(),
+        "no maze, no cells plot"
+    );
 }

@@ -118,6 +118,15 @@ fn cell_visits_count_distinct_unit_cells() {
     assert_eq!(visits.counts()[0], 2);
     assert_eq!(visits.counts()[99 * 100 + 99], 2);
     assert_eq!(visits.counts().iter().sum::<u64>(), 6);
+
+    // Another seed's visits add per cell, and cells either visited count once.
+    let mut other = CellVisits::default();
+    other.record(0.5, 0.5);
+    other.record(50.5, 10.5);
+    visits.add(&other);
+    assert_eq!(visits.distinct_cells(), 5);
+    assert_eq!(visits.counts()[0], 3);
+    assert_eq!(visits.counts()[10 * 100 + 50], 1);
 }
 
 #[test]

@@ -353,6 +353,18 @@ enum ExperimentCommand {
         #[arg(long)]
         json: bool,
     },
+    /// The runs' results: curves.csv, curves.png (mean and one-sigma band per variant, one
+    /// panel per task), on the maze cells.png and a visits heatmap per variant, table.md.
+    Summarize {
+        /// The experiment's TOML file.
+        file: PathBuf,
+        /// Where the runs' folders are (as for `run`).
+        #[arg(long, default_value = "runs/experiments")]
+        runs: PathBuf,
+        /// The results folder (default: results/<name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 #[derive(Subcommand)]
@@ -838,7 +850,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                     outcome.finished,
                     outcome.resumed,
                     outcome.failed.len(),
-                    runs.join(&experiment.name).display()
+                    experiment.dir.display()
                 );
             }
             for (run, error) in &outcome.failed {
@@ -847,6 +859,20 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             if !outcome.failed.is_empty() {
                 anyhow::bail!("{} of the runs failed", outcome.failed.len());
             }
+        }
+        Command::Experiment {
+            command: ExperimentCommand::Summarize { file, runs, out },
+        } => {
+            let experiment = dac::experiment::Experiment::load(&file, &runs)?;
+            let out = out.unwrap_or_else(|| PathBuf::from("results").join(&experiment.name));
+            let curves = dac::experiment::summary::summarize(&experiment, &out)?;
+            let started: usize = curves.iter().map(|c| c.seeds).sum();
+            println!(
+                "{}: {started} of {} runs started; results in {}",
+                experiment.name,
+                experiment.runs.len(),
+                out.display()
+            );
         }
         Command::Bench {
             command: BenchCommand::Trace(args),

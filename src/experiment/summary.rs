@@ -1,0 +1,217 @@
+//! `dac experiment summarize`: an experiment's run folders into its results folder:
+//! `curves.csv` (per task, variant and evaluation step: the seeds that reached it, mean and
+//! standard deviation of the evaluation return and, on the maze, of the distinct cells
+//! visited), `curves.png` (one panel per task, a mean line with a one-sigma band per variant,
+//! as the paper's figures), `cells.png` on the maze (the same for distinct cells), one
+//! `maze_<variant>.png` heatmap of the visits of all its seeds, and `table.md` (the figures at
+//! the report steps, a markdown table for the README).
+//!
+//! A run that has not started is left out; one still running counts up to its last checkpoint.
+//! Standard deviations are over seeds, with the population formula (NumPy's default).
+
+use super::{Experiment, Run};
+use crate::env::CellVisits;
+use crate::train::checkpoint::History;
+use crate::train::plots;
+use anyhow::{Context, Result, bail};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// One variant's curve on one task.
+#[derive(Debug, Clone, Serialize)]
+pub struct Curve {
+    pub task: String,
+    pub variant: String,
+    /// Runs with a checkpoint (started), of the grid's seeds.
+    pub seeds: usize,
+    pub points: Vec<Point>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Point {
+    pub env_steps: u64,
+    /// Seeds whose run reached this step.
+    pub seeds: usize,
+    pub eval_return: Spread,
+    pub visited_cells: Option<Spread>,
+}
+
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Spread {
+    pub mean: f64,
+    pub std: f64,
+}
+
+impl Spread {
+    fn of(values: &[f64]) -> Self {
+        let mean = values.iter().sum::<f64>() / values.len() as f64;
+        let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / values.len() as f64;
+        Self {
+            mean,
+            std: var.sqrt(),
+        }
+    }
+}
+
+/// Writes the results of `experiment` into `out`.
+pub fn summarize(experiment: &Experiment, out: &Path) -> Result<Vec<Curve>> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let mut groups: BTreeMap<(String, String), Vec<&Run>> = BTreeMap::new();
+    for run in &experiment.runs {
+        groups
+            .entry((run.task.clone(), run.variant.clone()))
+            .or_default()
+            .push(run);
+    }
+    let mut curves = Vec::new();
+    for ((task, variant), runs) in &groups {
+        let histories: Vec<History> = runs
+            .iter()
+            .filter(|r| r.state() != super::State::NotStarted)
+            .map(|r| History::read(&r.checkpoint()).with_context(|| r.label()))
+            .collect::<Result<_>>()?;
+        if let Some(visits) = merged_visits(&histories) {
+            let title = format!("{task}, {variant}, {} seeds", histories.len());
+            plots::maze_heatmap(&out.join(format!("maze_{variant}.png")), &title, &visits)?;
+        }
+        curves.push(Curve {
+            task: task.clone(),
+            variant: variant.clone(),
+            seeds: histories.len(),
+            points: points(&histories),
+        });
+    }
+    if curves.iter().all(|c| c.points.is_empty()) {
+        bail!(
+            "no run of {} has reached its first evaluation yet (runs under {})",
+            experiment.name,
+            experiment.dir.display()
+        );
+    }
+    write_csv(&out.join("curves.csv"), &curves)?;
+    super::plots::curves(&out.join("curves.png"), &curves, "evaluation return", |p| {
+        Some(p.eval_return)
+    })?;
+    if curves
+        .iter()
+        .any(|c| c.points.iter().any(|p| p.visited_cells.is_some()))
+    {
+        super::plots::curves(
+            &out.join("cells.png"),
+            &curves,
+            "distinct cells visited",
+            |p| p.visited_cells,
+        )?;
+    }
+    std::fs::write(
+        out.join("table.md"),
+        table(&curves, &experiment.report_steps),
+    )?;
+    Ok(curves)
+}
+
+fn merged_visits(histories: &[History]) -> Option<CellVisits> {
+    histories
+        .iter()
+        .filter_map(|h| h.visits.as_ref())
+        .fold(None, |all: Option<CellVisits>, v| {
+            let mut all = all.unwrap_or_default();
+            all.add(v);
+            Some(all)
+        })
+}
+
+/// Mean and spread at every evaluation step some seed reached.
+fn points(histories: &[History]) -> Vec<Point> {
+    let mut at: BTreeMap<u64, (Vec<f64>, Vec<f64>)> = BTreeMap::new();
+    for history in histories {
+        for row in &history.metrics {
+            let (returns, cells) = at.entry(row.env_steps).or_default();
+            returns.push(row.eval_return);
+            cells.extend(row.visited_cells.map(|c| c as f64));
+        }
+    }
+    at.into_iter()
+        .map(|(env_steps, (returns, cells))| Point {
+            env_steps,
+            seeds: returns.len(),
+            eval_return: Spread::of(&returns),
+            visited_cells: (!cells.is_empty()).then(|| Spread::of(&cells)),
+        })
+        .collect()
+}
+
+fn write_csv(path: &Path, curves: &[Curve]) -> Result<()> {
+    let mut text = String::from(
+        "task,variant,env_steps,seeds,eval_return_mean,eval_return_std,visited_cells_mean,visited_cells_std\n",
+    );
+    for c in curves {
+        for p in &c.points {
+            let (cells_mean, cells_std) =
+                p.visited_cells.map_or((String::new(), String::new()), |s| {
+                    (s.mean.to_string(), s.std.to_string())
+                });
+            writeln!(
+                text,
+                "{},{},{},{},{},{},{cells_mean},{cells_std}",
+                c.task, c.variant, p.env_steps, p.seeds, p.eval_return.mean, p.eval_return.std
+            )?;
+        }
+    }
+    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Per task and variant, mean ± std (seeds) of the evaluation return, and of the cells visited
+/// on the maze, at each report step.
+fn table(curves: &[Curve], report_steps: &[u64]) -> String {
+    let mut text = String::from("| task | variant | seeds |");
+    for step in report_steps {
+        write!(text, " return at {step} |").expect("a String takes writes");
+    }
+    let maze = curves
+        .iter()
+        .any(|c| c.points.iter().any(|p| p.visited_cells.is_some()));
+    if maze {
+        for step in report_steps {
+            write!(text, " cells at {step} |").expect("a String takes writes");
+        }
+    }
+    text += "\n|---|---|---|";
+    let columns = report_steps.len() * if maze { 2 } else { 1 };
+    text += &"---|".repeat(columns);
+    text += "\n";
+    let cell = |s: Option<Spread>, seeds: usize| {
+        s.map_or("-".to_string(), |s| {
+            format!("{:.1} ± {:.1} ({seeds})", s.mean, s.std)
+        })
+    };
+    for c in curves {
+        write!(text, "| {} | {} | {} |", c.task, c.variant, c.seeds)
+            .expect("a String takes writes");
+        let at = |step: u64| c.points.iter().find(|p| p.env_steps == step);
+        for &step in report_steps {
+            let p = at(step);
+            write!(
+                text,
+                " {} |",
+                cell(p.map(|p| p.eval_return), p.map_or(0, |p| p.seeds))
+            )
+            .expect("a String takes writes");
+        }
+        if maze {
+            for &step in report_steps {
+                let p = at(step);
+                write!(
+                    text,
+                    " {} |",
+                    cell(p.and_then(|p| p.visited_cells), p.map_or(0, |p| p.seeds))
+                )
+                .expect("a String takes writes");
+            }
+        }
+        text += "\n";
+    }
+    text
+}
