@@ -2,7 +2,7 @@
 //! mean over seeds as a line with a one-standard-deviation band.
 
 use super::summary::{Curve, Point, Spread};
-use crate::train::plots::{draw_error, register_font};
+use crate::train::plots::{draw_error, draw_legend, register_font, steps_chart};
 use anyhow::Result;
 use plotters::prelude::*;
 use std::path::Path;
@@ -53,26 +53,12 @@ pub fn curves(
         let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (_, s)| {
             (lo.min(s.mean - s.std), hi.max(s.mean + s.std))
         });
-        let (lo, hi) = if lo.is_finite() {
+        let range = if lo.is_finite() {
             (lo, hi.max(lo + 1.0))
         } else {
             (0.0, 1.0)
         };
-        let pad = (hi - lo) * 0.05;
-        let mut chart = ChartBuilder::on(panel)
-            .caption(*task, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..max_step, (lo - pad)..(hi + pad))
-            .map_err(draw_error)?;
-        chart
-            .configure_mesh()
-            .x_desc("env steps")
-            .y_desc(y_label)
-            .label_style(("sans-serif", 13))
-            .draw()
-            .map_err(draw_error)?;
+        let mut chart = steps_chart(panel, task, max_step, range, y_label)?;
         for (curve, points) in mine.iter().filter(|(_, points)| !points.is_empty()) {
             let index = variants
                 .iter()
@@ -101,14 +87,7 @@ pub fn curves(
                     PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
                 });
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(draw_error)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     }
     root.present().map_err(draw_error)?;
     Ok(())

@@ -166,49 +166,32 @@ fn write_csv(path: &Path, curves: &[Curve]) -> Result<()> {
 /// Per task and variant, mean ± std (seeds) of the evaluation return, and of the cells visited
 /// on the maze, at each report step.
 fn table(curves: &[Curve], report_steps: &[u64]) -> String {
-    let mut text = String::from("| task | variant | seeds |");
-    for step in report_steps {
-        write!(text, " return at {step} |").expect("a String takes writes");
-    }
-    let maze = curves
+    type Figure = fn(&Point) -> Option<Spread>;
+    let mut figures: Vec<(&str, Figure)> = vec![("return", |p| Some(p.eval_return))];
+    if curves
         .iter()
-        .any(|c| c.points.iter().any(|p| p.visited_cells.is_some()));
-    if maze {
+        .any(|c| c.points.iter().any(|p| p.visited_cells.is_some()))
+    {
+        figures.push(("cells", |p| p.visited_cells));
+    }
+    let mut header = String::from("| task | variant | seeds |");
+    let mut rule = String::from("|---|---|---|");
+    for (name, _) in &figures {
         for step in report_steps {
-            write!(text, " cells at {step} |").expect("a String takes writes");
+            header += &format!(" {name} at {step} |");
+            rule += "---|";
         }
     }
-    text += "\n|---|---|---|";
-    let columns = report_steps.len() * if maze { 2 } else { 1 };
-    text += &"---|".repeat(columns);
-    text += "\n";
-    let cell = |s: Option<Spread>, seeds: usize| {
-        s.map_or("-".to_string(), |s| {
-            format!("{:.1} ± {:.1} ({seeds})", s.mean, s.std)
-        })
-    };
+    let mut text = format!("{header}\n{rule}\n");
     for c in curves {
-        write!(text, "| {} | {} | {} |", c.task, c.variant, c.seeds)
-            .expect("a String takes writes");
-        let at = |step: u64| c.points.iter().find(|p| p.env_steps == step);
-        for &step in report_steps {
-            let p = at(step);
-            write!(
-                text,
-                " {} |",
-                cell(p.map(|p| p.eval_return), p.map_or(0, |p| p.seeds))
-            )
-            .expect("a String takes writes");
-        }
-        if maze {
+        text += &format!("| {} | {} | {} |", c.task, c.variant, c.seeds);
+        for (_, figure) in &figures {
             for &step in report_steps {
-                let p = at(step);
-                write!(
-                    text,
-                    " {} |",
-                    cell(p.and_then(|p| p.visited_cells), p.map_or(0, |p| p.seeds))
-                )
-                .expect("a String takes writes");
+                let point = c.points.iter().find(|p| p.env_steps == step);
+                text += &match point.and_then(|p| figure(p).map(|s| (s, p.seeds))) {
+                    Some((s, seeds)) => format!(" {:.1} ± {:.1} ({seeds}) |", s.mean, s.std),
+                    None => " - |".into(),
+                };
             }
         }
         text += "\n";

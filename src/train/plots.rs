@@ -5,6 +5,8 @@
 use super::metrics::MetricsRow;
 use crate::env::CellVisits;
 use anyhow::{Result, anyhow};
+use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
@@ -29,6 +31,54 @@ pub fn draw_error<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("drawing failed: {e:?}")
 }
 
+/// A chart on `area` of env steps 0..`max_step` against `lo..hi` (padded by 5%), captioned and
+/// meshed as every curve over env steps of the project's.
+pub fn steps_chart<'a, DB: DrawingBackend + 'a>(
+    area: &DrawingArea<DB, Shift>,
+    caption: &str,
+    max_step: f64,
+    (lo, hi): (f64, f64),
+    y_desc: &str,
+) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>>
+where
+    DB::ErrorType: 'static,
+{
+    let pad = (hi - lo) * 0.05;
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..max_step, (lo - pad)..(hi + pad))
+        .map_err(draw_error)?;
+    chart
+        .configure_mesh()
+        .x_desc("env steps")
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(draw_error)?;
+    Ok(chart)
+}
+
+/// The series' legend at `position`, as every plot of the project's draws it.
+pub fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(draw_error)
+}
+
 /// Evaluation and training returns over env steps.
 pub fn learning_curve(path: &Path, task: &str, rows: &[MetricsRow]) -> Result<()> {
     register_font();
@@ -39,22 +89,9 @@ pub fn learning_curve(path: &Path, task: &str, rows: &[MetricsRow]) -> Result<()
         .iter()
         .flat_map(|r| [Some(r.eval_return), r.train_return])
         .flatten();
-    let (lo, hi) = returns.fold((0.0f64, 1.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
-    let pad = (hi - lo) * 0.05;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(format!("{task}: return over env steps"), ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..max_step, (lo - pad)..(hi + pad))
-        .map_err(draw_error)?;
-    chart
-        .configure_mesh()
-        .x_desc("env steps")
-        .y_desc("return")
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(draw_error)?;
+    let range = returns.fold((0.0f64, 1.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let caption = format!("{task}: return over env steps");
+    let mut chart = steps_chart(&root, &caption, max_step, range, "return")?;
     let eval: Vec<(f64, f64)> = rows
         .iter()
         .map(|r| (r.env_steps as f64, r.eval_return))
@@ -73,13 +110,7 @@ pub fn learning_curve(path: &Path, task: &str, rows: &[MetricsRow]) -> Result<()
         .map_err(draw_error)?
         .label("last training episode")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.mix(0.6)));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()
-        .map_err(draw_error)?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     root.present().map_err(draw_error)?;
     Ok(())
 }
@@ -97,24 +128,10 @@ pub fn episode_returns(
     let root = BitMapBackend::new(path, (900, 540)).into_drawing_area();
     root.fill(&WHITE).map_err(draw_error)?;
     let max_step = points.last().map_or(1.0, |p| p.0).max(1.0);
-    let (lo, hi) = points
+    let range = points
         .iter()
         .fold((0.0f64, 1.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
-    let pad = (hi - lo) * 0.05;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..max_step, (lo - pad)..(hi + pad))
-        .map_err(draw_error)?;
-    chart
-        .configure_mesh()
-        .x_desc("env steps")
-        .y_desc("episode return")
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(draw_error)?;
+    let mut chart = steps_chart(&root, title, max_step, range, "episode return")?;
     chart
         .draw_series(
             points
@@ -138,14 +155,7 @@ pub fn episode_returns(
         .map_err(draw_error)?
         .label(format!("mean of the last {window}"))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()
-        .map_err(draw_error)?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     root.present().map_err(draw_error)?;
     Ok(())
 }

@@ -9,7 +9,7 @@ use super::learner::{ACTION_SIZE, OBS_SIZE, ms_per_update, random_batch};
 use super::timing::median;
 use anyhow::{Context, Result};
 use dac::dac::{Dac, DacConfig};
-use dac::train::plots::{draw_error, register_font};
+use dac::train::plots::{draw_error, draw_legend, register_font};
 use plotters::prelude::*;
 use serde::Serialize;
 use std::path::Path;
@@ -189,14 +189,7 @@ pub fn plot(report: &Report, path: &Path) -> Result<()> {
             .map_err(draw_error)?
             .label("proportional to FLOPs")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(draw_error)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     }
     root.present().map_err(draw_error)?;
     Ok(())
