@@ -57,7 +57,10 @@ pub fn run(experiment: &Experiment, options: &Options) -> Result<Outcome> {
         let workers: Vec<_> = (0..options.parallel.clamp(1, pending.len().max(1)))
             .map(|_| {
                 scope.spawn(|| {
-                    while let Some(i) = queue.lock().expect("no worker panics").pop_front() {
+                    loop {
+                        // Its own statement: the lock is released before the run starts.
+                        let next = queue.lock().expect("no worker panics").pop_front();
+                        let Some(i) = next else { break };
                         let (run, state) = pending[i];
                         let result = run_one(run, state, experiment.threads, &progress[i])
                             .with_context(|| run.label());
