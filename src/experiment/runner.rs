@@ -32,23 +32,15 @@ pub struct Outcome {
 }
 
 pub fn run(experiment: &Experiment, options: &Options) -> Result<Outcome> {
-    let states: Vec<State> = experiment.runs.iter().map(Run::state).collect();
-    let pending: Vec<(&Run, State)> = experiment
+    let (earlier, pending): (Vec<_>, Vec<_>) = experiment
         .runs
         .iter()
-        .zip(&states)
-        .filter(|(_, state)| **state != State::Finished)
-        .map(|(run, &state)| (run, state))
-        .collect();
-    let total: u64 = experiment.runs.iter().map(|r| r.config.train.steps).sum();
-    let done_before: u64 = experiment
-        .runs
-        .iter()
-        .zip(&states)
-        .filter(|(_, state)| **state == State::Finished)
-        .map(|(run, _)| run.config.train.steps)
-        .sum();
-    let skipped = experiment.runs.len() - pending.len();
+        .map(|run| (run, run.state()))
+        .partition(|(_, state)| *state == State::Finished);
+    let steps =
+        |runs: &[(&Run, State)]| -> u64 { runs.iter().map(|(r, _)| r.config.train.steps).sum() };
+    let (total, done_before) = (steps(&earlier) + steps(&pending), steps(&earlier));
+    let skipped = earlier.len();
     let progress: Vec<AtomicU64> = pending.iter().map(|_| AtomicU64::new(0)).collect();
     let queue = Mutex::new((0..pending.len()).collect::<VecDeque<_>>());
     let results: Mutex<Vec<(usize, Result<Summary>)>> = Mutex::new(Vec::new());

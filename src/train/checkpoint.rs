@@ -10,6 +10,7 @@ use crate::dac::Backend;
 use crate::env::{CellVisits, EnvSnapshot};
 use crate::learner::{Acting, Learner, load_checkpoint, save_checkpoint};
 use anyhow::{Context, Result};
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -37,14 +38,17 @@ impl History {
     /// Reads them from the checkpoint in `dir` (or the one before it), without loading its
     /// networks and buffer.
     pub fn read(dir: &Path) -> Result<Self> {
-        load_checkpoint(dir, |dir| {
-            let path = dir.join(TRAINER_FILE);
-            let text = std::fs::read_to_string(&path)
-                .with_context(|| format!("cannot read {}", path.display()))?;
-            serde_json::from_str(&text)
-                .with_context(|| format!("{} is not a trainer state", path.display()))
-        })
+        load_checkpoint(dir, read_state)
     }
+}
+
+/// The checkpoint's trainer.json in `dir`, whole or in part.
+fn read_state<T: DeserializeOwned>(dir: &Path) -> Result<T> {
+    let path = dir.join(TRAINER_FILE);
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text)
+        .with_context(|| format!("{} is not a trainer state", path.display()))
 }
 
 impl Trainer {
@@ -79,11 +83,7 @@ impl Trainer {
     }
 
     fn load(dir: &Path, steps: Option<u64>, backend: Option<Backend>) -> Result<Self> {
-        let path = dir.join(TRAINER_FILE);
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("cannot read {}", path.display()))?;
-        let state: TrainerState = serde_json::from_str(&text)
-            .with_context(|| format!("{} is not a trainer state", path.display()))?;
+        let state: TrainerState = read_state(dir)?;
         let mut config = state.config;
         config.train.steps = steps.unwrap_or(config.train.steps);
         config.dac.backend = backend.unwrap_or(config.dac.backend);

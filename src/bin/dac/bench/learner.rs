@@ -13,14 +13,13 @@
 
 use super::flops::{GemmPeak, gemm_peak, update_flops};
 use super::python_helper::PythonHelper;
-use super::timing::{Side, median};
+use super::timing::{Side, median, ms_per_call};
 use anyhow::{Context, Result};
 use dac::dac::{Alpha, Backend, Batch, Dac, DacConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
-use std::time::Instant;
 
 /// HalfCheetah-v5's observation and action sizes.
 pub const OBS_SIZE: usize = 17;
@@ -224,12 +223,9 @@ pub fn ms_per_update(
     batch: &Batch,
     updates: usize,
 ) -> Result<f64> {
-    pool.install(|| {
-        let start = Instant::now();
-        for _ in 0..updates {
-            dac.update(batch)?;
-        }
-        Ok(start.elapsed().as_secs_f64() * 1e3 / updates as f64)
+    ms_per_call(pool, updates as u64, || {
+        dac.update(batch)?;
+        Ok(())
     })
 }
 

@@ -23,6 +23,19 @@ pub fn median(values: &mut [f64]) -> Option<f64> {
     }
 }
 
+/// Milliseconds per call over `calls` calls of `f` on `pool`'s threads.
+pub fn ms_per_call(
+    pool: &rayon::ThreadPool,
+    calls: u64,
+    mut f: impl FnMut() -> anyhow::Result<()> + Send,
+) -> anyhow::Result<f64> {
+    pool.install(|| {
+        let start = std::time::Instant::now();
+        (0..calls).try_for_each(|_| f())?;
+        Ok(start.elapsed().as_secs_f64() * 1e3 / calls as f64)
+    })
+}
+
 /// One side's times per round, and per round its time over the reference side's.
 #[derive(Default)]
 pub struct Side {

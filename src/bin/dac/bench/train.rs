@@ -13,12 +13,11 @@
 
 use super::flops::gemm_peak;
 use super::python_helper::PythonHelper;
-use super::timing::{Side, median};
+use super::timing::{Side, median, ms_per_call};
 use anyhow::{Context, Result};
 use dac::config::{self, Overrides, Resolved};
 use dac::train::Trainer;
 use serde::{Deserialize, Serialize};
-use std::time::Instant;
 
 pub const TASK: &str = "HalfCheetah-v5";
 /// Random actions and no updates before this many env steps, on every side.
@@ -204,26 +203,19 @@ impl Contestants {
 
     fn ms_per_step(&mut self, steps: u64) -> Result<f64> {
         let trainer = &mut self.trainer;
-        self.pool.install(|| {
-            let start = Instant::now();
-            (0..steps).try_for_each(|_| trainer.env_step())?;
-            Ok(start.elapsed().as_secs_f64() * 1e3 / steps as f64)
-        })
+        ms_per_call(&self.pool, steps, || trainer.env_step())
     }
 
     fn ms_per_update(&mut self, updates: u64) -> Result<f64> {
         let learner = &mut self.trainer.learner;
-        self.pool.install(|| {
-            let start = Instant::now();
-            for _ in 0..updates {
-                learner.update()?;
-            }
-            Ok(start.elapsed().as_secs_f64() * 1e3 / updates as f64)
-        })
+        ms_per_call(&self.pool, updates, || learner.update().map(|_| ()))
     }
 
     fn figures(mut self) -> Figures {
-        let ours = rates(&mut self.step_ms, &mut self.update_ms);
+        let ours = Rates {
+            steps_per_s: 1e3 / median(&mut self.step_ms).unwrap_or(f64::NAN),
+            ms_per_update: median(&mut self.update_ms).unwrap_or(f64::NAN),
+        };
         let mut peers = self.peers.into_iter().map(|(_, mut times)| {
             let (ms, speedup) = times.steps.figures();
             PeerFigures {
@@ -241,13 +233,6 @@ impl Contestants {
             sbx: peers.next(),
             sb3: peers.next(),
         }
-    }
-}
-
-fn rates(step_ms: &mut [f64], update_ms: &mut [f64]) -> Rates {
-    Rates {
-        steps_per_s: 1e3 / median(step_ms).unwrap_or(f64::NAN),
-        ms_per_update: median(update_ms).unwrap_or(f64::NAN),
     }
 }
 
