@@ -212,11 +212,31 @@ impl Env for FourRoomMaze {
     }
 }
 
-/// The distinct 1 x 1 cells (floor(x), floor(y)) visited so far: the paper's exploration measure.
+/// The four rooms, in [`CellVisits::first_entries`]' order; the agent starts in the first.
+pub const ROOMS: [&str; 4] = ["bottom-left", "bottom-right", "top-left", "top-right"];
+
+/// The room holding (x, y) (an index into [`ROOMS`]), or None inside a doorway. A wall's face
+/// belongs to the room it faces.
+pub fn room(x: f64, y: f64) -> Option<usize> {
+    let side = |v: f64| {
+        if v <= WALL.0 {
+            Some(0)
+        } else if v >= WALL.1 {
+            Some(1)
+        } else {
+            None
+        }
+    };
+    Some(side(x)? + 2 * side(y)?)
+}
+
+/// The distinct 1 x 1 cells (floor(x), floor(y)) visited so far: the paper's exploration measure;
+/// and the env step at which each room was first reached (how long the far room took).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CellVisits {
     visits: Vec<u64>,
     distinct: usize,
+    first_entries: [Option<u64>; 4],
 }
 
 impl Default for CellVisits {
@@ -225,14 +245,15 @@ impl Default for CellVisits {
         Self {
             visits: vec![0; cells],
             distinct: 0,
+            first_entries: [None; 4],
         }
     }
 }
 
 impl CellVisits {
-    /// Counts a visit of the cell holding `(x, y)`. Points on the far boundary (x or y = 100)
-    /// belong to the last cell.
-    pub fn record(&mut self, x: f64, y: f64) {
+    /// Counts a visit of the cell holding `(x, y)`, reached at env step `step`. Points on the far
+    /// boundary (x or y = 100) belong to the last cell.
+    pub fn record(&mut self, x: f64, y: f64, step: u64) {
         let side = SIZE as usize;
         let cell = |v: f64| (v.max(0.0).floor() as usize).min(side - 1);
         let visits = &mut self.visits[cell(y) * side + cell(x)];
@@ -240,10 +261,18 @@ impl CellVisits {
             self.distinct += 1;
         }
         *visits += 1;
+        if let Some(room) = room(x, y) {
+            self.first_entries[room].get_or_insert(step);
+        }
     }
 
     pub fn distinct_cells(&self) -> usize {
         self.distinct
+    }
+
+    /// The env step at which each room of [`ROOMS`] was first reached, if it was.
+    pub fn first_entries(&self) -> [Option<u64>; 4] {
+        self.first_entries
     }
 
     /// Visits per cell, row-major with y as the row (for heatmaps).
@@ -251,11 +280,15 @@ impl CellVisits {
         &self.visits
     }
 
-    /// Adds another run's visits to these (a heatmap over several seeds).
+    /// Adds another run's visits to these (a heatmap over several seeds); a room's first entry
+    /// becomes the earliest of the two.
     pub fn add(&mut self, other: &CellVisits) {
         for (mine, &theirs) in self.visits.iter_mut().zip(&other.visits) {
             *mine += theirs;
         }
         self.distinct = self.visits.iter().filter(|&&n| n > 0).count();
+        for (mine, theirs) in self.first_entries.iter_mut().zip(other.first_entries) {
+            *mine = [*mine, theirs].into_iter().flatten().min();
+        }
     }
 }

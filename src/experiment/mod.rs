@@ -147,9 +147,10 @@ impl Experiment {
         table.insert("dac".into(), toml::Value::Table(file.dac.clone()));
         let root = runs_root.join(&file.name);
         let mut runs = Vec::new();
-        for task in &file.tasks {
-            for variant in &file.variants {
-                for &seed in &file.seeds {
+        // Seed by seed, so that a grid stopped part-way has as many seeds of every cell.
+        for &seed in &file.seeds {
+            for task in &file.tasks {
+                for variant in &file.variants {
                     let overrides = Overrides {
                         task: Some(task.clone()),
                         steps: Some(file.steps),

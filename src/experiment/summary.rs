@@ -3,14 +3,16 @@
 //! standard deviation of the evaluation return and, on the maze, of the distinct cells
 //! visited), `curves.png` (one panel per task, a mean line with a one-sigma band per variant,
 //! as the paper's figures), `cells.png` on the maze (the same for distinct cells), one
-//! `maze_<variant>.png` heatmap of the visits of all its seeds, and `table.md` (the figures at
-//! the report steps, a markdown table for the README).
+//! `maze_<variant>.png` heatmap of the visits of all its seeds, `rooms.csv` on the maze (the
+//! env step at which each seed first reached each room), and `table.md` (the figures at the
+//! report steps, and on the maze when each seed reached the far room: markdown for the README).
 //!
 //! A run that has not started is left out; one still running counts up to its last checkpoint.
 //! Standard deviations are over seeds, with the population formula (NumPy's default).
 
 use super::{Experiment, Run};
 use crate::env::CellVisits;
+use crate::env::maze::ROOMS;
 use crate::train::checkpoint::History;
 use crate::train::plots;
 use anyhow::{Context, Result, bail};
@@ -27,6 +29,8 @@ pub struct Curve {
     /// Runs with a checkpoint (started), of the grid's seeds.
     pub seeds: usize,
     pub points: Vec<Point>,
+    /// On the maze, per started seed: the env step at which it first reached each room.
+    pub room_entries: Vec<(u64, [Option<u64>; 4])>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -67,9 +71,13 @@ pub fn summarize(experiment: &Experiment, out: &Path) -> Result<Vec<Curve>> {
     }
     let mut curves = Vec::new();
     for ((task, variant), runs) in &groups {
-        let histories: Vec<History> = runs
+        let started: Vec<&Run> = runs
             .iter()
+            .copied()
             .filter(|r| r.state() != super::State::NotStarted)
+            .collect();
+        let histories: Vec<History> = started
+            .iter()
             .map(|r| History::read(&r.checkpoint()).with_context(|| r.label()))
             .collect::<Result<_>>()?;
         if let Some(visits) = merged_visits(&histories) {
@@ -81,6 +89,11 @@ pub fn summarize(experiment: &Experiment, out: &Path) -> Result<Vec<Curve>> {
             variant: variant.clone(),
             seeds: histories.len(),
             points: points(&histories),
+            room_entries: started
+                .iter()
+                .zip(&histories)
+                .filter_map(|(r, h)| Some((r.seed, h.visits.as_ref()?.first_entries())))
+                .collect(),
         });
     }
     if curves.iter().all(|c| c.points.is_empty()) {
@@ -104,11 +117,13 @@ pub fn summarize(experiment: &Experiment, out: &Path) -> Result<Vec<Curve>> {
             "distinct cells visited",
             |p| p.visited_cells,
         )?;
+        write_rooms_csv(&out.join("rooms.csv"), &curves)?;
     }
-    std::fs::write(
-        out.join("table.md"),
-        table(&curves, &experiment.report_steps),
-    )?;
+    let mut tables = table(&curves, &experiment.report_steps);
+    if curves.iter().any(|c| !c.room_entries.is_empty()) {
+        tables += &format!("\n{}", far_room_table(&curves));
+    }
+    std::fs::write(out.join("table.md"), tables)?;
     Ok(curves)
 }
 
@@ -161,6 +176,52 @@ fn write_csv(path: &Path, curves: &[Curve]) -> Result<()> {
         }
     }
     std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+}
+
+fn write_rooms_csv(path: &Path, curves: &[Curve]) -> Result<()> {
+    let mut text = String::from("task,variant,seed,room,first_reached_at_step\n");
+    for c in curves {
+        for (seed, entries) in &c.room_entries {
+            for (room, step) in ROOMS.iter().zip(entries) {
+                let step = step.map(|s| s.to_string()).unwrap_or_default();
+                writeln!(text, "{},{},{seed},{room},{step}", c.task, c.variant)?;
+            }
+        }
+    }
+    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Per maze variant, the env step at which each seed first reached the top-right room (the one
+/// farthest from the start), "-" for a seed that has not.
+fn far_room_table(curves: &[Curve]) -> String {
+    let far = ROOMS.len() - 1;
+    let mut text = format!(
+        "| task | variant | seeds in the {} room | first reached at step, per seed |\n|---|---|---|---|\n",
+        ROOMS[far]
+    );
+    for c in curves.iter().filter(|c| !c.room_entries.is_empty()) {
+        let steps: Vec<String> = c
+            .room_entries
+            .iter()
+            .map(|(seed, entries)| {
+                let step = entries[far].map_or("-".into(), |s| s.to_string());
+                format!("{seed}: {step}")
+            })
+            .collect();
+        let reached = c
+            .room_entries
+            .iter()
+            .filter(|(_, e)| e[far].is_some())
+            .count();
+        text += &format!(
+            "| {} | {} | {reached} of {} | {} |\n",
+            c.task,
+            c.variant,
+            c.room_entries.len(),
+            steps.join(", ")
+        );
+    }
+    text
 }
 
 /// Per task and variant, mean ± std (seeds) of the evaluation return, and of the cells visited

@@ -56,7 +56,7 @@ impl Trainer {
         let obs = env.reset(None);
         let mut visits = (config.train.task == FourRoomMaze::ID).then(CellVisits::default);
         if let Some(v) = visits.as_mut() {
-            v.record(obs[0], obs[1]);
+            v.record(obs[0], obs[1], 0);
         }
         Ok(Self {
             learner,
@@ -119,7 +119,11 @@ impl Trainer {
             truncated: step.truncated,
         })?;
         if let Some(v) = self.visits.as_mut() {
-            v.record(step.observation[0], step.observation[1]);
+            v.record(
+                step.observation[0],
+                step.observation[1],
+                self.progress.env_steps + 1,
+            );
         }
         self.progress.env_steps += 1;
         self.progress.episode_step += 1;
@@ -132,7 +136,7 @@ impl Trainer {
             self.progress.episode_step = 0;
             self.obs = self.env.reset(None);
             if let Some(v) = self.visits.as_mut() {
-                v.record(self.obs[0], self.obs[1]);
+                v.record(self.obs[0], self.obs[1], self.progress.env_steps);
             }
         }
         Ok(())

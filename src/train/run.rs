@@ -34,6 +34,9 @@ pub struct Summary {
     pub updates_per_s: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub visited_cells: Option<usize>,
+    /// On the maze: the env step at which each room (`env::maze::ROOMS`) was first reached.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rooms_first_reached_at: Option<[Option<u64>; 4]>,
     pub out: PathBuf,
 }
 
@@ -174,6 +177,7 @@ fn summary(t: &Trainer, out: &Path, updates_per_s: f64) -> Summary {
         alpha: t.last_stats().alpha,
         updates_per_s,
         visited_cells: t.visits.as_ref().map(|v| v.distinct_cells()),
+        rooms_first_reached_at: t.visits.as_ref().map(|v| v.first_entries()),
         out: out.to_path_buf(),
     }
 }

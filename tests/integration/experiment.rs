@@ -47,6 +47,16 @@ fn every_run_trains_once_and_an_interrupted_one_resumes_exactly() {
     let straight_root = tempfile::tempdir().unwrap();
     let straight = Experiment::parse(GRID, straight_root.path()).unwrap();
     assert_eq!(straight.runs.len(), 4);
+    let order: Vec<(u64, &str)> = straight
+        .runs
+        .iter()
+        .map(|r| (r.seed, r.variant.as_str()))
+        .collect();
+    assert_eq!(
+        order,
+        [(0, "dac"), (0, "adaptive"), (1, "dac"), (1, "adaptive")],
+        "seed by seed, so that a grid stopped part-way is balanced"
+    );
     let outcome = runner::run(&straight, &OPTIONS).unwrap();
     assert_eq!(
         (outcome.finished, outcome.skipped, outcome.resumed),
@@ -136,6 +146,40 @@ fn more_steps_resume_finished_runs_and_a_changed_config_is_refused() {
         "{:?}",
         outcome.failed
     );
+}
+
+#[test]
+fn a_maze_summary_has_cells_and_when_each_seed_reached_each_room() {
+    let grid = GRID
+        .replace("InvertedPendulum-v5", "FourRoomMaze-v0")
+        .replace("steps = 400", "steps = 200");
+    let root = tempfile::tempdir().unwrap();
+    let experiment = Experiment::parse(&grid, root.path()).unwrap();
+    runner::run(&experiment, &OPTIONS).unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let curves = summary::summarize(&experiment, out.path()).unwrap();
+    let rooms = std::fs::read_to_string(out.path().join("rooms.csv")).unwrap();
+    let table = std::fs::read_to_string(out.path().join("table.md")).unwrap();
+    assert_eq!(rooms.lines().count(), 1 + 4 * 4, "a row per run and room");
+    for run in &experiment.runs {
+        let visits = final_state(&run.dir).visits.unwrap();
+        let entries = visits.first_entries();
+        assert_eq!(entries[0], Some(0), "it starts in the first room");
+        for (room, step) in dac::env::maze::ROOMS.iter().zip(entries) {
+            let step = step.map(|s| s.to_string()).unwrap_or_default();
+            let line = format!("FourRoomMaze-v0,{},{},{room},{step}", run.variant, run.seed);
+            assert!(rooms.lines().any(|l| l == line), "{line} not in\n{rooms}");
+        }
+        let curve = curves.iter().find(|c| c.variant == run.variant).unwrap();
+        let cells = curve.points.last().unwrap().visited_cells.unwrap();
+        assert!(cells.mean > 0.0);
+    }
+    assert!(
+        table.contains("| FourRoomMaze-v0 | dac | 0 of 2 | 0: -, 1: - |"),
+        "200 steps from (0.5, 0.5) do not reach the top-right room:\n{table}"
+    );
+    let png = std::fs::read(out.path().join("cells.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! [15, 25) and [75, 85) along each, a 100 x 100 boundary, moves that stop where they first cross
 //! a wall (no sliding), and the visited-cell count.
 
-use dac::env::maze::{START, travel};
+use dac::env::maze::{ROOMS, START, room, travel};
 use dac::env::{CellVisits, make};
 
 fn assert_at(got: [f64; 2], want: [f64; 2]) {
@@ -102,14 +102,14 @@ fn episodes_end_by_truncation_at_1000_steps() {
 fn cell_visits_count_distinct_unit_cells() {
     let mut visits = CellVisits::default();
     assert_eq!(visits.distinct_cells(), 0);
-    visits.record(0.5, 0.5);
-    visits.record(0.99, 0.01);
+    visits.record(0.5, 0.5, 1);
+    visits.record(0.99, 0.01, 2);
     assert_eq!(visits.distinct_cells(), 1, "same cell (0, 0)");
-    visits.record(1.0, 0.5);
-    visits.record(0.5, 1.0);
+    visits.record(1.0, 0.5, 3);
+    visits.record(0.5, 1.0, 4);
     assert_eq!(visits.distinct_cells(), 3, "(1, 0) and (0, 1) are new");
-    visits.record(100.0, 100.0);
-    visits.record(99.5, 99.5);
+    visits.record(100.0, 100.0, 5);
+    visits.record(99.5, 99.5, 6);
     assert_eq!(
         visits.distinct_cells(),
         4,
@@ -121,8 +121,8 @@ fn cell_visits_count_distinct_unit_cells() {
 
     // Another seed's visits add per cell, and cells either visited count once.
     let mut other = CellVisits::default();
-    other.record(0.5, 0.5);
-    other.record(50.5, 10.5);
+    other.record(0.5, 0.5, 7);
+    other.record(50.5, 10.5, 8);
     visits.add(&other);
     assert_eq!(visits.distinct_cells(), 5);
     assert_eq!(visits.counts()[0], 3);
@@ -134,11 +134,70 @@ fn an_agent_walking_right_along_y_half_reaches_the_wall_and_no_further() {
     let mut env = make("FourRoomMaze-v0", 0).unwrap();
     let mut visits = CellVisits::default();
     let start = env.reset(None);
-    visits.record(start[0], start[1]);
-    for _ in 0..100 {
+    visits.record(start[0], start[1], 0);
+    for step in 1..=100 {
         let obs = env.step(&[1.0, 0.0]).unwrap().observation;
-        visits.record(obs[0], obs[1]);
+        visits.record(obs[0], obs[1], step);
     }
     assert_eq!(env.snapshot().physics, vec![48.0, 0.5]);
     assert_eq!(visits.distinct_cells(), 49, "cells x = 0..=48 along y = 0");
+    assert_eq!(
+        visits.first_entries(),
+        [Some(0), None, None, None],
+        "on the wall's face it is still in the first room"
+    );
+}
+
+#[test]
+fn rooms_split_at_the_walls_faces_and_doorways_belong_to_none() {
+    assert_eq!(room(0.5, 0.5), Some(0));
+    assert_eq!(room(48.0, 48.0), Some(0), "the faces toward the start");
+    assert_eq!(room(53.0, 0.5), Some(1));
+    assert_eq!(room(0.5, 53.0), Some(2));
+    assert_eq!(room(99.0, 99.0), Some(3));
+    assert_eq!(ROOMS[3], "top-right");
+    assert_eq!(
+        room(50.0, 20.0),
+        None,
+        "inside the vertical wall's lower door"
+    );
+    assert_eq!(
+        room(80.0, 50.0),
+        None,
+        "inside the horizontal wall's right door"
+    );
+}
+
+#[test]
+fn first_entries_keep_the_step_each_room_was_first_reached() {
+    let mut env = make("FourRoomMaze-v0", 0).unwrap();
+    let mut visits = CellVisits::default();
+    let start = env.reset(None);
+    visits.record(start[0], start[1], 0);
+    // Up to the lower door of the vertical wall (y in [15, 25)), through it, then up past the
+    // horizontal wall through its right door (x in [75, 85)).
+    let mut step = 0;
+    let mut walk = |visits: &mut CellVisits, action: [f32; 2], times: usize| {
+        for _ in 0..times {
+            let obs = env.step(&action).unwrap().observation;
+            step += 1;
+            visits.record(obs[0], obs[1], step);
+        }
+    };
+    walk(&mut visits, [0.0, 1.0], 20); // to (0.5, 20.5)
+    walk(&mut visits, [1.0, 0.0], 53); // x 53.5: through the door at step 20 + 53
+    assert_eq!(visits.first_entries(), [Some(0), Some(73), None, None]);
+    walk(&mut visits, [1.0, 0.0], 27); // x 80.5
+    walk(&mut visits, [0.0, 1.0], 33); // y 53.5: through the door at step 100 + 33
+    assert_eq!(visits.first_entries(), [Some(0), Some(73), None, Some(133)]);
+
+    // Merging seeds keeps each room's earliest entry.
+    let mut other = CellVisits::default();
+    other.record(0.5, 60.0, 40);
+    other.record(60.0, 60.0, 500);
+    visits.add(&other);
+    assert_eq!(
+        visits.first_entries(),
+        [Some(0), Some(73), Some(40), Some(133)]
+    );
 }
