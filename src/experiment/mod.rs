@@ -19,6 +19,11 @@
 //! name = "sac"
 //! alpha = 1.0
 //!
+//! [[references]]                # curves from elsewhere, drawn beside the variants (optional):
+//! name = "sb3_sac"              # CSV files with env_steps and eval_return columns, one per
+//! task = "FourRoomMaze-v0"      # seed, paths relative to the working folder
+//! files = ["results/maze/sb3_sac_seed_0.csv"]
+//!
 //! [train]                       # [train] and [dac] keys for every run, as in `dac train`'s config
 //! checkpoint_interval = 10000   # (default 10000 here, so that a stopped run loses little)
 //! [dac]
@@ -55,6 +60,8 @@ struct File {
     threads: usize,
     variants: Vec<Variant>,
     #[serde(default)]
+    references: Vec<Reference>,
+    #[serde(default)]
     train: toml::Table,
     #[serde(default)]
     dac: toml::Table,
@@ -72,6 +79,17 @@ pub struct Variant {
     pub alpha: Alpha,
 }
 
+/// A curve from outside the experiment (another library's runs, say), one CSV file per seed.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Reference {
+    /// Its label in results, marked "(reference)".
+    pub name: String,
+    /// The experiment's task whose panel it joins.
+    pub task: String,
+    pub files: Vec<PathBuf>,
+}
+
 /// An experiment: its grid of runs, each with its resolved config.
 #[derive(Debug, Clone)]
 pub struct Experiment {
@@ -83,6 +101,7 @@ pub struct Experiment {
     /// The folder of its runs' folders.
     pub dir: PathBuf,
     pub runs: Vec<Run>,
+    pub references: Vec<Reference>,
 }
 
 /// One cell of the grid.
@@ -126,9 +145,18 @@ impl Experiment {
         if names.windows(2).any(|w| w[0] == w[1]) {
             bail!("two variants share a name: {names:?}");
         }
+        for reference in &file.references {
+            if !file.tasks.contains(&reference.task) || reference.files.is_empty() {
+                bail!(
+                    "reference '{}' must name one of the experiment's tasks and at least one file",
+                    reference.name
+                );
+            }
+        }
         for name in [&file.name]
             .into_iter()
             .chain(file.variants.iter().map(|v| &v.name))
+            .chain(file.references.iter().map(|r| &r.name))
         {
             if name.is_empty()
                 || !name
@@ -179,6 +207,7 @@ impl Experiment {
             report_steps: file.report_steps.unwrap_or(vec![file.steps]),
             dir: root,
             runs,
+            references: file.references,
         })
     }
 }

@@ -7,10 +7,13 @@
 //! env step at which each seed first reached each room), and `table.md` (the figures at the
 //! report steps, and on the maze when each seed reached the far room: markdown for the README).
 //!
+//! An experiment file's references join their task's panel, the CSV and the table as curves
+//! labelled "(reference)".
+//!
 //! A run that has not started is left out; one still running counts up to its last checkpoint.
 //! Standard deviations are over seeds, with the population formula (NumPy's default).
 
-use super::{Experiment, Run};
+use super::{Experiment, Reference, Run};
 use crate::env::CellVisits;
 use crate::env::maze::ROOMS;
 use crate::train::checkpoint::History;
@@ -59,6 +62,13 @@ impl Spread {
     }
 }
 
+/// One evaluation of one seed.
+struct Sample {
+    env_steps: u64,
+    eval_return: f64,
+    visited_cells: Option<usize>,
+}
+
 /// Writes the results of `experiment` into `out`.
 pub fn summarize(experiment: &Experiment, out: &Path) -> Result<Vec<Curve>> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
@@ -88,13 +98,22 @@ pub fn summarize(experiment: &Experiment, out: &Path) -> Result<Vec<Curve>> {
             task: task.clone(),
             variant: variant.clone(),
             seeds: histories.len(),
-            points: points(&histories),
+            points: points(histories.iter().map(|h| {
+                h.metrics.iter().map(|row| Sample {
+                    env_steps: row.env_steps,
+                    eval_return: row.eval_return,
+                    visited_cells: row.visited_cells,
+                })
+            })),
             room_entries: started
                 .iter()
                 .zip(&histories)
                 .filter_map(|(r, h)| Some((r.seed, h.visits.as_ref()?.first_entries())))
                 .collect(),
         });
+    }
+    for reference in &experiment.references {
+        curves.push(reference_curve(reference)?);
     }
     if curves.iter().all(|c| c.points.is_empty()) {
         bail!(
@@ -139,13 +158,13 @@ fn merged_visits(histories: &[History]) -> Option<CellVisits> {
 }
 
 /// Mean and spread at every evaluation step some seed reached.
-fn points(histories: &[History]) -> Vec<Point> {
+fn points(seeds: impl Iterator<Item = impl Iterator<Item = Sample>>) -> Vec<Point> {
     let mut at: BTreeMap<u64, (Vec<f64>, Vec<f64>)> = BTreeMap::new();
-    for history in histories {
-        for row in &history.metrics {
-            let (returns, cells) = at.entry(row.env_steps).or_default();
-            returns.push(row.eval_return);
-            cells.extend(row.visited_cells.map(|c| c as f64));
+    for seed in seeds {
+        for sample in seed {
+            let (returns, cells) = at.entry(sample.env_steps).or_default();
+            returns.push(sample.eval_return);
+            cells.extend(sample.visited_cells.map(|c| c as f64));
         }
     }
     at.into_iter()
@@ -156,6 +175,59 @@ fn points(histories: &[History]) -> Vec<Point> {
             visited_cells: (!cells.is_empty()).then(|| Spread::of(&cells)),
         })
         .collect()
+}
+
+/// A reference's curve from its CSV files (their env_steps and eval_return columns).
+fn reference_curve(reference: &Reference) -> Result<Curve> {
+    let seeds = reference
+        .files
+        .iter()
+        .map(|path| {
+            read_evaluations(path)
+                .with_context(|| format!("reference '{}': {}", reference.name, path.display()))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(Curve {
+        task: reference.task.clone(),
+        variant: format!("{} (reference)", reference.name),
+        seeds: seeds.len(),
+        points: points(seeds.into_iter().map(Vec::into_iter)),
+        room_entries: Vec::new(),
+    })
+}
+
+fn read_evaluations(path: &Path) -> Result<Vec<Sample>> {
+    let text = std::fs::read_to_string(path).context("cannot read it")?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let column = |name: &str| {
+        header
+            .iter()
+            .position(|h| h.trim() == name)
+            .with_context(|| format!("no {name} column in its header {header:?}"))
+    };
+    let (steps, returns) = (column("env_steps")?, column("eval_return")?);
+    let mut samples = Vec::new();
+    for (i, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        let field = |k: usize| fields.get(k).copied().unwrap_or_default();
+        let parsed = field(steps)
+            .parse()
+            .ok()
+            .zip(field(returns).parse::<f64>().ok().filter(|r| r.is_finite()));
+        let Some((env_steps, eval_return)) = parsed else {
+            bail!(
+                "line {}: env_steps or eval_return is not a finite number",
+                i + 2
+            );
+        };
+        samples.push(Sample {
+            env_steps,
+            eval_return,
+            visited_cells: None,
+        });
+    }
+    Ok(samples)
 }
 
 fn write_csv(path: &Path, curves: &[Curve]) -> Result<()> {

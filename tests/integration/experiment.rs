@@ -183,6 +183,81 @@ fn a_maze_summary_has_cells_and_when_each_seed_reached_each_room() {
 }
 
 #[test]
+fn references_join_the_summary_and_bad_ones_are_clear_errors() {
+    let files = tempfile::tempdir().unwrap();
+    let write = |name: &str, text: &str| {
+        let path = files.path().join(name);
+        std::fs::write(&path, text).unwrap();
+        path.display().to_string()
+    };
+    let a = write(
+        "a.csv",
+        "env_steps,eval_return,ent_coef\n100,10,1\n200,30,0.5\n",
+    );
+    let b = write("b.csv", "eval_return,env_steps\n20,100\n50,200\n\n");
+    let grid = GRID.replace("seeds = [0, 1]", "seeds = [0]");
+    let grid_with = |files: &[&str]| {
+        grid.replace(
+            "\n[train]",
+            &format!(
+                "\n[[references]]\nname = \"peer\"\ntask = \"InvertedPendulum-v5\"\nfiles = {files:?}\n\n[train]"
+            ),
+        )
+    };
+    let root = tempfile::tempdir().unwrap();
+    let error = |text: &str| format!("{:#}", Experiment::parse(text, root.path()).unwrap_err());
+    assert!(error(&grid_with(&[])).contains("at least one file"));
+    assert!(
+        error(&grid_with(&[&a]).replace(
+            "task = \"InvertedPendulum-v5\"\nfiles",
+            "task = \"Hopper-v5\"\nfiles"
+        ))
+        .contains("one of the experiment's tasks")
+    );
+
+    let experiment = Experiment::parse(&grid_with(&[&a, &b]), root.path()).unwrap();
+    runner::run(&experiment, &OPTIONS).unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let curves = summary::summarize(&experiment, out.path()).unwrap();
+    let peer = curves
+        .iter()
+        .find(|c| c.variant == "peer (reference)")
+        .unwrap();
+    assert_eq!(peer.seeds, 2);
+    let at: Vec<(u64, usize, f64, f64)> = peer
+        .points
+        .iter()
+        .map(|p| (p.env_steps, p.seeds, p.eval_return.mean, p.eval_return.std))
+        .collect();
+    assert_eq!(at, [(100, 2, 15.0, 5.0), (200, 2, 40.0, 10.0)]);
+    let table = std::fs::read_to_string(out.path().join("table.md")).unwrap();
+    assert!(
+        table.contains("| InvertedPendulum-v5 | peer (reference) | 2 | - |"),
+        "no evaluation at the report step 400:\n{table}"
+    );
+    let csv = std::fs::read_to_string(out.path().join("curves.csv")).unwrap();
+    assert!(csv.contains("InvertedPendulum-v5,peer (reference),200,2,40,10,,"));
+
+    let summary_error = |files: &[&str]| {
+        let experiment = Experiment::parse(&grid_with(files), root.path()).unwrap();
+        format!(
+            "{:#}",
+            summary::summarize(&experiment, out.path()).unwrap_err()
+        )
+    };
+    let missing = files.path().join("none.csv").display().to_string();
+    assert!(summary_error(&[&missing]).contains("cannot read it"));
+    let no_column = write("c.csv", "steps,eval_return\n100,1\n");
+    assert!(summary_error(&[&no_column]).contains("no env_steps column"));
+    let nan = write("d.csv", "env_steps,eval_return\n100,1\n200,NaN\n");
+    let message = summary_error(&[&nan]);
+    assert!(
+        message.contains("line 3") && message.contains("d.csv"),
+        "{message}"
+    );
+}
+
+#[test]
 fn malformed_experiments_are_clear_errors() {
     let root = Path::new("unused");
     let error = |text: &str| format!("{:#}", Experiment::parse(text, root).unwrap_err());
