@@ -1,8 +1,8 @@
 //! `dac experiment summarize`: an experiment's run folders into its results folder:
 //! `curves.csv` (per task, variant and evaluation step: the seeds that reached it, mean and
 //! standard deviation of the evaluation return and, on the maze, of the distinct cells
-//! visited), `curves.png` (one panel per task, a mean line with a one-sigma band per variant,
-//! as the paper's figures), `cells.png` on the maze (the same for distinct cells), one
+//! visited), `curves.png` (one panel per task with a reward, a mean line with a one-sigma band
+//! per variant, as the paper's figures), `cells.png` on the maze (the same for distinct cells), one
 //! `maze_<variant>.png` heatmap of the visits of all its seeds, `rooms.csv` on the maze (the
 //! env step at which each seed first reached each room), and `table.md` (the figures at the
 //! report steps, and on the maze when each seed reached the far room: markdown for the README).
@@ -69,6 +69,44 @@ struct Sample {
     visited_cells: Option<usize>,
 }
 
+/// A figure the plots and the table show.
+struct Figure {
+    /// Its columns' name in the table.
+    name: &'static str,
+    plot: &'static str,
+    axis: &'static str,
+    value: fn(&Point) -> Option<Spread>,
+}
+
+/// The evaluation return, where the task has a reward (the maze has none: its points carry the
+/// cells visited instead), and the cells visited.
+const FIGURES: [Figure; 2] = [
+    Figure {
+        name: "return",
+        plot: "curves.png",
+        axis: "evaluation return",
+        value: |p| p.visited_cells.is_none().then_some(p.eval_return),
+    },
+    Figure {
+        name: "cells",
+        plot: "cells.png",
+        axis: "distinct cells visited",
+        value: |p| p.visited_cells,
+    },
+];
+
+/// The figures some point of `curves` has.
+fn shown_figures(curves: &[Curve]) -> Vec<&'static Figure> {
+    FIGURES
+        .iter()
+        .filter(|f| {
+            curves
+                .iter()
+                .any(|c| c.points.iter().any(|p| (f.value)(p).is_some()))
+        })
+        .collect()
+}
+
 /// Writes the results of `experiment` into `out`.
 pub fn summarize(experiment: &Experiment, out: &Path) -> Result<Vec<Curve>> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
@@ -123,22 +161,14 @@ pub fn summarize(experiment: &Experiment, out: &Path) -> Result<Vec<Curve>> {
         );
     }
     write_csv(&out.join("curves.csv"), &curves)?;
-    super::plots::curves(&out.join("curves.png"), &curves, "evaluation return", |p| {
-        Some(p.eval_return)
-    })?;
-    if curves
-        .iter()
-        .any(|c| c.points.iter().any(|p| p.visited_cells.is_some()))
-    {
-        super::plots::curves(
-            &out.join("cells.png"),
-            &curves,
-            "distinct cells visited",
-            |p| p.visited_cells,
-        )?;
+    let figures = shown_figures(&curves);
+    for figure in &figures {
+        super::plots::curves(&out.join(figure.plot), &curves, figure.axis, figure.value)?;
+    }
+    if curves.iter().any(|c| !c.room_entries.is_empty()) {
         write_rooms_csv(&out.join("rooms.csv"), &curves)?;
     }
-    let mut tables = table(&curves, &experiment.report_steps);
+    let mut tables = table(&curves, &figures, &experiment.report_steps);
     if curves.iter().any(|c| !c.room_entries.is_empty()) {
         tables += &format!("\n{}", far_room_table(&curves));
     }
@@ -296,32 +326,23 @@ fn far_room_table(curves: &[Curve]) -> String {
     text
 }
 
-/// Per task and variant, mean ± std (seeds) of the evaluation return, and of the cells visited
-/// on the maze, at each report step.
-fn table(curves: &[Curve], report_steps: &[u64]) -> String {
-    type Figure = fn(&Point) -> Option<Spread>;
-    let mut figures: Vec<(&str, Figure)> = vec![("return", |p| Some(p.eval_return))];
-    if curves
-        .iter()
-        .any(|c| c.points.iter().any(|p| p.visited_cells.is_some()))
-    {
-        figures.push(("cells", |p| p.visited_cells));
-    }
+/// Per task and variant, mean ± std (seeds) of each figure at each report step.
+fn table(curves: &[Curve], figures: &[&Figure], report_steps: &[u64]) -> String {
     let mut header = String::from("| task | variant | seeds |");
     let mut rule = String::from("|---|---|---|");
-    for (name, _) in &figures {
+    for figure in figures {
         for step in report_steps {
-            header += &format!(" {name} at {step} |");
+            header += &format!(" {} at {step} |", figure.name);
             rule += "---|";
         }
     }
     let mut text = format!("{header}\n{rule}\n");
     for c in curves {
         text += &format!("| {} | {} | {} |", c.task, c.variant, c.seeds);
-        for (_, figure) in &figures {
+        for figure in figures {
             for &step in report_steps {
                 let point = c.points.iter().find(|p| p.env_steps == step);
-                text += &match point.and_then(|p| figure(p).map(|s| (s, p.seeds))) {
+                text += &match point.and_then(|p| (figure.value)(p).map(|s| (s, p.seeds))) {
                     Some((s, seeds)) => format!(" {:.1} ± {:.1} ({seeds}) |", s.mean, s.std),
                     None => " - |".into(),
                 };

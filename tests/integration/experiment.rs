@@ -180,6 +180,10 @@ fn a_maze_summary_has_cells_and_when_each_seed_reached_each_room() {
     );
     let png = std::fs::read(out.path().join("cells.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
+    assert!(
+        !out.path().join("curves.png").exists() && !table.contains("return at"),
+        "the maze has no reward to show:\n{table}"
+    );
 }
 
 #[test]
