@@ -55,10 +55,28 @@ where
         .configure_mesh()
         .x_desc("env steps")
         .y_desc(y_desc)
+        .x_label_formatter(&|x| short_number(*x))
+        .y_label_formatter(&|y| short_number(*y))
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(draw_error)?;
     Ok(chart)
+}
+
+/// An axis label as people write it: 20k rather than 20000.0, 1.5M, 0.25.
+fn short_number(v: f64) -> String {
+    let trim = |text: String| {
+        if text.contains('.') {
+            text.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            text
+        }
+    };
+    match v.abs() {
+        a if a >= 1e6 => format!("{}M", trim(format!("{:.2}", v / 1e6))),
+        a if a >= 1e4 => format!("{}k", trim(format!("{:.1}", v / 1e3))),
+        _ => trim(format!("{v:.2}")),
+    }
 }
 
 /// The series' legend at `position`, as every plot of the project's draws it.
@@ -199,4 +217,21 @@ pub fn maze_heatmap(path: &Path, title: &str, visits: &CellVisits) -> Result<()>
     chart.draw_series(cells).map_err(draw_error)?;
     root.present().map_err(draw_error)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::short_number;
+
+    #[test]
+    fn axis_labels_are_short() {
+        let labels: Vec<String> = [0.0, 0.25, -12.5, 1800.0, 20_000.0, 25_500.0, 1_500_000.0]
+            .into_iter()
+            .map(short_number)
+            .collect();
+        assert_eq!(
+            labels,
+            ["0", "0.25", "-12.5", "1800", "20k", "25.5k", "1.5M"]
+        );
+    }
 }
