@@ -52,21 +52,26 @@ def make_model(args):
     return SAC("MlpPolicy", gym.make(args.task), seed=args.seed, verbose=0, **settings(args), **extra)
 
 
-def parse_args(argv=None):
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--library", choices=LIBRARIES, required=True)
+def add_settings_arguments(parser):
+    """The task, seed, threads and what settings() reads but the entropy coefficient."""
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--task", default="HalfCheetah-v5")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--learning-starts", type=int, default=1000)
-    parser.add_argument("--start-at", type=int, default=2000)
-    parser.add_argument("--steps", type=int, default=200, help="env steps per round")
-    parser.add_argument("--reward-scale", type=float, default=5.0)
     parser.add_argument("--batch-size", type=int, default=256)
     parser.add_argument("--learning-rate", type=float, default=3e-4)
     parser.add_argument("--gamma", type=float, default=0.99)
     parser.add_argument("--tau", type=float, default=0.005)
     parser.add_argument("--hidden", type=int, nargs="+", default=[256, 256])
+
+
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--library", choices=LIBRARIES, required=True)
+    add_settings_arguments(parser)
+    parser.add_argument("--start-at", type=int, default=2000)
+    parser.add_argument("--steps", type=int, default=200, help="env steps per round")
+    parser.add_argument("--reward-scale", type=float, default=5.0)
     args = parser.parse_args(argv)
     if args.start_at <= args.learning_starts:
         parser.error("--start-at must be past --learning-starts")

@@ -74,17 +74,9 @@ def train(args):
 
 def parse_args(argv=None):
     parser = argparse.ArgumentParser()
-    parser.add_argument("--task", default="HalfCheetah-v5")
-    parser.add_argument("--seed", type=int, default=0)
+    sac_peers.add_settings_arguments(parser)
     parser.add_argument("--steps", type=int, default=100_000)
     parser.add_argument("--eval-interval", type=int, default=1000)
-    parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--learning-starts", type=int, default=1000)
-    parser.add_argument("--batch-size", type=int, default=256)
-    parser.add_argument("--learning-rate", type=float, default=3e-4)
-    parser.add_argument("--gamma", type=float, default=0.99)
-    parser.add_argument("--tau", type=float, default=0.005)
-    parser.add_argument("--hidden", type=int, nargs="+", default=[256, 256])
     parser.add_argument("--out", required=True, help="the CSV to write")
     args = parser.parse_args(argv)
     args.reward_scale = 1.0  # read by sac_peers.settings, whose fixed ent_coef is replaced here
