@@ -12,6 +12,7 @@ pub mod dac;
 pub mod env;
 pub mod experiment;
 pub mod learner;
+pub mod netns;
 pub mod play;
 pub mod protocol;
 pub mod record;

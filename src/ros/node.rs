@@ -1,5 +1,5 @@
 //! A ROS 2 node over ros2-client as the product's nodes open one: the domain from ROS_DOMAIN_ID,
-//! DDS on loopback unless ROS_AUTOMATIC_DISCOVERY_RANGE opens it (SUBNET or SYSTEM_DEFAULT),
+//! DDS on loopback unless ROS_AUTOMATIC_DISCOVERY_RANGE or ROS_STATIC_PEERS opens it,
 //! the name and namespace after `--ros-args` remaps, topics after remap rules, /rosout, the
 //! node's settings declared as typed parameters (served to `ros2 param`; only the run-time ones
 //! may change while it runs), time from /clock under `use_sim_time`, and the spinner (graph,
@@ -19,7 +19,7 @@ use ros2_client::{
 use rustdds::DomainParticipantBuilder;
 use serde::{Serialize, de::DeserializeOwned};
 use std::cell::RefCell;
-use std::net::Ipv4Addr;
+use std::net::{IpAddr, Ipv4Addr, ToSocketAddrs};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 /// The namespace the nodes live in unless remapped.
@@ -69,32 +69,61 @@ pub fn latched() -> QosProfile {
     reliable(1).durability(Durability::TransientLocal)
 }
 
+/// How far a node looks for peers by itself: ROS_AUTOMATIC_DISCOVERY_RANGE, as rcl reads it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DiscoveryRange {
+    /// No discovery at all, not even on this host; static peers are ignored.
+    Off,
+    /// This host only, over loopback (the default when unset, where rcl's is SUBNET).
+    Localhost,
+    /// Every host multicast reaches.
+    Subnet,
+    /// RustDDS's own settings, which are those of Subnet.
+    SystemDefault,
+}
+
 /// Where a node's DDS participant talks, as rcl reads it from the environment: the domain from
-/// ROS_DOMAIN_ID (0 when unset), loopback only unless ROS_AUTOMATIC_DISCOVERY_RANGE opens it.
+/// ROS_DOMAIN_ID (0 when unset), the range from ROS_AUTOMATIC_DISCOVERY_RANGE (LOCALHOST when
+/// unset) and the hosts of ROS_STATIC_PEERS (`;`-separated addresses or host names).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Discovery {
     pub domain_id: u16,
-    pub localhost_only: bool,
+    pub range: DiscoveryRange,
+    /// Hosts announced to by unicast besides automatic discovery: they find this node, and it
+    /// them, whatever their own range (but OFF).
+    pub static_peers: Vec<IpAddr>,
 }
 
 impl Discovery {
     pub fn from_env() -> Result<Self> {
-        let domain_id = match std::env::var("ROS_DOMAIN_ID") {
-            Ok(text) if !text.is_empty() => text
+        Self::from_vars(|name| std::env::var(name).unwrap_or_default())
+    }
+
+    /// As `from_env`, with the variables from `var` (unset reads as empty, as rcl treats it).
+    pub fn from_vars(var: impl Fn(&str) -> String) -> Result<Self> {
+        let domain_id = match var("ROS_DOMAIN_ID") {
+            text if text.is_empty() => 0,
+            text => text
                 .parse::<u16>()
                 .with_context(|| format!("ROS_DOMAIN_ID '{text}' is not a domain id"))?,
-            _ => 0,
         };
-        let localhost_only = match std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE").as_deref() {
-            Ok("SUBNET") | Ok("SYSTEM_DEFAULT") => false,
-            Ok("LOCALHOST") | Ok("") | Err(_) => true,
-            Ok(other) => bail!(
-                "ROS_AUTOMATIC_DISCOVERY_RANGE '{other}': expected LOCALHOST, SUBNET or SYSTEM_DEFAULT"
+        let range = match var("ROS_AUTOMATIC_DISCOVERY_RANGE").as_str() {
+            "OFF" => DiscoveryRange::Off,
+            "LOCALHOST" | "" => DiscoveryRange::Localhost,
+            "SUBNET" => DiscoveryRange::Subnet,
+            "SYSTEM_DEFAULT" => DiscoveryRange::SystemDefault,
+            other => bail!(
+                "ROS_AUTOMATIC_DISCOVERY_RANGE '{other}': expected OFF, LOCALHOST, SUBNET or SYSTEM_DEFAULT"
             ),
         };
+        let static_peers = parse_static_peers(&var("ROS_STATIC_PEERS"))?;
+        if range == DiscoveryRange::Off && !static_peers.is_empty() {
+            log::warn!("ROS_STATIC_PEERS is ignored: ROS_AUTOMATIC_DISCOVERY_RANGE is OFF");
+        }
         Ok(Self {
             domain_id,
-            localhost_only,
+            range,
+            static_peers,
         })
     }
 
@@ -102,9 +131,52 @@ impl Discovery {
     pub fn localhost(domain_id: u16) -> Self {
         Self {
             domain_id,
-            localhost_only: true,
+            range: DiscoveryRange::Localhost,
+            static_peers: Vec::new(),
         }
     }
+
+    /// The DDS participant this says. LOCALHOST with static peers announces itself on every
+    /// interface, as rcl's does; without them it is loopback only, so no other host can reach
+    /// it even by naming it (rcl's would answer a remote static peer).
+    fn participant(&self) -> DomainParticipantBuilder {
+        let builder = DomainParticipantBuilder::new(self.domain_id);
+        match self.range {
+            DiscoveryRange::Off => builder
+                .with_only_networks(Vec::<IpAddr>::new())
+                .same_host_loopback(false),
+            DiscoveryRange::Localhost if self.static_peers.is_empty() => {
+                builder.with_only_networks([Ipv4Addr::LOCALHOST])
+            }
+            _ => builder.static_peers(self.static_peers.clone()),
+        }
+    }
+}
+
+/// ROS_STATIC_PEERS: addresses or host names separated by `;` (empty entries skipped). A name
+/// that does not resolve is an error, not a peer silently missing.
+fn parse_static_peers(text: &str) -> Result<Vec<IpAddr>> {
+    let mut peers: Vec<IpAddr> = Vec::new();
+    for entry in text.split(';').map(str::trim).filter(|e| !e.is_empty()) {
+        let addresses: Vec<IpAddr> = match entry.parse::<IpAddr>() {
+            Ok(address) => vec![address],
+            Err(_) => (entry, 0)
+                .to_socket_addrs()
+                .with_context(|| format!("ROS_STATIC_PEERS: cannot resolve '{entry}'"))?
+                .map(|a| a.ip())
+                .filter(IpAddr::is_ipv4)
+                .collect(),
+        };
+        if addresses.is_empty() {
+            bail!("ROS_STATIC_PEERS: '{entry}' has no IPv4 address");
+        }
+        for address in addresses {
+            if !peers.contains(&address) {
+                peers.push(address);
+            }
+        }
+    }
+    Ok(peers)
 }
 
 impl RosNode {
@@ -120,13 +192,9 @@ impl RosNode {
         args: RosArgs,
         declared: &[(String, Param)],
     ) -> Result<Self> {
-        let mut participant = DomainParticipantBuilder::new(discovery.domain_id);
-        if discovery.localhost_only {
-            participant = participant.with_only_networks([Ipv4Addr::LOCALHOST]);
-        }
-        let context =
-            Context::from_domain_participant(participant.build().context("cannot start DDS")?)
-                .context("cannot start ROS 2")?;
+        let participant = discovery.participant().build();
+        let context = Context::from_domain_participant(participant.context("cannot start DDS")?)
+            .context("cannot start ROS 2")?;
         let (name, namespace) = args.node_identity(default_name, DEFAULT_NAMESPACE);
         let node_name = NodeName::new(&namespace, &name)
             .map_err(|e| anyhow::anyhow!("node name {namespace}/{name}: {e:?}"))?;
@@ -449,4 +517,55 @@ fn param(value: &ParameterValue) -> Option<Param> {
         ParameterValue::StringArray(v) => Param::StringArray(v),
         ParameterValue::NotSet | ParameterValue::ByteArray(_) => return None,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn discovery(vars: &[(&str, &str)]) -> Result<Discovery> {
+        Discovery::from_vars(|name| {
+            let value = vars.iter().find(|(key, _)| *key == name);
+            value.map_or(String::new(), |(_, value)| value.to_string())
+        })
+    }
+
+    #[test]
+    fn unset_is_domain_0_on_loopback_without_peers() {
+        assert_eq!(discovery(&[]).unwrap(), Discovery::localhost(0));
+    }
+
+    #[test]
+    fn ranges_are_read_as_rcl_spells_them() {
+        for (text, range) in [
+            ("OFF", DiscoveryRange::Off),
+            ("LOCALHOST", DiscoveryRange::Localhost),
+            ("SUBNET", DiscoveryRange::Subnet),
+            ("SYSTEM_DEFAULT", DiscoveryRange::SystemDefault),
+        ] {
+            let read = discovery(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", text)]).unwrap();
+            assert_eq!(read.range, range);
+        }
+        // Case-sensitive, as rcl's strcmp.
+        let error = discovery(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "subnet")]).unwrap_err();
+        assert!(error.to_string().contains("'subnet'"), "{error}");
+    }
+
+    #[test]
+    fn static_peers_are_addresses_and_names_separated_by_semicolons() {
+        let read = discovery(&[("ROS_STATIC_PEERS", " 10.1.2.3;;localhost; 10.1.2.3 ")]).unwrap();
+        let localhost = IpAddr::from(Ipv4Addr::LOCALHOST);
+        assert_eq!(read.static_peers, [IpAddr::from([10, 1, 2, 3]), localhost]);
+        let error = discovery(&[("ROS_STATIC_PEERS", "no-such-host.invalid")]).unwrap_err();
+        assert!(
+            error.to_string().contains("no-such-host.invalid"),
+            "{error:#}"
+        );
+    }
+
+    #[test]
+    fn a_bad_domain_is_an_error() {
+        let error = discovery(&[("ROS_DOMAIN_ID", "forty")]).unwrap_err();
+        assert!(error.to_string().contains("'forty'"), "{error}");
+    }
 }

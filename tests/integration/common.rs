@@ -1,9 +1,11 @@
 //! Helpers of the tests that run `dac` nodes as processes over loopback DDS.
 
+use dac::netns::VirtualHosts;
 use dac::ros::args::RosArgs;
 use dac::ros::node::{Discovery, RosNode};
 use std::path::PathBuf;
 use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 pub const BIN: &str = env!("CARGO_BIN_EXE_dac");
 
@@ -43,6 +45,26 @@ impl Guard {
         self.0.take().unwrap().wait_with_output().unwrap()
     }
 
+    /// The output once the process exits, or once it is past `limit` from now: then it is
+    /// asked to stop (SIGTERM, on which a node prints its summary), and killed 10 s later.
+    pub fn finish_by(mut self, limit: Duration) -> Output {
+        let child = self.0.as_mut().unwrap();
+        let deadline = Instant::now() + limit;
+        while child.try_wait().unwrap().is_none() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        if child.try_wait().unwrap().is_none() {
+            self.signal(libc::SIGTERM);
+            let child = self.0.as_mut().unwrap();
+            let killed = Instant::now() + Duration::from_secs(10);
+            while child.try_wait().unwrap().is_none() && Instant::now() < killed {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let _ = child.kill();
+        }
+        self.wait_with_output()
+    }
+
     pub fn id(&self) -> u32 {
         self.0.as_ref().unwrap().id()
     }
@@ -64,19 +86,45 @@ impl Drop for Guard {
 
 /// Starts `dac ARGS` in `domain` with its JSON summary on a pipe.
 pub fn spawn(domain: &str, args: &[String]) -> Guard {
-    Guard(Some(
-        Command::new(BIN)
-            .args(args)
-            .env("ROS_DOMAIN_ID", domain)
-            .stdout(Stdio::piped())
-            .spawn()
-            .unwrap(),
-    ))
+    start(Command::new(BIN), domain, args)
+}
+
+/// As `spawn`, on virtual host `host` of `hosts`, with the variables `env` set too.
+pub fn spawn_on(
+    hosts: &VirtualHosts,
+    host: usize,
+    env: &[(&str, String)],
+    domain: &str,
+    args: &[String],
+) -> Guard {
+    let mut command = hosts.command(host, BIN);
+    command.envs(env.iter().map(|(key, value)| (key, value)));
+    start(command, domain, args)
+}
+
+fn start(mut command: Command, domain: &str, args: &[String]) -> Guard {
+    let child = command
+        .args(args)
+        .env("ROS_DOMAIN_ID", domain)
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    Guard(Some(child))
 }
 
 /// `dac learner --json` with `flags`, its run folder a scratch folder of `domain`'s, and the
 /// ROS parameters `task` (when given) and SMALL_CONFIG plus `params`.
 pub fn learner(domain: &str, flags: &[&str], task: Option<&str>, params: &[(&str, &str)]) -> Guard {
+    spawn(domain, &learner_args(domain, flags, task, params))
+}
+
+/// The command line of `learner`.
+pub fn learner_args(
+    domain: &str,
+    flags: &[&str],
+    task: Option<&str>,
+    params: &[(&str, &str)],
+) -> Vec<String> {
     let mut args: Vec<String> = ["learner", "--json"]
         .iter()
         .map(|s| s.to_string())
@@ -90,7 +138,7 @@ pub fn learner(domain: &str, flags: &[&str], task: Option<&str>, params: &[(&str
     for (key, value) in task.iter().chain(&SMALL_CONFIG).chain(params) {
         args.extend(["-p".to_string(), format!("{key}:={value}")]);
     }
-    spawn(domain, &args)
+    args
 }
 
 /// The run folder of `learner` in `domain`.
@@ -105,14 +153,17 @@ pub fn checkpoint_dir(domain: &str) -> PathBuf {
 
 /// `dac sim --json` on `task` with seed 4, a generous action timeout, and `extra` flags.
 pub fn sim(domain: &str, task: &str, extra: &[&str]) -> Guard {
+    spawn(domain, &sim_args(task, extra))
+}
+
+/// The command line of `sim`.
+pub fn sim_args(task: &str, extra: &[&str]) -> Vec<String> {
     let base = ["sim", "--task", task, "--seed", "4", "--json"];
-    let args: Vec<String> = base
-        .iter()
+    base.iter()
         .chain(extra)
         .chain(&["--ros-args", "-p", "action_timeout:=5.0"])
         .map(|s| s.to_string())
-        .collect();
-    spawn(domain, &args)
+        .collect()
 }
 
 pub fn json(output: &[u8]) -> serde_json::Value {
@@ -122,4 +173,82 @@ pub fn json(output: &[u8]) -> serde_json::Value {
 
 pub fn no_drops() -> serde_json::Value {
     serde_json::json!({"lost": 0, "late": 0, "duplicate": 0, "stale": 0, "wrong_size": 0, "not_finite": 0})
+}
+
+/// Steps of the lockstep runs that are compared with `dac train`.
+pub const LOCKSTEP_STEPS: u64 = 400;
+
+/// That `node`, the summary of a lockstep `learner` run of `steps` steps on `task` beside a
+/// `sim` of seed 4, learned exactly what `dac train` learns with the same seed and config:
+/// only the transport differs.
+pub fn assert_equals_dac_train(node: &serde_json::Value, task: &str, steps: u64) {
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
+    let config: PathBuf = dir.join("config.toml");
+    let train_keys: Vec<String> = SMALL_CONFIG
+        .iter()
+        .filter(|(k, _)| ["learning_starts", "warmup_steps", "seed"].contains(k))
+        .map(|(k, v)| format!("{k} = {v}"))
+        .collect();
+    let dac_keys: Vec<String> = SMALL_CONFIG
+        .iter()
+        .filter(|(k, _)| ["hidden", "batch_size"].contains(k))
+        .map(|(k, v)| format!("{k} = {v}"))
+        .collect();
+    std::fs::write(
+        &config,
+        format!(
+            "[train]\neval_interval = {steps}\n{}\n[dac]\n{}\n",
+            train_keys.join("\n"),
+            dac_keys.join("\n")
+        ),
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let train = Command::new(BIN)
+        .args([
+            "train",
+            "--task",
+            task,
+            "--steps",
+            &steps.to_string(),
+            "--json",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        train.status.success(),
+        "{}",
+        String::from_utf8_lossy(&train.stderr)
+    );
+    let train = json(&train.stdout);
+    assert_eq!(
+        (&node["updates"], &node["episodes"]),
+        (&train["updates"], &train["episodes"])
+    );
+    assert_eq!(node["last_episode_return"], train["last_train_return"]);
+    // The last update's losses, bit for bit: the same transitions, minibatches and noise.
+    let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let header: Vec<&str> = metrics.lines().next().unwrap().split(',').collect();
+    let last: Vec<&str> = metrics.lines().last().unwrap().split(',').collect();
+    for key in [
+        "q1_loss",
+        "q2_loss",
+        "v_loss",
+        "policy_loss",
+        "ratio_loss",
+        "policy_entropy",
+    ] {
+        let column = header.iter().position(|h| *h == key).unwrap();
+        let from_train: f64 = last[column].parse().unwrap();
+        assert_eq!(
+            node["last_stats"][key].as_f64().unwrap(),
+            from_train,
+            "{key}"
+        );
+    }
 }

@@ -10,6 +10,7 @@ mod experiment;
 mod maze;
 mod record;
 mod ros_args;
+mod ros_hosts;
 mod ros_lockstep;
 mod ros_malformed;
 mod ros_modes;

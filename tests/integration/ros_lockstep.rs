@@ -2,11 +2,9 @@
 //! joins with no drop, and the run learns exactly what `dac train` learns with the same seed
 //! and config (only the transport differs). Each test uses a domain id of its own.
 
-use crate::common::{self, SMALL_CONFIG, domain, json, learner, no_drops, sim};
-use std::path::PathBuf;
-use std::process::Command;
+use crate::common::{self, domain, json, learner, no_drops, sim};
 
-const STEPS: u64 = 400;
+const STEPS: u64 = common::LOCKSTEP_STEPS;
 
 #[test]
 fn a_lockstep_run_over_dds_equals_dac_train() {
@@ -36,75 +34,7 @@ fn a_lockstep_run_over_dds_equals_dac_train() {
     assert_eq!(node["transitions"], STEPS);
     assert_eq!(node["drops"], no_drops());
 
-    let scratch = tempfile::tempdir().unwrap();
-    let dir = scratch.path();
-    let config: PathBuf = dir.join("config.toml");
-    let train_keys: Vec<String> = SMALL_CONFIG
-        .iter()
-        .filter(|(k, _)| ["learning_starts", "warmup_steps", "seed"].contains(k))
-        .map(|(k, v)| format!("{k} = {v}"))
-        .collect();
-    let dac_keys: Vec<String> = SMALL_CONFIG
-        .iter()
-        .filter(|(k, _)| ["hidden", "batch_size"].contains(k))
-        .map(|(k, v)| format!("{k} = {v}"))
-        .collect();
-    std::fs::write(
-        &config,
-        format!(
-            "[train]\neval_interval = {STEPS}\n{}\n[dac]\n{}\n",
-            train_keys.join("\n"),
-            dac_keys.join("\n")
-        ),
-    )
-    .unwrap();
-    let out = dir.join("run");
-    let train = Command::new(common::BIN)
-        .args([
-            "train",
-            "--task",
-            "InvertedPendulum-v5",
-            "--steps",
-            &STEPS.to_string(),
-            "--json",
-            "--config",
-            config.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        train.status.success(),
-        "{}",
-        String::from_utf8_lossy(&train.stderr)
-    );
-    let train = json(&train.stdout);
-    assert_eq!(
-        (&node["updates"], &node["episodes"]),
-        (&train["updates"], &train["episodes"])
-    );
-    assert_eq!(node["last_episode_return"], train["last_train_return"]);
-    // The last update's losses, bit for bit: the same transitions, minibatches and noise.
-    let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
-    let header: Vec<&str> = metrics.lines().next().unwrap().split(',').collect();
-    let last: Vec<&str> = metrics.lines().last().unwrap().split(',').collect();
-    for key in [
-        "q1_loss",
-        "q2_loss",
-        "v_loss",
-        "policy_loss",
-        "ratio_loss",
-        "policy_entropy",
-    ] {
-        let column = header.iter().position(|h| *h == key).unwrap();
-        let from_train: f64 = last[column].parse().unwrap();
-        assert_eq!(
-            node["last_stats"][key].as_f64().unwrap(),
-            from_train,
-            "{key}"
-        );
-    }
+    common::assert_equals_dac_train(&node, "InvertedPendulum-v5", STEPS);
 }
 
 #[test]
