@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One-time, idempotent setup: the pinned Python tools (.venv), the MuJoCo 3.17.0 shared library and
-# the Gymnasium task models (.deps). Everything lands in git-ignored folders of the project.
+# the Gymnasium task models (.deps), and nftables (a system package, for the tests' lossy links). Everything lands in git-ignored folders of the project.
 # Fast when already done: each part is skipped while its stamp matches its inputs.
 #   --with-torch  also installs PyTorch, JAX, SB3 and SBX (the learner's cross-check and the
 #                 peers of `dac bench learner` and `dac bench train`; PyPI's Linux torch wheel
@@ -65,6 +65,16 @@ with zipfile.ZipFile(wheel) as z:
 PY
   rm -rf "$deps/wheels"
   echo "$want" > "$deps/.stamp"
+fi
+
+# nftables (Debian's), for the random loss on the links of the several-hosts tests
+# (tests/integration/ros_hosts.rs; this kernel has no tc netem). The package lists are fetched
+# only when the install cannot find the package.
+if ! command -v nft > /dev/null; then
+  echo "setup: installing nftables with apt-get" >&2
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get install -y -qq nftables > /dev/null 2>&1 \
+    || { apt-get update -qq > /dev/null && apt-get install -y -qq nftables > /dev/null; }
 fi
 
 # ROS 2 Jazzy from PyPI wheels: the pinned closure, without its dependencies' declarations

@@ -6,7 +6,7 @@
 //!
 //! A namespace lives as long as a process holds it: each is held by a sleeping child (`unshare
 //! --net`), killed on drop, so the hosts go away with the value even if a test fails. Needs
-//! root (CAP_NET_ADMIN and CAP_SYS_ADMIN), `unshare`, `nsenter` and `ip`.
+//! root (CAP_NET_ADMIN and CAP_SYS_ADMIN), `unshare`, `nsenter` and `ip`; `nft` for loss.
 
 use anyhow::{Context, Result, bail, ensure};
 use std::io::{BufRead, BufReader};
@@ -72,6 +72,21 @@ impl VirtualHosts {
             .arg("--")
             .arg(program);
         command
+    }
+
+    /// Makes host `k` drop `percent`% of the packets it sends on its link, at random (nftables:
+    /// this kernel has no `tc netem`, so loss is all that can be impaired; there is no delay).
+    pub fn drop_randomly(&self, k: usize, percent: u32) -> Result<()> {
+        ensure!(percent <= 100, "a percentage, not {percent}");
+        self.run(
+            k,
+            &format!(
+                "nft add table inet impair && \
+                 nft add chain inet impair out '{{ type filter hook output priority 0; }}' && \
+                 nft add rule inet impair out oifname eth0 numgen random mod 100 '<' {percent} drop"
+            ),
+        )
+        .context("cannot impair the link (nftables needed: launch_scripts/setup.sh installs it)")
     }
 
     /// Runs the shell command `script` on host `k`, failing with its error output if it fails.

@@ -24,28 +24,42 @@ fn hosts(count: usize, multicast: bool) -> VirtualHosts {
 }
 
 /// A lockstep learner on host 0 and its sim on host 1 (each with its own environment), whose
-/// run must equal `dac train`'s.
+/// run of `steps` steps must equal `dac train`'s.
 fn lockstep_across_hosts_equals_dac_train(
     hosts: &VirtualHosts,
     learner_env: &[(&str, String)],
     sim_env: &[(&str, String)],
     domain: &str,
+    steps: u64,
 ) {
-    let steps = LOCKSTEP_STEPS.to_string();
+    let total = steps;
+    let steps = total.to_string();
     let learner_args = learner_args(domain, &["--steps", &steps], Some(TASK), &[]);
     let learner = spawn_on(hosts, 0, learner_env, domain, &learner_args);
-    let _sim = spawn_on(hosts, 1, sim_env, domain, &sim_args(TASK, &[]));
-    let node = json(&learner.finish_by(Duration::from_secs(120)).stdout);
-    assert_eq!(node["transitions"], LOCKSTEP_STEPS, "{node}");
-    assert_eq!(node["drops"], no_drops());
-    common::assert_equals_dac_train(&node, TASK, LOCKSTEP_STEPS);
+    let sim = spawn_on(
+        hosts,
+        1,
+        sim_env,
+        domain,
+        &sim_args(TASK, &["--steps", &steps]),
+    );
+    let node = json(&learner.finish_by(Duration::from_secs(180)).stdout);
+    let sim = json(&sim.finish_by(Duration::from_secs(30)).stdout);
+    assert_eq!(node["transitions"], total, "{node}");
+    // Lost samples are sent again (reliable QoS). Only an observation the sim published again
+    // (no action within its timeout) reaches the learner twice: it drops it as a duplicate
+    // and does not act on it again.
+    let mut expected = no_drops();
+    expected["duplicate"] = sim["republished"].clone();
+    assert_eq!(node["drops"], expected, "sim: {sim}");
+    common::assert_equals_dac_train(&node, TASK, total);
 }
 
 #[test]
 fn lockstep_across_hosts_discovered_by_multicast_equals_dac_train() {
     let hosts = hosts(2, true);
     let subnet = vec![(RANGE, "SUBNET".into())];
-    lockstep_across_hosts_equals_dac_train(&hosts, &subnet, &subnet, &domain(40));
+    lockstep_across_hosts_equals_dac_train(&hosts, &subnet, &subnet, &domain(40), LOCKSTEP_STEPS);
 }
 
 #[test]
@@ -57,7 +71,18 @@ fn lockstep_across_hosts_discovered_by_static_peers_alone_equals_dac_train() {
             (PEERS, hosts.address(k).to_string()),
         ]
     };
-    lockstep_across_hosts_equals_dac_train(&hosts, &peer(1), &peer(0), &domain(41));
+    lockstep_across_hosts_equals_dac_train(&hosts, &peer(1), &peer(0), &domain(41), LOCKSTEP_STEPS);
+}
+
+#[test]
+fn lockstep_over_links_that_drop_3_percent_still_equals_dac_train() {
+    let hosts = hosts(2, true);
+    for k in 0..2 {
+        hosts.drop_randomly(k, 3).unwrap();
+    }
+    let subnet = vec![(RANGE, "SUBNET".to_string())];
+    // Fewer steps: each lost sample waits for its writer's next heartbeat (up to 1 s).
+    lockstep_across_hosts_equals_dac_train(&hosts, &subnet, &subnet, &domain(43), 150);
 }
 
 #[test]
