@@ -512,6 +512,10 @@ enum BenchCommand {
         /// ROS domain of the first scenario; the others and ddsperf take the next ones.
         #[arg(long, default_value_t = 160)]
         domain: u16,
+        /// Also run each scenario with the nodes on virtual hosts (network namespaces joined by
+        /// veth links; needs root), beside its loopback row.
+        #[arg(long)]
+        across_hosts: bool,
         /// Print one JSON object instead of the table.
         #[arg(long)]
         json: bool,
@@ -995,6 +999,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                     sim_steps,
                     ddsperf_seconds,
                     domain,
+                    across_hosts,
                     json,
                 },
         } => {
@@ -1012,6 +1017,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 steps_per_sim: sim_steps,
                 ddsperf_seconds,
                 first_domain: domain,
+                across_hosts,
             };
             print_report(
                 json,

@@ -15,6 +15,7 @@
 
 use super::timing::median;
 use anyhow::{Context, Result, bail};
+use dac::netns::VirtualHosts;
 use dac::protocol::join::DropCounts;
 pub use dac::ros::latency::Latency;
 use serde::de::DeserializeOwned;
@@ -65,7 +66,22 @@ pub struct Options {
     /// that no run hears another (the integration tests use 100-229 too: do not run both at
     /// once on the same domains; Cyclone refuses 233 and up).
     pub first_domain: u16,
+    /// Each scenario once more with the learner and the sims on virtual hosts of their own
+    /// (`dac::netns`: a veth link each, through a bridge), discovered by multicast.
+    pub across_hosts: bool,
 }
+
+/// Where a scenario's nodes run.
+#[derive(Clone, Copy)]
+enum Placement<'a> {
+    /// All on this host, over loopback.
+    Loopback,
+    /// The learner on host 0, the sims shared out over the others.
+    AcrossHosts(&'a VirtualHosts),
+}
+
+/// Hosts of the sims in the across-hosts rows.
+const SIM_HOSTS: usize = 2;
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Report {
@@ -164,15 +180,26 @@ pub fn run(options: &Options) -> Result<Report> {
             Err(e) => (None, Some(format!("{e:#}"))),
         };
     let scratch = std::env::temp_dir().join(format!("dac-bench-loop-{}", std::process::id()));
+    let hosts = match options.across_hosts {
+        true => Some(VirtualHosts::new(1 + SIM_HOSTS)?),
+        false => None,
+    };
+    let placements: Vec<Placement> = std::iter::once(Placement::Loopback)
+        .chain(hosts.as_ref().map(Placement::AcrossHosts))
+        .collect();
+    // Each scenario on loopback, then across hosts (in namespaces of their own: the same
+    // domain hears nothing of the other row's).
     let rows: Result<Vec<Row>> = scenarios
         .iter()
         .zip(options.first_domain..)
-        .map(|(scenario, domain)| {
+        .flat_map(|(scenario, domain)| placements.iter().map(move |p| (scenario, domain, *p)))
+        .map(|(scenario, domain, placement)| {
             measure(
                 scenario,
                 &options.task,
                 domain,
                 &scratch.join(format!("run-{domain}")),
+                placement,
             )
             .with_context(|| format!("scenario '{}'", scenario.name))
         })
@@ -366,21 +393,30 @@ pub(super) fn realtime_run(
         record,
         target: Target::P99AtMost(P99_TARGET_US),
     };
-    measure(&scenario, task, domain, run)
+    measure(&scenario, task, domain, run, Placement::Loopback)
 }
 
 /// Runs one scenario in `domain`: the learner (its run folder `run`), then the sims, until all
 /// have stopped.
-fn measure(scenario: &Scenario, task: &str, domain: u16, run: &Path) -> Result<Row> {
+fn measure(
+    scenario: &Scenario,
+    task: &str,
+    domain: u16,
+    run: &Path,
+    placement: Placement,
+) -> Result<Row> {
+    let learner_args = scenario.learner_args(task, run);
     let mut learner = Process::spawn(
         "dac learner",
-        node_command(domain, &scenario.learner_args(task, run))?,
+        node_command(domain, &learner_args, placement, 0)?,
     )?;
     let sims = (0..scenario.sims)
         .map(|id| {
+            let host = 1 + id as usize % SIM_HOSTS;
+            let args = scenario.sim_args(task, id);
             Process::spawn(
                 &format!("dac sim {id}"),
-                node_command(domain, &scenario.sim_args(task, id))?,
+                node_command(domain, &args, placement, host)?,
             )
         })
         .collect::<Result<Vec<_>>>()?;
@@ -395,7 +431,10 @@ fn measure(scenario: &Scenario, task: &str, domain: u16, run: &Path) -> Result<R
     let steps = sum(|s| s.steps);
     let latency = worst(summaries.iter().map(|s| &s.latency));
     let mut row = Row {
-        scenario: scenario.name.clone(),
+        scenario: match placement {
+            Placement::Loopback => scenario.name.clone(),
+            Placement::AcrossHosts(_) => format!("{}, across hosts", scenario.name),
+        },
         sims: scenario.sims,
         steps,
         steps_per_s: stepping_seconds(&sims).map(|seconds| steps as f64 / seconds),
@@ -417,14 +456,24 @@ fn measure(scenario: &Scenario, task: &str, domain: u16, run: &Path) -> Result<R
     Ok(row)
 }
 
-/// `dac ARGS` in `domain`, on loopback whatever this shell's ROS_AUTOMATIC_DISCOVERY_RANGE says
-/// (ddsperf is held to loopback too).
-fn node_command(domain: u16, args: &[String]) -> Result<Command> {
-    let mut command = Command::new(std::env::current_exe().context("cannot find this executable")?);
+/// `dac ARGS` in `domain`: on loopback whatever this shell's ROS_AUTOMATIC_DISCOVERY_RANGE says
+/// (ddsperf is held to loopback too), or on virtual host `host`, discovering by multicast.
+fn node_command(
+    domain: u16,
+    args: &[String],
+    placement: Placement,
+    host: usize,
+) -> Result<Command> {
+    let exe = std::env::current_exe().context("cannot find this executable")?;
+    let (mut command, range) = match placement {
+        Placement::Loopback => (Command::new(exe), "LOCALHOST"),
+        Placement::AcrossHosts(hosts) => (hosts.command(host, exe), "SUBNET"),
+    };
     command
         .args(args)
         .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST");
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", range)
+        .env_remove("ROS_STATIC_PEERS");
     Ok(command)
 }
 
@@ -726,7 +775,7 @@ pub fn table(report: &Report) -> String {
     out +=
         "steps/s: first step to the sims' exit (which includes a node's ~0.3 s linger on close)\n";
     out += &format!(
-        "{:<34} {:>7} {:>8} {:>6} {:>6} {:>6} {:>7} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
+        "{:<46} {:>7} {:>8} {:>6} {:>6} {:>6} {:>7} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
         "scenario",
         "steps",
         "steps/s",
@@ -748,7 +797,7 @@ pub fn table(report: &Report) -> String {
         let rate = r.steps_per_s.map_or("-".into(), |v| format!("{v:.0}"));
         let l = &r.latency;
         out += &format!(
-            "{:<34} {:>7} {:>8} {:>6.0} {:>6.0} {:>6.0} {:>7.0} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
+            "{:<46} {:>7} {:>8} {:>6.0} {:>6.0} {:>6.0} {:>7.0} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
             r.scenario,
             r.steps,
             rate,
@@ -770,7 +819,7 @@ pub fn table(report: &Report) -> String {
     match (&report.ddsperf, &report.ddsperf_note) {
         (Some(d), _) => {
             out += &format!(
-                "{:<34} {:>7} {:>8} {:>6.0} {:>6.0} {:>6} {:>7.0}  (reference)\n",
+                "{:<46} {:>7} {:>8} {:>6.0} {:>6.0} {:>6} {:>7.0}  (reference)\n",
                 "ddsperf ping/pong round trip", d.samples, "-", d.p50_us, d.p99_us, "-", d.max_us
             );
             out += &format!(
@@ -784,7 +833,7 @@ pub fn table(report: &Report) -> String {
     match (&report.rustdds_floor, &report.rustdds_floor_note) {
         (Some(f), _) => {
             out += &format!(
-                "{:<34} {:>7} {:>8} {:>6.0} {:>6.0} {:>6.0} {:>7.0}  (floor)\n",
+                "{:<46} {:>7} {:>8} {:>6.0} {:>6.0} {:>6.0} {:>7.0}  (floor)\n",
                 "RustDDS ping/pong round trip",
                 f.count,
                 "-",
