@@ -25,8 +25,7 @@
 //! - `--log-file-name`, `--log-config-file` and `--enable-` / `--disable-external-lib-logs`
 //!   configure rcl's log files (spdlog); these nodes write no log files, so the flags are
 //!   accepted (with their operands checked as rcl does) and change nothing: [`RosArgs::ignored`]
-//!   lists them for the node to say so. `-e` / `--enclave` likewise: the nodes run DDS without
-//!   security (SROS2), so an enclave has nothing to apply to.
+//!   lists them for the node to say so.
 //! - A node-name prefix on `-p` (`-p dac_learner:seed:=3`) applies to the node of that name in
 //!   any namespace. rclcpp matches it as the node `/dac_learner` in the root namespace only, so
 //!   that it never reaches a namespaced node (ros2/rcl#1306, open); the nodes here always live
@@ -187,6 +186,9 @@ pub struct RosArgs {
     logger_levels: Vec<(String, Severity)>,
     rosout_logs: bool,
     stdout_logs: bool,
+    /// `-e` / `--enclave`: the security enclave (the last one given), resolved in
+    /// `super::security`.
+    enclave: Option<String>,
     ignored: Vec<String>,
 }
 
@@ -199,6 +201,7 @@ impl Default for RosArgs {
             logger_levels: Vec::new(),
             rosout_logs: true,
             stdout_logs: true,
+            enclave: None,
             ignored: Vec::new(),
         }
     }
@@ -271,8 +274,7 @@ impl RosArgs {
                     parsed.ignore(format!("{flag}: these nodes write no log files"));
                 }
                 "-e" | "--enclave" => {
-                    operand("an enclave path")?;
-                    parsed.ignore(format!("{flag}: these nodes run DDS without security"));
+                    parsed.enclave = Some(operand("an enclave path")?.clone());
                 }
                 "--enable-rosout-logs" => parsed.rosout_logs = true,
                 "--disable-rosout-logs" => parsed.rosout_logs = false,
@@ -377,6 +379,11 @@ impl RosArgs {
     /// standard error, as rcutils' console output does).
     pub fn stdout_logs(&self) -> bool {
         self.stdout_logs
+    }
+
+    /// `--enclave`, if given (rcl's default, when not, is `/`).
+    pub fn enclave(&self) -> Option<&str> {
+        self.enclave.as_deref()
     }
 
     /// The rcl flags that were accepted but change nothing here, each with the reason.
@@ -1863,12 +1870,8 @@ mod tests {
             "--disable-external-lib-logs",
         ])
         .unwrap();
-        assert_eq!(args.ignored().len(), 5, "{:?}", args.ignored());
-        assert!(
-            args.ignored()
-                .iter()
-                .any(|why| why.starts_with("--enclave"))
-        );
+        assert_eq!(args.ignored().len(), 3, "{:?}", args.ignored());
+        assert_eq!(args.enclave(), Some("/b"), "the last enclave wins");
     }
 
     // rcl/test/rcl/test_lexer.cpp: the first lexeme of each text and its extent.

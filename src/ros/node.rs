@@ -7,6 +7,7 @@
 
 use super::args::{Param, RosArgs};
 use super::logging::{NodeLog, logger_name};
+use super::security::Security;
 use super::type_description::{NodeTypes, TypeDescriptionService};
 use crate::protocol::msgs::{Clock, Header, Time};
 use anyhow::{Context as _, Result, bail};
@@ -136,11 +137,22 @@ impl Discovery {
         }
     }
 
-    /// The DDS participant this says. LOCALHOST with static peers announces itself on every
-    /// interface, as rcl's does; without them it is loopback only, so no other host can reach
-    /// it even by naming it (rcl's would answer a remote static peer).
-    fn participant(&self) -> DomainParticipantBuilder {
-        let builder = DomainParticipantBuilder::new(self.domain_id);
+    /// The DDS participant this says, secured as `security` says. LOCALHOST with static peers
+    /// announces itself on every interface, as rcl's does; without them it is loopback only,
+    /// so no other host can reach it even by naming it (rcl's would answer a remote static
+    /// peer).
+    fn participant(&self, security: &Security) -> DomainParticipantBuilder {
+        let mut builder = DomainParticipantBuilder::new(self.domain_id);
+        #[cfg(feature = "security")]
+        if let Security::Enclave(dir) = security {
+            let files = rustdds::DomainParticipantSecurityConfigFiles::with_ros_default_names(
+                dir,
+                String::new(),
+            );
+            builder = builder.builtin_security(files);
+        }
+        #[cfg(not(feature = "security"))]
+        let _ = security; // Security::from_env gives Off without the feature
         match self.range {
             DiscoveryRange::Off => builder
                 .with_only_networks(Vec::<IpAddr>::new())
@@ -182,19 +194,36 @@ fn parse_static_peers(text: &str) -> Result<Vec<IpAddr>> {
 impl RosNode {
     /// Opens the node with its settings `declared` as parameters, where the environment says.
     pub fn open(default_name: &str, args: RosArgs, declared: &[(String, Param)]) -> Result<Self> {
-        Self::open_with(&Discovery::from_env()?, default_name, args, declared)
+        let security = Security::from_env(args.enclave())?;
+        Self::open_with(
+            &Discovery::from_env()?,
+            &security,
+            default_name,
+            args,
+            declared,
+        )
     }
 
-    /// Opens the node where `discovery` says (a process that runs nodes in several domains).
+    /// Opens the node where `discovery` says, secured as `security` says (a process that runs
+    /// nodes in several domains).
     pub fn open_with(
         discovery: &Discovery,
+        security: &Security,
         default_name: &str,
         args: RosArgs,
         declared: &[(String, Param)],
     ) -> Result<Self> {
-        let participant = discovery.participant().build();
-        let context = Context::from_domain_participant(participant.context("cannot start DDS")?)
-            .context("cannot start ROS 2")?;
+        let participant = discovery.participant(security).build();
+        let participant = participant.with_context(|| match security {
+            Security::Off => "cannot start DDS".to_string(),
+            Security::Enclave(dir) => format!(
+                "cannot start DDS with the security files of {} (a certificate or signature \
+                 of another CA, or permissions that do not grant this node?)",
+                dir.display()
+            ),
+        })?;
+        let context =
+            Context::from_domain_participant(participant).context("cannot start ROS 2")?;
         let (name, namespace) = args.node_identity(default_name, DEFAULT_NAMESPACE);
         let node_name = NodeName::new(&namespace, &name)
             .map_err(|e| anyhow::anyhow!("node name {namespace}/{name}: {e:?}"))?;

@@ -3,6 +3,7 @@
 use dac::netns::VirtualHosts;
 use dac::ros::args::RosArgs;
 use dac::ros::node::{Discovery, RosNode};
+use dac::ros::security::Security;
 use std::path::PathBuf;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -27,7 +28,7 @@ pub fn domain(offset: u32) -> String {
 /// A node of the test's own in `domain`, over loopback, as a peer of the `dac` processes.
 pub fn peer_node(name: &str, domain: &str) -> RosNode {
     let discovery = Discovery::localhost(domain.parse().unwrap());
-    RosNode::open_with(&discovery, name, RosArgs::default(), &[]).unwrap()
+    RosNode::open_with(&discovery, &Security::Off, name, RosArgs::default(), &[]).unwrap()
 }
 
 /// A scratch folder of this test process.

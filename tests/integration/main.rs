@@ -15,4 +15,5 @@ mod ros_lockstep;
 mod ros_malformed;
 mod ros_modes;
 mod ros_recording;
+mod ros_security;
 mod trainer;

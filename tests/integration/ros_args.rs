@@ -33,7 +33,7 @@ fn remaps_and_the_log_are_as_rcl_has_them() {
             "-r",
             "stats:=/wrong",
         ])
-        .args(["-e", "/some/enclave"])
+        .args(["--log-file-name", "some_file"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -74,7 +74,7 @@ fn remaps_and_the_log_are_as_rcl_has_them() {
         (log.level, log.msg.as_str()),
         (
             Log::INFO,
-            "ignored -e: these nodes run DDS without security"
+            "ignored --log-file-name: these nodes write no log files"
         )
     );
     assert!(
@@ -94,12 +94,12 @@ fn remaps_and_the_log_are_as_rcl_has_them() {
     assert!(output.status.success(), "{stderr}");
     let line = stderr
         .lines()
-        .find(|l| l.contains("ignored -e"))
+        .find(|l| l.contains("ignored --log-file-name"))
         .unwrap_or_else(|| panic!("{stderr}"));
     assert!(
         line.starts_with("[INFO] [")
             && line.ends_with(
-                "] [argtest.dac_learner]: ignored -e: these nodes run DDS without security"
+                "] [argtest.dac_learner]: ignored --log-file-name: these nodes write no log files"
             ),
         "{line}"
     );

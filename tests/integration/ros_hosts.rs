@@ -9,13 +9,13 @@ use crate::common::{
 use dac::netns::VirtualHosts;
 use std::time::Duration;
 
-const RANGE: &str = "ROS_AUTOMATIC_DISCOVERY_RANGE";
-const PEERS: &str = "ROS_STATIC_PEERS";
-const TASK: &str = "InvertedPendulum-v5";
+pub const RANGE: &str = "ROS_AUTOMATIC_DISCOVERY_RANGE";
+pub const PEERS: &str = "ROS_STATIC_PEERS";
+pub const TASK: &str = "InvertedPendulum-v5";
 
 /// `count` hosts; with `multicast` off, no interface can multicast, so only static peers can
 /// discover one another.
-fn hosts(count: usize, multicast: bool) -> VirtualHosts {
+pub fn hosts(count: usize, multicast: bool) -> VirtualHosts {
     let hosts = VirtualHosts::new(count).expect("virtual hosts need root: run the tests as root");
     for k in (0..count).filter(|_| !multicast) {
         hosts.run(k, "ip link set eth0 multicast off").unwrap();
@@ -25,7 +25,7 @@ fn hosts(count: usize, multicast: bool) -> VirtualHosts {
 
 /// A lockstep learner on host 0 and its sim on host 1 (each with its own environment), whose
 /// run of `steps` steps must equal `dac train`'s.
-fn lockstep_across_hosts_equals_dac_train(
+pub fn lockstep_across_hosts_equals_dac_train(
     hosts: &VirtualHosts,
     learner_env: &[(&str, String)],
     sim_env: &[(&str, String)],

@@ -122,6 +122,13 @@ enum Command {
         #[command(subcommand)]
         command: ExperimentCommand,
     },
+    /// Keystores for the nodes' DDS Security, laid out as `ros2 security` makes them (point
+    /// ROS_SECURITY_KEYSTORE at one, with ROS_SECURITY_ENABLE=true).
+    #[cfg(feature = "security")]
+    Security {
+        #[command(subcommand)]
+        command: SecurityCommand,
+    },
     /// Speed figures next to a reference measured in the same run.
     Bench {
         #[command(subcommand)]
@@ -364,6 +371,27 @@ enum ExperimentCommand {
         /// The results folder (default: results/<name>).
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+}
+
+#[cfg(feature = "security")]
+#[derive(Subcommand)]
+enum SecurityCommand {
+    /// A new keystore: its certificate authority (EC P-256) and the signed governance.
+    CreateKeystore {
+        /// The keystore's folder (made if missing).
+        keystore: PathBuf,
+    },
+    /// An enclave: its identity certificate and key, and its permissions, signed by the
+    /// keystore's authority. Give a node the enclave with `--ros-args --enclave NAME`.
+    CreateEnclave {
+        keystore: PathBuf,
+        /// The enclave's name, e.g. /dac/learner.
+        name: String,
+        /// A topic it may publish and subscribe, as a DDS name (`rt/dac/observation`; `*` is a
+        /// wildcard), once per topic. Default: every ROS topic and service.
+        #[arg(long = "grant")]
+        grant: Vec<String>,
     },
 }
 
@@ -807,6 +835,25 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
         Command::Bag {
             command: BagCommand::Train { bags, training },
         } => bag_train(bags, training)?,
+        #[cfg(feature = "security")]
+        Command::Security { command } => match command {
+            SecurityCommand::CreateKeystore { keystore } => {
+                dac::ros::keystore::create_keystore(&keystore)?;
+                println!("keystore {}", keystore.display());
+            }
+            SecurityCommand::CreateEnclave {
+                keystore,
+                name,
+                grant,
+            } => {
+                let grant = match grant.is_empty() {
+                    true => dac::ros::keystore::DEFAULT_GRANT.map(String::from).to_vec(),
+                    false => grant,
+                };
+                let dir = dac::ros::keystore::create_enclave(&keystore, &name, &grant)?;
+                println!("enclave {name}: {}", dir.display());
+            }
+        },
         Command::Replay { bags, output, plot } => {
             replaced(
                 "dac replay --bag PATH...",
@@ -1438,6 +1485,8 @@ mod tests {
                 "learner",
                 "bag",
                 "experiment",
+                #[cfg(feature = "security")]
+                "security",
                 "bench",
                 "debug"
             ]
