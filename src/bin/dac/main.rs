@@ -544,6 +544,10 @@ enum BenchCommand {
         /// veth links; needs root), beside its loopback row.
         #[arg(long)]
         across_hosts: bool,
+        /// Also run each scenario with both nodes secured (DDS Security, enforced, with a
+        /// keystore made for the run), beside its unsecured row.
+        #[arg(long)]
+        secured: bool,
         /// Print one JSON object instead of the table.
         #[arg(long)]
         json: bool,
@@ -1047,6 +1051,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                     ddsperf_seconds,
                     domain,
                     across_hosts,
+                    secured,
                     json,
                 },
         } => {
@@ -1065,6 +1070,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 ddsperf_seconds,
                 first_domain: domain,
                 across_hosts,
+                secured,
             };
             print_report(
                 json,

@@ -21,7 +21,7 @@ pub use dac::ros::latency::Latency;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, BufReader, Read};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -69,15 +69,50 @@ pub struct Options {
     /// Each scenario once more with the learner and the sims on virtual hosts of their own
     /// (`dac::netns`: a veth link each, through a bridge), discovered by multicast.
     pub across_hosts: bool,
+    /// Each scenario once more with both nodes secured (DDS Security, a fresh keystore).
+    pub secured: bool,
 }
 
-/// Where a scenario's nodes run.
-#[derive(Clone, Copy)]
-enum Placement<'a> {
-    /// All on this host, over loopback.
-    Loopback,
-    /// The learner on host 0, the sims shared out over the others.
-    AcrossHosts(&'a VirtualHosts),
+/// Where a scenario's nodes run, and whether secured.
+#[derive(Clone, Copy, Default)]
+struct Placement<'a> {
+    /// None: all on this host, over loopback. Some: the learner on host 0, the sims shared out
+    /// over the others.
+    hosts: Option<&'a VirtualHosts>,
+    /// DDS Security with this keystore's enclaves /dac/learner and /dac/sim, enforced.
+    keystore: Option<&'a Path>,
+}
+
+impl Placement<'_> {
+    fn describe(&self, scenario: &str) -> String {
+        let hosts = if self.hosts.is_some() {
+            ", across hosts"
+        } else {
+            ""
+        };
+        let secured = if self.keystore.is_some() {
+            ", secured"
+        } else {
+            ""
+        };
+        format!("{scenario}{hosts}{secured}")
+    }
+}
+
+/// A keystore in `dir` with the bench's two enclaves.
+#[cfg(feature = "security")]
+fn bench_keystore(dir: &Path) -> Result<PathBuf> {
+    use dac::ros::keystore::{DEFAULT_GRANT, create_enclave, create_keystore};
+    create_keystore(dir)?;
+    for enclave in ["/dac/learner", "/dac/sim"] {
+        create_enclave(dir, enclave, &DEFAULT_GRANT.map(String::from))?;
+    }
+    Ok(dir.to_path_buf())
+}
+
+#[cfg(not(feature = "security"))]
+fn bench_keystore(_: &Path) -> Result<PathBuf> {
+    bail!("--secured: this dac was built without the `security` feature")
 }
 
 /// Hosts of the sims in the across-hosts rows.
@@ -184,22 +219,34 @@ pub fn run(options: &Options) -> Result<Report> {
         true => Some(VirtualHosts::new(1 + SIM_HOSTS)?),
         false => None,
     };
-    let placements: Vec<Placement> = std::iter::once(Placement::Loopback)
-        .chain(hosts.as_ref().map(Placement::AcrossHosts))
-        .collect();
-    // Each scenario on loopback, then across hosts (in namespaces of their own: the same
-    // domain hears nothing of the other row's).
+    let keystore = match options.secured {
+        true => Some(bench_keystore(&scratch.join("keystore"))?),
+        false => None,
+    };
+    // Each scenario on loopback, then secured, then across hosts (in namespaces of their own:
+    // the same domain hears nothing of the other rows'), then across hosts secured.
+    let mut placements = Vec::new();
+    for hosts in std::iter::once(None).chain(hosts.as_ref().map(Some)) {
+        for keystore in std::iter::once(None).chain(keystore.as_deref().map(Some)) {
+            placements.push(Placement { hosts, keystore });
+        }
+    }
     let rows: Result<Vec<Row>> = scenarios
         .iter()
         .zip(options.first_domain..)
-        .flat_map(|(scenario, domain)| placements.iter().map(move |p| (scenario, domain, *p)))
-        .map(|(scenario, domain, placement)| {
+        .flat_map(|(scenario, domain)| {
+            placements
+                .iter()
+                .enumerate()
+                .map(move |p| (scenario, domain, p))
+        })
+        .map(|(scenario, domain, (k, placement))| {
             measure(
                 scenario,
                 &options.task,
                 domain,
-                &scratch.join(format!("run-{domain}")),
-                placement,
+                &scratch.join(format!("run-{domain}-{k}")),
+                *placement,
             )
             .with_context(|| format!("scenario '{}'", scenario.name))
         })
@@ -393,7 +440,7 @@ pub(super) fn realtime_run(
         record,
         target: Target::P99AtMost(P99_TARGET_US),
     };
-    measure(&scenario, task, domain, run, Placement::Loopback)
+    measure(&scenario, task, domain, run, Placement::default())
 }
 
 /// Runs one scenario in `domain`: the learner (its run folder `run`), then the sims, until all
@@ -408,7 +455,7 @@ fn measure(
     let learner_args = scenario.learner_args(task, run);
     let mut learner = Process::spawn(
         "dac learner",
-        node_command(domain, &learner_args, placement, 0)?,
+        node_command(domain, &learner_args, placement, (0, "/dac/learner"))?,
     )?;
     let sims = (0..scenario.sims)
         .map(|id| {
@@ -416,7 +463,7 @@ fn measure(
             let args = scenario.sim_args(task, id);
             Process::spawn(
                 &format!("dac sim {id}"),
-                node_command(domain, &args, placement, host)?,
+                node_command(domain, &args, placement, (host, "/dac/sim"))?,
             )
         })
         .collect::<Result<Vec<_>>>()?;
@@ -431,10 +478,7 @@ fn measure(
     let steps = sum(|s| s.steps);
     let latency = worst(summaries.iter().map(|s| &s.latency));
     let mut row = Row {
-        scenario: match placement {
-            Placement::Loopback => scenario.name.clone(),
-            Placement::AcrossHosts(_) => format!("{}, across hosts", scenario.name),
-        },
+        scenario: placement.describe(&scenario.name),
         sims: scenario.sims,
         steps,
         steps_per_s: stepping_seconds(&sims).map(|seconds| steps as f64 / seconds),
@@ -457,23 +501,32 @@ fn measure(
 }
 
 /// `dac ARGS` in `domain`: on loopback whatever this shell's ROS_AUTOMATIC_DISCOVERY_RANGE says
-/// (ddsperf is held to loopback too), or on virtual host `host`, discovering by multicast.
+/// (ddsperf is held to loopback too), or on virtual host `host`, discovering by multicast; with
+/// `enclave` when secured, and never secured otherwise whatever this shell's ROS_SECURITY_*.
 fn node_command(
     domain: u16,
     args: &[String],
     placement: Placement,
-    host: usize,
+    (host, enclave): (usize, &str),
 ) -> Result<Command> {
     let exe = std::env::current_exe().context("cannot find this executable")?;
-    let (mut command, range) = match placement {
-        Placement::Loopback => (Command::new(exe), "LOCALHOST"),
-        Placement::AcrossHosts(hosts) => (hosts.command(host, exe), "SUBNET"),
+    let (mut command, range) = match placement.hosts {
+        None => (Command::new(exe), "LOCALHOST"),
+        Some(hosts) => (hosts.command(host, exe), "SUBNET"),
     };
     command
         .args(args)
         .env("ROS_DOMAIN_ID", domain.to_string())
         .env("ROS_AUTOMATIC_DISCOVERY_RANGE", range)
         .env_remove("ROS_STATIC_PEERS");
+    match placement.keystore {
+        Some(keystore) => command
+            .env("ROS_SECURITY_ENABLE", "true")
+            .env("ROS_SECURITY_STRATEGY", "Enforce")
+            .env("ROS_SECURITY_KEYSTORE", keystore)
+            .env("ROS_SECURITY_ENCLAVE_OVERRIDE", enclave),
+        None => command.env_remove("ROS_SECURITY_ENABLE"),
+    };
     Ok(command)
 }
 
@@ -775,7 +828,7 @@ pub fn table(report: &Report) -> String {
     out +=
         "steps/s: first step to the sims' exit (which includes a node's ~0.3 s linger on close)\n";
     out += &format!(
-        "{:<46} {:>7} {:>8} {:>6} {:>6} {:>6} {:>7} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
+        "{:<52} {:>7} {:>8} {:>6} {:>6} {:>6} {:>7} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
         "scenario",
         "steps",
         "steps/s",
@@ -797,7 +850,7 @@ pub fn table(report: &Report) -> String {
         let rate = r.steps_per_s.map_or("-".into(), |v| format!("{v:.0}"));
         let l = &r.latency;
         out += &format!(
-            "{:<46} {:>7} {:>8} {:>6.0} {:>6.0} {:>6.0} {:>7.0} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
+            "{:<52} {:>7} {:>8} {:>6.0} {:>6.0} {:>6.0} {:>7.0} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
             r.scenario,
             r.steps,
             rate,
@@ -819,7 +872,7 @@ pub fn table(report: &Report) -> String {
     match (&report.ddsperf, &report.ddsperf_note) {
         (Some(d), _) => {
             out += &format!(
-                "{:<46} {:>7} {:>8} {:>6.0} {:>6.0} {:>6} {:>7.0}  (reference)\n",
+                "{:<52} {:>7} {:>8} {:>6.0} {:>6.0} {:>6} {:>7.0}  (reference)\n",
                 "ddsperf ping/pong round trip", d.samples, "-", d.p50_us, d.p99_us, "-", d.max_us
             );
             out += &format!(
@@ -833,7 +886,7 @@ pub fn table(report: &Report) -> String {
     match (&report.rustdds_floor, &report.rustdds_floor_note) {
         (Some(f), _) => {
             out += &format!(
-                "{:<46} {:>7} {:>8} {:>6.0} {:>6.0} {:>6.0} {:>7.0}  (floor)\n",
+                "{:<52} {:>7} {:>8} {:>6.0} {:>6.0} {:>6.0} {:>7.0}  (floor)\n",
                 "RustDDS ping/pong round trip",
                 f.count,
                 "-",
