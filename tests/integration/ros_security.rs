@@ -88,6 +88,19 @@ fn secured_nodes_train_exactly_as_unsecured_ones_and_shut_out_every_intruder() {
     }
 }
 
+/// The error output of a secured `dac sim` with `keystore`'s enclave /dac/sim, which must fail.
+fn sim_that_fails(keystore: &Path, domain: String) -> String {
+    let output = Command::new(BIN)
+        .args(sim_args(TASK, &[]))
+        .envs(secured(keystore, "/dac/sim"))
+        .env("ROS_DOMAIN_ID", domain)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr).to_string();
+    assert!(!output.status.success(), "{stderr}");
+    stderr
+}
+
 #[test]
 fn a_node_whose_permissions_do_not_grant_its_topics_does_not_start() {
     let scratch = tempfile::tempdir().unwrap();
@@ -106,28 +119,14 @@ fn a_node_whose_permissions_do_not_grant_its_topics_does_not_start() {
         args.extend(["--grant", topic]);
     }
     dac(&args);
-    let output = Command::new(BIN)
-        .args(sim_args(TASK, &[]))
-        .envs(secured(&keystore, "/dac/sim"))
-        .env("ROS_DOMAIN_ID", domain(61))
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(!output.status.success(), "{stderr}");
+    let stderr = sim_that_fails(&keystore, domain(61));
     assert!(stderr.contains("security"), "{stderr}");
 }
 
 #[test]
 fn enforce_without_a_keystore_refuses_to_start_and_says_why() {
     let missing = std::env::temp_dir().join(format!("dac-no-keystore-{}", std::process::id()));
-    let output = Command::new(BIN)
-        .args(sim_args(TASK, &[]))
-        .envs(secured(&missing, "/dac/sim"))
-        .env("ROS_DOMAIN_ID", domain(62))
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(!output.status.success(), "{stderr}");
+    let stderr = sim_that_fails(&missing, domain(62));
     let enclave = missing.join("enclaves/dac/sim");
     assert!(
         stderr.contains(&format!("'{}' does not exist", enclave.display())),
