@@ -94,7 +94,9 @@ fn two_sims_on_two_hosts_feed_one_learner_in_real_time_without_drops() {
     let peers = format!("{};{}", hosts.address(1), hosts.address(2));
     let learner_env = vec![(RANGE, "LOCALHOST".into()), (PEERS, peers)];
     let sim_env = vec![(RANGE, "SUBNET".into())];
-    let flags = ["--pacing", "realtime"];
+    // The learner stops by itself once it holds every step of both sims.
+    let total = (2 * STEPS_PER_SIM).to_string();
+    let flags = ["--pacing", "realtime", "--steps", &total];
     let learner = spawn_on(
         &hosts,
         0,
@@ -114,9 +116,8 @@ fn two_sims_on_two_hosts_feed_one_learner_in_real_time_without_drops() {
         let summary = json(&sim.finish_by(Duration::from_secs(60)).stdout);
         assert_eq!(summary["steps"], STEPS_PER_SIM, "{summary}");
     }
-    // The sims are done: what reached the learner by now is all that will.
-    std::thread::sleep(Duration::from_secs(1));
-    let node = json(&learner.finish_by(Duration::ZERO).stdout);
+    // Whatever it has not joined within 30 s of the sims' end never reached it.
+    let node = json(&learner.finish_by(Duration::from_secs(30)).stdout);
     assert_eq!(node["transitions"], 2 * STEPS_PER_SIM, "{node}");
     assert_eq!(node["drops"], no_drops());
 }
