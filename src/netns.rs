@@ -66,12 +66,7 @@ impl VirtualHosts {
     /// `program` to be run on host `k` (nsenter executes it in place: the child is the
     /// program's own process, signals go to it).
     pub fn command(&self, k: usize, program: impl AsRef<std::ffi::OsStr>) -> Command {
-        let mut command = Command::new("nsenter");
-        command
-            .arg(format!("--net=/proc/{}/ns/net", self.hosts[k].pid()))
-            .arg("--")
-            .arg(program);
-        command
+        self.hosts[k].command(program)
     }
 
     /// Makes host `k` drop `percent`% of the packets it sends on its link, at random (nftables:
@@ -127,10 +122,20 @@ impl Holder {
         self.0.id()
     }
 
-    fn run(&self, script: &str) -> Result<()> {
-        let output = Command::new("nsenter")
+    /// `program` to be run inside this namespace.
+    fn command(&self, program: impl AsRef<std::ffi::OsStr>) -> Command {
+        let mut command = Command::new("nsenter");
+        command
             .arg(format!("--net=/proc/{}/ns/net", self.pid()))
-            .args(["--", "sh", "-c", script])
+            .arg("--")
+            .arg(program);
+        command
+    }
+
+    fn run(&self, script: &str) -> Result<()> {
+        let output = self
+            .command("sh")
+            .args(["-c", script])
             .output()
             .context("cannot run nsenter")?;
         ensure!(

@@ -49,21 +49,28 @@ impl Guard {
     /// The output once the process exits, or once it is past `limit` from now: then it is
     /// asked to stop (SIGTERM, on which a node prints its summary), and killed 10 s later.
     pub fn finish_by(mut self, limit: Duration) -> Output {
-        let child = self.0.as_mut().unwrap();
-        let deadline = Instant::now() + limit;
-        while child.try_wait().unwrap().is_none() && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        if child.try_wait().unwrap().is_none() {
+        if !self.exits_within(limit) {
             self.signal(libc::SIGTERM);
-            let child = self.0.as_mut().unwrap();
-            let killed = Instant::now() + Duration::from_secs(10);
-            while child.try_wait().unwrap().is_none() && Instant::now() < killed {
-                std::thread::sleep(Duration::from_millis(20));
+            if !self.exits_within(Duration::from_secs(10)) {
+                let _ = self.0.as_mut().unwrap().kill();
             }
-            let _ = child.kill();
         }
         self.wait_with_output()
+    }
+
+    /// Whether the process has exited, or does within `limit`.
+    fn exits_within(&mut self, limit: Duration) -> bool {
+        let child = self.0.as_mut().unwrap();
+        let deadline = Instant::now() + limit;
+        loop {
+            if child.try_wait().unwrap().is_some() {
+                return true;
+            }
+            if Instant::now() >= deadline {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
     }
 
     pub fn id(&self) -> u32 {

@@ -32,27 +32,26 @@ pub fn lockstep_across_hosts_equals_dac_train(
     domain: &str,
     steps: u64,
 ) {
-    let total = steps;
-    let steps = total.to_string();
-    let learner_args = learner_args(domain, &["--steps", &steps], Some(TASK), &[]);
+    let limit = steps.to_string();
+    let learner_args = learner_args(domain, &["--steps", &limit], Some(TASK), &[]);
     let learner = spawn_on(hosts, 0, learner_env, domain, &learner_args);
     let sim = spawn_on(
         hosts,
         1,
         sim_env,
         domain,
-        &sim_args(TASK, &["--steps", &steps]),
+        &sim_args(TASK, &["--steps", &limit]),
     );
     let node = json(&learner.finish_by(Duration::from_secs(180)).stdout);
     let sim = json(&sim.finish_by(Duration::from_secs(30)).stdout);
-    assert_eq!(node["transitions"], total, "{node}");
+    assert_eq!(node["transitions"], steps, "{node}");
     // Lost samples are sent again (reliable QoS). Only an observation the sim published again
     // (no action within its timeout) reaches the learner twice: it drops it as a duplicate
     // and does not act on it again.
     let mut expected = no_drops();
     expected["duplicate"] = sim["republished"].clone();
     assert_eq!(node["drops"], expected, "sim: {sim}");
-    common::assert_equals_dac_train(&node, TASK, total);
+    common::assert_equals_dac_train(&node, TASK, steps);
 }
 
 #[test]
