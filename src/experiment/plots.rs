@@ -82,7 +82,12 @@ pub fn curves(
                     colour.stroke_width(2),
                 ))
                 .map_err(draw_error)?
-                .label(format!("{} ({} seeds)", curve.variant, curve.seeds))
+                .label(format!(
+                    "{} ({} seed{})",
+                    curve.variant,
+                    curve.seeds,
+                    if curve.seeds == 1 { "" } else { "s" }
+                ))
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
                 });

@@ -920,8 +920,12 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
         } => {
             let experiment = dac::experiment::Experiment::load(&file, &runs)?;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&experiment.name));
-            let curves = dac::experiment::summary::summarize(&experiment, &out)?;
-            let started: usize = curves.iter().map(|c| c.seeds).sum();
+            dac::experiment::summary::summarize(&experiment, &out)?;
+            let started = experiment
+                .runs
+                .iter()
+                .filter(|r| r.state() != dac::experiment::State::NotStarted)
+                .count();
             println!(
                 "{}: {started} of {} runs started; results in {}",
                 experiment.name,
