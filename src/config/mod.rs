@@ -5,16 +5,23 @@
 pub mod tasks;
 
 use crate::dac::{Alpha, Backend, DacConfig};
-use crate::env::TASK_IDS;
+use crate::env::{ModelTask, TASK_IDS, Task};
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use tasks::task_defaults;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainConfig {
+    /// A task id; with `task_file`, the task file's name (set when the config is resolved).
     pub task: String,
+    /// A MuJoCo model's task file (TOML) instead of a task id.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub task_file: Option<PathBuf>,
+    /// The model the task file is for (default: the task file's own `model`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model: Option<PathBuf>,
     /// Env steps to train for.
     pub steps: u64,
     pub seed: u64,
@@ -36,6 +43,8 @@ impl Default for TrainConfig {
     fn default() -> Self {
         Self {
             task: "InvertedPendulum-v5".into(),
+            task_file: None,
+            model: None,
             steps: 20_000,
             seed: 0,
             warmup_steps: None,
@@ -49,10 +58,18 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
-    /// `warmup_steps`, else the task's default (1000 for a task of no id).
+    /// `warmup_steps`, else the task's default (1000 for a task of no id; a task file's own
+    /// default is written into `warmup_steps` when the config is resolved).
     pub fn warmup(&self) -> u64 {
         self.warmup_steps
             .unwrap_or_else(|| task_defaults(&self.task).map_or(1000, |d| d.warmup_steps))
+    }
+
+    /// The task to make envs of: the task file's (read and checked against its model again),
+    /// else the task id's.
+    pub fn env_task(&self) -> Result<Task> {
+        Task::resolve(&self.task, self.task_file.as_deref(), self.model.as_deref())
+            .context("train.task")
     }
 }
 
@@ -72,6 +89,9 @@ pub struct Config {
 #[derive(Debug, Clone, Default)]
 pub struct Overrides {
     pub task: Option<String>,
+    /// `--task-file` and `--model`: a MuJoCo model as the task.
+    pub task_file: Option<PathBuf>,
+    pub model: Option<PathBuf>,
     pub steps: Option<u64>,
     pub seed: Option<u64>,
     pub alpha: Option<Alpha>,
@@ -107,17 +127,19 @@ pub fn resolve(file: Option<&Path>, overrides: &Overrides) -> Result<Resolved> {
 pub fn set_keys(mut table: toml::Table, keys: Vec<(String, toml::Value)>) -> Result<toml::Table> {
     let train_keys = toml::Table::try_from(TrainConfig::default()).expect("the defaults serialise");
     for (key, value) in keys {
-        let section = if train_keys.contains_key(&key) || key == "warmup_steps" {
-            "train"
-        } else if DAC_KEYS.contains(&key.as_str()) {
-            "dac"
-        } else {
-            bail!(
-                "unknown parameter '{key}'; the parameters are the config keys: {}, {}",
-                train_keys.keys().cloned().collect::<Vec<_>>().join(", "),
-                DAC_KEYS.join(", ")
-            );
-        };
+        let optional_train_keys = ["warmup_steps", "task_file", "model"];
+        let section =
+            if train_keys.contains_key(&key) || optional_train_keys.contains(&key.as_str()) {
+                "train"
+            } else if DAC_KEYS.contains(&key.as_str()) {
+                "dac"
+            } else {
+                bail!(
+                    "unknown parameter '{key}'; the parameters are the config keys: {}, {}",
+                    train_keys.keys().cloned().collect::<Vec<_>>().join(", "),
+                    DAC_KEYS.join(", ")
+                );
+            };
         let entry = table
             .entry(section)
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
@@ -152,11 +174,26 @@ pub fn resolve_table(table: toml::Table, origin: &str, overrides: &Overrides) ->
     if let Some(task) = &overrides.task {
         train.task = task.clone();
     }
+    if overrides.task_file.is_some() {
+        train.task_file.clone_from(&overrides.task_file);
+    }
+    if overrides.model.is_some() {
+        train.model.clone_from(&overrides.model);
+    }
     train.steps = overrides.steps.unwrap_or(train.steps);
     train.seed = overrides.seed.unwrap_or(train.seed);
-    if !TASK_IDS.contains(&train.task.as_str()) {
+    // A task file's own learner defaults stand where a task id's registry entry would.
+    let mut file_reward_scale = None;
+    if let Some(task_file) = &train.task_file {
+        let task = ModelTask::load(task_file, train.model.as_deref()).context("train.task_file")?;
+        train.task.clone_from(&task.file.name);
+        train.warmup_steps = train.warmup_steps.or(task.file.learner.warmup_steps);
+        file_reward_scale = task.file.learner.reward_scale;
+    } else if train.model.is_some() {
+        bail!("train.model: a model needs its task file (--task-file or train.task_file)");
+    } else if !TASK_IDS.contains(&train.task.as_str()) {
         bail!(
-            "train.task: unknown task id '{}'; valid ids: {}",
+            "train.task: unknown task id '{}'; valid ids: {} (or a model with --task-file)",
             train.task,
             TASK_IDS.join(", ")
         );
@@ -168,7 +205,9 @@ pub fn resolve_table(table: toml::Table, origin: &str, overrides: &Overrides) ->
     let mut keys = config.dac;
     let file_alpha = keys.contains_key("alpha");
     keys.entry("reward_scale").or_insert(toml::Value::Float(
-        task_defaults(&train.task).map_or(DacConfig::default().reward_scale, |d| d.reward_scale),
+        file_reward_scale
+            .or(task_defaults(&train.task).map(|d| d.reward_scale))
+            .unwrap_or(DacConfig::default().reward_scale),
     ));
     let mut dac: DacConfig = keys.try_into().context("[dac]")?;
     if overrides.sac {

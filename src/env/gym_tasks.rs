@@ -6,6 +6,7 @@
 
 use super::EnvError;
 use super::numpy_sum::{sum, sum_of_squares};
+use super::physics::ResetNoise;
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::traits::ModelType;
 
@@ -19,15 +20,6 @@ pub enum GymTask {
     HumanoidStandup,
     InvertedPendulum,
     InvertedDoublePendulum,
-}
-
-/// How a task draws the noise it adds to qpos0 and the zero velocity at reset.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum ResetNoise {
-    /// qpos and qvel each + U(-scale, scale).
-    Uniform(f64),
-    /// qpos + U(-scale, scale), qvel + scale * N(0, 1).
-    UniformThenNormal(f64),
 }
 
 impl GymTask {
@@ -94,11 +86,11 @@ impl GymTask {
 
     pub fn reset_noise(self) -> ResetNoise {
         match self {
-            Self::HalfCheetah | Self::Ant => ResetNoise::UniformThenNormal(0.1),
-            Self::InvertedDoublePendulum => ResetNoise::UniformThenNormal(0.1),
-            Self::Hopper | Self::Walker2d => ResetNoise::Uniform(5e-3),
+            Self::HalfCheetah | Self::Ant => ResetNoise::uniform_then_normal(0.1),
+            Self::InvertedDoublePendulum => ResetNoise::uniform_then_normal(0.1),
+            Self::Hopper | Self::Walker2d => ResetNoise::uniform(5e-3),
             Self::Humanoid | Self::HumanoidStandup | Self::InvertedPendulum => {
-                ResetNoise::Uniform(1e-2)
+                ResetNoise::uniform(1e-2)
             }
         }
     }

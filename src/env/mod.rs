@@ -1,23 +1,30 @@
 //! The tasks the learner faces: Gymnasium-exact MuJoCo tasks, DAC's sparse and delayed variants,
-//! and the continuous four-room maze, all behind one [`Env`] interface.
+//! the continuous four-room maze, and any MuJoCo model with a task file ([`model`]), all behind
+//! one [`Env`] interface.
 //!
 //! Actions are given in the task's native action space (Gymnasium's float32 `Box`); observations
 //! are float64 as Gymnasium returns them. Rescaling from the learner's [-1, 1] happens outside.
 
 mod gym_tasks;
 pub mod maze;
+pub mod model;
 mod mujoco;
 pub mod numpy_sum;
+mod physics;
+pub mod task_file;
 mod variants;
 
 pub use maze::{CellVisits, FourRoomMaze};
+pub use model::{ModelEnv, ModelTask};
 pub use mujoco::MujocoEnv;
+pub use task_file::TaskFileError;
 pub use variants::{Delayed, Sparse};
 
 use gym_tasks::GymTask;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 /// Every episode is cut (truncated, not terminated) after this many steps, as Gymnasium's
 /// `TimeLimit` does for all the tasks here.
@@ -89,6 +96,13 @@ pub enum EnvError {
     NotReset,
     #[error("MuJoCo: {0}")]
     Mujoco(String),
+    #[error("the {0} has a value that is not finite")]
+    NotFinite(&'static str),
+    #[error(transparent)]
+    TaskFile(#[from] TaskFileError),
+    /// A task file that does not fit its model, or a model that does not load.
+    #[error("{0}")]
+    Model(String),
 }
 
 /// A task: reset, step, and exact save/restore of its state.
@@ -134,6 +148,45 @@ pub const TASK_IDS: &[&str] = &[
     "DelayedHumanoidStandup-v5",
     "FourRoomMaze-v0",
 ];
+
+/// A task: one of the built-in ids, or a MuJoCo model with its task file.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Task {
+    Id(String),
+    Model(ModelTask),
+}
+
+impl Task {
+    /// The task file's task (its model: `model`, else the file's own) if a task file is given,
+    /// else the task id, checked.
+    pub fn resolve(
+        id: &str,
+        task_file: Option<&Path>,
+        model: Option<&Path>,
+    ) -> Result<Self, EnvError> {
+        match task_file {
+            Some(file) => Ok(Self::Model(ModelTask::load(file, model)?)),
+            None if TASK_IDS.contains(&id) => Ok(Self::Id(id.to_string())),
+            None => Err(EnvError::UnknownTask(id.to_string())),
+        }
+    }
+
+    /// The task id, or the task file's name.
+    pub fn name(&self) -> &str {
+        match self {
+            Self::Id(id) => id,
+            Self::Model(task) => &task.file.name,
+        }
+    }
+
+    /// A fresh env of the task; its reset-noise RNG starts from `seed`.
+    pub fn make(&self, seed: u64) -> Result<Box<dyn Env>, EnvError> {
+        match self {
+            Self::Id(id) => make(id, seed),
+            Self::Model(task) => Ok(Box::new(task.make(seed)?)),
+        }
+    }
+}
 
 /// Builds the task with this id. Its reset-noise RNG starts from `seed`.
 pub fn make(task: &str, seed: u64) -> Result<Box<dyn Env>, EnvError> {

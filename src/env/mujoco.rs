@@ -3,25 +3,19 @@
 //! mj_rnePostConstraint (only where the task reads what it computes); reset is mj_resetData,
 //! qpos0 + noise, mj_forward.
 
-use super::gym_tasks::{GymTask, ResetNoise};
+use super::gym_tasks::GymTask;
+use super::physics::{Data, reset_with_noise, restore_state, snapshot_state};
 use super::{
     EPISODE_STEP_LIMIT, Env, EnvError, EnvSnapshot, EnvSpec, Step, check_size, check_snapshot_task,
     reset_rng,
 };
 use mujoco_rs::prelude::*;
-use mujoco_rs::wrappers::mj_data::MjtState;
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
-
-/// The part of MuJoCo's state that determines the future exactly (time, qpos, qvel, act,
-/// warm-start, controls, applied forces, ...).
-const FULL_STATE: u32 = MjtState::mjSTATE_INTEGRATION as u32;
 
 pub struct MujocoEnv {
     task: GymTask,
     spec: EnvSpec,
-    data: MjData<Box<MjModel>>,
+    data: Data,
     rng: ChaCha8Rng,
     elapsed_steps: Option<u32>,
     /// Where the next step's forward velocity is measured from (see [`GymTask::progress_x`]).
@@ -94,14 +88,6 @@ impl MujocoEnv {
         self.task.observe(&self.data, &mut self.observation);
         self.observation.clone()
     }
-
-    /// mjSTATE_INTEGRATION followed by `progress_x`, which mj_forward on the restored state would
-    /// not reproduce (it reads kinematics one substep old).
-    fn physics_state(&self) -> Vec<f64> {
-        let mut state = self.data.state(FULL_STATE).into_vec();
-        state.push(self.progress_x);
-        state
-    }
 }
 
 impl Env for MujocoEnv {
@@ -113,29 +99,7 @@ impl Env for MujocoEnv {
         if let Some(seed) = seed {
             self.rng = reset_rng(seed);
         }
-        self.data.reset();
-        let (nq, nv) = (self.data.qpos().len(), self.data.qvel().len());
-        let (qpos_noise, qvel_noise): (Vec<f64>, Vec<f64>) = match self.task.reset_noise() {
-            ResetNoise::Uniform(scale) => (
-                uniform(&mut self.rng, scale, nq),
-                uniform(&mut self.rng, scale, nv),
-            ),
-            ResetNoise::UniformThenNormal(scale) => {
-                let qpos = uniform(&mut self.rng, scale, nq);
-                (
-                    qpos,
-                    (0..nv)
-                        .map(|_| scale * self.rng.sample::<f64, _>(StandardNormal))
-                        .collect(),
-                )
-            }
-        };
-        let qpos0 = self.qpos0().to_vec();
-        for ((q, q0), n) in self.data.qpos_mut().iter_mut().zip(&qpos0).zip(&qpos_noise) {
-            *q = q0 + n;
-        }
-        // init_qvel is zero after mj_resetData.
-        self.data.qvel_mut().copy_from_slice(&qvel_noise);
+        reset_with_noise(&mut self.data, None, self.task.reset_noise(), &mut self.rng);
         self.elapsed_steps = Some(0);
         self.forward_and_observe()
     }
@@ -183,7 +147,9 @@ impl Env for MujocoEnv {
     fn snapshot(&self) -> EnvSnapshot {
         EnvSnapshot {
             task: self.spec.task.clone(),
-            physics: self.physics_state(),
+            // progress_x: mj_forward on the restored state would not reproduce it (it reads
+            // kinematics one substep old).
+            physics: snapshot_state(&self.data, &[self.progress_x]),
             elapsed_steps: self.elapsed_steps.unwrap_or(0),
             rng: self.rng.clone(),
             withheld_reward: 0.0,
@@ -192,20 +158,9 @@ impl Env for MujocoEnv {
 
     fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
         check_snapshot_task(&self.spec, snapshot)?;
-        let size = self.data.model().state_size(FULL_STATE);
-        check_size(
-            "physics state",
-            &self.spec,
-            size + 1,
-            snapshot.physics.len(),
-        )?;
-        let (state, progress_x) = snapshot.physics.split_at(size);
-        self.data
-            .set_state(state, FULL_STATE)
-            .map_err(|e| EnvError::Mujoco(e.to_string()))?;
         // The next step computes everything it returns from the restored state; only the
         // progress position is carried over.
-        self.progress_x = progress_x[0];
+        self.progress_x = restore_state(&mut self.data, &self.spec, &snapshot.physics, 1)?[0];
         self.elapsed_steps = Some(snapshot.elapsed_steps);
         self.rng = snapshot.rng.clone();
         Ok(())
@@ -214,10 +169,6 @@ impl Env for MujocoEnv {
     fn elapsed_steps(&self) -> u32 {
         self.elapsed_steps.unwrap_or(0)
     }
-}
-
-fn uniform(rng: &mut ChaCha8Rng, scale: f64, n: usize) -> Vec<f64> {
-    (0..n).map(|_| rng.random_range(-scale..scale)).collect()
 }
 
 #[cfg(test)]

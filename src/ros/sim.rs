@@ -19,6 +19,7 @@ use crate::protocol::msgs::{Action, Clock, EnvInfo, Observation, Reward, Time};
 use anyhow::{Context as _, Result};
 use ros2_client::{Publisher, Subscription};
 use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 /// The longest a real-time wait lasts (see `run_realtime_episode`).
@@ -29,6 +30,12 @@ const TICK_WAKE: Duration = Duration::from_micros(200);
 #[serde(default, deny_unknown_fields)]
 pub struct Settings {
     pub task: String,
+    /// A MuJoCo model's task file instead of a task id.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub task_file: Option<PathBuf>,
+    /// The model the task file is for (default: the task file's own).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model: Option<PathBuf>,
     pub seed: u64,
     /// Tells several sims apart (the node is dac_sim_<id> for ids other than 0).
     pub env_id: u32,
@@ -48,6 +55,8 @@ impl Default for Settings {
     fn default() -> Self {
         Self {
             task: "InvertedPendulum-v5".into(),
+            task_file: None,
+            model: None,
             seed: 0,
             env_id: 0,
             rate: 0.0,
@@ -87,6 +96,8 @@ pub struct Options {
 
 #[derive(Debug, Default, Clone, Serialize)]
 pub struct Summary {
+    /// The task id, or the task file's name.
+    pub task: String,
     pub episodes: u64,
     pub steps: u64,
     pub republished: u64,
@@ -130,7 +141,12 @@ struct Sim {
 
 pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     let settings = options.settings.clone();
-    let env = env::make(&settings.task, settings.seed)?;
+    let env = env::Task::resolve(
+        &settings.task,
+        settings.task_file.as_deref(),
+        settings.model.as_deref(),
+    )?
+    .make(settings.seed)?;
     let spec = env.spec().clone();
     let mut node = RosNode::open(&node_name(settings.env_id), args, &declared(&settings)?)?;
     let info_pub: Publisher<EnvInfo> = node.publisher("env_info", "dac_msgs/EnvInfo", latched())?;
@@ -149,7 +165,10 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         spec: spec.clone(),
         settings,
         sim_time: Duration::ZERO,
-        summary: Summary::default(),
+        summary: Summary {
+            task: spec.task.clone(),
+            ..Summary::default()
+        },
         awaiting: None,
         latencies: Latencies::default(),
         events: ReaderEvents::new()?,

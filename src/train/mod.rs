@@ -11,7 +11,7 @@ pub mod run;
 
 use crate::config::Resolved;
 use crate::dac::UpdateStats;
-use crate::env::{self, CellVisits, Env, FourRoomMaze};
+use crate::env::{CellVisits, Env, FourRoomMaze};
 use crate::learner::{Acting, Learner};
 use crate::transition::Transition;
 use anyhow::Result;
@@ -48,8 +48,9 @@ pub struct Progress {
 impl Trainer {
     pub fn new(config: Resolved) -> Result<Self> {
         let seed = config.train.seed;
-        let mut env = env::make(&config.train.task, seed)?;
-        let eval_env = env::make(&config.train.task, seed.wrapping_add(1_000_003))?;
+        let task = config.train.env_task()?;
+        let mut env = task.make(seed)?;
+        let eval_env = task.make(seed.wrapping_add(1_000_003))?;
         let spec = env.spec().clone();
         let learner = Learner::new(&config, spec.observation_size, spec.action_size)?;
         let acting = Acting::new(&learner.dac, &config);

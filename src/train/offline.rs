@@ -7,7 +7,6 @@ use super::evaluation_episode;
 use crate::config::{self, Overrides};
 use crate::dac::UpdateStats;
 use crate::dac::actor::Actor;
-use crate::env;
 use crate::learner::{Learner, save_checkpoint};
 use crate::record::rebuild;
 use anyhow::{Context, Result, bail};
@@ -44,9 +43,8 @@ pub fn train_offline(options: &Options) -> Result<Summary> {
     let Some(first) = rebuilt.transitions.first() else {
         bail!("the bags hold no transitions")
     };
-    let spec = env::make(&config.train.task, config.train.seed)?
-        .spec()
-        .clone();
+    let task = config.train.env_task()?;
+    let spec = task.make(config.train.seed)?.spec().clone();
     if (first.observation.len(), first.action.len()) != (spec.observation_size, spec.action_size) {
         bail!(
             "the bags' transitions have {} observation and {} action values, {} has {} and {}: give the task they were recorded on (--task)",
@@ -65,10 +63,7 @@ pub fn train_offline(options: &Options) -> Result<Summary> {
         if options.eval_episodes == 0 {
             return Ok(None);
         }
-        let mut env = env::make(
-            &config.train.task,
-            config.train.seed.wrapping_add(1_000_003),
-        )?;
+        let mut env = task.make(config.train.seed.wrapping_add(1_000_003))?;
         let mut actor = Actor::new(&learner.dac, config.train.seed);
         let returns = (0..options.eval_episodes)
             .map(|_| evaluation_episode(env.as_mut(), &mut actor))

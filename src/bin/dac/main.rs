@@ -30,9 +30,8 @@ enum Command {
     },
     /// Train DAC on a task in this process (no ROS).
     Train {
-        /// Task id (default: the config's, else InvertedPendulum-v5).
-        #[arg(long)]
-        task: Option<String>,
+        #[command(flatten)]
+        task: TaskArgs,
         /// Env steps (the last one given counts).
         #[arg(long, overrides_with = "steps")]
         steps: Option<u64>,
@@ -58,8 +57,8 @@ enum Command {
     /// --ros-args; every setting is a parameter: -p task:=Hopper-v5 -p rate:=100). The flags
     /// below override the parameters of the same name.
     Sim {
-        #[arg(long)]
-        task: Option<String>,
+        #[command(flatten)]
+        task: TaskArgs,
         #[arg(long)]
         seed: Option<u64>,
         /// Tells several sims apart (the node is dac_sim_<id> for ids other than 0).
@@ -85,9 +84,9 @@ enum Command {
         /// TOML file with [train] and [dac] tables (ROS parameters override it).
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Task id (default: the config's; with none, the shapes of the first sim's EnvInfo).
-        #[arg(long)]
-        task: Option<String>,
+        /// The task (default: the config's; with none, the shapes of the first sim's EnvInfo).
+        #[command(flatten)]
+        task: TaskArgs,
         #[arg(long, value_enum)]
         pacing: Option<dac::ros::learner::Pacing>,
         /// Act deterministically with this checkpoint's policy; store and train nothing.
@@ -206,8 +205,8 @@ struct BagTraining {
     #[arg(long)]
     updates: u64,
     /// The task the bags were recorded on (for the shapes, its defaults and evaluation).
-    #[arg(long)]
-    task: Option<String>,
+    #[command(flatten)]
+    task: TaskArgs,
     #[command(flatten)]
     learner: LearnerArgs,
     /// Where the checkpoint goes (OUT/checkpoint).
@@ -291,15 +290,40 @@ struct LearnerArgs {
     backend: Option<dac::dac::Backend>,
 }
 
+/// The task: an id, or a MuJoCo model with its task file.
+#[derive(clap::Args)]
+struct TaskArgs {
+    /// Task id (`dac env list`; default: the config's, else InvertedPendulum-v5).
+    #[arg(long, conflicts_with = "task_file")]
+    task: Option<String>,
+    /// A MuJoCo model's task file (TOML: observation, actuators, reward and termination terms)
+    /// as the task.
+    #[arg(long)]
+    task_file: Option<PathBuf>,
+    /// The model (MJCF) for --task-file (default: the task file's `model`).
+    #[arg(long, requires = "task_file")]
+    model: Option<PathBuf>,
+}
+
+impl TaskArgs {
+    /// The flags as the nodes' parameters of the same names.
+    fn parameters(self) -> [(&'static str, Option<dac::ros::args::Param>); 3] {
+        use dac::ros::args::Param;
+        let path = |p: Option<PathBuf>| p.map(|p| Param::String(p.display().to_string()));
+        [
+            ("task", self.task.map(Param::String)),
+            ("task_file", path(self.task_file)),
+            ("model", path(self.model)),
+        ]
+    }
+}
+
 impl LearnerArgs {
-    fn overrides(
-        &self,
-        task: Option<String>,
-        steps: Option<u64>,
-        sac: bool,
-    ) -> dac::config::Overrides {
+    fn overrides(&self, task: TaskArgs, steps: Option<u64>, sac: bool) -> dac::config::Overrides {
         dac::config::Overrides {
-            task,
+            task: task.task,
+            task_file: task.task_file,
+            model: task.model,
             steps,
             seed: self.seed,
             alpha: self.alpha,
@@ -619,12 +643,11 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             json,
         } => {
             use dac::ros::args::Param;
-            let flags = [
-                ("task", task.map(Param::String)),
+            let flags = task.parameters().into_iter().chain([
                 ("seed", seed.map(|v| Param::Integer(v as i64))),
                 ("env_id", env_id.map(|v| Param::Integer(v.into()))),
                 ("rate", rate.map(Param::Double)),
-            ];
+            ]);
             let (node_name, namespace) = ros_args.node_identity(
                 &dac::ros::sim::node_name(env_id.unwrap_or(0)),
                 dac::ros::node::DEFAULT_NAMESPACE,
@@ -651,7 +674,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 let l = &summary.latency;
                 println!(
                     "{}: {} episodes, {} steps, {} re-published, {} timeouts; answered in p50 {:.0} us, p99 {:.0} us, max {:.0} us",
-                    options.settings.task,
+                    summary.task,
                     summary.episodes,
                     summary.steps,
                     summary.republished,
@@ -686,13 +709,12 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 )
             });
             let resuming = resume.is_some().then_some(Param::Bool(true));
-            let flags = [
-                ("task", task.map(Param::String)),
+            let flags = task.parameters().into_iter().chain([
                 ("pacing", pacing),
                 ("eval", path_param(eval)),
                 ("out", path_param(out.or(resume))),
                 ("resume", resuming),
-            ];
+            ]);
             let (node_name, namespace) =
                 ros_args.node_identity("dac_learner", dac::ros::node::DEFAULT_NAMESPACE);
             dac::ros::logging::install(

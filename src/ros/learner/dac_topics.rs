@@ -11,7 +11,6 @@
 use super::bag_writer::Recording;
 use super::options::{Options, Pacing, Summary, finish_recording};
 use super::policy::{Counters, Policy, StatsTicker};
-use crate::env;
 use crate::protocol::join::{DropReason, Joiner};
 use crate::protocol::msgs::{self, Action, EnvInfo, Header, LearnerStats, Observation, Reward};
 use crate::ros::args::{Param, RosArgs};
@@ -222,9 +221,8 @@ fn shapes(
     incompatible_qos: &mut IncompatibleQos,
 ) -> Result<Option<Shapes>> {
     if !options.shapes_from_env_info {
-        let spec = env::make(&options.config.train.task, options.config.train.seed)?
-            .spec()
-            .clone();
+        let train = &options.config.train;
+        let spec = train.env_task()?.make(train.seed)?.spec().clone();
         return Ok(Some(Shapes {
             sizes: (spec.observation_size, spec.action_size),
             adopted: None,

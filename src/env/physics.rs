@@ -1,0 +1,110 @@
+//! What every MuJoCo-backed task does the same way: Gymnasium's reset (mj_resetData or a
+//! keyframe, the initial state plus noise, mj_forward by the caller) and an exact snapshot of the
+//! integration state with the few derived values a task carries between steps.
+
+use super::{EnvError, EnvSpec, check_size};
+use mujoco_rs::prelude::*;
+use mujoco_rs::wrappers::mj_data::MjtState;
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+
+/// The part of MuJoCo's state that determines the future exactly (time, qpos, qvel, act,
+/// warm-start, controls, applied forces, ...).
+const FULL_STATE: u32 = MjtState::mjSTATE_INTEGRATION as u32;
+
+pub type Data = MjData<Box<MjModel>>;
+
+/// The noise added to the initial qpos and qvel at reset: qpos + U(-qpos, qpos), then qvel +
+/// U(-qvel, qvel) or qvel * N(0, 1), drawn in that order (Gymnasium's tasks draw them so).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ResetNoise {
+    pub qpos: f64,
+    pub qvel: f64,
+    pub qvel_normal: bool,
+}
+
+impl ResetNoise {
+    /// qpos and qvel each + U(-scale, scale).
+    pub const fn uniform(scale: f64) -> Self {
+        Self {
+            qpos: scale,
+            qvel: scale,
+            qvel_normal: false,
+        }
+    }
+
+    /// qpos + U(-scale, scale), qvel + scale * N(0, 1).
+    pub const fn uniform_then_normal(scale: f64) -> Self {
+        Self {
+            qpos: scale,
+            qvel: scale,
+            qvel_normal: true,
+        }
+    }
+}
+
+/// Resets `data` (to keyframe `keyframe`, else to the model's defaults) and adds the noise to
+/// its qpos and qvel. The caller runs mj_forward.
+pub fn reset_with_noise(
+    data: &mut Data,
+    keyframe: Option<usize>,
+    noise: ResetNoise,
+    rng: &mut ChaCha8Rng,
+) {
+    match keyframe {
+        // The keyframe was looked up in this model, so it exists.
+        Some(key) => data.reset_keyframe(key).expect("a keyframe of the model"),
+        None => data.reset(),
+    }
+    let qpos_noise: Vec<f64> = (0..data.qpos().len())
+        .map(|_| uniform(rng, noise.qpos))
+        .collect();
+    let qvel_noise: Vec<f64> = (0..data.qvel().len())
+        .map(|_| {
+            if noise.qvel_normal {
+                noise.qvel * rng.sample::<f64, _>(StandardNormal)
+            } else {
+                uniform(rng, noise.qvel)
+            }
+        })
+        .collect();
+    for (q, n) in data.qpos_mut().iter_mut().zip(&qpos_noise) {
+        *q += n;
+    }
+    for (v, n) in data.qvel_mut().iter_mut().zip(&qvel_noise) {
+        *v += n;
+    }
+}
+
+/// U(-scale, scale), or 0 without a draw at scale 0 (an empty range).
+fn uniform(rng: &mut ChaCha8Rng, scale: f64) -> f64 {
+    if scale > 0.0 {
+        rng.random_range(-scale..scale)
+    } else {
+        0.0
+    }
+}
+
+/// mjSTATE_INTEGRATION followed by `carried`: what a task keeps between steps that mj_forward
+/// on the restored state would not reproduce (body positions one substep old).
+pub fn snapshot_state(data: &Data, carried: &[f64]) -> Vec<f64> {
+    let mut state = data.state(FULL_STATE).into_vec();
+    state.extend_from_slice(carried);
+    state
+}
+
+/// Restores what [`snapshot_state`] took, and returns the carried values (`carried` of them).
+pub fn restore_state<'a>(
+    data: &mut Data,
+    spec: &EnvSpec,
+    physics: &'a [f64],
+    carried: usize,
+) -> Result<&'a [f64], EnvError> {
+    let size = data.model().state_size(FULL_STATE);
+    check_size("physics state", spec, size + carried, physics.len())?;
+    let (state, carried) = physics.split_at(size);
+    data.set_state(state, FULL_STATE)
+        .map_err(|e| EnvError::Mujoco(e.to_string()))?;
+    Ok(carried)
+}
