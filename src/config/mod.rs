@@ -277,6 +277,35 @@ mod tests {
     }
 
     #[test]
+    fn a_task_file_names_the_task_and_gives_its_learner_defaults() {
+        let task_file = Path::new(env!("CARGO_MANIFEST_DIR")).join("robots/cartpole/task.toml");
+        let overrides = Overrides {
+            task_file: Some(task_file.clone()),
+            ..Default::default()
+        };
+        let r = resolve(None, &overrides).unwrap();
+        assert_eq!(r.train.task, "CartPoleBalance-v0");
+        assert_eq!(r.dac.reward_scale, 1.0, "the task file's [learner]");
+        assert_eq!(r.train.env_task().unwrap().name(), "CartPoleBalance-v0");
+        let explicit = from_text("[dac]\nreward_scale = 3.0\n", &overrides).unwrap();
+        assert_eq!(explicit.dac.reward_scale, 3.0, "[dac] over the task file");
+        let back: Resolved = toml::from_str(&r.to_toml()).unwrap();
+        assert_eq!(back, r, "the task file travels with the config");
+        let model_alone = Overrides {
+            model: Some(task_file.with_file_name("cartpole.xml")),
+            ..Default::default()
+        };
+        let err = format!("{:#}", resolve(None, &model_alone).unwrap_err());
+        assert!(err.contains("needs its task file"), "{err}");
+        let missing = Overrides {
+            task_file: Some(task_file.with_file_name("missing.toml")),
+            ..Default::default()
+        };
+        let err = format!("{:#}", resolve(None, &missing).unwrap_err());
+        assert!(err.contains("cannot read task file"), "{err}");
+    }
+
+    #[test]
     fn unknown_keys_and_bad_values_name_the_key() {
         let err = format!(
             "{:#}",

@@ -5,7 +5,7 @@
 //!
 //! ```toml
 //! name = "maze"                 # runs go to <runs>/maze/<task>/<variant>/seed_<seed>/
-//! tasks = ["FourRoomMaze-v0"]
+//! tasks = ["FourRoomMaze-v0"]   # task ids, or task files (*.toml) of MuJoCo models
 //! seeds = [0, 1, 2, 3, 4]
 //! steps = 100000
 //! report_steps = [10000, 50000, 100000]   # the summary table's (default: steps)
@@ -179,8 +179,10 @@ impl Experiment {
         for &seed in &file.seeds {
             for task in &file.tasks {
                 for variant in &file.variants {
+                    let is_task_file = task.ends_with(".toml");
                     let overrides = Overrides {
-                        task: Some(task.clone()),
+                        task: (!is_task_file).then(|| task.clone()),
+                        task_file: is_task_file.then(|| PathBuf::from(task)),
                         steps: Some(file.steps),
                         seed: Some(seed),
                         alpha: Some(variant.alpha),
@@ -188,15 +190,17 @@ impl Experiment {
                     };
                     let config =
                         config::resolve_table(table.clone(), "[train] / [dac]", &overrides)?;
+                    // A task file's runs are filed under its task's name.
+                    let name = config.train.task.clone();
                     runs.push(Run {
-                        task: task.clone(),
+                        dir: root
+                            .join(&name)
+                            .join(&variant.name)
+                            .join(format!("seed_{seed}")),
+                        task: name,
                         variant: variant.name.clone(),
                         seed,
                         config,
-                        dir: root
-                            .join(task)
-                            .join(&variant.name)
-                            .join(format!("seed_{seed}")),
                     });
                 }
             }

@@ -45,6 +45,7 @@ pub fn train(options: &Options) -> Result<Summary> {
     if options.resume.is_some()
         && (options.config_file.is_some()
             || o.task.is_some()
+            || o.task_file.is_some()
             || o.seed.is_some()
             || o.alpha.is_some()
             || o.sac)
