@@ -105,6 +105,35 @@ pub enum EnvError {
     Model(String),
 }
 
+/// What an actuator's control sets, named as ros2_control's command interfaces are: a position
+/// target (a servo), a velocity target, or a force or torque (a motor).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CommandInterface {
+    Position,
+    Velocity,
+    Effort,
+}
+
+/// One actuator the action drives.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Actuator {
+    pub name: String,
+    /// The command interface it acts as; None for actuators of other kinds (activation
+    /// dynamics, non-joint transmissions, general gains).
+    pub interface: Option<CommandInterface>,
+}
+
+/// A MuJoCo task's hinge and slide joints, as a ros2_control robot's joint_state_broadcaster
+/// reports them: position, velocity and the actuators' force on each.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct JointReadings {
+    pub names: Vec<String>,
+    pub position: Vec<f64>,
+    pub velocity: Vec<f64>,
+    pub effort: Vec<f64>,
+}
+
 /// A task: reset, step, and exact save/restore of its state.
 pub trait Env: Send {
     fn spec(&self) -> &EnvSpec;
@@ -125,6 +154,16 @@ pub trait Env: Send {
 
     /// Steps taken in the current episode.
     fn elapsed_steps(&self) -> u32;
+
+    /// The joints, for a task on a MuJoCo model (the maze has none).
+    fn joints(&self) -> Option<JointReadings> {
+        None
+    }
+
+    /// The actuators the action drives, in action order, for a task on a MuJoCo model.
+    fn actuators(&self) -> Vec<Actuator> {
+        Vec::new()
+    }
 }
 
 /// All task ids, in the order `dac env list` prints them.

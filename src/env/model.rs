@@ -8,10 +8,13 @@
 //! cannot be a task by itself: compile it to MJCF and add an `<actuator>` section.
 
 use super::numpy_sum::sum_of_squares;
-use super::physics::{Data, ResetNoise, reset_with_noise, restore_state, snapshot_state};
+use super::physics::{
+    Data, ResetNoise, actuator, joint_readings, reset_with_noise, restore_state, snapshot_state,
+};
 use super::task_file::{RewardTerm, TaskFile, TerminationTerm};
 use super::{
-    Env, EnvError, EnvSnapshot, EnvSpec, Step, check_size, check_snapshot_task, reset_rng,
+    Actuator, Env, EnvError, EnvSnapshot, EnvSpec, JointReadings, Step, check_size,
+    check_snapshot_task, reset_rng,
 };
 use mujoco_rs::prelude::*;
 use rand_chacha::ChaCha8Rng;
@@ -269,6 +272,19 @@ impl Env for ModelEnv {
 
     fn elapsed_steps(&self) -> u32 {
         self.elapsed_steps.unwrap_or(0)
+    }
+
+    fn joints(&self) -> Option<JointReadings> {
+        Some(joint_readings(&self.data))
+    }
+
+    fn actuators(&self) -> Vec<Actuator> {
+        let model = self.data.model();
+        self.plan
+            .actuators
+            .iter()
+            .map(|&id| actuator(model, id))
+            .collect()
     }
 }
 

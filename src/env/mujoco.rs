@@ -4,10 +4,12 @@
 //! qpos0 + noise, mj_forward.
 
 use super::gym_tasks::GymTask;
-use super::physics::{Data, reset_with_noise, restore_state, snapshot_state};
+use super::physics::{
+    Data, actuator, joint_readings, reset_with_noise, restore_state, snapshot_state,
+};
 use super::{
-    EPISODE_STEP_LIMIT, Env, EnvError, EnvSnapshot, EnvSpec, Step, check_size, check_snapshot_task,
-    reset_rng,
+    Actuator, EPISODE_STEP_LIMIT, Env, EnvError, EnvSnapshot, EnvSpec, JointReadings, Step,
+    check_size, check_snapshot_task, reset_rng,
 };
 use mujoco_rs::prelude::*;
 use rand_chacha::ChaCha8Rng;
@@ -168,6 +170,17 @@ impl Env for MujocoEnv {
 
     fn elapsed_steps(&self) -> u32 {
         self.elapsed_steps.unwrap_or(0)
+    }
+
+    fn joints(&self) -> Option<JointReadings> {
+        Some(joint_readings(&self.data))
+    }
+
+    fn actuators(&self) -> Vec<Actuator> {
+        let model = self.data.model();
+        (0..model.ffi().nu as usize)
+            .map(|id| actuator(model, id))
+            .collect()
     }
 }
 

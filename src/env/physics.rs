@@ -2,7 +2,7 @@
 //! keyframe, the initial state plus noise, mj_forward by the caller) and an exact snapshot of the
 //! integration state with the few derived values a task carries between steps.
 
-use super::{EnvError, EnvSpec, check_size};
+use super::{Actuator, CommandInterface, EnvError, EnvSpec, JointReadings, check_size};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_data::MjtState;
 use rand::Rng;
@@ -107,4 +107,61 @@ pub fn restore_state<'a>(
     data.set_state(state, FULL_STATE)
         .map_err(|e| EnvError::Mujoco(e.to_string()))?;
     Ok(carried)
+}
+
+/// The model's hinge and slide joints (free and ball joints have no single position), named
+/// as in the model (`joint_<id>` where unnamed); effort is the actuators' force on the joint.
+pub fn joint_readings(data: &Data) -> JointReadings {
+    let model = data.model();
+    let (qpos, qvel, force) = (data.qpos(), data.qvel(), data.qfrc_actuator());
+    let mut readings = JointReadings::default();
+    for (id, kind) in model.jnt_type().iter().enumerate() {
+        if matches!(kind, MjtJoint::mjJNT_FREE | MjtJoint::mjJNT_BALL) {
+            continue;
+        }
+        let name = model
+            .id_to_name(MjtObjBase::mjOBJ_JOINT, id)
+            .filter(|n| !n.is_empty())
+            .map_or_else(|| format!("joint_{id}"), str::to_string);
+        let (q, v) = (
+            model.jnt_qposadr()[id] as usize,
+            model.jnt_dofadr()[id] as usize,
+        );
+        readings.names.push(name);
+        readings.position.push(qpos[q]);
+        readings.velocity.push(qvel[v]);
+        readings.effort.push(force[v]);
+    }
+    readings
+}
+
+/// Actuator `id` of the model: its name and the command interface its gain and bias make it
+/// (a motor: effort; kp * (ctrl - q): position; kv * (ctrl - qdot): velocity), on a joint.
+pub fn actuator(model: &MjModel, id: usize) -> Actuator {
+    let name = model
+        .id_to_name(MjtObjBase::mjOBJ_ACTUATOR, id)
+        .filter(|n| !n.is_empty())
+        .map_or_else(|| format!("actuator_{id}"), str::to_string);
+    let on_joint = matches!(
+        model.actuator_trntype()[id],
+        MjtTrn::mjTRN_JOINT | MjtTrn::mjTRN_JOINTINPARENT
+    );
+    let plain = model.actuator_dyntype()[id] == MjtDyn::mjDYN_NONE
+        && model.actuator_gaintype()[id] == MjtGain::mjGAIN_FIXED;
+    let gain = model.actuator_gainprm()[id][0];
+    let bias = model.actuator_biasprm()[id];
+    let interface = match model.actuator_biastype()[id] {
+        _ if !(on_joint && plain) => None,
+        MjtBias::mjBIAS_NONE => Some(CommandInterface::Effort),
+        MjtBias::mjBIAS_AFFINE if bias[0] == 0.0 && bias[1] == -gain && bias[1] < 0.0 => {
+            Some(CommandInterface::Position)
+        }
+        MjtBias::mjBIAS_AFFINE
+            if bias[0] == 0.0 && bias[1] == 0.0 && bias[2] == -gain && bias[2] < 0.0 =>
+        {
+            Some(CommandInterface::Velocity)
+        }
+        _ => None,
+    };
+    Actuator { name, interface }
 }

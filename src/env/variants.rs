@@ -4,7 +4,10 @@
 //! - Delayed: the dense rewards are summed and paid out every 20 steps or at episode end, zero
 //!   otherwise.
 
-use super::{Env, EnvError, EnvSnapshot, EnvSpec, MujocoEnv, Step, check_snapshot_task};
+use super::{
+    Actuator, Env, EnvError, EnvSnapshot, EnvSpec, JointReadings, MujocoEnv, Step,
+    check_snapshot_task,
+};
 
 /// Steps between delayed payouts.
 pub const DELAY_STEPS: u32 = 20;
@@ -70,6 +73,14 @@ impl Env for Sparse {
 
     fn elapsed_steps(&self) -> u32 {
         self.env.elapsed_steps()
+    }
+
+    fn joints(&self) -> Option<JointReadings> {
+        self.env.joints()
+    }
+
+    fn actuators(&self) -> Vec<Actuator> {
+        self.env.actuators()
     }
 }
 
@@ -139,6 +150,14 @@ impl Env for Delayed {
 
     fn elapsed_steps(&self) -> u32 {
         self.env.elapsed_steps()
+    }
+
+    fn joints(&self) -> Option<JointReadings> {
+        self.env.joints()
+    }
+
+    fn actuators(&self) -> Vec<Actuator> {
+        self.env.actuators()
     }
 }
 

@@ -885,6 +885,32 @@ fn node_matches(pattern: &str, fully_qualified: &str) -> bool {
     matches(&tokens(pattern), &tokens(fully_qualified))
 }
 
+/// An optional setting as a parameter: "" while it is not given, so that the node still
+/// declares it (and `ros2 param list` shows it).
+pub mod empty_is_none {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer, de::DeserializeOwned};
+
+    pub fn serialize<T: Serialize, S: Serializer>(
+        value: &Option<T>,
+        serializer: S,
+    ) -> Result<S::Ok, S::Error> {
+        match value {
+            Some(value) => value.serialize(serializer),
+            None => serializer.serialize_str(""),
+        }
+    }
+
+    pub fn deserialize<'de, T: DeserializeOwned, D: Deserializer<'de>>(
+        deserializer: D,
+    ) -> Result<Option<T>, D::Error> {
+        let value = toml::Value::deserialize(deserializer)?;
+        if value.as_str() == Some("") {
+            return Ok(None);
+        }
+        value.try_into().map(Some).map_err(serde::de::Error::custom)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

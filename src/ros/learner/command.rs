@@ -7,16 +7,8 @@
 //! action_high], and, unless it is the exit command ([`Commander::exit_command`]), within
 //! `max_action_change` of the previous one.
 
+use crate::env::CommandInterface;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
-
-/// What the robot's controller does with a command (ros2_control's command interfaces).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum CommandInterface {
-    Position,
-    Velocity,
-    Effort,
-}
 
 /// What is sent when the policy must not act: by the watchdog, from the tick that ends an
 /// episode until the next episode's first action, while commands are disabled, and on every

@@ -628,8 +628,9 @@ impl Robot<'_> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::command::{CommandInterface, Limits, SafeCommand};
+    use super::super::command::{Limits, SafeCommand};
     use super::*;
+    use crate::env::CommandInterface;
 
     fn message() -> JointState {
         JointState {

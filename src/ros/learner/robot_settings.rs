@@ -3,9 +3,9 @@
 //! and the counts it reports.
 
 use super::command::{
-    CommandInterface, CommandStart, Commander, Limits, SAFE_COMMAND_CHOICES, SafeCommand,
-    check_safe_command,
+    CommandStart, Commander, Limits, SAFE_COMMAND_CHOICES, SafeCommand, check_safe_command,
 };
+use crate::env::CommandInterface;
 use anyhow::{Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
 
@@ -63,45 +63,19 @@ pub struct RobotSettings {
     /// Uniform random actions during warm-up (off by default on a robot).
     pub random_warmup: bool,
     /// What the robot's controller takes (required; "" while not given).
-    #[serde(with = "empty_is_none")]
+    #[serde(with = "crate::ros::args::empty_is_none")]
     pub command_interface: Option<CommandInterface>,
     /// What is sent when the policy must not act (required; "" while not given).
-    #[serde(with = "empty_is_none")]
+    #[serde(with = "crate::ros::args::empty_is_none")]
     pub safe_command: Option<SafeCommand>,
     /// Where the first command ramps from ("": measured for position, zero otherwise).
-    #[serde(with = "empty_is_none")]
+    #[serde(with = "crate::ros::args::empty_is_none")]
     pub command_start: Option<CommandStart>,
     /// The joints commanded, in command order, for the measured positions (default:
     /// joint_names when there is one per action dimension).
     pub command_joints: Vec<String>,
     /// false: send the safe command and store nothing (may change at run time).
     pub enable_commands: bool,
-}
-
-/// An optional setting as a parameter: "" while it is not given, so that the node still
-/// declares it (and `ros2 param list` shows it).
-mod empty_is_none {
-    use serde::{Deserialize, Deserializer, Serialize, Serializer, de::DeserializeOwned};
-
-    pub fn serialize<T: Serialize, S: Serializer>(
-        value: &Option<T>,
-        serializer: S,
-    ) -> Result<S::Ok, S::Error> {
-        match value {
-            Some(value) => value.serialize(serializer),
-            None => serializer.serialize_str(""),
-        }
-    }
-
-    pub fn deserialize<'de, T: DeserializeOwned, D: Deserializer<'de>>(
-        deserializer: D,
-    ) -> Result<Option<T>, D::Error> {
-        let value = toml::Value::deserialize(deserializer)?;
-        if value.as_str() == Some("") {
-            return Ok(None);
-        }
-        value.try_into().map(Some).map_err(serde::de::Error::custom)
-    }
 }
 
 impl Default for RobotSettings {

@@ -1,7 +1,7 @@
-//! `dac sim`: a ROS 2 node that steps a task for the learner. It publishes EnvInfo (latched),
-//! then Observation(e, 0); each step publishes Observation(e, t+1) and Reward(e, t+1), stamped
-//! with sim time (also published on /clock by the sim that owns the clock); either flag resets
-//! and starts the next episode by itself.
+//! `dac sim` with dac_msgs: it publishes EnvInfo (latched), then Observation(e, 0); each step
+//! publishes Observation(e, t+1) and Reward(e, t+1), stamped with sim time (also published on
+//! /clock by the sim that owns the clock); either flag resets and starts the next episode by
+//! itself.
 //!
 //! Lockstep (rate 0): each step waits for Action(e, t); a timeout re-publishes the observation
 //! a few times (counted), then ends the episode as truncated. Real time (rate > 0): the sim steps
@@ -9,117 +9,18 @@
 //! action, and cuts the episode when no action came for the timeout. It never steps with an
 //! action it invented. Either way it measures how long each observation took to be answered.
 
-use super::args::{Param, RosArgs, declared};
-use super::latency::{Latencies, Latency};
-use super::node::{RosNode, clock_qos, flush, latched, publish, reliable, stamped};
-use super::qos_events::IncompatibleQos;
-use super::reader_events::ReaderEvents;
-use crate::env::{self, Env, EnvSpec};
-use crate::protocol::msgs::{Action, Clock, EnvInfo, Observation, Reward, Time};
-use anyhow::{Context as _, Result};
+use super::{Options, Settings, SimClock, Summary, TICK_WAKE, node_name, to_f32};
+use crate::env::{Env, EnvSpec};
+use crate::protocol::msgs::{Action, EnvInfo, Observation, Reward};
+use crate::ros::args::{RosArgs, declared};
+use crate::ros::latency::Latencies;
+use crate::ros::node::{RosNode, flush, latched, publish, reliable, stamped};
+use crate::ros::qos_events::IncompatibleQos;
+use crate::ros::reader_events::ReaderEvents;
+use crate::ros::shutdown;
+use anyhow::Result;
 use ros2_client::{Publisher, Subscription};
-use serde::{Deserialize, Serialize};
-use std::path::PathBuf;
 use std::time::{Duration, Instant};
-
-/// The longest a real-time wait lasts (see `run_realtime_episode`).
-const TICK_WAKE: Duration = Duration::from_micros(200);
-
-/// The sim's settings, each a ROS parameter.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Settings {
-    pub task: String,
-    /// A MuJoCo model's task file instead of a task id.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub task_file: Option<PathBuf>,
-    /// The model the task file is for (default: the task file's own).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub model: Option<PathBuf>,
-    pub seed: u64,
-    /// Tells several sims apart (the node is dac_sim_<id> for ids other than 0).
-    pub env_id: u32,
-    /// Steps per second in real time; 0 steps in lockstep with the learner.
-    pub rate: f64,
-    /// Seconds to wait for an action: in lockstep before re-publishing the observation, in
-    /// real time before the episode is cut.
-    pub action_timeout: f64,
-    /// Re-publications before a lockstep episode is cut.
-    pub retries: u32,
-    /// Publish /clock (default: only env_id 0 does).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub publish_clock: Option<bool>,
-}
-
-impl Default for Settings {
-    fn default() -> Self {
-        Self {
-            task: "InvertedPendulum-v5".into(),
-            task_file: None,
-            model: None,
-            seed: 0,
-            env_id: 0,
-            rate: 0.0,
-            action_timeout: 1.0,
-            retries: 3,
-            publish_clock: None,
-        }
-    }
-}
-
-impl Settings {
-    /// Settings from the node's parameters; unknown names and wrong types are errors.
-    pub fn from_parameters(params: &[(String, Param)]) -> Result<Self> {
-        let mut settings: Settings = super::args::to_table(params)
-            .try_into()
-            .context("dac sim parameters")?;
-        settings.publish_clock.get_or_insert(settings.env_id == 0);
-        anyhow::ensure!(
-            settings.rate >= 0.0 && settings.rate.is_finite(),
-            "rate must be 0 (lockstep) or a positive number of steps per second"
-        );
-        anyhow::ensure!(
-            settings.action_timeout > 0.0,
-            "action_timeout must be positive seconds"
-        );
-        Ok(settings)
-    }
-}
-
-pub struct Options {
-    pub settings: Settings,
-    /// Stop after this many episodes (None: no limit).
-    pub episodes: Option<u64>,
-    /// Stop after this many env steps, mid-episode if so (None: no limit).
-    pub steps: Option<u64>,
-}
-
-#[derive(Debug, Default, Clone, Serialize)]
-pub struct Summary {
-    /// The task id, or the task file's name.
-    pub task: String,
-    pub episodes: u64,
-    pub steps: u64,
-    pub republished: u64,
-    pub timeouts: u64,
-    /// Actions that answered no pending observation or had the wrong size or non-finite values.
-    pub ignored_actions: u64,
-    /// Real time: ticks that came late by more than a period.
-    pub overruns: u64,
-    /// Real time: steps taken with an action that answered an earlier observation.
-    pub held_actions: u64,
-    /// Observation published to its action received.
-    pub latency: Latency,
-}
-
-/// Several sims are told apart by name too: `dac_sim`, or `dac_sim_<env_id>` for other ids.
-pub fn node_name(env_id: u32) -> String {
-    if env_id == 0 {
-        "dac_sim".to_string()
-    } else {
-        format!("dac_sim_{env_id}")
-    }
-}
 
 struct Sim {
     env: Box<dyn Env>,
@@ -128,9 +29,7 @@ struct Sim {
     observation: Publisher<Observation>,
     reward: Publisher<Reward>,
     action: Subscription<Action>,
-    clock: Option<Publisher<Clock>>,
-    /// Sim time since the node started, over every episode.
-    sim_time: Duration,
+    clock: SimClock,
     summary: Summary,
     /// When the observation awaiting its first answer was published.
     awaiting: Option<(u64, u32, Instant)>,
@@ -139,14 +38,8 @@ struct Sim {
     events: ReaderEvents,
 }
 
-pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
+pub(super) fn run(options: &Options, env: Box<dyn Env>, args: RosArgs) -> Result<Summary> {
     let settings = options.settings.clone();
-    let env = env::Task::resolve(
-        &settings.task,
-        settings.task_file.as_deref(),
-        settings.model.as_deref(),
-    )?
-    .make(settings.seed)?;
     let spec = env.spec().clone();
     let mut node = RosNode::open(&node_name(settings.env_id), args, &declared(&settings)?)?;
     let info_pub: Publisher<EnvInfo> = node.publisher("env_info", "dac_msgs/EnvInfo", latched())?;
@@ -156,15 +49,10 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         // The action topic is shared by every sim and keep-last is per topic: deep enough that
         // a sim held up for a while does not lose its action under the others'.
         action: node.subscription("action", "dac_msgs/Action", reliable(1000))?,
-        clock: if settings.publish_clock == Some(true) {
-            Some(node.publisher("/clock", "rosgraph_msgs/Clock", clock_qos())?)
-        } else {
-            None
-        },
+        clock: SimClock::new(&mut node, &settings)?,
         env,
         spec: spec.clone(),
         settings,
-        sim_time: Duration::ZERO,
         summary: Summary {
             task: spec.task.clone(),
             ..Summary::default()
@@ -176,20 +64,20 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     sim.events.watch(&mut sim.action)?;
     // SIGTERM from here on is a request to stop, also while waiting for a learner (else it
     // killed the process, and peers kept the sim's endpoints until its lease ran out).
-    super::shutdown::install();
+    shutdown::install();
     // Wait for the learner's endpoints, so that neither the first observation nor its reward is
     // published into the void (saying why, where a peer's QoS keeps it from matching).
     let mut incompatible_qos = IncompatibleQos::default();
     while (sim.action.get_publisher_count(&node.node) == 0
         || sim.observation.get_subscription_count(&node.node) == 0
         || sim.reward.get_subscription_count(&node.node) == 0)
-        && !super::shutdown::requested()
+        && !shutdown::requested()
     {
         sim.warn_incompatible_qos(&node, &mut incompatible_qos);
         std::thread::sleep(Duration::from_millis(20));
     }
     let info = EnvInfo {
-        header: stamped(sim.time()),
+        header: stamped(sim.clock.now()),
         task: spec.task.clone(),
         env_id: sim.settings.env_id,
         observation_size: spec.observation_size as u32,
@@ -214,7 +102,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     let more = |s: &Summary| {
         options.episodes.is_none_or(|n| s.episodes < n)
             && options.steps.is_none_or(|n| s.steps < n)
-            && !super::shutdown::requested()
+            && !shutdown::requested()
     };
     while more(&sim.summary) {
         sim.warn_incompatible_qos(&node, &mut incompatible_qos);
@@ -245,13 +133,6 @@ impl Sim {
         });
     }
 
-    fn time(&self) -> Time {
-        Time {
-            sec: self.sim_time.as_secs() as i32,
-            nanosec: self.sim_time.subsec_nanos(),
-        }
-    }
-
     fn publish_observation(&mut self, obs: &Observation) -> Result<()> {
         publish(&self.observation, obs.clone())?;
         if !(obs.terminated || obs.truncated) {
@@ -263,7 +144,7 @@ impl Sim {
     /// Resets the env and publishes Observation(episode, 0).
     fn reset(&mut self, episode: u64) -> Result<Observation> {
         let obs = Observation {
-            header: stamped(self.time()),
+            header: stamped(self.clock.now()),
             env_id: self.settings.env_id,
             episode,
             step: 0,
@@ -279,12 +160,9 @@ impl Sim {
     fn step(&mut self, current: &Observation, action: Vec<f32>) -> Result<Observation> {
         let step = self.env.step(&self.spec.native_action(&action))?;
         self.summary.steps += 1;
-        self.sim_time += Duration::from_secs_f64(self.spec.control_period);
-        if let Some(clock) = &self.clock {
-            publish(clock, Clock { clock: self.time() })?;
-        }
+        self.clock.advance(self.spec.control_period)?;
         let next = Observation {
-            header: stamped(self.time()),
+            header: stamped(self.clock.now()),
             env_id: self.settings.env_id,
             episode: current.episode,
             step: current.step + 1,
@@ -344,7 +222,7 @@ impl Sim {
         let mut pending = self.reset(episode)?;
         loop {
             let Some(action) = self.wait_for_action(&pending)? else {
-                if super::shutdown::requested() {
+                if shutdown::requested() {
                     return Ok(false);
                 }
                 // No answer: cut the episode and start the next one.
@@ -355,7 +233,7 @@ impl Sim {
             if next.terminated || next.truncated {
                 return Ok(true);
             }
-            if super::shutdown::requested() {
+            if shutdown::requested() {
                 return Ok(false);
             }
             if max_steps.is_some_and(|n| self.summary.steps >= n) {
@@ -373,7 +251,7 @@ impl Sim {
     fn wait_for_action(&mut self, pending: &Observation) -> Result<Option<Vec<f32>>> {
         let timeout = Duration::from_secs_f64(self.settings.action_timeout);
         for attempt in 0..=self.settings.retries {
-            if super::shutdown::requested() {
+            if shutdown::requested() {
                 break;
             }
             if attempt > 0 {
@@ -381,7 +259,7 @@ impl Sim {
                 publish(&self.observation, pending.clone())?;
             }
             let deadline = Instant::now() + timeout;
-            while Instant::now() < deadline && !super::shutdown::requested() {
+            while Instant::now() < deadline && !shutdown::requested() {
                 match self.take_action(pending.episode, pending.step) {
                     Some(action) if action.step == pending.step => return Ok(Some(action.data)),
                     // An answer to an earlier step, late: not this step's.
@@ -396,7 +274,7 @@ impl Sim {
     /// Waits (up to the action timeout) for the answer to `last`, without stepping.
     fn wait_for_answer(&mut self, last: &Observation) -> Result<()> {
         let deadline = Instant::now() + Duration::from_secs_f64(self.settings.action_timeout);
-        while Instant::now() < deadline && !super::shutdown::requested() {
+        while Instant::now() < deadline && !shutdown::requested() {
             match self.take_action(last.episode, last.step) {
                 Some(action) if action.step == last.step => return Ok(()),
                 Some(_) => {}
@@ -422,16 +300,14 @@ impl Sim {
                         (Some(action.data), action.step, Instant::now());
                 }
                 let now = Instant::now();
-                if now >= next_tick || super::shutdown::requested() {
+                if now >= next_tick || shutdown::requested() {
                     break;
                 }
                 // Woken by an action (taken at once, for its latency) or at the tick, and at
-                // least every TICK_WAKE: on a VM a vCPU left idle for most of a period wakes
-                // late for its tick (measured at 1 kHz: p99 2.0-2.6 ms and 3x the overruns
-                // with waits to the tick, 1.0-1.3 ms capped).
+                // least every TICK_WAKE.
                 self.events.wait((next_tick - now).min(TICK_WAKE))?;
             }
-            if super::shutdown::requested() {
+            if shutdown::requested() {
                 return Ok(false);
             }
             if last_action_at.elapsed() > timeout {
@@ -457,8 +333,4 @@ impl Sim {
             }
         }
     }
-}
-
-fn to_f32(values: &[f64]) -> Vec<f32> {
-    values.iter().map(|&x| x as f32).collect()
 }
