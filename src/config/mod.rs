@@ -230,6 +230,27 @@ pub fn resolve_table(table: toml::Table, origin: &str, overrides: &Overrides) ->
     Ok(Resolved { train, dac })
 }
 
+/// Where the reward scale of `resolved` (resolved from `table`) came from, for the log: it
+/// changes what is learned, and robots seldom have a task id.
+pub fn reward_scale_origin(table: &toml::Table, resolved: &Resolved) -> String {
+    let set = table
+        .get("dac")
+        .and_then(|dac| dac.get("reward_scale"))
+        .is_some();
+    let task_file = resolved.train.task_file.as_ref().filter(|file| {
+        crate::env::task_file::TaskFile::read(file).is_ok_and(|f| f.learner.reward_scale.is_some())
+    });
+    if set {
+        "set by dac.reward_scale".into()
+    } else if let Some(file) = task_file {
+        format!("the task file {}'s [learner]", file.display())
+    } else if task_defaults(&resolved.train.task).is_some() {
+        format!("{}'s default", resolved.train.task)
+    } else {
+        "the default for a task of no id; set dac.reward_scale to the scale of your rewards".into()
+    }
+}
+
 impl Resolved {
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("the config serialises")

@@ -50,9 +50,15 @@ impl EnvSpec {
         action
             .iter()
             .zip(self.action_low.iter().zip(&self.action_high))
-            .map(|(&a, (&lo, &hi))| lo + (a.clamp(-1.0, 1.0) + 1.0) * 0.5 * (hi - lo))
+            .map(|(&a, (&lo, &hi))| to_native(a, lo, hi))
             .collect()
     }
+}
+
+/// One action value from the learner's [-1, 1] (clamped) to [low, high], in float32: what every
+/// sim and robot-stack mode compute, so that a command means the same in each.
+pub fn to_native(action: f32, low: f32, high: f32) -> f32 {
+    low + (action.clamp(-1.0, 1.0) + 1.0) * 0.5 * (high - low)
 }
 
 /// The result of one env step.
@@ -113,6 +119,16 @@ pub enum CommandInterface {
     Position,
     Velocity,
     Effort,
+}
+
+impl CommandInterface {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Position => "position",
+            Self::Velocity => "velocity",
+            Self::Effort => "effort",
+        }
+    }
 }
 
 /// One actuator the action drives.

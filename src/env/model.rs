@@ -662,6 +662,61 @@ weight = 3.0
     }
 
     #[test]
+    fn actuators_are_told_apart_as_command_interfaces_and_joints_are_read_by_name() {
+        use crate::env::CommandInterface::*;
+        let dir = tempfile::tempdir().unwrap();
+        let model = dir.path().join("arm.xml");
+        std::fs::write(
+            &model,
+            r#"<mujoco><worldbody><body><joint name="a" type="hinge"/><geom size="0.1" mass="1"/>
+               <body pos="0 0 1"><joint name="b" type="slide"/><geom size="0.1" mass="1"/>
+               <body pos="0 0 1"><joint type="hinge"/><geom size="0.1" mass="1"/>
+               </body></body></body></worldbody>
+               <actuator><motor name="m" joint="a" ctrlrange="-1 1"/>
+               <position name="p" joint="b" kp="10" ctrlrange="-1 1"/>
+               <velocity name="v" joint="a" kv="3" ctrlrange="-1 1"/>
+               <general name="g" joint="b" dyntype="filter" ctrlrange="-1 1"/></actuator></mujoco>"#,
+        )
+        .unwrap();
+        let text = "name = \"Arm-v0\"\n[observation]\njoint_positions = [\"a\", \"b\"]\n";
+        let task_path = dir.path().join("task.toml");
+        std::fs::write(&task_path, text).unwrap();
+        let mut env = ModelTask::load(&task_path, Some(&model))
+            .unwrap()
+            .make(0)
+            .unwrap();
+        let kinds: Vec<_> = env
+            .actuators()
+            .iter()
+            .map(|a| (a.name.clone(), a.interface))
+            .collect();
+        assert_eq!(
+            kinds,
+            [
+                ("m".into(), Some(Effort)),
+                ("p".into(), Some(Position)),
+                ("v".into(), Some(Velocity)),
+                ("g".into(), None)
+            ]
+        );
+        env.reset(None);
+        env.step(&[1.0, 0.5, 0.0, 0.0]).unwrap();
+        let joints = env.joints().unwrap();
+        assert_eq!(joints.names, ["a", "b", "joint_2"]);
+        let obs = env.step(&[1.0, 0.5, 0.0, 0.0]).unwrap().observation;
+        let joints = env.joints().unwrap();
+        assert_eq!(
+            joints.position[..2],
+            obs[..],
+            "the same qpos the observation reads"
+        );
+        assert!(
+            joints.effort[0] != 0.0 && joints.effort[2] == 0.0,
+            "{joints:?}"
+        );
+    }
+
+    #[test]
     fn bad_models_and_task_files_are_errors_not_panics() {
         let (dir, path) = task_file(INVERTED_PENDULUM);
         let broken = dir.path().join("broken.xml");

@@ -7,7 +7,7 @@
 //! action_high], and, unless it is the exit command ([`Commander::exit_command`]), within
 //! `max_action_change` of the previous one.
 
-use crate::env::CommandInterface;
+use crate::env::{self, CommandInterface};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 /// What is sent when the policy must not act: by the watchdog, from the tick that ends an
@@ -141,7 +141,7 @@ impl Limits {
         action
             .iter()
             .zip(self.low.iter().zip(&self.high))
-            .map(|(&a, (l, h))| l + (f64::from(a) + 1.0) * 0.5 * (h - l))
+            .map(|(&a, (&l, &h))| f64::from(env::to_native(a, l as f32, h as f32)))
             .collect()
     }
 
@@ -241,6 +241,8 @@ pub struct Commander {
     measured: Option<Vec<f64>>,
     /// The latest command seen on the command topic from elsewhere.
     seen: Option<Vec<f64>>,
+    /// The policy's action the last command was made from, where the limits left it as it was.
+    last_action: Option<Vec<f32>>,
 }
 
 impl Commander {
@@ -252,6 +254,7 @@ impl Commander {
             last: None,
             measured: None,
             seen: None,
+            last_action: None,
         }
     }
 
@@ -291,9 +294,9 @@ impl Commander {
             return self.safe();
         }
         let from = self.from()?;
-        let command = self
-            .limits
-            .limit(&self.limits.to_native(action), Some(&from));
+        let native = self.limits.to_native(action);
+        let command = self.limits.limit(&native, Some(&from));
+        self.last_action = (command == native).then(|| action.to_vec());
         self.last = Some(command.clone());
         Some(command)
     }
@@ -313,6 +316,7 @@ impl Commander {
     pub fn safe(&mut self) -> Option<Vec<f64>> {
         let target = self.safe_target()?;
         let command = self.limits.limit(&target, self.from().as_deref());
+        self.last_action = None;
         self.last = Some(command.clone());
         Some(command)
     }
@@ -324,9 +328,13 @@ impl Commander {
             .map(|target| self.limits.limit(&target, None))
     }
 
-    /// The action in [-1, 1] that the last command sent corresponds to (what is stored).
+    /// The action in [-1, 1] that the last command sent corresponds to (what is stored): the
+    /// policy's own where the limits left it as it was (a round trip through native units would
+    /// round it), else the limited command's.
     pub fn last_as_action(&self) -> Option<Vec<f32>> {
-        self.last.as_ref().map(|c| self.limits.to_normalised(c))
+        self.last_action
+            .clone()
+            .or_else(|| self.last.as_ref().map(|c| self.limits.to_normalised(c)))
     }
 }
 

@@ -83,7 +83,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         observation_size,
         action_size,
         options.eval().as_deref(),
-        &options.learning_plan(options.node.pacing == Pacing::Lockstep, true),
+        &options.learning_plan(options.node.pacing() == Pacing::Lockstep, true),
     )?;
     let recording = options.start_recording(&node)?;
     if let (Some(recording), Some(info)) = (&recording, &first_info) {
@@ -96,7 +96,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         pending: Vec::new(),
         returns: HashMap::new(),
         last_action: HashMap::new(),
-        pacing: options.node.pacing,
+        pacing: options.node.pacing(),
         recording,
         live,
     };

@@ -5,7 +5,7 @@
 use super::bag_writer::{Recording, TopicNames};
 use super::policy::{LearningPlan, Resumed};
 use super::robot_settings::{Interface, RobotCounts, RobotSettings};
-use crate::config::{Resolved, resolve_table, set_keys};
+use crate::config::{Resolved, resolve_table, reward_scale_origin, set_keys};
 use crate::dac::UpdateStats;
 use crate::protocol::join::DropCounts;
 use crate::record::RecorderOptions;
@@ -30,7 +30,10 @@ pub enum Pacing {
 pub struct NodeSettings {
     /// dac_msgs with sims, or robot-stack mode (joint_state, array: [`super::robot`]).
     pub interface: Interface,
-    pub pacing: Pacing,
+    /// Whether each observation waits for its scheduled updates ("": lockstep with dac_msgs,
+    /// realtime in robot-stack mode; robot-stack lockstep needs `control_trigger: joint_state`).
+    #[serde(with = "crate::ros::args::empty_is_none")]
+    pub pacing: Option<Pacing>,
     /// A checkpoint to evaluate: deterministic actions, nothing stored or trained ("": learn).
     pub eval: String,
     /// The run's folder: checkpoint/ (every `checkpoint_interval` transitions and when the node
@@ -58,11 +61,22 @@ pub struct NodeSettings {
     pub train_threads: u32,
 }
 
+impl NodeSettings {
+    /// The pacing given, else the interface's default.
+    pub fn pacing(&self) -> Pacing {
+        self.pacing.unwrap_or(if self.interface == Interface::Dac {
+            Pacing::Lockstep
+        } else {
+            Pacing::Realtime
+        })
+    }
+}
+
 impl Default for NodeSettings {
     fn default() -> Self {
         Self {
             interface: Interface::Dac,
-            pacing: Pacing::Lockstep,
+            pacing: None,
             eval: String::new(),
             out: "runs/learner".into(),
             resume: false,
@@ -87,6 +101,8 @@ pub struct Options {
     qos_overrides: Vec<(String, Param)>,
     /// Take the task and its shapes from the first EnvInfo: no task was configured.
     pub shapes_from_env_info: bool,
+    /// Where `config.dac.reward_scale` came from (logged at the start).
+    pub reward_scale_origin: String,
     /// The config file's tree and the parameters all this came from.
     sources: (toml::Table, Vec<(String, Param)>),
     /// Stop after this many transitions (None: no limit).
@@ -109,8 +125,13 @@ impl Options {
         }
         let (node, rest) = settings_from::<NodeSettings>(params)?;
         let (robot, config_keys) = settings_from::<RobotSettings>(rest)?;
-        let task_given = config_keys.iter().any(|(k, _)| k == "task")
-            || file.get("train").and_then(|t| t.get("task")).is_some();
+        let task_keys = ["task", "task_file"];
+        let task_given = config_keys
+            .iter()
+            .any(|(k, _)| task_keys.contains(&k.as_str()))
+            || file
+                .get("train")
+                .is_some_and(|t| task_keys.iter().any(|k| t.get(k).is_some()));
         let table = set_keys(
             file,
             config_keys
@@ -118,13 +139,15 @@ impl Options {
                 .map(|(k, v)| (k, v.to_toml()))
                 .collect(),
         )?;
-        let config = resolve_table(table, "config and parameters", &Default::default())?;
+        let config = resolve_table(table.clone(), "config and parameters", &Default::default())?;
+        let reward_scale_origin = reward_scale_origin(&table, &config);
         Ok(Self {
             config,
             node,
             robot,
             qos_overrides,
             shapes_from_env_info: !task_given,
+            reward_scale_origin,
             sources,
             steps: None,
             episodes: None,

@@ -23,16 +23,18 @@
 
 use super::bag_writer::Recording;
 use super::command::{CommandStart, Commander};
-use super::options::{Options, Summary, finish_recording};
+use super::options::{Options, Pacing, Summary, finish_recording};
 use super::policy::{Counters, Policy, StatsTicker};
-use super::robot_settings::{Interface, JointFields, RobotCounts, RobotSettings};
+use super::robot_settings::{ControlTrigger, Interface, JointFields, RobotCounts, RobotSettings};
 use crate::protocol::join::{DropCounts, DropReason};
 use crate::protocol::msgs::{Bool, Float64, Float64MultiArray, Header, JointState, LearnerStats};
 use crate::ros::args::{Param, RosArgs};
+use crate::ros::latency::Latencies;
 use crate::ros::node::{RosNode, flush, publish, reliable};
 use crate::ros::qos_events::IncompatibleQos;
+use crate::ros::reader_events::ReaderEvents;
 use crate::transition::Transition;
-use anyhow::{Result, anyhow};
+use anyhow::{Result, anyhow, bail};
 use ros2_client::{Publisher, Subscription};
 use serde::de::DeserializeOwned;
 use std::panic::AssertUnwindSafe;
@@ -67,8 +69,12 @@ struct Robot<'a> {
     episode_return: f64,
     previous: Option<Previous>,
     /// The newest transition, stored once the next observation shows the episode goes on
-    /// (or, marked truncated, once the episode is cut), with its stamp.
+    /// (or, marked truncated, once the episode is cut), with its stamp. In lockstep every
+    /// transition is stored at once, so that its updates run before the next action.
     held: Option<(Transition, Header)>,
+    lockstep: bool,
+    /// An observation's arrival to its command's publication.
+    latencies: Latencies,
     /// Transitions formed (stored or held).
     formed: u64,
     /// The safe command goes out (an episode ended, the watchdog holds, commands are off)
@@ -88,6 +94,8 @@ struct Robot<'a> {
 struct Topics {
     joint_states: Subscription<JointState>,
     arrays: Subscription<Float64MultiArray>,
+    /// Wakes the control loop when an observation arrives (`control_trigger: joint_state`).
+    events: ReaderEvents,
     rewards: Subscription<Float64>,
     dones: Subscription<Bool>,
     /// The command topic read back, for `command_start: command_topic`.
@@ -117,18 +125,25 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     let settings = &options.robot;
     let interface = options.node.interface;
     let commander = settings.commander(interface)?;
+    let lockstep = options.node.pacing() == Pacing::Lockstep;
+    if lockstep && settings.control_trigger != ControlTrigger::JointState {
+        bail!(
+            "robot-stack lockstep (each observation waits for its updates) needs control_trigger joint_state: a timer would tick past a robot that waits for its command"
+        );
+    }
     let measured_joints = settings.measured_joints(interface, commander.limits.size())?;
     let mut node = RosNode::open("dac_learner", args, &options.declared()?)?;
     // Sensor data best effort (which matches publishers of either kind), rewards and done
     // flags reliable (a lost done corrupts an episode); qos_overrides.* parameters change them.
     let sensor = reliable(10).reliability_best_effort();
-    let topics = Topics {
+    let mut topics = Topics {
         joint_states: node.subscription(
             "joint_states",
             "sensor_msgs/JointState",
             sensor.clone(),
         )?,
         arrays: node.subscription("observation_array", "std_msgs/Float64MultiArray", sensor)?,
+        events: ReaderEvents::new()?,
         rewards: node.subscription("robot_reward", "std_msgs/Float64", reliable(100))?,
         dones: node.subscription("robot_done", "std_msgs/Bool", reliable(10))?,
         commands_seen: match commander_start(settings) {
@@ -142,7 +157,11 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         commands: node.publisher("robot_command", "std_msgs/Float64MultiArray", reliable(10))?,
         stats: node.publisher("stats", "dac_msgs/LearnerStats", reliable(10))?,
     };
-    let plan = options.learning_plan(false, settings.random_warmup);
+    if settings.control_trigger == ControlTrigger::JointState {
+        topics.events.watch(&mut topics.joint_states)?;
+        topics.events.watch(&mut topics.arrays)?;
+    }
+    let plan = options.learning_plan(lockstep, settings.random_warmup);
     let (policy, resumed) = Policy::start(
         &options.config,
         settings.observation_size(interface),
@@ -166,6 +185,8 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         episode_return: 0.0,
         previous: None,
         held: None,
+        lockstep,
+        latencies: Latencies::default(),
         formed: 0,
         safe_phase: false,
         last_observation_at: None,
@@ -175,15 +196,35 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         recording,
     };
     node.info(&format!(
-        "robot-stack mode: {interface:?} observations at {} Hz, {:?} commands on robot_command",
-        settings.control_rate, settings.command_interface
+        "robot-stack mode: {} observations on {}, {}; {} commands on {}; {}; reward scale {} ({})",
+        match interface {
+            Interface::JointState => "JointState",
+            _ => "Float64MultiArray",
+        },
+        node.topic_name(match interface {
+            Interface::JointState => "joint_states",
+            _ => "observation_array",
+        }),
+        match settings.control_trigger {
+            ControlTrigger::Timer => format!("a tick every {} s", 1.0 / settings.control_rate),
+            ControlTrigger::JointState => "a tick on each observation".into(),
+        },
+        settings.command_interface.map_or("?", |c| c.name()),
+        node.topic_name("robot_command"),
+        if lockstep {
+            "lockstep: each observation waits for its updates"
+        } else {
+            "real time: training never makes a tick wait"
+        },
+        options.config.dac.reward_scale,
+        options.reward_scale_origin
     ));
     crate::ros::shutdown::install();
     crate::ros::shutdown::hold_for_safe_command();
     let control = std::panic::catch_unwind(AssertUnwindSafe(|| {
         control_loop(
             &mut robot,
-            &topics,
+            &mut topics,
             &node,
             options,
             interface,
@@ -216,7 +257,7 @@ fn commander_start(settings: &RobotSettings) -> Option<CommandStart> {
 
 fn control_loop(
     robot: &mut Robot,
-    topics: &Topics,
+    topics: &mut Topics,
     node: &RosNode,
     options: &Options,
     interface: Interface,
@@ -232,16 +273,35 @@ fn control_loop(
         options.steps.is_some_and(|n| r.formed >= n)
             || options.episodes.is_some_and(|n| r.summary.episodes >= n)
     };
+    // On the observation trigger, a tick without one once the watchdog's time has passed.
+    let idle = Duration::from_secs_f64(settings.watchdog_timeout);
     while !done(robot) && !crate::ros::shutdown::requested() {
-        let now = Instant::now();
-        if now < next_tick {
-            std::thread::sleep((next_tick - now).min(Duration::from_micros(500)));
-            continue;
-        }
-        next_tick += period;
-        if Instant::now() > next_tick {
-            next_tick = Instant::now() + period;
-        }
+        let triggered = match settings.control_trigger {
+            ControlTrigger::Timer => {
+                let now = Instant::now();
+                if now < next_tick {
+                    topics.events.wait(next_tick - now)?;
+                    continue;
+                }
+                next_tick += period;
+                if Instant::now() > next_tick {
+                    next_tick = Instant::now() + period;
+                }
+                None
+            }
+            ControlTrigger::JointState => {
+                let arrived = take_observations(topics, interface, &mut robot.drops);
+                if arrived.is_empty() {
+                    topics.events.wait(idle)?;
+                }
+                Some(if arrived.is_empty() {
+                    take_observations(topics, interface, &mut robot.drops)
+                } else {
+                    arrived
+                })
+            }
+        };
+        let arrived_at = Instant::now();
         if !unmatched_checked && started.elapsed() >= UNMATCHED_WARNING {
             unmatched_checked = true;
             warn_unmatched(topics, node, interface);
@@ -265,26 +325,20 @@ fn control_loop(
         {
             robot.commander.seen(command.data);
         }
-        let input = match interface {
-            Interface::JointState => newest(
-                take_all(&topics.joint_states, &mut robot.drops),
-                &mut robot.drops,
-            )
-            .map(|m| {
-                joint_observation(
-                    &m,
-                    &settings.joint_names,
-                    settings.joint_fields,
-                    measured_joints,
-                )
+        let arrived =
+            triggered.unwrap_or_else(|| take_observations(topics, interface, &mut robot.drops));
+        let input = newest(arrived, &mut robot.drops).map(|m| match m {
+            ObservationMessage::Joints(m) => joint_observation(
+                &m,
+                &settings.joint_names,
+                settings.joint_fields,
+                measured_joints,
+            ),
+            ObservationMessage::Array(m) => Ok(Input {
+                obs: m.data.iter().map(|&v| v as f32).collect(),
+                measured: None,
             }),
-            _ => newest(take_all(&topics.arrays, &mut robot.drops), &mut robot.drops).map(|m| {
-                Ok(Input {
-                    obs: m.data.iter().map(|&v| v as f32).collect(),
-                    measured: None,
-                })
-            }),
-        };
+        });
         let size = settings.observation_size(interface);
         let input = match input.map(|input| input.and_then(|input| checked(input, size))) {
             Some(Ok(input)) => Some(input),
@@ -300,6 +354,7 @@ fn control_loop(
         let enabled = node.parameter("enable_commands") != Some(Param::Bool(false));
         // Commands nobody receives yet are not sent: the robot would wait for them forever.
         let listened = topics.commands.get_subscription_count(&node.node) > 0;
+        let observed = input.is_some() && listened;
         if let Some(command) = robot.tick(input.filter(|_| listened), enabled, node)? {
             publish(
                 &topics.commands,
@@ -308,6 +363,9 @@ fn control_loop(
                     ..Default::default()
                 },
             )?;
+            if observed {
+                robot.latencies.record(arrived_at.elapsed());
+            }
         }
         let counters = Counters {
             env_steps: robot.formed,
@@ -374,6 +432,30 @@ fn take_all<M: DeserializeOwned + 'static>(
             Ok(None) => return out,
             Err(_) => drops.count(DropReason::WrongSize),
         }
+    }
+}
+
+/// An observation message of either interface.
+enum ObservationMessage {
+    Joints(JointState),
+    Array(Float64MultiArray),
+}
+
+/// The interface's observation messages waiting, oldest first.
+fn take_observations(
+    topics: &Topics,
+    interface: Interface,
+    drops: &mut DropCounts,
+) -> Vec<ObservationMessage> {
+    match interface {
+        Interface::JointState => take_all(&topics.joint_states, drops)
+            .into_iter()
+            .map(ObservationMessage::Joints)
+            .collect(),
+        _ => take_all(&topics.arrays, drops)
+            .into_iter()
+            .map(ObservationMessage::Array)
+            .collect(),
     }
 }
 
@@ -494,6 +576,8 @@ impl Robot<'_> {
                 return Ok(self.safe_command());
             }
         }
+        // Lockstep: the updates scheduled for what was stored come before the action.
+        self.policy.catch_up()?;
         let command = match self.policy.act(&input.obs, self.summary.actions)? {
             Some(action) => self.commander.act(&action),
             None => {
@@ -532,8 +616,11 @@ impl Robot<'_> {
         if let Some((held, header)) = self.held.take() {
             self.store(held, header)?;
         }
-        if transition.terminated || transition.truncated {
+        let ends = transition.terminated || transition.truncated;
+        if ends {
             self.end_episode();
+        }
+        if ends || self.lockstep {
             self.store(transition, header)
         } else {
             self.held = Some((transition, header));
@@ -612,10 +699,14 @@ impl Robot<'_> {
             mut summary,
             counts,
             drops,
+            latencies,
             ..
         } = self;
         summary.drops = drops;
-        summary.robot = Some(counts);
+        summary.robot = Some(RobotCounts {
+            latency: latencies.summary(),
+            ..counts
+        });
         let trained = policy
             .finish()
             .map(|(updates, stats)| (summary.updates, summary.last_stats) = (updates, stats));

@@ -39,12 +39,25 @@ impl JointFields {
     }
 }
 
+/// When robot-stack mode acts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ControlTrigger {
+    /// On its own clock, every 1 / `control_rate` s, with the newest observation.
+    Timer,
+    /// On each new observation message (JointState, or the array), as a controller reads the
+    /// state each cycle: the robot's own rate sets the pace.
+    JointState,
+}
+
 /// Robot-stack settings, each a ROS parameter.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RobotSettings {
-    /// Control ticks per second.
+    /// Control ticks per second (with the timer trigger).
     pub control_rate: f64,
+    /// What starts a control tick: the timer, or each new observation.
+    pub control_trigger: ControlTrigger,
     /// The joints observed, in observation order (JointState interface).
     pub joint_names: Vec<String>,
     /// The JointState fields observed.
@@ -82,6 +95,7 @@ impl Default for RobotSettings {
     fn default() -> Self {
         Self {
             control_rate: 50.0,
+            control_trigger: ControlTrigger::Timer,
             joint_names: Vec::new(),
             joint_fields: JointFields::PositionsVelocities,
             observation_size: 0,
@@ -193,6 +207,8 @@ impl RobotSettings {
 #[derive(Debug, Default, Clone, PartialEq, Serialize)]
 pub struct RobotCounts {
     pub ticks: u64,
+    /// An observation's arrival to the command it led to going out.
+    pub latency: crate::ros::latency::Latency,
     /// Ticks with no new observation.
     pub idle_ticks: u64,
     pub watchdog_trips: u64,

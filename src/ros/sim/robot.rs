@@ -11,8 +11,8 @@
 //! before the state that step reached, and sim time on /clock. A command of the wrong length or
 //! with a value that is not finite is counted and not applied: the last good one holds.
 //!
-//! Stepped (rate 0): one control period per command received; the state is re-published while
-//! no command comes. The command after an episode's last step resets the robot instead of
+//! Stepped (rate 0): one control period per command received, however long it takes (the
+//! state is never re-published: a learner would take it for a new one). The command after an episode's last step resets the robot instead of
 //! stepping it (robot mode sends its safe command then), and the new episode's first state goes
 //! out. Real time (rate > 0): the robot publishes its state every period and steps with the
 //! newest command it holds, as hardware does; it waits for each episode's first command, cuts
@@ -26,7 +26,7 @@ use crate::ros::args::{RosArgs, declared};
 use crate::ros::latency::Latencies;
 use crate::ros::node::{RosNode, flush, publish, reliable, stamped};
 use crate::ros::qos_events::IncompatibleQos;
-use crate::ros::reader_events::ReaderEvents;
+use crate::ros::reader_events::{IDLE_WAKE, ReaderEvents};
 use crate::ros::shutdown;
 use anyhow::{Result, bail};
 use ros2_client::{Publisher, Subscription};
@@ -53,7 +53,7 @@ pub(super) fn run(options: &Options, env: Box<dyn Env>, args: RosArgs) -> Result
     let settings = &options.settings;
     let interface = command_interface(env.as_ref(), settings.command_interface)?;
     let controller = if settings.controller.is_empty() {
-        format!("forward_{}_controller", interface_name(interface))
+        format!("forward_{}_controller", interface.name())
     } else {
         settings.controller.clone()
     };
@@ -90,7 +90,7 @@ pub(super) fn run(options: &Options, env: Box<dyn Env>, args: RosArgs) -> Result
         "{} as a robot: joint_states {}, {} commands for [{}] on {} ({})",
         robot.spec.task,
         node.topic_name("joint_states"),
-        interface_name(interface),
+        interface.name(),
         actuators.join(", "),
         robot.command_topic,
         if settings.rate > 0.0 {
@@ -122,7 +122,7 @@ fn command_interface(env: &dyn Env, wanted: Option<CommandInterface>) -> Result<
             env.spec().task
         );
     }
-    let describe = |kind: Option<CommandInterface>| kind.map_or("neither", interface_name);
+    let describe = |kind: Option<CommandInterface>| kind.map_or("neither", CommandInterface::name);
     let kinds: Vec<String> = actuators
         .iter()
         .map(|a| format!("{} ({})", a.name, describe(a.interface)))
@@ -138,21 +138,13 @@ fn command_interface(env: &dyn Env, wanted: Option<CommandInterface>) -> Result<
         (None, Some(shared)) => Ok(shared),
         (Some(wanted), _) => bail!(
             "command_interface {} does not fit the task's actuators: {} (a position actuator is a servo kp * (ctrl - q), velocity kv * (ctrl - qdot), effort a motor)",
-            interface_name(wanted),
+            wanted.name(),
             kinds.join(", ")
         ),
         (None, None) => bail!(
             "the task's actuators are not all position, velocity or effort actuators of one kind: {}",
             kinds.join(", ")
         ),
-    }
-}
-
-fn interface_name(interface: CommandInterface) -> &'static str {
-    match interface {
-        CommandInterface::Position => "position",
-        CommandInterface::Velocity => "velocity",
-        CommandInterface::Effort => "effort",
     }
 }
 
@@ -230,24 +222,16 @@ impl Robot {
         }
     }
 
-    /// The next command (stepped: each command is one step); re-publishes the state every
-    /// `action_timeout` while none comes. None once the node is stopping.
-    fn next_command(&mut self, timeout: Duration) -> Result<Option<Vec<f32>>> {
-        loop {
-            let deadline = Instant::now() + timeout;
-            while Instant::now() < deadline {
-                if shutdown::requested() {
-                    return Ok(None);
-                }
-                match self.take_command() {
-                    Some(command) => return Ok(Some(command)),
-                    None => self.events.wait_until(deadline)?,
-                }
+    /// The next command (stepped: each command is one step), however long it takes: a stepped
+    /// robot stands still until told. None once the node is stopping.
+    fn next_command(&mut self) -> Result<Option<Vec<f32>>> {
+        while !shutdown::requested() {
+            if let Some(command) = self.take_command() {
+                return Ok(Some(command));
             }
-            self.summary.timeouts += 1;
-            self.summary.republished += 1;
-            self.publish_state()?;
+            self.events.wait(IDLE_WAKE)?;
         }
+        Ok(None)
     }
 
     fn more(&self, options: &Options) -> bool {
@@ -262,12 +246,11 @@ impl Robot {
         node: &RosNode,
         log: &mut IncompatibleQos,
     ) -> Result<()> {
-        let timeout = Duration::from_secs_f64(options.settings.action_timeout);
         self.reset()?;
         let mut ended = false;
         while self.more(options) {
             self.warn_incompatible_qos(node, log);
-            let Some(command) = self.next_command(timeout)? else {
+            let Some(command) = self.next_command()? else {
                 break;
             };
             if std::mem::take(&mut ended) {
