@@ -186,9 +186,9 @@ pub fn no_drops() -> serde_json::Value {
 /// Steps of the lockstep runs that are compared with `dac train`.
 pub const LOCKSTEP_STEPS: u64 = 400;
 
-/// That `node`, the summary of a lockstep `learner` run of `steps` steps on `task` beside a
-/// `sim` of seed 4, learned exactly what `dac train` learns with the same seed and config:
-/// only the transport differs.
+/// That `node`, the summary of a lockstep `learner` run of `steps` steps on `task` (an id or a
+/// task file) beside a `sim` of seed 4, learned exactly what `dac train` learns with the same
+/// seed and config: only the transport differs.
 pub fn assert_equals_dac_train(node: &serde_json::Value, task: &str, steps: u64) {
     let scratch = tempfile::tempdir().unwrap();
     let dir = scratch.path();
@@ -213,10 +213,16 @@ pub fn assert_equals_dac_train(node: &serde_json::Value, task: &str, steps: u64)
     )
     .unwrap();
     let out = dir.join("run");
+    // A task file (`*.toml`) or a task id.
+    let task_flag = if task.ends_with(".toml") {
+        "--task-file"
+    } else {
+        "--task"
+    };
     let train = Command::new(BIN)
         .args([
             "train",
-            "--task",
+            task_flag,
             task,
             "--steps",
             &steps.to_string(),

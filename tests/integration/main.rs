@@ -15,5 +15,6 @@ mod ros_lockstep;
 mod ros_malformed;
 mod ros_modes;
 mod ros_recording;
+mod ros_robot;
 mod ros_security;
 mod trainer;

@@ -1,0 +1,201 @@
+//! `dac sim -p interface:=joint_state`, the robot-stack sim, over loopback DDS: robot mode
+//! learning against it in lockstep is `dac train` bit for bit (a built-in task and a model of
+//! this project's own), commands of the wrong size or not finite are counted and never applied,
+//! and a command interface that does not fit the model's actuators is refused by name.
+
+use crate::common::{
+    BIN, SMALL_CONFIG, assert_equals_dac_train, domain, json, no_drops, peer_node, spawn,
+};
+use dac::protocol::msgs::{Float64MultiArray, JointState};
+use dac::ros::node::{publish, reliable};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+const STEPS: u64 = 400;
+
+fn cartpole_task_file() -> String {
+    concat!(env!("CARGO_MANIFEST_DIR"), "/robots/cartpole/task.toml").to_string()
+}
+
+/// The robot-stack sim of `task` (`--task ID` or `--task-file FILE`), stepped, seed 4.
+fn robot_sim(domain: &str, task: &[&str], extra: &[&str]) -> crate::common::Guard {
+    let args: Vec<String> = ["sim", "--seed", "4", "--json"]
+        .iter()
+        .chain(task)
+        .chain(&["--ros-args", "-p", "interface:=joint_state"])
+        .chain(extra)
+        .map(|s| s.to_string())
+        .collect();
+    spawn(domain, &args)
+}
+
+/// Robot mode in lockstep on each state, for `STEPS` transitions, with SMALL_CONFIG and the
+/// robot's joints, bounds and task parameter `task`.
+fn robot_learner(
+    domain: &str,
+    task: (&str, &str),
+    joints: &str,
+    bounds: (f64, f64),
+) -> crate::common::Guard {
+    let run = crate::common::run_dir(domain);
+    let mut args: Vec<String> = vec![
+        "learner".into(),
+        "--json".into(),
+        "--steps".into(),
+        STEPS.to_string(),
+        "--out".into(),
+        run.display().to_string(),
+        "--ros-args".into(),
+        "-r".into(),
+        "robot_command:=forward_effort_controller/commands".into(),
+    ];
+    let params = [
+        ("interface", "joint_state".to_string()),
+        ("joint_names", joints.to_string()),
+        ("command_interface", "effort".into()),
+        ("safe_command", "zero".into()),
+        ("action_low", format!("[{:?}]", bounds.0)),
+        ("action_high", format!("[{:?}]", bounds.1)),
+        ("random_warmup", "true".into()),
+        ("control_trigger", "joint_state".into()),
+        ("pacing", "lockstep".into()),
+        (task.0, task.1.to_string()),
+    ];
+    for (key, value) in SMALL_CONFIG
+        .iter()
+        .map(|(k, v)| (*k, v.to_string()))
+        .chain(params)
+    {
+        args.extend(["-p".to_string(), format!("{key}:={value}")]);
+    }
+    spawn(domain, &args)
+}
+
+#[test]
+fn robot_mode_against_the_stepped_robot_sim_equals_dac_train() {
+    let domain = domain(70);
+    let learner = robot_learner(
+        &domain,
+        ("task", "InvertedPendulum-v5"),
+        "[slider, hinge]",
+        (-3.0, 3.0),
+    );
+    let sim = robot_sim(&domain, &["--task", "InvertedPendulum-v5"], &[]);
+    let output = learner.finish_by(Duration::from_secs(120));
+    assert!(output.status.success());
+    let node = json(&output.stdout);
+    sim.signal(libc::SIGTERM);
+    let sim = json(&sim.finish_by(Duration::from_secs(20)).stdout);
+    assert_eq!(node["drops"], no_drops(), "{node}");
+    assert_eq!(node["transitions"], STEPS, "{node}");
+    // One step per command, but for the commands that reset the robot after an episode.
+    assert_eq!(sim["ignored_actions"], 0, "{sim}");
+    assert_eq!(sim["episodes"], node["episodes"], "{sim} {node}");
+    assert_eq!(node["robot"]["idle_ticks"], 0, "{node}");
+    assert_equals_dac_train(&node, "InvertedPendulum-v5", STEPS);
+}
+
+#[test]
+fn a_model_of_ones_own_robot_learns_through_robot_mode_as_in_dac_train() {
+    let domain = domain(71);
+    let task_file = cartpole_task_file();
+    let learner = robot_learner(
+        &domain,
+        ("task_file", &task_file),
+        "[cart_slider, pole_hinge]",
+        (-1.0, 1.0),
+    );
+    let sim = robot_sim(&domain, &["--task-file", &task_file], &[]);
+    let output = learner.finish_by(Duration::from_secs(120));
+    assert!(output.status.success());
+    let node = json(&output.stdout);
+    sim.signal(libc::SIGTERM);
+    assert_eq!(node["drops"], no_drops(), "{node}");
+    assert_equals_dac_train(&node, &task_file, STEPS);
+}
+
+#[test]
+fn bad_commands_are_counted_and_never_applied() {
+    let domain = domain(72);
+    let sim = robot_sim(
+        &domain,
+        &["--task-file", &cartpole_task_file(), "--steps", "2"],
+        &[],
+    );
+    let mut node = peer_node("bad_controller", &domain);
+    let commands = node
+        .publisher::<Float64MultiArray>(
+            "/dac/forward_effort_controller/commands",
+            "std_msgs/Float64MultiArray",
+            reliable(10),
+        )
+        .unwrap();
+    let states = node
+        .subscription::<JointState>("/dac/joint_states", "sensor_msgs/JointState", reliable(10))
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut seen = Vec::new();
+    let next_state = |seen: &mut Vec<JointState>| loop {
+        if let Ok(Some((state, _))) = states.take() {
+            seen.push(state.clone());
+            return state;
+        }
+        assert!(Instant::now() < deadline, "no joint state");
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    let reset = next_state(&mut seen);
+    assert_eq!(reset.name, ["cart_slider", "pole_hinge"]);
+    let command = |data: Vec<f64>| Float64MultiArray {
+        data,
+        ..Default::default()
+    };
+    for bad in [vec![0.5, 0.5], vec![f64::NAN], vec![f64::INFINITY], vec![]] {
+        publish(&commands, command(bad)).unwrap();
+    }
+    // The bad ones did not step the robot: the next state is the first good command's.
+    publish(&commands, command(vec![1.0])).unwrap();
+    let first = next_state(&mut seen);
+    publish(&commands, command(vec![1.0])).unwrap();
+    next_state(&mut seen);
+    let sim = json(&sim.finish_by(Duration::from_secs(20)).stdout);
+    assert_eq!(
+        (&sim["steps"], &sim["ignored_actions"]),
+        (&2.into(), &4.into()),
+        "{sim}"
+    );
+    // Full effort for one period pushed the cart right: the command was applied as sent.
+    assert!(first.velocity[0] > 0.0, "{first:?}");
+    assert!(
+        seen.iter()
+            .flat_map(|s| s.position.iter().chain(&s.velocity).chain(&s.effort))
+            .all(|v| v.is_finite())
+    );
+}
+
+#[test]
+fn a_command_interface_the_actuators_do_not_take_is_refused_by_name() {
+    // Refused before any DDS traffic: `dac sim` with `task` and the parameters `params`.
+    let refused = |task: &[&str], params: &[&str]| {
+        let out = Command::new(BIN)
+            .arg("sim")
+            .args(task)
+            .args(["--ros-args", "-p", "interface:=joint_state"])
+            .args(params.iter().flat_map(|p| ["-p", p]))
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stderr).to_string()
+    };
+    let task_file = cartpole_task_file();
+    let err = refused(
+        &["--task-file", &task_file],
+        &["command_interface:=position"],
+    );
+    assert!(
+        err.contains("command_interface position does not fit")
+            && err.contains("cart_motor (effort)"),
+        "{err}"
+    );
+    let err = refused(&["--task", "FourRoomMaze-v0"], &[]);
+    assert!(err.contains("no MuJoCo actuators"), "{err}");
+}
