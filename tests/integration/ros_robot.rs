@@ -140,10 +140,22 @@ fn bad_commands_are_counted_and_never_applied() {
             seen.push(state.clone());
             return state;
         }
-        assert!(Instant::now() < deadline, "no joint state");
+        assert!(
+            Instant::now() < deadline,
+            "no joint state after {} of them",
+            seen.len()
+        );
         std::thread::sleep(Duration::from_millis(2));
     };
     let reset = next_state(&mut seen);
+    // Volatile: what is published before our writer has matched the sim's reader is lost.
+    while commands.get_subscription_count(&node.node) == 0 {
+        assert!(
+            Instant::now() < deadline,
+            "the sim's command reader never matched"
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
     assert_eq!(reset.name, ["cart_slider", "pole_hinge"]);
     let command = |data: Vec<f64>| Float64MultiArray {
         data,
@@ -157,6 +169,8 @@ fn bad_commands_are_counted_and_never_applied() {
     let first = next_state(&mut seen);
     publish(&commands, command(vec![1.0])).unwrap();
     next_state(&mut seen);
+    // The answer that lets the sim go (not applied: the steps are done).
+    publish(&commands, command(vec![1.0])).unwrap();
     let sim = json(&sim.finish_by(Duration::from_secs(20)).stdout);
     assert_eq!(
         (&sim["steps"], &sim["ignored_actions"]),

@@ -234,6 +234,23 @@ impl Robot {
         Ok(None)
     }
 
+    /// At the step limit, waits (up to `action_timeout`) for a command answering the last
+    /// state, not applied: it proves the learner has that state and its reward, which then need
+    /// not outlive this process (acknowledgements alone came too early to prove it).
+    fn wait_for_answer(&mut self, options: &Options) -> Result<()> {
+        if options.steps.is_none_or(|n| self.summary.steps < n) {
+            return Ok(());
+        }
+        let deadline = Instant::now() + Duration::from_secs_f64(options.settings.action_timeout);
+        while Instant::now() < deadline && !shutdown::requested() {
+            if self.take_command().is_some() {
+                break;
+            }
+            self.events.wait_until(deadline)?;
+        }
+        Ok(())
+    }
+
     fn more(&self, options: &Options) -> bool {
         options.episodes.is_none_or(|n| self.summary.episodes < n)
             && options.steps.is_none_or(|n| self.summary.steps < n)
@@ -262,7 +279,7 @@ impl Robot {
                 self.summary.episodes += 1;
             }
         }
-        Ok(())
+        self.wait_for_answer(options)
     }
 
     fn run_realtime(
@@ -321,6 +338,6 @@ impl Robot {
                 reset_due = true;
             }
         }
-        Ok(())
+        self.wait_for_answer(options)
     }
 }
