@@ -208,7 +208,7 @@ pub const TASK_IDS: &[&str] = &[
 #[derive(Debug, Clone, PartialEq)]
 pub enum Task {
     Id(String),
-    Model(ModelTask),
+    Model(Box<ModelTask>),
 }
 
 impl Task {
@@ -220,7 +220,7 @@ impl Task {
         model: Option<&Path>,
     ) -> Result<Self, EnvError> {
         match task_file {
-            Some(file) => Ok(Self::Model(ModelTask::load(file, model)?)),
+            Some(file) => Ok(Self::Model(Box::new(ModelTask::load(file, model)?))),
             None if TASK_IDS.contains(&id) => Ok(Self::Id(id.to_string())),
             None => Err(EnvError::UnknownTask(id.to_string())),
         }

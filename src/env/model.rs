@@ -482,7 +482,7 @@ impl Plan {
         }
         for &id in &ids {
             let [lo, hi] = model.actuator_ctrlrange()[id];
-            if !model.actuator_ctrllimited()[id] || !(lo < hi) {
+            if !model.actuator_ctrllimited()[id] || lo >= hi || lo.is_nan() || hi.is_nan() {
                 let name = model.id_to_name(ACTUATOR.object, id).unwrap_or("(unnamed)");
                 return Err(format!(
                     "actuator '{name}' has no ctrlrange: the action's bounds come from it (add ctrlrange=\"LOW HIGH\")"

@@ -227,9 +227,8 @@ impl TaskFile {
             return Err("frame_skip and episode_steps must be at least 1".into());
         }
         let noise = self.reset_noise;
-        if !(noise.qpos >= 0.0 && noise.qpos.is_finite() && noise.qvel >= 0.0)
-            || !noise.qvel.is_finite()
-        {
+        let scale_ok = |a: f64| a >= 0.0 && a.is_finite();
+        if !(scale_ok(noise.qpos) && scale_ok(noise.qvel)) {
             return Err("reset_noise.qpos and reset_noise.qvel must be finite and >= 0".into());
         }
         let observation = &self.observation;
