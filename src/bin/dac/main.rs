@@ -4,7 +4,7 @@
 mod bench;
 mod trace;
 
-use anyhow::Result;
+use anyhow::{Context as _, Result};
 use clap::{Parser, Subcommand};
 use dac::env::TASK_IDS;
 use std::path::PathBuf;
@@ -318,6 +318,59 @@ impl TaskArgs {
     }
 }
 
+impl TaskArgs {
+    /// The flags as given, for a child `dac` (InvertedPendulum-v5 when none).
+    fn flags(&self) -> Vec<String> {
+        match (&self.task, &self.task_file) {
+            (_, Some(file)) => {
+                let mut flags = vec!["--task-file".to_string(), file.display().to_string()];
+                if let Some(model) = &self.model {
+                    flags.extend(["--model".to_string(), model.display().to_string()]);
+                }
+                flags
+            }
+            (task, None) => vec![
+                "--task".to_string(),
+                task.clone().unwrap_or("InvertedPendulum-v5".into()),
+            ],
+        }
+    }
+}
+
+/// Robot mode's parameters for the task's robot (its joints, bounds and command interface), as
+/// its own env reports them: the joint state interface observes every hinge and slide joint's
+/// position and velocity, which is the task's observation only where the task observes exactly
+/// that (InvertedPendulum-v5, the cartpole example).
+fn robot_parameters(task: &TaskArgs) -> Result<Vec<String>> {
+    let task = dac::env::Task::resolve(
+        task.task.as_deref().unwrap_or("InvertedPendulum-v5"),
+        task.task_file.as_deref(),
+        task.model.as_deref(),
+    )?;
+    let env = task.make(0)?;
+    let joints = env.joints().context("the task has no joints")?.names;
+    let interface = env
+        .actuators()
+        .first()
+        .and_then(|a| a.interface)
+        .context("the task's first actuator is not a position, velocity or effort one")?;
+    let spec = env.spec();
+    let list = |values: &[f32]| {
+        let values: Vec<String> = values
+            .iter()
+            .map(|v| format!("{:?}", f64::from(*v)))
+            .collect();
+        format!("[{}]", values.join(", "))
+    };
+    Ok(vec![
+        format!("joint_names:=[{}]", joints.join(", ")),
+        format!("command_interface:={}", interface.name()),
+        "safe_command:=zero".into(),
+        format!("action_low:={}", list(&spec.action_low)),
+        format!("action_high:={}", list(&spec.action_high)),
+    ])
+}
+
 impl LearnerArgs {
     fn overrides(&self, task: TaskArgs, steps: Option<u64>, sac: bool) -> dac::config::Overrides {
         dac::config::Overrides {
@@ -491,6 +544,24 @@ enum BenchCommand {
         /// Leave out the Python peers (PyTorch and JAX).
         #[arg(long)]
         skip_peers: bool,
+        /// Print one JSON object instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Env steps per second of robot mode learning against the stepped robot-stack sim (the
+    /// same run as `dac train`), beside `dac train` on the same task in the same run.
+    Robot {
+        #[command(flatten)]
+        task: TaskArgs,
+        /// Env steps per round.
+        #[arg(long, default_value_t = 2000)]
+        steps: u64,
+        /// Rounds per figure (the median is reported).
+        #[arg(long, default_value_t = 3)]
+        rounds: usize,
+        /// Round k runs in ROS domain DOMAIN + k.
+        #[arg(long, default_value_t = 60)]
+        domain: u16,
         /// Print one JSON object instead of the table.
         #[arg(long)]
         json: bool,
@@ -954,6 +1025,30 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 experiment.runs.len(),
                 out.display()
             );
+        }
+        Command::Bench {
+            command:
+                BenchCommand::Robot {
+                    task,
+                    steps,
+                    rounds,
+                    domain,
+                    json,
+                },
+        } => {
+            let options = bench::robot::Options {
+                robot: robot_parameters(&task)?,
+                task: task.flags(),
+                steps,
+                rounds: rounds.max(1),
+                first_domain: domain,
+            };
+            print_report(
+                json,
+                "robot",
+                &bench::robot::run(&options)?,
+                bench::robot::table,
+            )?;
         }
         Command::Bench {
             command: BenchCommand::Trace(args),

@@ -5,6 +5,7 @@ pub mod flops;
 pub mod learner;
 pub mod python_helper;
 pub mod record;
+pub mod robot;
 pub mod ros_loop;
 pub mod rustdds_floor;
 pub mod scaling;
