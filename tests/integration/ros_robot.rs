@@ -4,7 +4,8 @@
 //! and a command interface that does not fit the model's actuators is refused by name.
 
 use crate::common::{
-    BIN, SMALL_CONFIG, assert_equals_dac_train, domain, json, no_drops, peer_node, spawn,
+    BIN, SMALL_CONFIG, assert_equals_dac_train, checkpoint_dir, domain, json, no_drops, peer_node,
+    run_dir, spawn,
 };
 use dac::protocol::msgs::{Float64MultiArray, JointState};
 use dac::ros::node::{publish, reliable};
@@ -29,57 +30,76 @@ fn robot_sim(domain: &str, task: &[&str], extra: &[&str]) -> crate::common::Guar
     spawn(domain, &args)
 }
 
-/// Robot mode in lockstep on each state, for `STEPS` transitions, with SMALL_CONFIG and the
-/// robot's joints, bounds and task parameter `task`.
+/// `dac learner --json` in robot mode with `flags` (`--steps STEPS --out <scratch>` unless they
+/// say otherwise), SMALL_CONFIG and the robot's parameters `robot`, then `params`.
 fn robot_learner(
     domain: &str,
-    task: (&str, &str),
-    joints: &str,
-    bounds: (f64, f64),
+    flags: &[&str],
+    robot: &Robot,
+    params: &[(&str, &str)],
 ) -> crate::common::Guard {
-    let run = crate::common::run_dir(domain);
-    let mut args: Vec<String> = vec![
-        "learner".into(),
-        "--json".into(),
-        "--steps".into(),
-        STEPS.to_string(),
-        "--out".into(),
-        run.display().to_string(),
-        "--ros-args".into(),
-        "-r".into(),
-        "robot_command:=forward_effort_controller/commands".into(),
+    let mut args: Vec<String> = ["learner", "--json"].map(String::from).to_vec();
+    if !flags.contains(&"--steps") {
+        args.extend(["--steps".into(), STEPS.to_string()]);
+    }
+    args.extend(["--out".into(), run_dir(domain).display().to_string()]);
+    args.extend(flags.iter().map(|f| f.to_string()));
+    args.extend(
+        [
+            "--ros-args",
+            "-r",
+            "robot_command:=forward_effort_controller/commands",
+        ]
+        .map(String::from),
+    );
+    let bounds = [
+        ("action_low", format!("[{:?}]", robot.bounds.0)),
+        ("action_high", format!("[{:?}]", robot.bounds.1)),
     ];
-    let params = [
-        ("interface", "joint_state".to_string()),
-        ("joint_names", joints.to_string()),
-        ("command_interface", "effort".into()),
-        ("safe_command", "zero".into()),
-        ("action_low", format!("[{:?}]", bounds.0)),
-        ("action_high", format!("[{:?}]", bounds.1)),
-        ("random_warmup", "true".into()),
-        ("control_trigger", "joint_state".into()),
-        ("pacing", "lockstep".into()),
-        (task.0, task.1.to_string()),
+    let fixed = [
+        ("interface", "joint_state"),
+        ("command_interface", "effort"),
+        ("safe_command", "zero"),
+        ("joint_names", robot.joints),
+        (robot.task.0, robot.task.1),
     ];
-    for (key, value) in SMALL_CONFIG
+    let all = SMALL_CONFIG
         .iter()
+        .chain(&fixed)
         .map(|(k, v)| (*k, v.to_string()))
-        .chain(params)
-    {
+        .chain(bounds)
+        .chain(params.iter().map(|(k, v)| (*k, v.to_string())));
+    for (key, value) in all {
         args.extend(["-p".to_string(), format!("{key}:={value}")]);
     }
     spawn(domain, &args)
 }
 
+/// What robot mode is told of a robot.
+struct Robot<'a> {
+    /// ("task", id) or ("task_file", path).
+    task: (&'a str, &'a str),
+    joints: &'a str,
+    bounds: (f64, f64),
+}
+
+const PENDULUM: Robot = Robot {
+    task: ("task", "InvertedPendulum-v5"),
+    joints: "[slider, hinge]",
+    bounds: (-3.0, 3.0),
+};
+
+/// Robot mode on each state, in lockstep: what makes it `dac train`'s run.
+const LOCKSTEP: [(&str, &str); 3] = [
+    ("control_trigger", "joint_state"),
+    ("pacing", "lockstep"),
+    ("random_warmup", "true"),
+];
+
 #[test]
 fn robot_mode_against_the_stepped_robot_sim_equals_dac_train() {
     let domain = domain(70);
-    let learner = robot_learner(
-        &domain,
-        ("task", "InvertedPendulum-v5"),
-        "[slider, hinge]",
-        (-3.0, 3.0),
-    );
+    let learner = robot_learner(&domain, &[], &PENDULUM, &LOCKSTEP);
     let sim = robot_sim(&domain, &["--task", "InvertedPendulum-v5"], &[]);
     let output = learner.finish_by(Duration::from_secs(120));
     assert!(output.status.success());
@@ -99,12 +119,12 @@ fn robot_mode_against_the_stepped_robot_sim_equals_dac_train() {
 fn a_model_of_ones_own_robot_learns_through_robot_mode_as_in_dac_train() {
     let domain = domain(71);
     let task_file = cartpole_task_file();
-    let learner = robot_learner(
-        &domain,
-        ("task_file", &task_file),
-        "[cart_slider, pole_hinge]",
-        (-1.0, 1.0),
-    );
+    let cartpole = Robot {
+        task: ("task_file", &task_file),
+        joints: "[cart_slider, pole_hinge]",
+        bounds: (-1.0, 1.0),
+    };
+    let learner = robot_learner(&domain, &[], &cartpole, &LOCKSTEP);
     let sim = robot_sim(&domain, &["--task-file", &task_file], &[]);
     let output = learner.finish_by(Duration::from_secs(120));
     assert!(output.status.success());
@@ -112,6 +132,46 @@ fn a_model_of_ones_own_robot_learns_through_robot_mode_as_in_dac_train() {
     sim.signal(libc::SIGTERM);
     assert_eq!(node["drops"], no_drops(), "{node}");
     assert_equals_dac_train(&node, &task_file, STEPS);
+}
+
+#[test]
+fn a_policy_trained_on_the_stepped_robot_runs_unchanged_on_the_real_time_one() {
+    let train_domain = domain(73);
+    let learner = robot_learner(&train_domain, &[], &PENDULUM, &LOCKSTEP);
+    let sim = robot_sim(&train_domain, &["--task", "InvertedPendulum-v5"], &[]);
+    assert!(learner.finish_by(Duration::from_secs(120)).status.success());
+    sim.signal(libc::SIGTERM);
+    let checkpoint = checkpoint_dir(&train_domain);
+    // The same robot stepping on its own clock at 100 Hz, the learner ticking at 100 Hz.
+    let domain = domain(74);
+    let eval = robot_learner(
+        &domain,
+        &["--eval", checkpoint.to_str().unwrap(), "--steps", "150"],
+        &PENDULUM,
+        &[("control_rate", "100")],
+    );
+    let sim = robot_sim(
+        &domain,
+        &["--task", "InvertedPendulum-v5", "--rate", "100"],
+        &[],
+    );
+    let node = json(&eval.finish_by(Duration::from_secs(60)).stdout);
+    sim.signal(libc::SIGTERM);
+    let sim = json(&sim.finish_by(Duration::from_secs(20)).stdout);
+    // Evaluated: every state joined, nothing trained or recorded.
+    assert_eq!(
+        (&node["transitions"], &node["updates"]),
+        (&150.into(), &0.into()),
+        "{node}"
+    );
+    assert_eq!(node["bag"], serde_json::Value::Null, "{node}");
+    for reason in ["wrong_size", "not_finite", "lost"] {
+        assert_eq!(node["drops"][reason], 0, "{node}");
+    }
+    // The robot stepped with the commands the policy sent, none refused (in real time a few
+    // states come between steps: before an episode's first command the robot stands).
+    assert!(sim["steps"].as_u64().unwrap() >= 120, "{sim}");
+    assert_eq!(sim["ignored_actions"], 0, "{sim}");
 }
 
 #[test]

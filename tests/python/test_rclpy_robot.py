@@ -89,8 +89,12 @@ def test_rclpy_best_effort_positions_only_robot_drives_the_learner(tmp_path):
     # subscription, which says so.
     refused = [line for line in (tmp_path / "learner.log").read_text().splitlines() if "a publisher on /dac/robot_reward" in line]
     assert len(refused) == 1 and "incompatible Reliability QoS" in refused[0] and "theirs BestEffort" in refused[0], refused
-    sent = {np.float32(2.0 * (c[0] - LOW) / (HIGH - LOW) - 1.0) for c in robot["commands"]}
-    assert all(a in sent for a in stored["action"][:, 0]), "a stored action is not a command that was sent"
+    # Stored: the policy's own action where the limits left it as it was (the command is that
+    # action in native units, made in float32), else the limited command's: within float32's
+    # rounding of a command sent either way.
+    sent = np.array([2.0 * (c[0] - LOW) / (HIGH - LOW) - 1.0 for c in robot["commands"]])
+    nearest = np.abs(stored["action"][:, 0].astype(np.float64)[:, None] - sent[None, :]).min(axis=1)
+    assert nearest.max() <= 1e-6, f"a stored action is not a command that was sent: {nearest.max()}"
 
 
 def test_rclpy_bad_input_is_counted_and_never_reaches_the_robot(tmp_path):
