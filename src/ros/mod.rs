@@ -1,4 +1,4 @@
-//! The ROS 2 side of the product: the nodes (`dac sim` in [`sim`], `dac learner` in
+//! The ROS 2 side of the product: the nodes (`dac sim` in [`sim`], on dac_msgs or as a ros2_control robot, `dac learner` in
 //! [`learner`]) and what they share — a node with its parameters, QoS overrides and graph
 //! conformance ([`node`], [`qos_events`], [`type_description`], [`type_hash`]), rcl's
 //! `--ros-args` ([`args`]), DDS Security as SROS2 sets it up ([`security`], and its keystores,

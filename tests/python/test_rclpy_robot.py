@@ -7,6 +7,9 @@ replay buffer compared to the robot's log bit for bit.
   (joint_fields:=positions): every state answered, commands finite, in bounds and within the
   rate limit, the replay buffer made of the states it published, training run, the exit's
   safe command last.
+- A policy trained against `dac sim -p interface:=joint_state` (stepped, robot mode in
+  lockstep) runs unchanged with --eval against the rclpy robot on the same topics: every state
+  answered with a safe command, nothing trained or recorded.
 - A reliable driver sends every kind of bad input, each followed by a good state: NaN, infinite
   and beyond-float32 positions and velocities, the wrong joint count, an unknown and a
   twice-named joint, positions only; rewards of 1e300, -1e300, NaN and inf; fifty done flags at
@@ -35,14 +38,14 @@ LEARNER = [
 ]
 
 
-def run_robot(tmp, domain, learner_params, peer_args):
-    """`dac learner` in robot mode and the rclpy robot, both in one network namespace: (the
-    robot's log, the learner's exit status, its JSON summary)."""
+def run_robot(tmp, domain, learner_params, peer_args, flags=()):
+    """`dac learner` in robot mode (with `flags`) and the rclpy robot, both in one network
+    namespace: (the robot's log, the learner's exit status, its JSON summary)."""
     ns = NetNamespace()
     try:
         params = [a for p in LEARNER + learner_params for a in ("-p", p)]
         with open(tmp / "learner.log", "w") as log:
-            learner = ns.popen([dac_binary(), "learner", "--out", str(tmp / "run"), "--json", "--ros-args", *params],
+            learner = ns.popen([dac_binary(), "learner", "--out", str(tmp / "run"), "--json", *flags, "--ros-args", *params],
                                env=node_env(domain), stdout=subprocess.PIPE, stderr=log, text=True)
         try:
             peer = start_peer(ns, domain, "robot", dict(peer_args, seed=5, control_rate=CONTROL_RATE, learner_pid=learner.pid),
@@ -110,3 +113,37 @@ def test_rclpy_bad_input_is_counted_and_never_reaches_the_robot(tmp_path):
     # stop cut the last.
     assert summary["episodes"] >= 2, summary
     assert summary["robot"]["watchdog_trips"] == 0, summary
+
+
+def train_on_the_robot_sim(tmp, domain):
+    """A checkpoint of robot mode trained against the stepped robot-stack sim of
+    InvertedPendulum-v5 (300 steps, small networks): the policy of a model of the robot."""
+    ns = NetNamespace()
+    try:
+        env = node_env(domain)
+        sim = ns.popen([dac_binary(), "sim", "--task", "InvertedPendulum-v5", "--ros-args", "-p", "interface:=joint_state"],
+                       env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            params = LEARNER + ["control_trigger:=joint_state", "pacing:=lockstep", "random_warmup:=true", "task:=InvertedPendulum-v5"]
+            learner = ns.popen([dac_binary(), "learner", "--out", str(tmp / "trained"), "--steps", "300", "--json", "--ros-args",
+                                "-r", "robot_command:=forward_effort_controller/commands", *[a for p in params for a in ("-p", p)]],
+                               env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+            assert learner.wait(timeout=120) == 0
+            assert json.loads(learner.stdout.read())["updates"] > 0
+        finally:
+            stop(sim)
+    finally:
+        ns.close()
+    return tmp / "trained" / "checkpoint"
+
+
+def test_rclpy_robot_runs_the_policy_trained_on_the_robot_sim_unchanged(tmp_path):
+    checkpoint = train_on_the_robot_sim(tmp_path, 66)
+    steps = 60
+    robot, code, summary = run_robot(tmp_path, 66, [], dict(reliable=True, fields="positions_velocities", steps=steps, bad_inputs=False),
+                                     flags=("--eval", str(checkpoint)))
+    assert code == 0, summary
+    assert robot["answered"] >= steps + 1, robot["answered"]
+    assert_commands_safe(robot["commands"])
+    assert summary["updates"] == 0 and summary["bag"] is None, summary
+    assert all(v == 0 for v in summary["drops"].values()), summary["drops"]
