@@ -14,14 +14,15 @@ source "$(dirname "${BASH_SOURCE[0]}")/ros_common.sh"
 task_file=robots/cartpole/task.toml
 rate="${RATE:-0}"
 start sim --task-file "$task_file" --rate "$rate" --ros-args -p interface:=joint_state
-if [ "$rate" = 0 ]; then
-  pacing=(-p control_trigger:=joint_state -p pacing:=lockstep -p random_warmup:=true)
-else
-  pacing=(-p control_rate:="$rate" -p random_warmup:=true)
+# Stepped: a tick on each state, each waiting for its updates. Real time: a tick on the timer.
+trigger=joint_state pacing=lockstep control_rate=50
+if [ "$rate" != 0 ]; then
+  trigger=timer pacing=realtime control_rate="$rate"
 fi
 # What robot mode needs to know of this robot: its joints, its command interface and bounds
 # (the cart motor's ctrlrange), and what to send when the policy must not act.
 "$dac" learner --task-file "$task_file" "$@" --ros-args -p interface:=joint_state \
   -p "joint_names:=[cart_slider, pole_hinge]" -p command_interface:=effort -p safe_command:=zero \
-  -p "action_low:=[-1.0]" -p "action_high:=[1.0]" "${pacing[@]}" \
+  -p "action_low:=[-1.0]" -p "action_high:=[1.0]" -p random_warmup:=true \
+  -p control_trigger:="$trigger" -p pacing:="$pacing" -p control_rate:="$control_rate" \
   -r robot_command:=forward_effort_controller/commands

@@ -28,3 +28,7 @@ uint64 dropped_not_finite
 uint64 updates_discarded
 uint64 transitions_removed
 bool learning_halted
+# Robot-stack mode: an observation's arrival to the command it led to going out, over the run
+# so far, in microseconds (0 on the dac_msgs side and before the first command).
+float64 command_latency_p50_us
+float64 command_latency_p99_us

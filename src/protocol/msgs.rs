@@ -224,6 +224,8 @@ ros_message!(
         updates_discarded: u64,
         transitions_removed: u64,
         learning_halted: bool,
+        command_latency_p50_us: f64,
+        command_latency_p99_us: f64,
     }
 );
 

@@ -310,13 +310,26 @@ impl RosNode {
     /// The node's time: the latest /clock under `use_sim_time` (zero before the first), else
     /// the wall clock.
     pub fn now(&self) -> Time {
-        if self.parameter("use_sim_time") != Some(Param::Bool(true)) {
+        if !self.uses_sim_time() {
             return wall_time();
         }
         while let Some(Ok(Some((clock, _)))) = self.clock.as_ref().map(|c| c.take()) {
             *self.sim_time.borrow_mut() = clock.clock;
         }
         self.sim_time.borrow().clone()
+    }
+
+    /// Makes `events` wake on each /clock message (a loop that ticks on sim time).
+    pub fn watch_clock(&mut self, events: &mut super::reader_events::ReaderEvents) -> Result<()> {
+        match self.clock.as_mut() {
+            Some(clock) => events.watch(clock),
+            None => Ok(()),
+        }
+    }
+
+    /// Whether the node runs on /clock's time (`use_sim_time`, which may change at run time).
+    pub fn uses_sim_time(&self) -> bool {
+        self.parameter("use_sim_time") == Some(Param::Bool(true))
     }
 
     /// A header stamped with the node's time.

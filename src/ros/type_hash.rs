@@ -564,7 +564,7 @@ mod tests {
         ),
         (
             "dac_msgs/msg/LearnerStats",
-            "RIHS01_c4305c3579987e468086dafd6f16271ba522b6d8c933cbbc3106a845df6effbc",
+            "RIHS01_ecc02a6eae78d33c8e3dc20bcdf6579e27b494dd686e2b103de8ef472bf852da",
         ),
         (
             "dac_msgs/msg/Observation",

@@ -175,6 +175,42 @@ fn a_policy_trained_on_the_stepped_robot_runs_unchanged_on_the_real_time_one() {
 }
 
 #[test]
+fn under_use_sim_time_the_timer_ticks_on_the_robots_clock() {
+    let domain = domain(75);
+    // InvertedPendulum-v5's period is 0.04 s: at 100 steps a second the robot's clock runs 4x
+    // the wall clock, and a 25 Hz timer on sim time ticks once a step (on the wall clock it
+    // would tick once every four).
+    let learner = robot_learner(
+        &domain,
+        &["--steps", "100000"],
+        &PENDULUM,
+        &[
+            ("control_rate", "25"),
+            ("use_sim_time", "true"),
+            ("record", "false"),
+        ],
+    );
+    let sim = robot_sim(
+        &domain,
+        &[
+            "--task",
+            "InvertedPendulum-v5",
+            "--rate",
+            "100",
+            "--steps",
+            "300",
+        ],
+        &[],
+    );
+    let sim = json(&sim.finish_by(Duration::from_secs(60)).stdout);
+    learner.signal(libc::SIGTERM);
+    let node = json(&learner.finish_by(Duration::from_secs(20)).stdout);
+    assert_eq!(sim["steps"], 300, "{sim}");
+    let ticks = node["robot"]["ticks"].as_u64().unwrap();
+    assert!(ticks >= 200, "{ticks} ticks over 300 steps: {node}");
+}
+
+#[test]
 fn bad_commands_are_counted_and_never_applied() {
     let domain = domain(72);
     let sim = robot_sim(

@@ -439,6 +439,7 @@ impl State {
             episodes: self.summary.episodes,
             last_episode_return: self.summary.last_episode_return,
             drops: &self.joiner.drops,
+            command_latency: None,
         }
     }
 }

@@ -10,6 +10,7 @@ use crate::dac::{Dac, UpdateStats};
 use crate::learner::{Acting, Health, Learner, learnable, load_checkpoint};
 use crate::protocol::join::DropCounts;
 use crate::protocol::msgs::{Header, LearnerStats};
+use crate::ros::latency::Latencies;
 use crate::transition::Transition;
 use anyhow::{Result, bail};
 use std::path::{Path, PathBuf};
@@ -257,6 +258,8 @@ pub struct Counters<'a> {
     pub episodes: u64,
     pub last_episode_return: Option<f64>,
     pub drops: &'a DropCounts,
+    /// Robot-stack mode's observation-to-command latencies.
+    pub command_latency: Option<&'a Latencies>,
 }
 
 /// LearnerStats, with the updates made over the last second.
@@ -269,6 +272,10 @@ pub fn stats_message(
     let s = policy.last_stats();
     let health = policy.health();
     let d = counters.drops;
+    let latency = counters
+        .command_latency
+        .map(Latencies::summary)
+        .unwrap_or_default();
     LearnerStats {
         header,
         env_steps: counters.env_steps,
@@ -294,6 +301,8 @@ pub fn stats_message(
         updates_discarded: health.discarded_updates,
         transitions_removed: health.removed_transitions,
         learning_halted: health.halted(),
+        command_latency_p50_us: latency.p50_us,
+        command_latency_p99_us: latency.p99_us,
     }
 }
 

@@ -157,9 +157,13 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         commands: node.publisher("robot_command", "std_msgs/Float64MultiArray", reliable(10))?,
         stats: node.publisher("stats", "dac_msgs/LearnerStats", reliable(10))?,
     };
-    if settings.control_trigger == ControlTrigger::JointState {
-        topics.events.watch(&mut topics.joint_states)?;
-        topics.events.watch(&mut topics.arrays)?;
+    match settings.control_trigger {
+        ControlTrigger::JointState => {
+            topics.events.watch(&mut topics.joint_states)?;
+            topics.events.watch(&mut topics.arrays)?;
+        }
+        // Under use_sim_time the timer runs on /clock.
+        ControlTrigger::Timer => node.watch_clock(&mut topics.events)?,
     }
     let plan = options.learning_plan(lockstep, settings.random_warmup);
     let (policy, resumed) = Policy::start(
@@ -268,6 +272,8 @@ fn control_loop(
     let started = Instant::now();
     let (mut next_tick, mut ticker, mut unmatched_checked) =
         (started + period, StatsTicker::new(options.steps), false);
+    // The timer's next tick in sim time, under use_sim_time (set by the first clock seen).
+    let mut next_sim_tick: Option<Duration> = None;
     let mut incompatible_qos = IncompatibleQos::default();
     let done = |r: &Robot| {
         options.steps.is_some_and(|n| r.formed >= n)
@@ -277,6 +283,18 @@ fn control_loop(
     let idle = Duration::from_secs_f64(settings.watchdog_timeout);
     while !done(robot) && !crate::ros::shutdown::requested() {
         let triggered = match settings.control_trigger {
+            ControlTrigger::Timer if node.uses_sim_time() => {
+                let now = sim_seconds(node);
+                let due = *next_sim_tick.get_or_insert(now);
+                if now < due {
+                    topics.events.wait(period)?;
+                    continue;
+                }
+                // A clock that jumped past several periods ticks once, then on from there.
+                let next = due + period;
+                next_sim_tick = Some(if next <= now { now + period } else { next });
+                None
+            }
             ControlTrigger::Timer => {
                 let now = Instant::now();
                 if now < next_tick {
@@ -372,6 +390,7 @@ fn control_loop(
             episodes: robot.summary.episodes,
             last_episode_return: robot.summary.last_episode_return,
             drops: &robot.drops,
+            command_latency: Some(&robot.latencies),
         };
         ticker.tick(
             node,
@@ -433,6 +452,12 @@ fn take_all<M: DeserializeOwned + 'static>(
             Err(_) => drops.count(DropReason::WrongSize),
         }
     }
+}
+
+/// The node's time (under use_sim_time, /clock's) as a duration since zero.
+fn sim_seconds(node: &RosNode) -> Duration {
+    let now = node.now();
+    Duration::new(now.sec.max(0) as u64, now.nanosec.min(999_999_999))
 }
 
 /// An observation message of either interface.

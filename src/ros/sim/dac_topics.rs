@@ -329,6 +329,9 @@ impl Sim {
                 return Ok(true);
             }
             if max_steps.is_some_and(|n| self.summary.steps >= n) {
+                // As in lockstep: the answer proves the learner has the last observation (an
+                // acknowledgement alone can come before the sample is delivered).
+                self.wait_for_answer(&current)?;
                 return Ok(false);
             }
         }

@@ -15,7 +15,8 @@
 //! state is never re-published: a learner would take it for a new one). The command after an episode's last step resets the robot instead of
 //! stepping it (robot mode sends its safe command then), and the new episode's first state goes
 //! out. Real time (rate > 0): the robot publishes its state every period and steps with the
-//! newest command it holds, as hardware does; it waits for each episode's first command, cuts
+//! newest command it holds, as hardware does; it waits for each episode's first command
+//! (standing, its clock running), cuts
 //! the episode when none came for `action_timeout`, and resets a period after an episode ends
 //! (so that the last state is seen before the first of the next).
 
@@ -319,7 +320,9 @@ impl Robot {
                 continue;
             }
             let Some(command) = held.clone() else {
-                // Before the episode's first command the robot stands and reports.
+                // Before the episode's first command the robot stands and reports, and its
+                // clock runs (a learner on sim time ticks on it).
+                self.clock.advance(self.spec.control_period)?;
                 self.publish_state()?;
                 last_command_at = Instant::now();
                 continue;
