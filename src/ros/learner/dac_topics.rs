@@ -8,11 +8,11 @@
 //! (`--eval CHECKPOINT`): deterministic actions, no warm-up, nothing stored, no updates.
 //! Whatever cannot be joined is dropped and counted. LearnerStats go out once a second.
 
-use super::bag_writer::Recording;
-use super::options::{Options, Pacing, Summary, finish_recording};
+use super::options::{Options, Pacing, Summary};
 use super::policy::{Counters, Policy, StatsTicker};
+use super::sink::Sink;
 use crate::protocol::join::{DropReason, Joiner};
-use crate::protocol::msgs::{self, Action, EnvInfo, Header, LearnerStats, Observation, Reward};
+use crate::protocol::msgs::{Action, EnvInfo, Header, LearnerStats, Observation, Reward};
 use crate::ros::args::{Param, RosArgs};
 use crate::ros::node::{RosNode, flush, latched, publish, reliable};
 use crate::ros::qos_events::IncompatibleQos;
@@ -28,7 +28,8 @@ use std::collections::HashMap;
 const SUBSCRIPTION_DEPTH: usize = 1000;
 
 struct State {
-    policy: Policy,
+    /// The policy acting and learning, the bag and the live transitions.
+    sink: Sink,
     joiner: Joiner,
     summary: Summary,
     /// Observations still to answer, in arrival order (lockstep).
@@ -38,9 +39,6 @@ struct State {
     /// The last action sent to each env, sent again when a sim re-publishes its observation.
     last_action: HashMap<u32, Action>,
     pacing: Pacing,
-    recording: Option<Recording>,
-    /// Publishes the stored transitions live, on request.
-    live: Option<Publisher<msgs::Transition>>,
 }
 
 pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
@@ -62,11 +60,6 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     events.watch(&mut topics.rewards)?;
     events.watch(&mut topics.env_info)?;
     crate::ros::shutdown::install();
-    let live = if options.node.publish_transitions {
-        Some(node.publisher("transitions", "dac_msgs/Transition", reliable(100))?)
-    } else {
-        None
-    };
     let mut incompatible_qos = IncompatibleQos::default();
     let Some(Shapes {
         sizes: (observation_size, action_size),
@@ -85,20 +78,18 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         options.eval().as_deref(),
         &options.learning_plan(options.node.pacing() == Pacing::Lockstep, true),
     )?;
-    let recording = options.start_recording(&node)?;
-    if let (Some(recording), Some(info)) = (&recording, &first_info) {
+    let sink = Sink::open(policy, options, &mut node)?;
+    if let (Some(recording), Some(info)) = (&sink.recording, &first_info) {
         recording.env_info(info)?;
     }
     let mut state = State {
-        policy,
+        sink,
         joiner: Joiner::new(observation_size, action_size),
         summary: Summary::default(),
         pending: Vec::new(),
         returns: HashMap::new(),
         last_action: HashMap::new(),
         pacing: options.node.pacing(),
-        recording,
-        live,
     };
     state.summary.resumed = resumed;
     // EnvInfos refused while waiting for a good one are malformed messages like any other.
@@ -120,14 +111,15 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
             state.follow_env_info(&topics.env_info, &node)?;
             topics.warn_incompatible_qos(&node, &mut incompatible_qos);
             state
+                .sink
                 .policy
                 .set_paused(node.parameter("pause_learning") == Some(Param::Bool(true)));
             ticker.tick(
                 &node,
                 &topics.stats,
                 state.counters(),
-                &state.policy,
-                state.recording.as_ref(),
+                &state.sink.policy,
+                state.sink.recording.as_ref(),
             )?;
             if !got_observations && !got_rewards {
                 events.wait(IDLE_WAKE)?;
@@ -143,19 +135,14 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     }
     // Whatever ended the loop, the checkpoint and the bag are written.
     let State {
-        policy,
+        sink,
         joiner,
         mut summary,
-        recording,
         ..
     } = state;
     summary.drops = joiner.drops;
-    let trained = policy
-        .finish()
-        .map(|(updates, stats)| (summary.updates, summary.last_stats) = (updates, stats));
-    let recorded = finish_recording(recording)
-        .map(|(bag, recorded)| (summary.bag, summary.recorded) = (bag, recorded));
-    served.and(trained).and(recorded)?;
+    let finished = sink.finish(&mut summary);
+    served.and(finished)?;
     Ok(summary)
 }
 
@@ -297,7 +284,7 @@ fn drain<M: DeserializeOwned + 'static>(
 
 impl State {
     fn on_observation(&mut self, obs: Observation, actions: &Publisher<Action>) -> Result<()> {
-        if let Some(recording) = &self.recording {
+        if let Some(recording) = &self.sink.recording {
             recording.observation(&obs)?;
         }
         let joined = self.joiner.on_observation(&obs);
@@ -324,7 +311,7 @@ impl State {
     }
 
     fn on_reward(&mut self, reward: &Reward) -> Result<()> {
-        if let Some(recording) = &self.recording {
+        if let Some(recording) = &self.sink.recording {
             recording.reward(reward)?;
         }
         if let Some(transition) = self.joiner.on_reward(reward).transition {
@@ -355,7 +342,7 @@ impl State {
                     self.joiner.sizes()
                 ));
             }
-            if let Some(recording) = &self.recording {
+            if let Some(recording) = &self.sink.recording {
                 recording.env_info(&info)?;
             }
         }
@@ -365,28 +352,22 @@ impl State {
     /// stamped with the step's time (`header` of the message that completed it). One the
     /// learner cannot take (its reward overflows once scaled) is dropped as not finite.
     fn store(&mut self, transition: Transition, header: &Header) -> Result<()> {
-        if !self.policy.accepts(&transition) {
-            self.joiner.drops.count(DropReason::NotFinite);
+        let (env_id, reward) = (transition.env_id, transition.reward);
+        let ends = transition.terminated || transition.truncated;
+        if !self
+            .sink
+            .store(transition, header.clone(), &mut self.joiner.drops)?
+        {
             return Ok(());
         }
-        if let Some(recording) = &self.recording {
-            let index = self.policy.run_index(self.summary.transitions);
-            recording.transition(&transition, header.clone(), index)?;
-        }
-        if let Some(live) = &self.live {
-            publish(
-                live,
-                crate::record::transition_message(&transition, header.clone()),
-            )?;
-        }
         self.summary.transitions += 1;
-        let episode_return = self.returns.entry(transition.env_id).or_default();
-        *episode_return += transition.reward;
-        if transition.terminated || transition.truncated {
+        let episode_return = self.returns.entry(env_id).or_default();
+        *episode_return += reward;
+        if ends {
             self.summary.last_episode_return = Some(std::mem::take(episode_return));
             self.summary.episodes += 1;
         }
-        self.policy.store(transition)
+        Ok(())
     }
 
     /// Answers the pending observations that can be: all of them in real time; in lockstep
@@ -407,9 +388,9 @@ impl State {
         if ready.is_empty() {
             return Ok(());
         }
-        self.policy.catch_up()?;
+        self.sink.policy.catch_up()?;
         for obs in ready {
-            let Some(data) = self.policy.act(&obs.data, self.summary.actions)? else {
+            let Some(data) = self.sink.policy.act(&obs.data, self.summary.actions)? else {
                 node.warn(&format!(
                     "the policy gave an action that is not finite for env {} step {}: not sent",
                     obs.env_id, obs.step
@@ -425,7 +406,7 @@ impl State {
                 data,
             };
             publish(actions, action.clone())?;
-            if let Some(recording) = &self.recording {
+            if let Some(recording) = &self.sink.recording {
                 recording.action(&action)?;
             }
             self.last_action.insert(obs.env_id, action);

@@ -2,8 +2,9 @@
 //! parameter picks: the dac_msgs step protocol with sims ([`dac_topics`]), or robot-stack mode
 //! behind a ros2_control-style stack ([`robot`], its settings in [`robot_settings`], its command
 //! limiter in [`command`]). Both act through the same [`policy`] (acting on the node's thread,
-//! training on one of its own: [`updates`]) and record through [`bag_writer`]; [`options`]
-//! holds what either is configured with and reports.
+//! training on one of its own: [`updates`]) and put what they learn from into one [`sink`]
+//! (training, the bag through [`bag_writer`], the live topic); [`options`] holds what either
+//! is configured with and reports.
 
 pub mod bag_writer;
 pub mod command;
@@ -12,6 +13,7 @@ pub mod options;
 pub mod policy;
 mod robot;
 pub mod robot_settings;
+mod sink;
 mod updates;
 
 pub use options::{Options, Pacing, Summary};

@@ -123,7 +123,9 @@ impl Options {
         for (key, value) in &qos_overrides {
             check_qos_override(key, value)?;
         }
-        let (node, rest) = settings_from::<NodeSettings>(params)?;
+        let (mut node, rest) = settings_from::<NodeSettings>(params)?;
+        // Declared as it is in force, so that `ros2 param get` shows the interface's default.
+        node.pacing = Some(node.pacing());
         let (robot, config_keys) = settings_from::<RobotSettings>(rest)?;
         let task_keys = ["task", "task_file"];
         let task_given = config_keys

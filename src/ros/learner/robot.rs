@@ -21,11 +21,11 @@
 //! observation taken, however the ticks fall between them; observations a newer one in the same
 //! tick supersedes are counted as stale. Training never makes a tick wait.
 
-use super::bag_writer::Recording;
 use super::command::{CommandStart, Commander};
-use super::options::{Options, Pacing, Summary, finish_recording};
+use super::options::{Options, Pacing, Summary};
 use super::policy::{Counters, Policy, StatsTicker};
 use super::robot_settings::{ControlTrigger, Interface, JointFields, RobotCounts, RobotSettings};
+use super::sink::Sink;
 use crate::protocol::join::{DropCounts, DropReason};
 use crate::protocol::msgs::{Bool, Float64, Float64MultiArray, Header, JointState, LearnerStats};
 use crate::ros::args::{Param, RosArgs};
@@ -60,7 +60,8 @@ struct Input {
 struct Robot<'a> {
     settings: &'a RobotSettings,
     commander: Commander,
-    policy: Policy,
+    /// The policy acting and learning, the bag and the live transitions.
+    sink: Sink,
     summary: Summary,
     counts: RobotCounts,
     drops: DropCounts,
@@ -87,7 +88,6 @@ struct Robot<'a> {
     /// to the step that observation ends, however the ticks fall between them.
     reward_since_observation: f64,
     done_since_observation: bool,
-    recording: Option<Recording>,
 }
 
 /// The robot's topics.
@@ -173,11 +173,11 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         options.eval().as_deref(),
         &plan,
     )?;
-    let recording = options.start_recording(&node)?;
+    let sink = Sink::open(policy, options, &mut node)?;
     let mut robot = Robot {
         settings,
         commander,
-        policy,
+        sink,
         summary: Summary {
             resumed,
             ..Summary::default()
@@ -197,7 +197,6 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         tripped: false,
         reward_since_observation: 0.0,
         done_since_observation: false,
-        recording,
     };
     node.info(&format!(
         "robot-stack mode: {} observations on {}, {}; {} commands on {}; {}; reward scale {} ({})",
@@ -367,6 +366,7 @@ fn control_loop(
             None => None,
         };
         robot
+            .sink
             .policy
             .set_paused(node.parameter("pause_learning") == Some(Param::Bool(true)));
         let enabled = node.parameter("enable_commands") != Some(Param::Bool(false));
@@ -396,8 +396,8 @@ fn control_loop(
             node,
             &topics.stats,
             counters,
-            &robot.policy,
-            robot.recording.as_ref(),
+            &robot.sink.policy,
+            robot.sink.recording.as_ref(),
         )?;
     }
     Ok(())
@@ -602,8 +602,8 @@ impl Robot<'_> {
             }
         }
         // Lockstep: the updates scheduled for what was stored come before the action.
-        self.policy.catch_up()?;
-        let command = match self.policy.act(&input.obs, self.summary.actions)? {
+        self.sink.policy.catch_up()?;
+        let command = match self.sink.policy.act(&input.obs, self.summary.actions)? {
             Some(action) => self.commander.act(&action),
             None => {
                 node.warn("the policy gave an action that is not finite: the safe command goes out instead");
@@ -681,16 +681,9 @@ impl Robot<'_> {
     /// Hands a transition to training and the bag; one the learner cannot take (its reward
     /// overflows once scaled) is dropped as not finite.
     fn store(&mut self, transition: Transition, header: Header) -> Result<()> {
-        if !self.policy.accepts(&transition) {
-            self.drops.count(DropReason::NotFinite);
-            return Ok(());
+        if self.sink.store(transition, header, &mut self.drops)? {
+            self.summary.transitions += 1;
         }
-        if let Some(recording) = &self.recording {
-            let index = self.policy.run_index(self.summary.transitions);
-            recording.transition(&transition, header, index)?;
-        }
-        self.policy.store(transition)?;
-        self.summary.transitions += 1;
         Ok(())
     }
 
@@ -719,8 +712,7 @@ impl Robot<'_> {
     fn finish(mut self) -> Result<Summary> {
         let cut = self.cut();
         let Robot {
-            policy,
-            recording,
+            sink,
             mut summary,
             counts,
             drops,
@@ -732,12 +724,8 @@ impl Robot<'_> {
             latency: latencies.summary(),
             ..counts
         });
-        let trained = policy
-            .finish()
-            .map(|(updates, stats)| (summary.updates, summary.last_stats) = (updates, stats));
-        let recorded = finish_recording(recording)
-            .map(|(bag, recorded)| (summary.bag, summary.recorded) = (bag, recorded));
-        cut.and(trained).and(recorded)?;
+        let finished = sink.finish(&mut summary);
+        cut.and(finished)?;
         Ok(summary)
     }
 }

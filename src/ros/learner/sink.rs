@@ -1,0 +1,75 @@
+//! Where both learner modes put a transition: to training, into the bag and, on request, onto
+//! the live `transitions` topic, stamped with its step's time; or, where the learner cannot take
+//! it (its reward overflows once scaled), nowhere, counted as not finite. And the end of it all:
+//! training's last checkpoint and the bag finished.
+
+use super::bag_writer::Recording;
+use super::options::{Options, Summary, finish_recording};
+use super::policy::Policy;
+use crate::protocol::join::{DropCounts, DropReason};
+use crate::protocol::msgs::{self, Header};
+use crate::ros::node::{RosNode, publish, reliable};
+use crate::transition::Transition;
+use anyhow::Result;
+use ros2_client::Publisher;
+
+pub(super) struct Sink {
+    pub policy: Policy,
+    pub recording: Option<Recording>,
+    live: Option<Publisher<msgs::Transition>>,
+    /// Transitions stored in this start (what the run indices of the bag count on from).
+    stored: u64,
+}
+
+impl Sink {
+    /// The sink of a node that acts and learns with `policy`: its bag (unless recording is off
+    /// or the node evaluates) and its live topic (on request).
+    pub fn open(policy: Policy, options: &Options, node: &mut RosNode) -> Result<Self> {
+        let live = if options.node.publish_transitions {
+            Some(node.publisher("transitions", "dac_msgs/Transition", reliable(100))?)
+        } else {
+            None
+        };
+        Ok(Self {
+            policy,
+            recording: options.start_recording(node)?,
+            live,
+            stored: 0,
+        })
+    }
+
+    /// Stores `transition`, stamped with `header` (the message that completed it); false if it
+    /// was dropped (counted in `drops`).
+    pub fn store(
+        &mut self,
+        transition: Transition,
+        header: Header,
+        drops: &mut DropCounts,
+    ) -> Result<bool> {
+        if !self.policy.accepts(&transition) {
+            drops.count(DropReason::NotFinite);
+            return Ok(false);
+        }
+        if let Some(recording) = &self.recording {
+            let index = self.policy.run_index(self.stored);
+            recording.transition(&transition, header.clone(), index)?;
+        }
+        if let Some(live) = &self.live {
+            publish(live, crate::record::transition_message(&transition, header))?;
+        }
+        self.stored += 1;
+        self.policy.store(transition)?;
+        Ok(true)
+    }
+
+    /// Training stopped after its final checkpoint and the bag finished, into `summary`.
+    pub fn finish(self, summary: &mut Summary) -> Result<()> {
+        let trained = self
+            .policy
+            .finish()
+            .map(|(updates, stats)| (summary.updates, summary.last_stats) = (updates, stats));
+        let recorded = finish_recording(self.recording)
+            .map(|(bag, recorded)| (summary.bag, summary.recorded) = (bag, recorded));
+        trained.and(recorded)
+    }
+}
