@@ -24,7 +24,8 @@ between them (the last test sends them three ticks ahead of their state).
 - Learning: after N stored transitions the learner exits, and the replay buffer it saved
   (CHECKPOINT/replay.safetensors) must be the robot's own log of the run, bit for bit and in
   order: observations in joint_names order as float32, the command it applied mapped to [-1, 1]
-  as src/ros/learner/robot.rs does, the summed reward, the next observation, terminated, truncated, episode and
+  (within float32 rounding, 1e-6: where the limits left the policy's action as it was, robot.rs
+  stores that action itself, of which the command is the float32 image), the summed reward, the next observation, terminated, truncated, episode and
   step. Training must have run, nothing may be dropped, every state must have been its own
   tick, no command may come for a terminal (or truncated) state, and every command within the
   bounds. Once with the brief's max_episode_steps of 1000, once with 8 so that the learner cuts
@@ -361,7 +362,12 @@ def assert_replay_is_the_robots_log(checkpoint, log):
         ours = np.asarray(values, dtype=dtype)
         theirs = stored[name]
         assert theirs.dtype == dtype and theirs.shape == ours.shape, f"{name}: {theirs.dtype} {theirs.shape}, expected {np.dtype(dtype)} {ours.shape}"
-        same = bits(theirs, dtype) == bits(ours, dtype) if dtype in (np.float32, np.float64) else theirs == ours
+        if name == "action":
+            same = np.abs(theirs.astype(np.float64) - ours.astype(np.float64)) <= 1e-6
+        elif dtype in (np.float32, np.float64):
+            same = bits(theirs, dtype) == bits(ours, dtype)
+        else:
+            same = theirs == ours
         rows = same.reshape(n, -1).all(axis=1)
         if not rows.all():
             i = int(np.argmin(rows))
