@@ -8,16 +8,10 @@
 //! cannot be a task by itself: compile it to MJCF and add an `<actuator>` section.
 
 use super::numpy_sum::sum_of_squares;
-use super::physics::{
-    Data, ResetNoise, actuator, joint_readings, reset_with_noise, restore_state, snapshot_state,
-};
+use super::physics::{Physics, ResetNoise};
 use super::task_file::{RewardTerm, TaskFile, TerminationTerm};
-use super::{
-    Actuator, Env, EnvError, EnvSnapshot, EnvSpec, JointReadings, Step, check_size,
-    check_snapshot_task, reset_rng,
-};
+use super::{Actuator, Env, EnvError, EnvSnapshot, EnvSpec, JointReadings, Step, check_size};
 use mujoco_rs::prelude::*;
-use rand_chacha::ChaCha8Rng;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
@@ -81,9 +75,7 @@ enum Termination {
 pub struct ModelEnv {
     plan: Plan,
     spec: EnvSpec,
-    data: Data,
-    rng: ChaCha8Rng,
-    elapsed_steps: Option<u32>,
+    physics: Physics,
     /// The tracked bodies' positions where the next step's velocities are measured from.
     tracked: Vec<f64>,
     observation: Vec<f64>,
@@ -123,9 +115,7 @@ impl ModelEnv {
         let mut env = Self {
             plan,
             spec,
-            data: MjData::new(Box::new(model)),
-            rng: reset_rng(seed),
-            elapsed_steps: None,
+            physics: Physics::new(model, seed),
             tracked: Vec::new(),
             observation: Vec::new(),
         };
@@ -135,7 +125,8 @@ impl ModelEnv {
     }
 
     fn observe(&mut self) {
-        let (qpos, qvel, sensors) = (self.data.qpos(), self.data.qvel(), self.data.sensordata());
+        let data = &self.physics.data;
+        let (qpos, qvel, sensors) = (data.qpos(), data.qvel(), data.sensordata());
         self.observation.clear();
         for range in &self.plan.qpos {
             self.observation.extend_from_slice(&qpos[range.clone()]);
@@ -149,7 +140,7 @@ impl ModelEnv {
     }
 
     fn tracked_positions(&self) -> Vec<f64> {
-        let xpos = self.data.xpos();
+        let xpos = self.physics.data.xpos();
         self.plan
             .tracked
             .iter()
@@ -158,16 +149,17 @@ impl ModelEnv {
     }
 
     fn forward_and_observe(&mut self) -> Vec<f64> {
-        self.data.forward();
+        self.physics.data.forward();
         self.tracked = self.tracked_positions();
         self.observe();
         self.observation.clone()
     }
 
     fn terminated(&self) -> bool {
+        let data = &self.physics.data;
         let finite = self.observation.iter().all(|v| v.is_finite())
-            && self.data.qpos().iter().all(|v| v.is_finite());
-        let (qpos, xpos) = (self.data.qpos(), self.data.xpos());
+            && data.qpos().iter().all(|v| v.is_finite());
+        let (qpos, xpos) = (data.qpos(), data.xpos());
         !finite
             || self.plan.terminations.iter().any(|term| match *term {
                 Termination::JointRange(adr, min, max) => qpos[adr] < min || qpos[adr] > max,
@@ -177,7 +169,7 @@ impl ModelEnv {
 
     fn reward(&self, action: &[f32], terminated: bool, after: &[f64]) -> f64 {
         let dt = self.spec.control_period;
-        let sites = self.data.site_xpos();
+        let sites = self.physics.data.site_xpos();
         self.plan.rewards.iter().fold(0.0, |sum, term| {
             sum + match *term {
                 Reward::Alive(w) if !terminated => w,
@@ -200,39 +192,31 @@ impl Env for ModelEnv {
     }
 
     fn reset(&mut self, seed: Option<u64>) -> Vec<f64> {
-        if let Some(seed) = seed {
-            self.rng = reset_rng(seed);
-        }
-        reset_with_noise(
-            &mut self.data,
-            self.plan.keyframe,
-            self.plan.noise,
-            &mut self.rng,
-        );
-        self.elapsed_steps = Some(0);
+        self.physics
+            .reset(seed, self.plan.keyframe, self.plan.noise);
         self.forward_and_observe()
     }
 
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
-        let elapsed = self.elapsed_steps.ok_or(EnvError::NotReset)?;
+        self.physics.check_reset()?;
         check_size("action", &self.spec, self.spec.action_size, action.len())?;
         if !action.iter().all(|a| a.is_finite()) {
             return Err(EnvError::NotFinite("action"));
         }
-        let ctrl = self.data.ctrl_mut();
+        let data = &mut self.physics.data;
+        let ctrl = data.ctrl_mut();
         for (&actuator, &a) in self.plan.actuators.iter().zip(action) {
             ctrl[actuator] = f64::from(a);
         }
         for _ in 0..self.plan.frame_skip {
-            self.data.step();
+            data.step();
         }
         self.observe();
         let terminated = self.terminated();
         let after = self.tracked_positions();
         let reward = self.reward(action, terminated, &after);
         self.tracked = after;
-        let elapsed = elapsed + 1;
-        self.elapsed_steps = Some(elapsed);
+        let elapsed = self.physics.count_step();
         Ok(Step {
             observation: self.observation.clone(),
             reward,
@@ -242,49 +226,34 @@ impl Env for ModelEnv {
     }
 
     fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<Vec<f64>, EnvError> {
-        check_size("qpos", &self.spec, self.data.qpos().len(), qpos.len())?;
-        check_size("qvel", &self.spec, self.data.qvel().len(), qvel.len())?;
-        self.data.qpos_mut().copy_from_slice(qpos);
-        self.data.qvel_mut().copy_from_slice(qvel);
-        self.elapsed_steps.get_or_insert(0);
+        self.physics.set_state(&self.spec, qpos, qvel)?;
         Ok(self.forward_and_observe())
     }
 
     fn snapshot(&self) -> EnvSnapshot {
-        EnvSnapshot {
-            task: self.spec.task.clone(),
-            physics: snapshot_state(&self.data, &self.tracked),
-            elapsed_steps: self.elapsed_steps.unwrap_or(0),
-            rng: self.rng.clone(),
-            withheld_reward: 0.0,
-        }
+        // The velocity terms' positions: read one substep old, mj_forward would not give them.
+        self.physics.snapshot(&self.spec, &self.tracked)
     }
 
     fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
-        check_snapshot_task(&self.spec, snapshot)?;
         let carried = self.plan.tracked.len();
-        self.tracked =
-            restore_state(&mut self.data, &self.spec, &snapshot.physics, carried)?.to_vec();
-        self.elapsed_steps = Some(snapshot.elapsed_steps);
-        self.rng = snapshot.rng.clone();
+        self.tracked = self
+            .physics
+            .restore(&self.spec, snapshot, carried)?
+            .to_vec();
         Ok(())
     }
 
     fn elapsed_steps(&self) -> u32 {
-        self.elapsed_steps.unwrap_or(0)
+        self.physics.elapsed_steps()
     }
 
     fn joints(&self) -> Option<JointReadings> {
-        Some(joint_readings(&self.data))
+        Some(self.physics.joints())
     }
 
     fn actuators(&self) -> Vec<Actuator> {
-        let model = self.data.model();
-        self.plan
-            .actuators
-            .iter()
-            .map(|&id| actuator(model, id))
-            .collect()
+        self.physics.actuators(self.plan.actuators.iter().copied())
     }
 }
 
@@ -498,6 +467,7 @@ mod tests {
     use super::*;
     use crate::env::{make, task_file::TaskFileError};
     use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     /// Gymnasium's InvertedPendulum-v5 written as a task file on its own model.
     const INVERTED_PENDULUM: &str = r#"

@@ -4,22 +4,17 @@
 //! qpos0 + noise, mj_forward.
 
 use super::gym_tasks::GymTask;
-use super::physics::{
-    Data, actuator, joint_readings, reset_with_noise, restore_state, snapshot_state,
-};
+use super::physics::Physics;
 use super::{
     Actuator, EPISODE_STEP_LIMIT, Env, EnvError, EnvSnapshot, EnvSpec, JointReadings, Step,
-    check_size, check_snapshot_task, reset_rng,
+    check_size,
 };
 use mujoco_rs::prelude::*;
-use rand_chacha::ChaCha8Rng;
 
 pub struct MujocoEnv {
     task: GymTask,
     spec: EnvSpec,
-    data: Data,
-    rng: ChaCha8Rng,
-    elapsed_steps: Option<u32>,
+    physics: Physics,
     /// Where the next step's forward velocity is measured from (see [`GymTask::progress_x`]).
     progress_x: f64,
     observation: Vec<f64>,
@@ -35,13 +30,13 @@ impl MujocoEnv {
             .map(|[lo, hi]| (*lo as f32, *hi as f32))
             .unzip();
         let control_period = model.ffi().opt.timestep * f64::from(task.frame_skip());
-        let data = MjData::new(Box::new(model));
+        let physics = Physics::new(model, seed);
         let mut observation = Vec::new();
-        task.observe(&data, &mut observation);
+        task.observe(&physics.data, &mut observation);
         let spec = EnvSpec {
             task: task.id().to_string(),
             observation_size: observation.len(),
-            action_size: data.model().ffi().nu as usize,
+            action_size: physics.data.model().ffi().nu as usize,
             action_low,
             action_high,
             control_period,
@@ -50,9 +45,7 @@ impl MujocoEnv {
         Ok(Self {
             task,
             spec,
-            data,
-            rng: reset_rng(seed),
-            elapsed_steps: None,
+            physics,
             progress_x: 0.0,
             observation,
         })
@@ -60,34 +53,36 @@ impl MujocoEnv {
 
     /// Generalised positions (for x progress in the sparse variants).
     pub fn qpos(&self) -> &[f64] {
-        self.data.qpos()
+        self.physics.data.qpos()
     }
 
     /// Generalised velocities.
     pub fn qvel(&self) -> &[f64] {
-        self.data.qvel()
+        self.physics.data.qvel()
     }
 
     /// The model's initial qpos, before reset noise.
     pub fn qpos0(&self) -> &[f64] {
-        self.data.model().qpos0()
+        self.physics.data.model().qpos0()
     }
 
     /// Steps the physics alone, as the task's step does but without observation or reward
     /// (the reference the env benchmark compares against).
     pub fn step_physics_only(&mut self, ctrl: &[f64]) {
-        self.data.ctrl_mut().copy_from_slice(ctrl);
+        let data = &mut self.physics.data;
+        data.ctrl_mut().copy_from_slice(ctrl);
         for _ in 0..self.task.frame_skip() {
-            self.data.step();
+            data.step();
         }
-        self.data.rne_post_constraint();
+        data.rne_post_constraint();
     }
 
     /// Gymnasium's `set_state` tail: mj_forward, then the observation.
     fn forward_and_observe(&mut self) -> Vec<f64> {
-        self.data.forward();
-        self.progress_x = self.task.progress_x(&self.data);
-        self.task.observe(&self.data, &mut self.observation);
+        let data = &mut self.physics.data;
+        data.forward();
+        self.progress_x = self.task.progress_x(data);
+        self.task.observe(data, &mut self.observation);
         self.observation.clone()
     }
 }
@@ -98,37 +93,33 @@ impl Env for MujocoEnv {
     }
 
     fn reset(&mut self, seed: Option<u64>) -> Vec<f64> {
-        if let Some(seed) = seed {
-            self.rng = reset_rng(seed);
-        }
-        reset_with_noise(&mut self.data, None, self.task.reset_noise(), &mut self.rng);
-        self.elapsed_steps = Some(0);
+        self.physics.reset(seed, None, self.task.reset_noise());
         self.forward_and_observe()
     }
 
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
-        let elapsed = self.elapsed_steps.ok_or(EnvError::NotReset)?;
+        self.physics.check_reset()?;
         check_size("action", &self.spec, self.spec.action_size, action.len())?;
-        for (c, &a) in self.data.ctrl_mut().iter_mut().zip(action) {
+        let data = &mut self.physics.data;
+        for (c, &a) in data.ctrl_mut().iter_mut().zip(action) {
             *c = f64::from(a);
         }
         for _ in 0..self.task.frame_skip() {
-            self.data.step();
+            data.step();
         }
         if self.task.reads_contact_forces() {
-            self.data.rne_post_constraint();
+            data.rne_post_constraint();
         }
-        self.task.observe(&self.data, &mut self.observation);
+        self.task.observe(data, &mut self.observation);
         let (reward, terminated) = self.task.reward(
-            &self.data,
+            data,
             self.progress_x,
             action,
             &self.observation,
             self.spec.control_period,
         );
-        self.progress_x = self.task.progress_x(&self.data);
-        let elapsed = elapsed + 1;
-        self.elapsed_steps = Some(elapsed);
+        self.progress_x = self.task.progress_x(data);
+        let elapsed = self.physics.count_step();
         Ok(Step {
             observation: self.observation.clone(),
             reward,
@@ -138,49 +129,34 @@ impl Env for MujocoEnv {
     }
 
     fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<Vec<f64>, EnvError> {
-        check_size("qpos", &self.spec, self.data.qpos().len(), qpos.len())?;
-        check_size("qvel", &self.spec, self.data.qvel().len(), qvel.len())?;
-        self.data.qpos_mut().copy_from_slice(qpos);
-        self.data.qvel_mut().copy_from_slice(qvel);
-        self.elapsed_steps.get_or_insert(0);
+        self.physics.set_state(&self.spec, qpos, qvel)?;
         Ok(self.forward_and_observe())
     }
 
     fn snapshot(&self) -> EnvSnapshot {
-        EnvSnapshot {
-            task: self.spec.task.clone(),
-            // progress_x: mj_forward on the restored state would not reproduce it (it reads
-            // kinematics one substep old).
-            physics: snapshot_state(&self.data, &[self.progress_x]),
-            elapsed_steps: self.elapsed_steps.unwrap_or(0),
-            rng: self.rng.clone(),
-            withheld_reward: 0.0,
-        }
+        // progress_x: mj_forward on the restored state would not reproduce it (it reads
+        // kinematics one substep old).
+        self.physics.snapshot(&self.spec, &[self.progress_x])
     }
 
     fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
-        check_snapshot_task(&self.spec, snapshot)?;
         // The next step computes everything it returns from the restored state; only the
         // progress position is carried over.
-        self.progress_x = restore_state(&mut self.data, &self.spec, &snapshot.physics, 1)?[0];
-        self.elapsed_steps = Some(snapshot.elapsed_steps);
-        self.rng = snapshot.rng.clone();
+        self.progress_x = self.physics.restore(&self.spec, snapshot, 1)?[0];
         Ok(())
     }
 
     fn elapsed_steps(&self) -> u32 {
-        self.elapsed_steps.unwrap_or(0)
+        self.physics.elapsed_steps()
     }
 
     fn joints(&self) -> Option<JointReadings> {
-        Some(joint_readings(&self.data))
+        Some(self.physics.joints())
     }
 
     fn actuators(&self) -> Vec<Actuator> {
-        let model = self.data.model();
-        (0..model.ffi().nu as usize)
-            .map(|id| actuator(model, id))
-            .collect()
+        self.physics
+            .actuators(0..self.physics.data.model().ffi().nu as usize)
     }
 }
 

@@ -1,8 +1,13 @@
-//! What every MuJoCo-backed task does the same way: Gymnasium's reset (mj_resetData or a
-//! keyframe, the initial state plus noise, mj_forward by the caller) and an exact snapshot of the
-//! integration state with the few derived values a task carries between steps.
+//! What every MuJoCo-backed task does the same way ([`Physics`]): Gymnasium's reset
+//! (mj_resetData or a keyframe, the initial state plus noise, mj_forward by the caller), the
+//! episode's step count, an exact snapshot of the integration state with the few derived values
+//! a task carries between steps, and what a robot-stack sim reads: the joints and the actuators'
+//! command interfaces.
 
-use super::{Actuator, CommandInterface, EnvError, EnvSpec, JointReadings, check_size};
+use super::{
+    Actuator, CommandInterface, EnvError, EnvSnapshot, EnvSpec, JointReadings, check_size,
+    check_snapshot_task, reset_rng,
+};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_data::MjtState;
 use rand::Rng;
@@ -14,6 +19,113 @@ use rand_distr::StandardNormal;
 const FULL_STATE: u32 = MjtState::mjSTATE_INTEGRATION as u32;
 
 pub type Data = MjData<Box<MjModel>>;
+
+/// A model's data, the reset-noise RNG, and the steps of the episode (None before the first
+/// reset).
+pub struct Physics {
+    pub data: Data,
+    rng: ChaCha8Rng,
+    elapsed_steps: Option<u32>,
+}
+
+impl Physics {
+    pub fn new(model: MjModel, seed: u64) -> Self {
+        Self {
+            data: MjData::new(Box::new(model)),
+            rng: reset_rng(seed),
+            elapsed_steps: None,
+        }
+    }
+
+    /// Resets to `keyframe` (else the model's defaults) plus `noise`, reseeding the noise first
+    /// with `seed` if given; the episode's steps start at 0. The caller runs mj_forward.
+    pub fn reset(&mut self, seed: Option<u64>, keyframe: Option<usize>, noise: ResetNoise) {
+        if let Some(seed) = seed {
+            self.rng = reset_rng(seed);
+        }
+        reset_with_noise(&mut self.data, keyframe, noise, &mut self.rng);
+        self.elapsed_steps = Some(0);
+    }
+
+    /// An error before the first reset: nothing to step from.
+    pub fn check_reset(&self) -> Result<(), EnvError> {
+        self.elapsed_steps.map(|_| ()).ok_or(EnvError::NotReset)
+    }
+
+    /// Counts a step taken; the episode's steps so far.
+    pub fn count_step(&mut self) -> u32 {
+        let elapsed = self.elapsed_steps.unwrap_or(0) + 1;
+        self.elapsed_steps = Some(elapsed);
+        elapsed
+    }
+
+    pub fn elapsed_steps(&self) -> u32 {
+        self.elapsed_steps.unwrap_or(0)
+    }
+
+    /// Writes qpos and qvel (sizes checked). The caller runs mj_forward.
+    pub fn set_state(
+        &mut self,
+        spec: &EnvSpec,
+        qpos: &[f64],
+        qvel: &[f64],
+    ) -> Result<(), EnvError> {
+        check_size("qpos", spec, self.data.qpos().len(), qpos.len())?;
+        check_size("qvel", spec, self.data.qvel().len(), qvel.len())?;
+        self.data.qpos_mut().copy_from_slice(qpos);
+        self.data.qvel_mut().copy_from_slice(qvel);
+        self.elapsed_steps.get_or_insert(0);
+        Ok(())
+    }
+
+    /// The state to continue from exactly: mjSTATE_INTEGRATION followed by `carried`, what the
+    /// task keeps between steps that mj_forward on the restored state would not reproduce (body
+    /// positions one substep old).
+    pub fn snapshot(&self, spec: &EnvSpec, carried: &[f64]) -> EnvSnapshot {
+        let mut physics = self.data.state(FULL_STATE).into_vec();
+        physics.extend_from_slice(carried);
+        EnvSnapshot {
+            task: spec.task.clone(),
+            physics,
+            elapsed_steps: self.elapsed_steps.unwrap_or(0),
+            rng: self.rng.clone(),
+            withheld_reward: 0.0,
+        }
+    }
+
+    /// Restores what [`Physics::snapshot`] took; the carried values (`carried` of them).
+    pub fn restore<'a>(
+        &mut self,
+        spec: &EnvSpec,
+        snapshot: &'a EnvSnapshot,
+        carried: usize,
+    ) -> Result<&'a [f64], EnvError> {
+        check_snapshot_task(spec, snapshot)?;
+        let size = self.data.model().state_size(FULL_STATE);
+        check_size(
+            "physics state",
+            spec,
+            size + carried,
+            snapshot.physics.len(),
+        )?;
+        let (state, carried) = snapshot.physics.split_at(size);
+        self.data
+            .set_state(state, FULL_STATE)
+            .map_err(|e| EnvError::Mujoco(e.to_string()))?;
+        self.elapsed_steps = Some(snapshot.elapsed_steps);
+        self.rng = snapshot.rng.clone();
+        Ok(carried)
+    }
+
+    pub fn joints(&self) -> JointReadings {
+        joint_readings(&self.data)
+    }
+
+    /// The actuators `ids`, in that order.
+    pub fn actuators(&self, ids: impl Iterator<Item = usize>) -> Vec<Actuator> {
+        ids.map(|id| actuator(self.data.model(), id)).collect()
+    }
+}
 
 /// The noise added to the initial qpos and qvel at reset: qpos + U(-qpos, qpos), then qvel +
 /// U(-qvel, qvel) or qvel * N(0, 1), drawn in that order (Gymnasium's tasks draw them so).
@@ -46,7 +158,7 @@ impl ResetNoise {
 
 /// Resets `data` (to keyframe `keyframe`, else to the model's defaults) and adds the noise to
 /// its qpos and qvel. The caller runs mj_forward.
-pub fn reset_with_noise(
+fn reset_with_noise(
     data: &mut Data,
     keyframe: Option<usize>,
     noise: ResetNoise,
@@ -86,32 +198,9 @@ fn uniform(rng: &mut ChaCha8Rng, scale: f64) -> f64 {
     }
 }
 
-/// mjSTATE_INTEGRATION followed by `carried`: what a task keeps between steps that mj_forward
-/// on the restored state would not reproduce (body positions one substep old).
-pub fn snapshot_state(data: &Data, carried: &[f64]) -> Vec<f64> {
-    let mut state = data.state(FULL_STATE).into_vec();
-    state.extend_from_slice(carried);
-    state
-}
-
-/// Restores what [`snapshot_state`] took, and returns the carried values (`carried` of them).
-pub fn restore_state<'a>(
-    data: &mut Data,
-    spec: &EnvSpec,
-    physics: &'a [f64],
-    carried: usize,
-) -> Result<&'a [f64], EnvError> {
-    let size = data.model().state_size(FULL_STATE);
-    check_size("physics state", spec, size + carried, physics.len())?;
-    let (state, carried) = physics.split_at(size);
-    data.set_state(state, FULL_STATE)
-        .map_err(|e| EnvError::Mujoco(e.to_string()))?;
-    Ok(carried)
-}
-
 /// The model's hinge and slide joints (free and ball joints have no single position), named
 /// as in the model (`joint_<id>` where unnamed); effort is the actuators' force on the joint.
-pub fn joint_readings(data: &Data) -> JointReadings {
+fn joint_readings(data: &Data) -> JointReadings {
     let model = data.model();
     let (qpos, qvel, force) = (data.qpos(), data.qvel(), data.qfrc_actuator());
     let mut readings = JointReadings::default();
@@ -137,7 +226,7 @@ pub fn joint_readings(data: &Data) -> JointReadings {
 
 /// Actuator `id` of the model: its name and the command interface its gain and bias make it
 /// (a motor: effort; kp * (ctrl - q): position; kv * (ctrl - qdot): velocity), on a joint.
-pub fn actuator(model: &MjModel, id: usize) -> Actuator {
+fn actuator(model: &MjModel, id: usize) -> Actuator {
     let name = model
         .id_to_name(MjtObjBase::mjOBJ_ACTUATOR, id)
         .filter(|n| !n.is_empty())
