@@ -1,8 +1,10 @@
-//! Robot-stack mode of the learner, for ros2_control-style stacks: at each control tick it takes
-//! the latest observation (sensor_msgs/JointState, the fields `joint_fields` names in
-//! `joint_names` order whatever order the message uses, or std_msgs/Float64MultiArray), the
-//! reward received since the last tick (std_msgs/Float64, summed), and an optional done flag
-//! (std_msgs/Bool); stores the transition, and commands the next action as
+//! Robot-stack mode of the learner, for ros2_control-style stacks: at each control tick (every
+//! 1 / `control_rate` s, on /clock under `use_sim_time`; or, with `control_trigger:
+//! joint_state`, on each new observation message) it takes the latest observation
+//! (sensor_msgs/JointState, the fields `joint_fields` names in `joint_names` order whatever
+//! order the message uses, or std_msgs/Float64MultiArray), the reward received since the last
+//! tick (std_msgs/Float64, summed), and an optional done flag (std_msgs/Bool); stores the
+//! transition through the [`super::sink`], and commands the next action as
 //! std_msgs/Float64MultiArray in native units.
 //!
 //! Safety first, for real hardware. The node will not start without `command_interface`
@@ -14,12 +16,15 @@
 //! `watchdog_timeout`: the episode is cut, recorded as truncated), from the tick that ends an
 //! episode until the next one's first action, and while `enable_commands` is false; on every
 //! exit path, errors and panics included, it is sent at once, and acknowledged by the robot
-//! (waited for up to 1 s), before the checkpoint and the bag are finished. The policy acts from the first tick (uniform random warm-up only with
-//! `random_warmup`); what is stored is the action actually commanded, after the limits. The
-//! newest transition is held back one tick, so that an episode cut by the watchdog or a stop
-//! ends with a transition marked truncated. Rewards and done flags count towards the next
+//! (waited for up to 1 s), before the checkpoint and the bag are finished. The policy acts from
+//! the first tick (uniform random warm-up only with `random_warmup`); what is stored is the
+//! action commanded: the policy's own where the limits left it as it was, else the limited
+//! command's. The newest transition is held back one tick, so that an episode cut by the
+//! watchdog or a stop ends with a transition marked truncated; in lockstep (`pacing:
+//! lockstep`, for a stepped robot) each is stored at once and its updates run before the next
+//! action, so that the run is `dac train`'s. Rewards and done flags count towards the next
 //! observation taken, however the ticks fall between them; observations a newer one in the same
-//! tick supersedes are counted as stale. Training never makes a tick wait.
+//! tick supersedes are counted as stale. In real time training never makes a tick wait.
 
 use super::command::{CommandStart, Commander};
 use super::options::{Options, Pacing, Summary};
