@@ -207,7 +207,8 @@ impl RobotSettings {
 #[derive(Debug, Default, Clone, PartialEq, Serialize)]
 pub struct RobotCounts {
     pub ticks: u64,
-    /// An observation's arrival to the command it led to going out.
+    /// From the tick that took an observation (its arrival, on the joint_state trigger) to the
+    /// command it led to going out.
     pub latency: crate::ros::latency::Latency,
     /// Ticks with no new observation.
     pub idle_ticks: u64,
