@@ -1,6 +1,7 @@
 //! `dac sim -p interface:=joint_state`, the robot-stack sim, over loopback DDS: robot mode
 //! learning against it in lockstep is `dac train` bit for bit (a built-in task and a model of
 //! this project's own), commands of the wrong size or not finite are counted and never applied,
+//! a state no command answers in time is published again unchanged,
 //! and a command interface that does not fit the model's actuators is refused by name.
 
 use crate::common::{
@@ -216,7 +217,7 @@ fn bad_commands_are_counted_and_never_applied() {
     let sim = robot_sim(
         &domain,
         &["--task-file", &cartpole_task_file(), "--steps", "2"],
-        &[],
+        &["-p", "action_timeout:=0.2"],
     );
     let mut node = peer_node("bad_controller", &domain);
     let commands = node
@@ -230,8 +231,9 @@ fn bad_commands_are_counted_and_never_applied() {
         .subscription::<JointState>("/dac/joint_states", "sensor_msgs/JointState", reliable(10))
         .unwrap();
     let deadline = Instant::now() + Duration::from_secs(30);
-    let mut seen = Vec::new();
-    let next_state = |seen: &mut Vec<JointState>| loop {
+    let mut seen: Vec<JointState> = Vec::new();
+    // The next state published, a repeat of the last one among them.
+    let next_message = |seen: &mut Vec<JointState>| loop {
         if let Ok(Some((state, _))) = states.take() {
             seen.push(state.clone());
             return state;
@@ -243,7 +245,17 @@ fn bad_commands_are_counted_and_never_applied() {
         );
         std::thread::sleep(Duration::from_millis(2));
     };
+    // The next new state: those the sim publishes again while no command comes are skipped.
+    let next_state = |seen: &mut Vec<JointState>| loop {
+        let last = seen.last().cloned();
+        let state = next_message(seen);
+        if last.as_ref() != Some(&state) {
+            return state;
+        }
+    };
     let reset = next_state(&mut seen);
+    // No command within action_timeout: the same state again, stamp and all.
+    assert_eq!(next_message(&mut seen), reset);
     // Volatile: what is published before our writer has matched the sim's reader is lost.
     while commands.get_subscription_count(&node.node) == 0 {
         assert!(
@@ -273,6 +285,7 @@ fn bad_commands_are_counted_and_never_applied() {
         (&2.into(), &4.into()),
         "{sim}"
     );
+    assert!(sim["republished"].as_u64() >= Some(1), "{sim}");
     // Full effort for one period pushed the cart right: the command was applied as sent.
     assert!(first.velocity[0] > 0.0, "{first:?}");
     assert!(

@@ -502,7 +502,8 @@ def test_bad_input_is_counted_and_never_reaches_the_robot(tmp_path):
     wait until LearnerStats shows it counted under its reason (so that no two share a tick):
     NaN, infinite and beyond-float32 positions and velocities, the wrong joint count, a missing
     and a twice-named joint, positions only; rewards of 1e300, -1e300, NaN and inf; fifty done
-    flags at once; stamps of 0 and far in the future; a burst of ten states in one tick. Every
+    flags at once; stamps of 0 and far in the future; a burst of ten states in one tick; a state
+    published twice, stamp and all (counted a duplicate, answered once). Every
     command stays finite, in bounds and within max_action_change of the one before, the node
     answers every good state, and exits cleanly."""
     max_change = 0.5
@@ -513,7 +514,7 @@ def test_bad_input_is_counted_and_never_reaches_the_robot(tmp_path):
 
     def drops():
         latest = robot.stats[-1] if robot.stats else None
-        return {k: getattr(latest, f"dropped_{k}", 0) for k in ("not_finite", "wrong_size", "stale")}
+        return {k: getattr(latest, f"dropped_{k}", 0) for k in ("not_finite", "wrong_size", "stale", "duplicate")}
 
     def expect(reason, n=1):
         want = counted[reason] = counted.get(reason, 0) + n
@@ -574,6 +575,17 @@ def test_bad_input_is_counted_and_never_reaches_the_robot(tmp_path):
         robot.wait_for("the burst counted", learner, lambda: robot.take_commands() is not None and drops()["stale"] + len(burst_answers) - stale_before >= 10, timeout=10)
         assert 1 <= len(burst_answers) <= 3 and drops()["stale"] - stale_before + len(burst_answers) == 10, (burst_answers, drops())
         answered(None, "a state after the burst")
+        # The same state again, stamp and all (a stepped robot's re-publication): not a new
+        # one, so no command answers it; the next fresh state is answered as ever.
+        repeated = state()
+        answered(repeated, "a state about to be repeated")
+        before = len(robot.commands)
+        robot.joint_states.write(repeated)
+        expect("duplicate")
+        time.sleep(3 / CONTROL_RATE)
+        robot.take_commands()
+        assert robot.commands[before:] == [], f"a repeated state was answered: {robot.commands[before:]}"
+        answered(None, "a state after the repeat")
         summary = learner.summary(stop=True)
         robot.take_commands()
     finally:
@@ -588,6 +600,7 @@ def test_bad_input_is_counted_and_never_reaches_the_robot(tmp_path):
     assert commands[-1] == 0.0, "the exit command is the safe command"
     assert summary["drops"]["not_finite"] == counted["not_finite"] == 8, summary["drops"]
     assert summary["drops"]["wrong_size"] == counted["wrong_size"] == 4, summary["drops"]
+    assert summary["drops"]["duplicate"] == 1, summary["drops"]
     # The fifty done flags ended one episode.
     assert summary["episodes"] == 2, summary
 

@@ -24,7 +24,11 @@
 //! lockstep`, for a stepped robot) each is stored at once and its updates run before the next
 //! action, so that the run is `dac train`'s. Rewards and done flags count towards the next
 //! observation taken, however the ticks fall between them; observations a newer one in the same
-//! tick supersedes are counted as stale. In real time training never makes a tick wait.
+//! tick supersedes are counted as stale, and a JointState stamped as the last one a command
+//! answered (a stepped robot publishes its state again when no command came in time: the
+//! first may have gone out before this node matched it) is counted as a duplicate and not
+//! answered twice (zero stamps are never taken for repeats). In real time training never makes
+//! a tick wait.
 
 use super::command::{CommandStart, Commander};
 use super::options::{Options, Pacing, Summary};
@@ -32,7 +36,9 @@ use super::policy::{Counters, Policy, StatsTicker};
 use super::robot_settings::{ControlTrigger, Interface, JointFields, RobotCounts, RobotSettings};
 use super::sink::Sink;
 use crate::protocol::join::{DropCounts, DropReason};
-use crate::protocol::msgs::{Bool, Float64, Float64MultiArray, Header, JointState, LearnerStats};
+use crate::protocol::msgs::{
+    Bool, Float64, Float64MultiArray, Header, JointState, LearnerStats, Time,
+};
 use crate::ros::args::{Param, RosArgs};
 use crate::ros::latency::Latencies;
 use crate::ros::node::{RosNode, flush, publish, reliable};
@@ -60,6 +66,8 @@ struct Input {
     obs: Vec<f32>,
     /// The measured positions of the commanded joints.
     measured: Option<Vec<f64>>,
+    /// The JointState's stamp, where it has one (not zero).
+    stamp: Option<Time>,
 }
 
 struct Robot<'a> {
@@ -93,6 +101,9 @@ struct Robot<'a> {
     /// to the step that observation ends, however the ticks fall between them.
     reward_since_observation: f64,
     done_since_observation: bool,
+    /// The stamp of the newest observation a command answered: the same state published
+    /// again (a stepped robot does when no command came in time) is not a new one.
+    answered_stamp: Option<Time>,
 }
 
 /// The robot's topics.
@@ -202,6 +213,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         tripped: false,
         reward_since_observation: 0.0,
         done_since_observation: false,
+        answered_stamp: None,
     };
     node.info(&format!(
         "robot-stack mode: {} observations on {}, {}; {} commands on {}; {}; reward scale {} ({})",
@@ -359,7 +371,17 @@ fn control_loop(
             ObservationMessage::Array(m) => Ok(Input {
                 obs: m.data.iter().map(|&v| v as f32).collect(),
                 measured: None,
+                stamp: None,
             }),
+        });
+        let input = input.filter(|input| {
+            let repeated = input.as_ref().is_ok_and(|i| {
+                i.stamp.is_some() && i.stamp.as_ref() == robot.answered_stamp.as_ref()
+            });
+            if repeated {
+                robot.drops.count(DropReason::Duplicate);
+            }
+            !repeated
         });
         let size = settings.observation_size(interface);
         let input = match input.map(|input| input.and_then(|input| checked(input, size))) {
@@ -378,6 +400,7 @@ fn control_loop(
         // Commands nobody receives yet are not sent: the robot would wait for them forever.
         let listened = topics.commands.get_subscription_count(&node.node) > 0;
         let observed = input.is_some() && listened;
+        let stamp = input.as_ref().and_then(|i| i.stamp.clone());
         if let Some(command) = robot.tick(input.filter(|_| listened), enabled, node)? {
             publish(
                 &topics.commands,
@@ -388,6 +411,7 @@ fn control_loop(
             )?;
             if observed {
                 robot.latencies.record(arrived_at.elapsed());
+                robot.answered_stamp = stamp;
             }
         }
         let counters = Counters {
@@ -535,7 +559,13 @@ fn joint_observation(
         obs.extend(pick(&message.effort)?.iter().map(|&v| v as f32));
     }
     let measured = measured.map(|m| m.iter().map(|&i| positions[i]).collect());
-    Ok(Input { obs, measured })
+    let stamp = message.header.stamp.clone();
+    let stamped = stamp != Time::default();
+    Ok(Input {
+        obs,
+        measured,
+        stamp: stamped.then_some(stamp),
+    })
 }
 
 /// The input if its observation has `size` values, all finite as float32.

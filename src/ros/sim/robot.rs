@@ -11,10 +11,12 @@
 //! before the state that step reached, and sim time on /clock. A command of the wrong length or
 //! with a value that is not finite is counted and not applied: the last good one holds.
 //!
-//! Stepped (rate 0): one control period per command received, however long it takes (the
-//! state is never re-published: a learner would take it for a new one). The command after an episode's last step resets the robot instead of
-//! stepping it (robot mode sends its safe command then), and the new episode's first state goes
-//! out. Real time (rate > 0): the robot publishes its state every period and steps with the
+//! Stepped (rate 0): one control period per command received, however long it takes. A state
+//! no command answered within `action_timeout` is published again, stamp unchanged (a
+//! best-effort reader drops what comes before it has matched the writer, which at the start
+//! can be the first state; robot mode takes a repeated stamp for the same state, not a new
+//! one). The command after an episode's last step resets the robot instead of stepping it
+//! (robot mode sends its safe command then), and the new episode's first state goes out. Real time (rate > 0): the robot publishes its state every period and steps with the
 //! newest command it holds, as hardware does; it waits for each episode's first command
 //! (standing, its clock running), cuts
 //! the episode when none came for `action_timeout`, and resets a period after an episode ends
@@ -27,7 +29,7 @@ use crate::ros::args::{RosArgs, declared};
 use crate::ros::latency::Latencies;
 use crate::ros::node::{RosNode, flush, publish, reliable, stamped};
 use crate::ros::qos_events::IncompatibleQos;
-use crate::ros::reader_events::{IDLE_WAKE, ReaderEvents};
+use crate::ros::reader_events::ReaderEvents;
 use crate::ros::shutdown;
 use anyhow::{Result, bail};
 use ros2_client::{Publisher, Subscription};
@@ -46,6 +48,8 @@ struct Robot {
     summary: Summary,
     /// When the state awaiting its first command went out.
     awaiting: Option<Instant>,
+    /// The state published last, for publishing it again.
+    last_state: Option<JointState>,
     latencies: Latencies,
     events: ReaderEvents,
 }
@@ -72,6 +76,7 @@ pub(super) fn run(options: &Options, env: Box<dyn Env>, args: RosArgs) -> Result
         spec,
         summary: Summary::default(),
         awaiting: None,
+        last_state: None,
         latencies: Latencies::default(),
         events: ReaderEvents::new()?,
     };
@@ -162,23 +167,25 @@ impl Robot {
     /// Publishes the joint state now (stamped with sim time).
     fn publish_state(&mut self) -> Result<()> {
         let joints = self.env.joints().expect("checked at the start");
-        publish(
-            &self.joint_states,
-            JointState {
-                header: stamped(self.clock.now()),
-                name: joints.names,
-                position: joints.position,
-                velocity: joints.velocity,
-                effort: joints.effort,
-            },
-        )?;
+        let state = JointState {
+            header: stamped(self.clock.now()),
+            name: joints.names,
+            position: joints.position,
+            velocity: joints.velocity,
+            effort: joints.effort,
+        };
+        publish(&self.joint_states, state.clone())?;
+        self.last_state = Some(state);
         self.awaiting.get_or_insert_with(Instant::now);
         Ok(())
     }
 
-    /// Resets the robot and publishes its first state.
+    /// Resets the robot and publishes its first state. The reset takes a control period of sim
+    /// time, so that the new state's stamp is not the last one's (which robot mode would take
+    /// for that state published again).
     fn reset(&mut self) -> Result<()> {
         self.env.reset(None);
+        self.clock.advance(self.spec.control_period)?;
         self.publish_state()
     }
 
@@ -224,13 +231,22 @@ impl Robot {
     }
 
     /// The next command (stepped: each command is one step), however long it takes: a stepped
-    /// robot stands still until told. None once the node is stopping.
-    fn next_command(&mut self) -> Result<Option<Vec<f32>>> {
+    /// robot stands still until told, publishing its state again each `timeout` without one.
+    /// None once the node is stopping.
+    fn next_command(&mut self, timeout: Duration) -> Result<Option<Vec<f32>>> {
+        let mut deadline = Instant::now() + timeout;
         while !shutdown::requested() {
             if let Some(command) = self.take_command() {
                 return Ok(Some(command));
             }
-            self.events.wait(IDLE_WAKE)?;
+            if Instant::now() >= deadline {
+                if let Some(state) = &self.last_state {
+                    publish(&self.joint_states, state.clone())?;
+                    self.summary.republished += 1;
+                }
+                deadline = Instant::now() + timeout;
+            }
+            self.events.wait_until(deadline)?;
         }
         Ok(None)
     }
@@ -264,11 +280,12 @@ impl Robot {
         node: &RosNode,
         log: &mut IncompatibleQos,
     ) -> Result<()> {
+        let timeout = Duration::from_secs_f64(options.settings.action_timeout);
         self.reset()?;
         let mut ended = false;
         while self.more(options) {
             self.warn_incompatible_qos(node, log);
-            let Some(command) = self.next_command()? else {
+            let Some(command) = self.next_command(timeout)? else {
                 break;
             };
             if std::mem::take(&mut ended) {
