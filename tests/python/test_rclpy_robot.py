@@ -121,15 +121,26 @@ def train_on_the_robot_sim(tmp, domain):
     ns = NetNamespace()
     try:
         env = node_env(domain)
-        sim = ns.popen([dac_binary(), "sim", "--task", "InvertedPendulum-v5", "--ros-args", "-p", "interface:=joint_state"],
-                       env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        logs = {name: tmp / f"{name}.log" for name in ("sim", "training")}
+        with open(logs["sim"], "w") as log:
+            sim = ns.popen([dac_binary(), "sim", "--task", "InvertedPendulum-v5", "--ros-args", "-p", "interface:=joint_state"],
+                           env=env, stdout=log, stderr=log)
         try:
             params = LEARNER + ["control_trigger:=joint_state", "pacing:=lockstep", "random_warmup:=true", "task:=InvertedPendulum-v5"]
-            learner = ns.popen([dac_binary(), "learner", "--out", str(tmp / "trained"), "--steps", "300", "--json", "--ros-args",
-                                "-r", "robot_command:=forward_effort_controller/commands", *[a for p in params for a in ("-p", p)]],
-                               env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-            assert learner.wait(timeout=120) == 0
-            assert json.loads(learner.stdout.read())["updates"] > 0
+            with open(logs["training"], "w") as log:
+                learner = ns.popen([dac_binary(), "learner", "--out", str(tmp / "trained"), "--steps", "300", "--json", "--ros-args",
+                                    "-r", "robot_command:=forward_effort_controller/commands", *[a for p in params for a in ("-p", p)]],
+                                   env=env, stdout=subprocess.PIPE, stderr=log, text=True)
+            try:
+                code = learner.wait(timeout=120)
+            except subprocess.TimeoutExpired:
+                code = "no exit within 120 s"
+            finally:
+                stop(learner)
+                stop(sim)
+            tails = "\n".join(f"{name}: {path.read_text()[-2000:]}" for name, path in logs.items())
+            assert code == 0, tails
+            assert json.loads(learner.stdout.read())["updates"] > 0, tails
         finally:
             stop(sim)
     finally:
