@@ -95,12 +95,12 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     // EnvInfos refused while waiting for a good one are malformed messages like any other.
     state.joiner.drops.wrong_size += refused;
     let mut ticker = StatsTicker::new(options.steps);
-    let done = |s: &Summary| {
-        options.steps.is_some_and(|n| s.transitions >= n)
-            || options.episodes.is_some_and(|n| s.episodes >= n)
+    let done = |s: &State| {
+        options.steps.is_some_and(|n| s.sink.stored() >= n)
+            || options.episodes.is_some_and(|n| s.summary.episodes >= n)
     };
     let mut serve = || -> Result<()> {
-        while !done(&state.summary) && !crate::ros::shutdown::requested() {
+        while !done(&state) && !crate::ros::shutdown::requested() {
             let got_observations = drain(&topics.observations, &mut state, &done, |state, obs| {
                 state.on_observation(obs, &topics.actions)
             })?;
@@ -267,11 +267,11 @@ fn shapes(
 fn drain<M: DeserializeOwned + 'static>(
     subscription: &Subscription<M>,
     state: &mut State,
-    done: &impl Fn(&Summary) -> bool,
+    done: &impl Fn(&State) -> bool,
     mut handle: impl FnMut(&mut State, M) -> Result<()>,
 ) -> Result<bool> {
     let mut any = false;
-    while !done(&state.summary) {
+    while !done(state) {
         match subscription.take() {
             Ok(Some((message, _))) => handle(state, message)?,
             Ok(None) => break,
@@ -360,7 +360,6 @@ impl State {
         {
             return Ok(());
         }
-        self.summary.transitions += 1;
         let episode_return = self.returns.entry(env_id).or_default();
         *episode_return += reward;
         if ends {
@@ -416,7 +415,7 @@ impl State {
 
     fn counters(&self) -> Counters<'_> {
         Counters {
-            env_steps: self.summary.transitions,
+            env_steps: self.sink.stored(),
             episodes: self.summary.episodes,
             last_episode_return: self.summary.last_episode_return,
             drops: &self.joiner.drops,

@@ -39,6 +39,7 @@ use crate::protocol::join::{DropCounts, DropReason};
 use crate::protocol::msgs::{
     Bool, Float64, Float64MultiArray, Header, JointState, LearnerStats, Time,
 };
+use crate::protocol::robot_pairing::RobotPairing;
 use crate::ros::args::{Param, RosArgs};
 use crate::ros::latency::Latencies;
 use crate::ros::node::{RosNode, flush, publish, reliable};
@@ -54,12 +55,6 @@ use std::time::{Duration, Instant};
 /// Seconds after the start at which topics nobody publishes (or, for commands, nobody
 /// subscribes) are warned about.
 const UNMATCHED_WARNING: Duration = Duration::from_secs(5);
-
-/// The previous tick's observation and the command sent for it (as an action in [-1, 1]).
-struct Previous {
-    obs: Vec<f32>,
-    action: Vec<f32>,
-}
 
 /// What one tick took in.
 struct Input {
@@ -78,32 +73,16 @@ struct Robot<'a> {
     summary: Summary,
     counts: RobotCounts,
     drops: DropCounts,
-    episode: u64,
-    episode_step: u32,
-    episode_return: f64,
-    previous: Option<Previous>,
-    /// The newest transition, stored once the next observation shows the episode goes on
-    /// (or, marked truncated, once the episode is cut), with its stamp. In lockstep every
-    /// transition is stored at once, so that its updates run before the next action.
-    held: Option<(Transition, Header)>,
-    lockstep: bool,
+    /// Which observation, action, rewards and done flag make each step.
+    pairing: RobotPairing,
     /// An observation's arrival to its command's publication.
     latencies: Latencies,
-    /// Transitions formed (stored or held).
-    formed: u64,
     /// The safe command goes out (an episode ended, the watchdog holds, commands are off)
     /// until the policy's next action.
     safe_phase: bool,
     /// When the latest observation came (the watchdog is armed by the first).
     last_observation_at: Option<Instant>,
     tripped: bool,
-    /// Rewards and the done flag received since the last observation was taken: they belong
-    /// to the step that observation ends, however the ticks fall between them.
-    reward_since_observation: f64,
-    done_since_observation: bool,
-    /// The stamp of the newest observation a command answered: the same state published
-    /// again (a stepped robot does when no command came in time) is not a new one.
-    answered_stamp: Option<Time>,
 }
 
 /// The robot's topics.
@@ -200,20 +179,11 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         },
         counts: RobotCounts::default(),
         drops: DropCounts::default(),
-        episode: 0,
-        episode_step: 0,
-        episode_return: 0.0,
-        previous: None,
-        held: None,
-        lockstep,
+        pairing: RobotPairing::new(settings.max_episode_steps, lockstep),
         latencies: Latencies::default(),
-        formed: 0,
         safe_phase: false,
         last_observation_at: None,
         tripped: false,
-        reward_since_observation: 0.0,
-        done_since_observation: false,
-        answered_stamp: None,
     };
     node.info(&format!(
         "robot-stack mode: {} observations on {}, {}; {} commands on {}; {}; reward scale {} ({})",
@@ -292,8 +262,8 @@ fn control_loop(
     let mut next_sim_tick: Option<Duration> = None;
     let mut incompatible_qos = IncompatibleQos::default();
     let done = |r: &Robot| {
-        options.steps.is_some_and(|n| r.formed >= n)
-            || options.episodes.is_some_and(|n| r.summary.episodes >= n)
+        options.steps.is_some_and(|n| r.pairing.steps >= n)
+            || options.episodes.is_some_and(|n| r.pairing.episodes >= n)
     };
     // On the observation trigger, a tick without one once the watchdog's time has passed.
     let idle = Duration::from_secs_f64(settings.watchdog_timeout);
@@ -342,16 +312,13 @@ fn control_loop(
         }
         topics.warn_incompatible_qos(node, &mut incompatible_qos);
         for reward in take_all(&topics.rewards, &mut robot.drops) {
-            // float32 is what the learner reads: a reward beyond it is not finite there.
-            if (reward.data as f32).is_finite() {
-                robot.reward_since_observation += reward.data
-            } else {
-                robot.drops.count(DropReason::NotFinite)
+            if let Err(reason) = robot.pairing.reward(reward.data) {
+                robot.drops.count(reason);
             }
         }
-        robot.done_since_observation |= take_all(&topics.dones, &mut robot.drops)
-            .iter()
-            .any(|d| d.data);
+        for done in take_all(&topics.dones, &mut robot.drops) {
+            robot.pairing.done(done.data);
+        }
         if let Some(command) = topics
             .commands_seen
             .as_ref()
@@ -375,9 +342,9 @@ fn control_loop(
             }),
         });
         let input = input.filter(|input| {
-            let repeated = input.as_ref().is_ok_and(|i| {
-                i.stamp.is_some() && i.stamp.as_ref() == robot.answered_stamp.as_ref()
-            });
+            let repeated = input
+                .as_ref()
+                .is_ok_and(|i| robot.pairing.repeats(i.stamp.as_ref()));
             if repeated {
                 robot.drops.count(DropReason::Duplicate);
             }
@@ -411,13 +378,13 @@ fn control_loop(
             )?;
             if observed {
                 robot.latencies.record(arrived_at.elapsed());
-                robot.answered_stamp = stamp;
+                robot.pairing.answered(stamp);
             }
         }
         let counters = Counters {
-            env_steps: robot.formed,
-            episodes: robot.summary.episodes,
-            last_episode_return: robot.summary.last_episode_return,
+            env_steps: robot.pairing.steps,
+            episodes: robot.pairing.episodes,
+            last_episode_return: robot.pairing.last_episode_return,
             drops: &robot.drops,
             command_latency: Some(&robot.latencies),
         };
@@ -606,35 +573,20 @@ impl Robot<'_> {
         if std::mem::take(&mut self.tripped) {
             node.info("observations are back; a new episode starts");
         }
-        let reward = std::mem::take(&mut self.reward_since_observation);
-        let done = std::mem::take(&mut self.done_since_observation);
         if !enabled {
             // Observing goes on; the episode in progress is cut and nothing is stored.
             self.cut()?;
             self.safe_phase = true;
             return Ok(self.safe_command());
         }
-        if let Some(previous) = self.previous.take() {
-            let truncated = !done
-                && self.settings.max_episode_steps > 0
-                && self.episode_step + 1 >= self.settings.max_episode_steps;
-            let transition = Transition {
-                env_id: 0,
-                episode: self.episode,
-                step: self.episode_step,
-                observation: previous.obs,
-                action: previous.action,
-                reward,
-                next_observation: input.obs.clone(),
-                terminated: done,
-                truncated,
-            };
-            self.form(transition, node.header())?;
-            if done || truncated {
-                // The robot (or its operator) resets; the next observation starts the episode.
-                self.safe_phase = true;
-                return Ok(self.safe_command());
-            }
+        let observed = self.pairing.observe(&input.obs, &node.header());
+        for (step, header) in observed.keep {
+            self.store(step, header)?;
+        }
+        if !observed.acts {
+            // The robot (or its operator) resets; the next observation starts the episode.
+            self.safe_phase = true;
+            return Ok(self.safe_command());
         }
         // Lockstep: the updates scheduled for what was stored come before the action.
         self.sink.policy.catch_up()?;
@@ -651,13 +603,11 @@ impl Robot<'_> {
         };
         self.summary.actions += 1;
         self.safe_phase = false;
-        self.previous = Some(Previous {
-            obs: input.obs,
-            action: self
-                .commander
-                .last_as_action()
-                .expect("a command was just made"),
-        });
+        let action = self
+            .commander
+            .last_as_action()
+            .expect("a command was just made");
+        self.pairing.acted(input.obs, action);
         Ok(Some(command))
     }
 
@@ -667,59 +617,20 @@ impl Robot<'_> {
         command
     }
 
-    /// A new transition: the one held before it is stored (its episode goes on), and this one
-    /// is stored at once if it ends its episode, else held.
-    fn form(&mut self, transition: Transition, header: Header) -> Result<()> {
-        self.formed += 1;
-        self.episode_step += 1;
-        self.episode_return += transition.reward;
-        if let Some((held, header)) = self.held.take() {
-            self.store(held, header)?;
-        }
-        let ends = transition.terminated || transition.truncated;
-        if ends {
-            self.end_episode();
-        }
-        if ends || self.lockstep {
-            self.store(transition, header)
-        } else {
-            self.held = Some((transition, header));
-            Ok(())
-        }
-    }
-
     /// Ends the episode in progress as cut: its held transition is stored marked truncated.
     fn cut(&mut self) -> Result<()> {
-        self.previous = None;
-        match self.held.take() {
-            Some((held, header)) => {
-                self.end_episode();
-                self.store(
-                    Transition {
-                        truncated: true,
-                        ..held
-                    },
-                    header,
-                )
-            }
+        match self.pairing.cut() {
+            Some((step, header)) => self.store(step, header),
             None => Ok(()),
         }
-    }
-
-    fn end_episode(&mut self) {
-        self.summary.last_episode_return = Some(std::mem::take(&mut self.episode_return));
-        self.summary.episodes += 1;
-        self.episode += 1;
-        self.episode_step = 0;
     }
 
     /// Hands a transition to training and the bag; one the learner cannot take (its reward
     /// overflows once scaled) is dropped as not finite.
     fn store(&mut self, transition: Transition, header: Header) -> Result<()> {
-        if self.sink.store(transition, header, &mut self.drops)? {
-            self.summary.transitions += 1;
-        }
-        Ok(())
+        self.sink
+            .store(transition, header, &mut self.drops)
+            .map(|_| ())
     }
 
     /// With no new observation: after the timeout the watchdog trips once, cutting the episode
@@ -737,7 +648,6 @@ impl Robot<'_> {
                 self.settings.watchdog_timeout
             ));
             self.cut()?;
-            (self.reward_since_observation, self.done_since_observation) = (0.0, false);
         }
         Ok(())
     }
@@ -752,9 +662,12 @@ impl Robot<'_> {
             counts,
             drops,
             latencies,
+            pairing,
             ..
         } = self;
         summary.drops = drops;
+        summary.episodes = pairing.episodes;
+        summary.last_episode_return = pairing.last_episode_return;
         summary.robot = Some(RobotCounts {
             latency: latencies.summary(),
             ..counts

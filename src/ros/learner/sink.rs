@@ -62,8 +62,15 @@ impl Sink {
         Ok(true)
     }
 
-    /// Training stopped after its final checkpoint and the bag finished, into `summary`.
+    /// Transitions stored in this start.
+    pub fn stored(&self) -> u64 {
+        self.stored
+    }
+
+    /// Training stopped after its final checkpoint and the bag finished, into `summary` (with
+    /// the transitions stored).
     pub fn finish(self, summary: &mut Summary) -> Result<()> {
+        summary.transitions = self.stored;
         let trained = self
             .policy
             .finish()
