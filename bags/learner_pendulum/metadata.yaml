@@ -3,9 +3,9 @@ rosbag2_bagfile_information:
   version: 8
   storage_identifier: mcap
   duration:
-    nanoseconds: 152485926
+    nanoseconds: 184316531
   starting_time:
-    nanoseconds_since_epoch: 1797190430522387453
+    nanoseconds_since_epoch: 1797959779609930811
   message_count: 1254
   topics_with_message_count:
     - topic_metadata:
@@ -57,9 +57,9 @@ rosbag2_bagfile_information:
   files:
     - path: bag_000_0.mcap
       starting_time:
-        nanoseconds_since_epoch: 1797190430522387453
+        nanoseconds_since_epoch: 1797959779609930811
       duration:
-        nanoseconds: 152485926
+        nanoseconds: 184316531
       message_count: 1254
   custom_data: ~
   ros_distro: ""

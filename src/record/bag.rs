@@ -3,7 +3,7 @@
 //! unfinished is still read), a bare .mcap file, or several of either, in the order given.
 
 use super::metadata;
-use super::scan::{self, Message, Truncation};
+use super::scan::{self, Channel, Message, Truncation};
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -46,6 +46,9 @@ pub struct FileRead {
     pub truncation: Option<Truncation>,
     /// Messages lost to the truncation, where metadata.yaml tells how many the file held.
     pub unreadable_messages: Option<u64>,
+    /// The channels the file declares.
+    #[serde(skip)]
+    pub channels: Vec<Channel>,
 }
 
 /// Reads every message of the files `paths` stand for, file after file, in file order.
@@ -67,6 +70,7 @@ pub fn read(
                 messages: scanned.messages,
                 truncation: scanned.truncation,
                 unreadable_messages,
+                channels: scanned.channels,
             })
         })
         .collect()

@@ -23,6 +23,9 @@ pub struct Channel {
     pub topic: String,
     /// The schema's name ("dac_msgs/msg/Transition"); empty for a channel without a schema.
     pub schema_name: String,
+    /// The schema's definition as text when it is in rosbag2's "ros2msg" encoding (the .msg
+    /// text and those of the types it uses), else None.
+    pub ros2msg: Option<String>,
     /// "cdr" for ROS 2.
     pub message_encoding: String,
     /// Its metadata (rosbag2's "offered_qos_profiles", our "dac.sequence").
@@ -52,6 +55,8 @@ pub struct Truncation {
 pub struct Scanned {
     pub messages: u64,
     pub truncation: Option<Truncation>,
+    /// The channels the file declares (as far as it could be read), with or without messages.
+    pub channels: Vec<Channel>,
 }
 
 /// Calls `on_message` for each message of the file at `path` in file order, up to its first
@@ -74,6 +79,7 @@ pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> R
                 unreadable_bytes: size,
                 reason,
             }),
+            channels: Vec::new(),
         });
     }
     let limit = usize::try_from(size).unwrap_or(usize::MAX);
@@ -84,7 +90,7 @@ pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> R
             .with_record_length_limit(limit),
     );
     let mut chunks = ChunkReader::new().context("cannot start a zstd decompressor")?;
-    let mut schemas: HashMap<u16, String> = HashMap::new();
+    let mut schemas: HashMap<u16, (String, Option<String>)> = HashMap::new();
     let mut channels: HashMap<u16, Channel> = HashMap::new();
     // Bytes handed to the reader; it asks for exactly what the next record needs, so after a
     // record this is where that record ends.
@@ -129,16 +135,20 @@ pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> R
         }
         for record in &records {
             match record {
-                Record::Schema { header, .. } => {
-                    schemas.insert(header.id, header.name.clone());
+                Record::Schema { header, data } => {
+                    let ros2msg = (header.encoding == "ros2msg")
+                        .then(|| String::from_utf8_lossy(data).into_owned());
+                    schemas.insert(header.id, (header.name.clone(), ros2msg));
                 }
                 Record::Channel(c) => {
-                    let schema_name = schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                    let (schema_name, ros2msg) =
+                        schemas.get(&c.schema_id).cloned().unwrap_or_default();
                     channels.insert(
                         c.id,
                         Channel {
                             topic: c.topic.clone(),
                             schema_name,
+                            ros2msg,
                             message_encoding: c.message_encoding.clone(),
                             metadata: c.metadata.clone(),
                         },
@@ -181,9 +191,12 @@ pub fn scan(path: &Path, mut on_message: impl FnMut(Message) -> Result<()>) -> R
         unreadable_bytes: size - readable,
         reason,
     });
+    let mut channels: Vec<(u16, Channel)> = channels.into_iter().collect();
+    channels.sort_by_key(|(id, _)| *id);
     Ok(Scanned {
         messages,
         truncation,
+        channels: channels.into_iter().map(|(_, c)| c).collect(),
     })
 }
 

@@ -708,6 +708,52 @@ fn the_sample_bag_reads_the_same_from_either_source() {
 }
 
 #[test]
+fn every_sample_bag_holds_the_schemas_of_msg() {
+    let bags = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("bags");
+    let mut samples: Vec<PathBuf> = std::fs::read_dir(&bags)
+        .unwrap()
+        .map(|entry| entry.unwrap().path())
+        .filter(|path| path.join("metadata.yaml").is_file())
+        .collect();
+    samples.sort();
+    assert_eq!(samples.len(), 2, "{samples:?}");
+    for sample in samples {
+        let info = record::info(std::slice::from_ref(&sample)).unwrap();
+        assert!(
+            info.stale_schemas.is_empty(),
+            "{} holds schemas msg/ no longer has: {:?} (remake it with bags/make_samples.sh)",
+            sample.display(),
+            info.stale_schemas
+        );
+    }
+}
+
+#[test]
+fn a_bag_an_older_build_wrote_still_rebuilds_and_its_stale_schema_is_named() {
+    // bags/learner_pendulum as of 2026-12-13: its LearnerStats schema lacks the fields added
+    // since (updates_discarded, transitions_removed, learning_halted, the command latencies).
+    let old =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/learner_pendulum_2026_12_13");
+    let info = record::info(std::slice::from_ref(&old)).unwrap();
+    assert_eq!(info.stale_schemas, ["dac_msgs/msg/LearnerStats"]);
+    let recorded = record::rebuild(std::slice::from_ref(&old), false).unwrap();
+    let joined = record::rebuild(std::slice::from_ref(&old), true).unwrap();
+    assert_eq!(recorded.summary.transitions, 300);
+    assert_eq!(recorded.summary.drops.total(), 0);
+    assert_eq!(bits(&recorded.transitions), bits(&joined.transitions));
+    let out = std::process::Command::new(crate::common::BIN)
+        .args(["bag", "info", old.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success()
+            && stderr.contains("dac_msgs/msg/LearnerStats is not this build's (msg/)"),
+        "{stderr}"
+    );
+}
+
+#[test]
 fn the_commands_read_a_cut_bag_and_refuse_what_is_not_one() {
     let dac = |args: &[&str]| {
         std::process::Command::new(crate::common::BIN)

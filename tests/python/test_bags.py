@@ -215,7 +215,7 @@ def test_the_sample_bag_opens_in_rosbags():
 
 
 def test_the_learner_sample_bag_opens_in_both_readers_and_replays_from_either_source():
-    """bags/learner_pendulum is what `dac learner` records (bags/make_learner_sample.sh): rosbags
+    """bags/learner_pendulum is what `dac learner` records (bags/make_samples.sh): rosbags
     and mcap-ros2-support decode every message of it, and its transitions topic and the join of
     its raw topics give the same 300 transitions."""
     bag = ROOT / "bags" / "learner_pendulum"

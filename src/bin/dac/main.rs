@@ -1060,6 +1060,11 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             command: BagCommand::Info { path, json },
         } => {
             let info = dac::record::info(&path)?;
+            for type_name in &info.stale_schemas {
+                eprintln!(
+                    "warning: the bag's schema of {type_name} is not this build's (msg/): written by another version, its messages of that type may not decode as this build reads them"
+                );
+            }
             if json {
                 println!("{}", serde_json::to_string(&info)?);
             } else {
@@ -1367,14 +1372,19 @@ fn bag_info_text(info: &dac::record::BagInfo) -> String {
     text.push_str("topics:\n");
     for t in &info.topics {
         text.push_str(&format!(
-            "  {}  {}  {} messages\n",
+            "  {}  {}  {} messages{}\n",
             t.name,
             if t.type_name.is_empty() {
                 "(no schema)"
             } else {
                 &t.type_name
             },
-            t.messages
+            t.messages,
+            if info.stale_schemas.contains(&t.type_name) {
+                "  (schema not this build's)"
+            } else {
+                ""
+            }
         ));
     }
     text.push_str(&files_text(&info.files));
@@ -1556,7 +1566,7 @@ mod tests {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
         let mut files = vec![
             root.join("README.md"),
-            root.join("bags/make_learner_sample.sh"),
+            root.join("bags/make_samples.sh"),
         ];
         for entry in std::fs::read_dir(root.join("launch_scripts")).unwrap() {
             let path = entry.unwrap().path();
