@@ -143,6 +143,14 @@ impl RobotPairing {
         self.previous = Some((obs, action));
     }
 
+    /// The step under way: its episode, its index in it and the action commanded to start
+    /// it, once acted on.
+    pub fn pending(&self) -> Option<(u64, u32, &[f32])> {
+        self.previous
+            .as_ref()
+            .map(|(_, action)| (self.episode, self.episode_step, action.as_slice()))
+    }
+
     /// A command (the policy's or a safe one) answered the observation stamped `stamp`.
     pub fn answered(&mut self, stamp: Option<Time>) {
         self.answered_stamp = stamp;

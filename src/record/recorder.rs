@@ -69,17 +69,17 @@ impl Default for RecorderOptions {
     }
 }
 
-/// A message type the recorder can write: a dac_msgs type, which starts with a header whose
-/// stamp becomes the MCAP publish time.
+/// A message type the recorder can write: its header's stamp, where it has one, becomes the
+/// MCAP publish time (else the log time does).
 pub trait Stamped: RosMessage + Serialize {
-    fn header(&self) -> &Header;
+    fn header(&self) -> Option<&Header>;
 }
 
 macro_rules! stamped {
     ($($t:ident),*) => {
         $(impl Stamped for msgs::$t {
-            fn header(&self) -> &Header {
-                &self.header
+            fn header(&self) -> Option<&Header> {
+                Some(&self.header)
             }
         })*
     };
@@ -90,8 +90,20 @@ stamped!(
     Action,
     Transition,
     EnvInfo,
-    LearnerStats
+    LearnerStats,
+    JointState
 );
+
+macro_rules! unstamped {
+    ($($t:ident),*) => {
+        $(impl Stamped for msgs::$t {
+            fn header(&self) -> Option<&Header> {
+                None
+            }
+        })*
+    };
+}
+unstamped!(Float64MultiArray, Float64, Bool);
 
 /// A topic added to a [`Recorder`], typed by its message so that a write cannot mix them up.
 pub struct Topic<M> {
@@ -274,7 +286,7 @@ impl Recorder {
             channel_id: *channel_id,
             sequence: index.unwrap_or(state.sequence),
             log_time,
-            publish_time: stamp_ns(message.header()),
+            publish_time: message.header().map_or(log_time, stamp_ns),
         };
         open.writer
             .write_to_known_channel(&header, &data)

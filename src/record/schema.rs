@@ -3,7 +3,8 @@
 //! uses (depth first, each once) a line of 80 '=', a line "MSG: pkg/Type" and that definition.
 //!
 //! The dac_msgs texts are the msg/ files themselves (so a schema can never drift from the
-//! package); the two standard types they use are copied from their ROS 2 packages.
+//! package); the standard types they use, and those of a robot stack that robot mode records
+//! (ros_msgs/), are copied from their ROS 2 Jazzy packages.
 
 use anyhow::{Result, bail};
 
@@ -63,6 +64,31 @@ const DEFINITIONS: &[(&str, &str)] = &[
     ),
     ("std_msgs/msg/Header", HEADER),
     ("builtin_interfaces/msg/Time", TIME),
+    // A robot stack's topics, which robot mode records raw.
+    (
+        "sensor_msgs/msg/JointState",
+        include_str!("ros_msgs/sensor_msgs_JointState.msg"),
+    ),
+    (
+        "std_msgs/msg/Float64MultiArray",
+        include_str!("ros_msgs/std_msgs_Float64MultiArray.msg"),
+    ),
+    (
+        "std_msgs/msg/MultiArrayLayout",
+        include_str!("ros_msgs/std_msgs_MultiArrayLayout.msg"),
+    ),
+    (
+        "std_msgs/msg/MultiArrayDimension",
+        include_str!("ros_msgs/std_msgs_MultiArrayDimension.msg"),
+    ),
+    (
+        "std_msgs/msg/Float64",
+        include_str!("ros_msgs/std_msgs_Float64.msg"),
+    ),
+    (
+        "std_msgs/msg/Bool",
+        include_str!("ros_msgs/std_msgs_Bool.msg"),
+    ),
 ];
 
 const PRIMITIVES: &[&str] = &[

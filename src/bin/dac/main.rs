@@ -1564,10 +1564,7 @@ mod tests {
     #[test]
     fn every_command_line_in_the_readme_and_the_scripts_parses() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-        let mut files = vec![
-            root.join("README.md"),
-            root.join("bags/make_samples.sh"),
-        ];
+        let mut files = vec![root.join("README.md"), root.join("bags/make_samples.sh")];
         for entry in std::fs::read_dir(root.join("launch_scripts")).unwrap() {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "sh") {

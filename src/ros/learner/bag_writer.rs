@@ -1,12 +1,18 @@
 //! The learner node's recording thread: every transition the learner stores goes into a bag as
 //! dac_msgs/Transition on `transitions`, with LearnerStats and the sims' EnvInfo, and with
-//! `record_raw` the observation, reward and action messages too. Writing, compressing and
+//! `record_raw` the messages of the steps too: the dac_msgs observation, reward and action
+//! messages, or in robot-stack mode the robot's (states, rewards, done flags), its commands and
+//! the actions stored for them, each logged at the tick that took or sent it (so that a rebuild
+//! pairs them as the node did: [`crate::protocol::robot_pairing`]). Writing, compressing and
 //! flushing happen on this thread, off the act path, which only queues the messages (about
 //! 1 us: `dac bench record`); the thread takes them in batches, so that it does not wake (and
 //! take a core from acting) once a message. The open chunk reaches the disk at least every
 //! `flush_interval`, and the bag is finished when the node stops.
 
-use crate::protocol::msgs::{self, Action, EnvInfo, Header, LearnerStats, Observation, Reward};
+use crate::protocol::msgs::{
+    self, Action, Bool, EnvInfo, Float64, Float64MultiArray, Header, JointState, LearnerStats,
+    Observation, Reward,
+};
 use crate::record::{
     BagMetadata, Qos, Recorder, RecorderOptions, Stamped, Topic, now_ns, transition_message,
 };
@@ -29,12 +35,34 @@ enum Item {
     Observation(Observation),
     Reward(Reward),
     Action(Action),
+    Robot(RobotMessage),
+}
+
+/// A robot stack's message that robot mode took or sent.
+pub enum RobotMessage {
+    JointState(JointState),
+    ObservationArray(Float64MultiArray),
+    Reward(Float64),
+    Done(Bool),
+    Command(Float64MultiArray),
+    /// The action stored for the command before it (in [-1, 1]): the policy's own where the
+    /// limits left it as it was, which the command alone tells only to float32's rounding.
+    Action(Action),
+}
+
+/// Which step messages `record_raw` records.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Raw {
+    /// The dac_msgs observation, reward and action messages.
+    Dac,
+    /// A robot stack's states, rewards, done flags and commands, and the actions stored.
+    Robot,
 }
 
 pub struct Recording {
     sender: Option<Sender<(Item, u64)>>,
     handle: Option<JoinHandle<Result<BagMetadata>>>,
-    raw: bool,
+    raw: Option<Raw>,
     dir: std::path::PathBuf,
 }
 
@@ -46,15 +74,41 @@ pub struct TopicNames {
     pub observation: String,
     pub reward: String,
     pub action: String,
+    pub joint_states: String,
+    pub observation_array: String,
+    pub robot_reward: String,
+    pub robot_done: String,
+    pub robot_command: String,
+    pub robot_action: String,
+}
+
+impl TopicNames {
+    /// Each topic under the name `name` gives its node-relative name.
+    pub fn new(name: impl Fn(&str) -> String) -> Self {
+        Self {
+            transitions: name("transitions"),
+            stats: name("stats"),
+            env_info: name("env_info"),
+            observation: name("observation"),
+            reward: name("reward"),
+            action: name("action"),
+            joint_states: name("joint_states"),
+            observation_array: name("observation_array"),
+            robot_reward: name("robot_reward"),
+            robot_done: name("robot_done"),
+            robot_command: name("robot_command"),
+            robot_action: name("robot_action"),
+        }
+    }
 }
 
 impl Recording {
-    /// Starts a bag in `dir`; with `raw`, the per-step messages are recorded too.
+    /// Starts a bag in `dir`; with `raw`, those step messages are recorded too.
     pub fn start(
         dir: &Path,
         options: RecorderOptions,
         names: TopicNames,
-        raw: bool,
+        raw: Option<Raw>,
     ) -> Result<Self> {
         let flush_interval = options.flush_interval;
         let mut recorder = Recorder::create(dir, options)?;
@@ -69,14 +123,24 @@ impl Recording {
                     depth: 1,
                 },
             )?,
-            raw: if raw {
-                Some((
+            dac: match raw {
+                Some(Raw::Dac) => Some((
                     recorder.add_topic(&names.observation, Qos::default())?,
                     recorder.add_topic(&names.reward, Qos::default())?,
                     recorder.add_topic(&names.action, Qos::default())?,
-                ))
-            } else {
-                None
+                )),
+                _ => None,
+            },
+            robot: match raw {
+                Some(Raw::Robot) => Some(RobotTopics {
+                    joint_states: recorder.add_topic(&names.joint_states, Qos::default())?,
+                    arrays: recorder.add_topic(&names.observation_array, Qos::default())?,
+                    rewards: recorder.add_topic(&names.robot_reward, Qos::default())?,
+                    dones: recorder.add_topic(&names.robot_done, Qos::default())?,
+                    commands: recorder.add_topic(&names.robot_command, Qos::default())?,
+                    actions: recorder.add_topic(&names.robot_action, Qos::default())?,
+                }),
+                _ => None,
             },
         };
         let (sender, receiver) = mpsc::channel();
@@ -114,7 +178,7 @@ impl Recording {
     }
 
     pub fn observation(&self, obs: &Observation) -> Result<()> {
-        if self.raw {
+        if self.raw == Some(Raw::Dac) {
             self.send(Item::Observation(obs.clone()))
         } else {
             Ok(())
@@ -122,7 +186,7 @@ impl Recording {
     }
 
     pub fn reward(&self, reward: &Reward) -> Result<()> {
-        if self.raw {
+        if self.raw == Some(Raw::Dac) {
             self.send(Item::Reward(reward.clone()))
         } else {
             Ok(())
@@ -130,16 +194,35 @@ impl Recording {
     }
 
     pub fn action(&self, action: &Action) -> Result<()> {
-        if self.raw {
+        if self.raw == Some(Raw::Dac) {
             self.send(Item::Action(action.clone()))
         } else {
             Ok(())
         }
     }
 
+    /// Whether robot-stack messages are recorded (`record_raw` in robot-stack mode).
+    pub fn records_robot(&self) -> bool {
+        self.raw == Some(Raw::Robot)
+    }
+
+    /// Records a robot stack's message (with `record_raw` in robot-stack mode), logged at
+    /// `tick_ns`, the time of the tick that took or sent it.
+    pub fn robot(&self, message: RobotMessage, tick_ns: u64) -> Result<()> {
+        if self.records_robot() {
+            self.send_at(Item::Robot(message), tick_ns)
+        } else {
+            Ok(())
+        }
+    }
+
     fn send(&self, item: Item) -> Result<()> {
+        self.send_at(item, now_ns())
+    }
+
+    fn send_at(&self, item: Item, time: u64) -> Result<()> {
         let sender = self.sender.as_ref().expect("sending before finish");
-        sender.send((item, now_ns())).map_err(|_| {
+        sender.send((item, time)).map_err(|_| {
             anyhow!("the recording thread stopped (its error comes when the node stops)")
         })
     }
@@ -170,7 +253,18 @@ struct BagTopics {
     transitions: Topic<msgs::Transition>,
     stats: Topic<LearnerStats>,
     env_info: Topic<EnvInfo>,
-    raw: Option<(Topic<Observation>, Topic<Reward>, Topic<Action>)>,
+    dac: Option<(Topic<Observation>, Topic<Reward>, Topic<Action>)>,
+    robot: Option<RobotTopics>,
+}
+
+#[derive(Clone, Copy)]
+struct RobotTopics {
+    joint_states: Topic<JointState>,
+    arrays: Topic<Float64MultiArray>,
+    rewards: Topic<Float64>,
+    dones: Topic<Bool>,
+    commands: Topic<Float64MultiArray>,
+    actions: Topic<Action>,
 }
 
 fn record(
@@ -203,13 +297,21 @@ fn write(recorder: &mut Recorder, topics: &BagTopics, item: Item, time: u64) -> 
     ) -> Result<()> {
         topic.map_or(Ok(()), |t| recorder.write(t, message, time))
     }
-    let raw_topics = topics.raw;
+    let (dac, robot) = (topics.dac, topics.robot);
     match item {
         Item::Transition(m, index) => recorder.write_indexed(topics.transitions, &m, time, index),
         Item::Stats(m) => recorder.write(topics.stats, &m, time),
         Item::EnvInfo(m) => recorder.write(topics.env_info, &m, time),
-        Item::Observation(m) => raw(recorder, raw_topics.map(|t| t.0), &m, time),
-        Item::Reward(m) => raw(recorder, raw_topics.map(|t| t.1), &m, time),
-        Item::Action(m) => raw(recorder, raw_topics.map(|t| t.2), &m, time),
+        Item::Observation(m) => raw(recorder, dac.map(|t| t.0), &m, time),
+        Item::Reward(m) => raw(recorder, dac.map(|t| t.1), &m, time),
+        Item::Action(m) => raw(recorder, dac.map(|t| t.2), &m, time),
+        Item::Robot(m) => match m {
+            RobotMessage::JointState(m) => raw(recorder, robot.map(|t| t.joint_states), &m, time),
+            RobotMessage::ObservationArray(m) => raw(recorder, robot.map(|t| t.arrays), &m, time),
+            RobotMessage::Reward(m) => raw(recorder, robot.map(|t| t.rewards), &m, time),
+            RobotMessage::Done(m) => raw(recorder, robot.map(|t| t.dones), &m, time),
+            RobotMessage::Command(m) => raw(recorder, robot.map(|t| t.commands), &m, time),
+            RobotMessage::Action(m) => raw(recorder, robot.map(|t| t.actions), &m, time),
+        },
     }
 }

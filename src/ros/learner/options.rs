@@ -2,7 +2,7 @@
 //! node's own settings and robot-stack mode's ([`super::robot_settings`]) — and the summary it
 //! reports when it stops.
 
-use super::bag_writer::{Recording, TopicNames};
+use super::bag_writer::{Raw, Recording, TopicNames};
 use super::policy::{LearningPlan, Resumed};
 use super::robot_settings::{Interface, RobotCounts, RobotSettings};
 use crate::config::{Resolved, resolve_table, reward_scale_origin, set_keys};
@@ -230,21 +230,13 @@ impl Options {
                 .context("flush_interval must be positive seconds")?,
             ..RecorderOptions::default()
         };
-        let names = TopicNames {
-            transitions: node.topic_name("transitions"),
-            stats: node.topic_name("stats"),
-            env_info: node.topic_name("env_info"),
-            observation: node.topic_name("observation"),
-            reward: node.topic_name("reward"),
-            action: node.topic_name("action"),
-        };
+        let names = TopicNames::new(|topic| node.topic_name(topic));
+        let raw = self.node.record_raw.then_some(match self.node.interface {
+            Interface::Dac => Raw::Dac,
+            Interface::JointState | Interface::Array => Raw::Robot,
+        });
         node.info(&format!("recording into {}", dir.display()));
-        Ok(Some(Recording::start(
-            &dir,
-            options,
-            names,
-            self.node.record_raw,
-        )?))
+        Ok(Some(Recording::start(&dir, options, names, raw)?))
     }
 }
 

@@ -30,16 +30,19 @@
 //! answered twice (zero stamps are never taken for repeats). In real time training never makes
 //! a tick wait.
 
+use super::bag_writer::RobotMessage;
 use super::command::{CommandStart, Commander};
 use super::options::{Options, Pacing, Summary};
 use super::policy::{Counters, Policy, StatsTicker};
-use super::robot_settings::{ControlTrigger, Interface, JointFields, RobotCounts, RobotSettings};
+use super::robot_settings::{ControlTrigger, Interface, RobotCounts, RobotSettings};
 use super::sink::Sink;
 use crate::protocol::join::{DropCounts, DropReason};
 use crate::protocol::msgs::{
-    Bool, Float64, Float64MultiArray, Header, JointState, LearnerStats, Time,
+    Action, Bool, Float64, Float64MultiArray, Header, JointState, LearnerStats,
 };
 use crate::protocol::robot_pairing::RobotPairing;
+use crate::protocol::robot_state::{Input, array_observation, checked, joint_observation};
+use crate::record::now_ns;
 use crate::ros::args::{Param, RosArgs};
 use crate::ros::latency::Latencies;
 use crate::ros::node::{RosNode, flush, publish, reliable};
@@ -55,15 +58,6 @@ use std::time::{Duration, Instant};
 /// Seconds after the start at which topics nobody publishes (or, for commands, nobody
 /// subscribes) are warned about.
 const UNMATCHED_WARNING: Duration = Duration::from_secs(5);
-
-/// What one tick took in.
-struct Input {
-    obs: Vec<f32>,
-    /// The measured positions of the commanded joints.
-    measured: Option<Vec<f64>>,
-    /// The JointState's stamp, where it has one (not zero).
-    stamp: Option<Time>,
-}
 
 struct Robot<'a> {
     settings: &'a RobotSettings,
@@ -306,17 +300,28 @@ fn control_loop(
             }
         };
         let arrived_at = Instant::now();
+        // Raw recording logs what this tick took and sent at the tick's time, rewards and done
+        // flags before the observations, so that a rebuild pairs them as the tick did.
+        let tick_ns = now_ns();
+        let raw = robot.sink.recording.as_ref().filter(|r| r.records_robot());
+        let record = |message: RobotMessage| raw.map_or(Ok(()), |r| r.robot(message, tick_ns));
         if !unmatched_checked && started.elapsed() >= UNMATCHED_WARNING {
             unmatched_checked = true;
             warn_unmatched(topics, node, interface);
         }
         topics.warn_incompatible_qos(node, &mut incompatible_qos);
         for reward in take_all(&topics.rewards, &mut robot.drops) {
+            if raw.is_some() {
+                record(RobotMessage::Reward(reward.clone()))?;
+            }
             if let Err(reason) = robot.pairing.reward(reward.data) {
                 robot.drops.count(reason);
             }
         }
         for done in take_all(&topics.dones, &mut robot.drops) {
+            if raw.is_some() {
+                record(RobotMessage::Done(done.clone()))?;
+            }
             robot.pairing.done(done.data);
         }
         if let Some(command) = topics
@@ -328,6 +333,14 @@ fn control_loop(
         }
         let arrived =
             triggered.unwrap_or_else(|| take_observations(topics, interface, &mut robot.drops));
+        if raw.is_some() {
+            for message in &arrived {
+                record(match message {
+                    ObservationMessage::Joints(m) => RobotMessage::JointState(m.clone()),
+                    ObservationMessage::Array(m) => RobotMessage::ObservationArray(m.clone()),
+                })?;
+            }
+        }
         let input = newest(arrived, &mut robot.drops).map(|m| match m {
             ObservationMessage::Joints(m) => joint_observation(
                 &m,
@@ -335,11 +348,7 @@ fn control_loop(
                 settings.joint_fields,
                 measured_joints,
             ),
-            ObservationMessage::Array(m) => Ok(Input {
-                obs: m.data.iter().map(|&v| v as f32).collect(),
-                measured: None,
-                stamp: None,
-            }),
+            ObservationMessage::Array(m) => Ok(array_observation(&m)),
         });
         let input = input.filter(|input| {
             let repeated = input
@@ -369,16 +378,29 @@ fn control_loop(
         let observed = input.is_some() && listened;
         let stamp = input.as_ref().and_then(|i| i.stamp.clone());
         if let Some(command) = robot.tick(input.filter(|_| listened), enabled, node)? {
-            publish(
-                &topics.commands,
-                Float64MultiArray {
-                    data: command,
-                    ..Default::default()
-                },
-            )?;
+            let command = Float64MultiArray {
+                data: command,
+                ..Default::default()
+            };
+            publish(&topics.commands, command.clone())?;
             if observed {
                 robot.latencies.record(arrived_at.elapsed());
                 robot.pairing.answered(stamp);
+            }
+            if let Some(raw) = robot.sink.recording.as_ref().filter(|r| r.records_robot()) {
+                raw.robot(RobotMessage::Command(command), tick_ns)?;
+                // The action stored for the command, where the policy's made it.
+                if let Some((episode, step, action)) = robot.pairing.pending().filter(|_| observed)
+                {
+                    let action = Action {
+                        header: node.header(),
+                        env_id: 0,
+                        episode,
+                        step,
+                        data: action.to_vec(),
+                    };
+                    raw.robot(RobotMessage::Action(action), tick_ns)?;
+                }
             }
         }
         let counters = Counters {
@@ -487,63 +509,6 @@ fn newest<M>(mut messages: Vec<M>, drops: &mut DropCounts) -> Option<M> {
         drops.count(DropReason::Stale);
     }
     newest
-}
-
-/// The observation (`fields` of `joints`, looked up by name) and the measured positions of the
-/// commanded joints (`measured`: their indices in `joints`).
-fn joint_observation(
-    message: &JointState,
-    joints: &[String],
-    fields: JointFields,
-    measured: Option<&[usize]>,
-) -> Result<Input, DropReason> {
-    let mut indices = Vec::with_capacity(joints.len());
-    for joint in joints {
-        let mut named = message
-            .name
-            .iter()
-            .enumerate()
-            .filter(|(_, n)| *n == joint)
-            .map(|(i, _)| i);
-        match (named.next(), named.next()) {
-            (Some(i), None) => indices.push(i),
-            // Missing, or named twice: which value is the joint's cannot be told.
-            _ => return Err(DropReason::WrongSize),
-        }
-    }
-    let pick = |values: &[f64]| {
-        indices
-            .iter()
-            .map(|&i| values.get(i).copied().ok_or(DropReason::WrongSize))
-            .collect::<Result<Vec<f64>, _>>()
-    };
-    let positions = pick(&message.position)?;
-    let mut obs: Vec<f32> = positions.iter().map(|&v| v as f32).collect();
-    if fields != JointFields::Positions {
-        obs.extend(pick(&message.velocity)?.iter().map(|&v| v as f32));
-    }
-    if fields == JointFields::PositionsVelocitiesEfforts {
-        obs.extend(pick(&message.effort)?.iter().map(|&v| v as f32));
-    }
-    let measured = measured.map(|m| m.iter().map(|&i| positions[i]).collect());
-    let stamp = message.header.stamp.clone();
-    let stamped = stamp != Time::default();
-    Ok(Input {
-        obs,
-        measured,
-        stamp: stamped.then_some(stamp),
-    })
-}
-
-/// The input if its observation has `size` values, all finite as float32.
-fn checked(input: Input, size: usize) -> Result<Input, DropReason> {
-    if input.obs.len() != size {
-        Err(DropReason::WrongSize)
-    } else if !input.obs.iter().all(|v| v.is_finite()) {
-        Err(DropReason::NotFinite)
-    } else {
-        Ok(input)
-    }
 }
 
 impl Robot<'_> {
@@ -681,70 +646,9 @@ impl Robot<'_> {
 #[cfg(test)]
 mod tests {
     use super::super::command::{Limits, SafeCommand};
+    use super::super::robot_settings::JointFields;
     use super::*;
     use crate::env::CommandInterface;
-
-    fn message() -> JointState {
-        JointState {
-            name: vec!["b".into(), "a".into()],
-            position: vec![2.0, 1.0],
-            velocity: vec![20.0, 10.0],
-            effort: vec![200.0, 100.0],
-            ..JointState::default()
-        }
-    }
-
-    #[test]
-    fn joints_are_read_by_name_whatever_their_order() {
-        let joints = ["a".to_string(), "b".to_string()];
-        let read = |m: &JointState, fields| {
-            joint_observation(m, &joints, fields, Some(&[1])).map(|i| (i.obs, i.measured))
-        };
-        assert_eq!(
-            read(&message(), JointFields::PositionsVelocities),
-            Ok((vec![1.0, 2.0, 10.0, 20.0], Some(vec![2.0])))
-        );
-        assert_eq!(
-            read(&message(), JointFields::Positions),
-            Ok((vec![1.0, 2.0], Some(vec![2.0])))
-        );
-        assert_eq!(
-            read(&message(), JointFields::PositionsVelocitiesEfforts),
-            Ok((vec![1.0, 2.0, 10.0, 20.0, 100.0, 200.0], Some(vec![2.0])))
-        );
-        // Positions only: fine when only positions are observed, short otherwise.
-        let positions_only = JointState {
-            velocity: vec![],
-            effort: vec![],
-            ..message()
-        };
-        assert_eq!(
-            read(&positions_only, JointFields::Positions),
-            Ok((vec![1.0, 2.0], Some(vec![2.0])))
-        );
-        assert_eq!(
-            read(&positions_only, JointFields::PositionsVelocities),
-            Err(DropReason::WrongSize)
-        );
-    }
-
-    #[test]
-    fn missing_and_twice_named_joints_are_dropped() {
-        let joints = ["a".to_string(), "c".to_string()];
-        assert_eq!(
-            joint_observation(&message(), &joints, JointFields::Positions, None).map(|i| i.obs),
-            Err(DropReason::WrongSize)
-        );
-        let twice = JointState {
-            name: vec!["a".into(), "a".into()],
-            ..message()
-        };
-        assert_eq!(
-            joint_observation(&twice, &["a".to_string()], JointFields::Positions, None)
-                .map(|i| i.obs),
-            Err(DropReason::WrongSize)
-        );
-    }
 
     fn settings(interface: CommandInterface, safe: SafeCommand) -> RobotSettings {
         RobotSettings {

@@ -6,6 +6,7 @@ use super::command::{
     CommandStart, Commander, Limits, SAFE_COMMAND_CHOICES, SafeCommand, check_safe_command,
 };
 use crate::env::CommandInterface;
+pub use crate::protocol::robot_state::JointFields;
 use anyhow::{Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
 
@@ -18,25 +19,6 @@ pub enum Interface {
     JointState,
     /// Robot-stack mode with std_msgs/Float64MultiArray observations on `observation_array`.
     Array,
-}
-
-/// The JointState fields an observation is made of, each in `joint_names` order.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum JointFields {
-    Positions,
-    PositionsVelocities,
-    PositionsVelocitiesEfforts,
-}
-
-impl JointFields {
-    pub(super) fn count(self) -> usize {
-        match self {
-            JointFields::Positions => 1,
-            JointFields::PositionsVelocities => 2,
-            JointFields::PositionsVelocitiesEfforts => 3,
-        }
-    }
 }
 
 /// When robot-stack mode acts.

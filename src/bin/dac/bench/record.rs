@@ -317,16 +317,8 @@ fn mcap_bytes(dir: &Path) -> Result<u64> {
 /// as it does in a run; interleaved call by call with the reference, the same message made and
 /// dropped, so that what the machine does to short timings shows in both.
 fn handover(transitions: &[Transition], bag: &Path) -> Result<Handover> {
-    let name = |topic: &str| format!("/dac/{topic}");
-    let names = TopicNames {
-        transitions: name("transitions"),
-        stats: name("stats"),
-        env_info: name("env_info"),
-        observation: name("observation"),
-        reward: name("reward"),
-        action: name("action"),
-    };
-    let recording = Recording::start(bag, RecorderOptions::default(), names, false)?;
+    let names = TopicNames::new(|topic| format!("/dac/{topic}"));
+    let recording = Recording::start(bag, RecorderOptions::default(), names, None)?;
     let (mut queued, mut made) = (Latencies::default(), Latencies::default());
     for (i, t) in transitions.iter().enumerate() {
         let header = Header {
