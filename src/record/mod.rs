@@ -2,15 +2,17 @@
 //! CDR messages with ros2msg schemas, metadata.yaml) that ROS 2 tooling opens, and the rebuild of
 //! a bag into the transitions the learner stored.
 //!
-//! - [`Recorder`] writes a bag: topics of dac_msgs types, file splits by size or duration, the
-//!   open chunk flushed on a time bound so that a crash loses at most that much;
+//! - [`Recorder`] writes a bag: topics of dac_msgs types (and the robot-stack types robot
+//!   mode records), file splits by size or duration, the open chunk flushed on a time bound so
+//!   that a crash loses at most that much;
 //! - [`rebuild`] reads bags back into [`Transition`](crate::transition::Transition)s, from the
 //!   transitions topic or from the raw observation/reward topics through the learner's own join,
-//!   reading a file a crash cut off up to its last complete chunk;
+//!   reading a file a crash cut off up to its last complete chunk; [`rebuild_robot`] from a
+//!   robot stack's topics through robot mode's own pairing;
 //! - [`info`] tells what a bag holds.
 //!
-//! Nothing in `dac`, `env` or `replay` knows of this module; it builds on `ros`'s message types
-//! and join.
+//! Nothing in `dac`, `env` or `replay` knows of this module; it builds on `protocol`'s message
+//! types, join and pairing.
 
 mod bag;
 mod cdr;
@@ -20,6 +22,7 @@ mod metadata;
 mod qos;
 mod rebuild;
 mod recorder;
+mod robot_rebuild;
 mod scan;
 mod schema;
 mod time;
@@ -29,7 +32,8 @@ pub use bag::FileRead;
 pub use info::{BagInfo, TopicInfo, info};
 pub use metadata::{BagMetadata, FileEntry, TopicEntry};
 pub use qos::Qos;
-pub use rebuild::{EndedEpisode, Rebuilt, Summary, ended_episodes, rebuild};
+pub use rebuild::{EndedEpisode, Rebuilt, Summary, ended_episodes, rebuild, rebuild_robot};
 pub use recorder::{Compression, Recorder, RecorderOptions, Stamped, Topic};
+pub use robot_rebuild::{RobotLog, RobotObservation};
 pub use scan::Truncation;
 pub use time::{TimeRange, now_ns};

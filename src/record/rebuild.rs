@@ -13,6 +13,7 @@
 use super::bag::{self, FileRead};
 use super::cdr;
 use super::recorder::{RUN_INDEX, SEQUENCE_KEY};
+use super::robot_rebuild::{RobotLog, from_robot_topics};
 use super::scan::Message;
 use super::time::TimeRange;
 use crate::protocol::join::{DropCounts, DropReason, Joiner};
@@ -96,6 +97,17 @@ pub fn rebuild(paths: &[PathBuf], from_topics: bool) -> Result<Rebuilt> {
     })
 }
 
+/// Rebuilds the transitions robot mode would have stored from a robot stack's log in the bags
+/// at `paths` (its states, rewards, done flags and commands: [`super::robot_rebuild`]).
+pub fn rebuild_robot(paths: &[PathBuf], log: &RobotLog) -> Result<Rebuilt> {
+    let (transitions, drops, time_range, files) = from_robot_topics(paths, log)?;
+    Ok(Rebuilt {
+        summary: summarise(&transitions, drops, time_range, files),
+        transitions,
+        run_indices: None,
+    })
+}
+
 type Parts = (Vec<Transition>, DropCounts, TimeRange, Vec<FileRead>);
 
 /// Run indices from their low 32 bits (MCAP sequences), in recording order: each is taken as
@@ -135,7 +147,7 @@ fn cdr_payload<'a, M: RosMessage>(message: &Message<'a>) -> Result<&'a [u8]> {
     Ok(message.data)
 }
 
-fn decode<M: RosMessage + DeserializeOwned>(message: &Message) -> Result<M> {
+pub(super) fn decode<M: RosMessage + DeserializeOwned>(message: &Message) -> Result<M> {
     cdr::decode(cdr_payload::<M>(message)?)
 }
 

@@ -8,7 +8,7 @@ use crate::config::{self, Overrides};
 use crate::dac::UpdateStats;
 use crate::dac::actor::Actor;
 use crate::learner::{Learner, save_checkpoint};
-use crate::record::rebuild;
+use crate::record::{RobotLog, rebuild, rebuild_robot};
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -16,6 +16,8 @@ use std::path::PathBuf;
 pub struct Options {
     pub bags: Vec<PathBuf>,
     pub from_topics: bool,
+    /// A robot stack's log, read with robot mode's settings (instead of `from_topics`).
+    pub robot: Option<RobotLog>,
     pub updates: u64,
     pub config_file: Option<PathBuf>,
     pub overrides: Overrides,
@@ -39,7 +41,10 @@ pub struct Summary {
 
 pub fn train_offline(options: &Options) -> Result<Summary> {
     let config = config::resolve(options.config_file.as_deref(), &options.overrides)?;
-    let rebuilt = rebuild(&options.bags, options.from_topics)?;
+    let rebuilt = match &options.robot {
+        Some(log) => rebuild_robot(&options.bags, log)?,
+        None => rebuild(&options.bags, options.from_topics)?,
+    };
     let Some(first) = rebuilt.transitions.first() else {
         bail!("the bags hold no transitions")
     };

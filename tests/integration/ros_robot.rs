@@ -45,14 +45,20 @@ fn robot_learner(
     }
     args.extend(["--out".into(), run_dir(domain).display().to_string()]);
     args.extend(flags.iter().map(|f| f.to_string()));
-    args.extend(
-        [
-            "--ros-args",
-            "-r",
-            "robot_command:=forward_effort_controller/commands",
-        ]
-        .map(String::from),
-    );
+    args.extend(robot_args(robot, params));
+    spawn(domain, &args)
+}
+
+/// `--ros-args` and what follows for robot mode on `robot`: the remap of its command topic,
+/// SMALL_CONFIG and the robot's parameters, then `params`.
+fn robot_args(robot: &Robot, params: &[(&str, &str)]) -> Vec<String> {
+    let mut args: Vec<String> = [
+        "--ros-args",
+        "-r",
+        "robot_command:=forward_effort_controller/commands",
+    ]
+    .map(String::from)
+    .to_vec();
     let bounds = [
         ("action_low", format!("[{:?}]", robot.bounds.0)),
         ("action_high", format!("[{:?}]", robot.bounds.1)),
@@ -73,7 +79,7 @@ fn robot_learner(
     for (key, value) in all {
         args.extend(["-p".to_string(), format!("{key}:={value}")]);
     }
-    spawn(domain, &args)
+    args
 }
 
 /// What robot mode is told of a robot.
@@ -114,6 +120,90 @@ fn robot_mode_against_the_stepped_robot_sim_equals_dac_train() {
     assert_eq!(sim["episodes"], node["episodes"], "{sim} {node}");
     assert_eq!(node["robot"]["idle_ticks"], 0, "{node}");
     assert_equals_dac_train(&node, "InvertedPendulum-v5", STEPS);
+}
+
+/// The transitions of the bag `domain`'s learner recorded: from its transitions topic, and
+/// rebuilt from its raw robot topics with robot mode's settings `robot_args`.
+fn recorded_and_rebuilt(
+    domain: &str,
+    robot_args: &[String],
+) -> (serde_json::Value, serde_json::Value) {
+    let bag = run_dir(domain).join("bags").join("bag_000");
+    let rebuild = |extra: &[String]| {
+        let out = Command::new(BIN)
+            .args([
+                "bag",
+                "rebuild",
+                bag.to_str().unwrap(),
+                "--json",
+                "--transitions",
+            ])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        json(&out.stdout)
+    };
+    let robot: Vec<String> = std::iter::once("--robot".to_string())
+        .chain(robot_args.iter().cloned())
+        .collect();
+    (rebuild(&[]), rebuild(&robot))
+}
+
+#[test]
+fn a_robot_mode_raw_bag_rebuilds_into_exactly_the_transitions_it_stored() {
+    // Stepped, in lockstep: every transition stored at once.
+    let stepped = domain(76);
+    let raw = [("record_raw", "true")];
+    let params: Vec<(&str, &str)> = LOCKSTEP.iter().chain(&raw).copied().collect();
+    let learner = robot_learner(&stepped, &[], &PENDULUM, &params);
+    let sim = robot_sim(&stepped, &["--task", "InvertedPendulum-v5"], &[]);
+    assert!(learner.finish_by(Duration::from_secs(120)).status.success());
+    sim.signal(libc::SIGTERM);
+    let (recorded, rebuilt) = recorded_and_rebuilt(&stepped, &robot_args(&PENDULUM, &params));
+    assert_eq!(recorded["transitions"], STEPS, "{recorded}");
+    assert_eq!(rebuilt["transition_list"], recorded["transition_list"]);
+    assert_eq!(rebuilt["drops"], no_drops(), "{rebuilt}");
+    // As a foreign bag (no record of the actions stored): each action is its command scaled
+    // back, within float32's rounding of the policy's own; all else the same.
+    let mut foreign_args = robot_args(&PENDULUM, &params);
+    foreign_args.extend(["-r".into(), "robot_action:=/unrecorded".into()]);
+    let (_, foreign) = recorded_and_rebuilt(&stepped, &foreign_args);
+    let (ours, theirs) = (
+        recorded["transition_list"].as_array().unwrap(),
+        foreign["transition_list"].as_array().unwrap(),
+    );
+    assert_eq!(ours.len(), theirs.len());
+    for (a, b) in ours.iter().zip(theirs) {
+        let (mut a, mut b) = (a.clone(), b.clone());
+        let action = |t: &mut serde_json::Value| t["action"].take()[0].as_f64().unwrap();
+        assert!((action(&mut a) - action(&mut b)).abs() <= 1e-6, "{a} {b}");
+        assert_eq!(a, b);
+    }
+    // In real time on a timer, against the robot stepping on its own clock: ticks fall
+    // between steps (stale states, idle ticks), each transition held back a tick.
+    let realtime = domain(77);
+    let params = [("control_rate", "100"), ("record_raw", "true")];
+    let learner = robot_learner(&realtime, &["--steps", "300"], &PENDULUM, &params);
+    let sim = robot_sim(
+        &realtime,
+        &["--task", "InvertedPendulum-v5", "--rate", "100"],
+        &[],
+    );
+    let node = json(&learner.finish_by(Duration::from_secs(60)).stdout);
+    sim.signal(libc::SIGTERM);
+    let (recorded, rebuilt) = recorded_and_rebuilt(&realtime, &robot_args(&PENDULUM, &params));
+    assert_eq!(recorded["transitions"], node["transitions"], "{recorded}");
+    assert_eq!(rebuilt["transition_list"], recorded["transition_list"]);
+    assert_eq!(
+        (&rebuilt["drops"]["stale"], &rebuilt["episodes"]),
+        (&node["drops"]["stale"], &node["episodes"]),
+        "{rebuilt} {node}"
+    );
 }
 
 #[test]

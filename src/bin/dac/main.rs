@@ -7,6 +7,7 @@ mod trace;
 use anyhow::{Context as _, Result};
 use clap::{Parser, Subcommand};
 use dac::env::TASK_IDS;
+use dac::ros::args::RosArgs;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -168,6 +169,10 @@ struct Bags {
     /// the transitions topic.
     #[arg(long)]
     from_topics: bool,
+    /// Pair a robot stack's states, rewards, done flags and commands (as robot mode does),
+    /// with robot mode's parameters and remaps after --ros-args.
+    #[arg(long, conflicts_with = "from_topics")]
+    robot: bool,
 }
 
 /// The bags as the old commands named them (`--bag PATH...`).
@@ -184,6 +189,7 @@ impl From<LegacyBags> for Bags {
         Self {
             bags: old.bags,
             from_topics: old.from_topics,
+            robot: false,
         }
     }
 }
@@ -702,7 +708,7 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
-    let ros_args = dac::ros::args::RosArgs::parse(&ros_args)?;
+    let ros_args = RosArgs::parse(&ros_args)?;
     match cli.command {
         Command::Sim {
             task,
@@ -925,13 +931,13 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
         }
         Command::Bag {
             command: BagCommand::Rebuild { bags, output },
-        } => bag_rebuild(&bags, &output)?,
+        } => bag_rebuild(&bags, &output, &ros_args)?,
         Command::Bag {
             command: BagCommand::Plot { bags, out },
-        } => bag_plot(&bags, &out)?,
+        } => bag_plot(&bags, &out, &ros_args)?,
         Command::Bag {
             command: BagCommand::Train { bags, training },
-        } => bag_train(bags, training)?,
+        } => bag_train(bags, training, &ros_args)?,
         #[cfg(feature = "security")]
         Command::Security { command } => match command {
             SecurityCommand::CreateKeystore { keystore } => {
@@ -958,13 +964,13 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             );
             let bags = bags.into();
             if let Some(out) = &plot {
-                bag_plot(&bags, out)?;
+                bag_plot(&bags, out, &ros_args)?;
             }
-            bag_rebuild(&bags, &output)?;
+            bag_rebuild(&bags, &output, &ros_args)?;
         }
         Command::TrainOffline { bags, training } => {
             replaced("dac train-offline --bag PATH...", "dac bag train PATH...");
-            bag_train(bags.into(), training)?;
+            bag_train(bags.into(), training, &ros_args)?;
         }
         Command::Debug {
             command: DebugCommand::Trace(args),
@@ -1255,8 +1261,31 @@ fn replaced(old: &str, new: &str) {
     eprintln!("note: `{old}` is now `{new}`");
 }
 
-fn bag_rebuild(bags: &Bags, output: &RebuildOutput) -> Result<()> {
-    let rebuilt = dac::record::rebuild(&bags.bags, bags.from_topics)?;
+/// With `--robot`: robot mode's settings for reading a robot stack's log, from the node's
+/// parameters and remaps (`--ros-args`), as `dac learner` would take them.
+fn robot_log(bags: &Bags, ros_args: &RosArgs) -> Result<Option<dac::record::RobotLog>> {
+    if !bags.robot {
+        return Ok(None);
+    }
+    let (node, namespace) =
+        ros_args.node_identity("dac_learner", dac::ros::node::DEFAULT_NAMESPACE);
+    let params = ros_args.parameters(&node, &namespace)?;
+    let options = dac::ros::learner::Options::from_parameters(toml::Table::new(), &params)?;
+    options
+        .robot_log(|topic| ros_args.remap_topic(&node, &namespace, topic))
+        .map(Some)
+}
+
+/// The transitions of the bags, as `bags` says to read them.
+fn rebuilt(bags: &Bags, ros_args: &RosArgs) -> Result<dac::record::Rebuilt> {
+    match robot_log(bags, ros_args)? {
+        Some(log) => dac::record::rebuild_robot(&bags.bags, &log),
+        None => dac::record::rebuild(&bags.bags, bags.from_topics),
+    }
+}
+
+fn bag_rebuild(bags: &Bags, output: &RebuildOutput, ros_args: &RosArgs) -> Result<()> {
+    let rebuilt = rebuilt(bags, ros_args)?;
     if output.json {
         let mut object = serde_json::to_value(&rebuilt.summary)?;
         if output.transitions {
@@ -1269,8 +1298,8 @@ fn bag_rebuild(bags: &Bags, output: &RebuildOutput) -> Result<()> {
     Ok(())
 }
 
-fn bag_plot(bags: &Bags, out: &std::path::Path) -> Result<()> {
-    let rebuilt = dac::record::rebuild(&bags.bags, bags.from_topics)?;
+fn bag_plot(bags: &Bags, out: &std::path::Path, ros_args: &RosArgs) -> Result<()> {
+    let rebuilt = rebuilt(bags, ros_args)?;
     let points: Vec<(f64, f64)> = dac::record::ended_episodes(&rebuilt.transitions)
         .iter()
         .map(|e| (e.ended_at as f64, e.episode_return))
@@ -1280,11 +1309,13 @@ fn bag_plot(bags: &Bags, out: &std::path::Path) -> Result<()> {
     dac::train::plots::episode_returns(out, &title, &points, 20)
 }
 
-fn bag_train(bags: Bags, training: BagTraining) -> Result<()> {
+fn bag_train(bags: Bags, training: BagTraining, ros_args: &RosArgs) -> Result<()> {
     let overrides = training.learner.overrides(training.task, None, false);
+    let robot = robot_log(&bags, ros_args)?;
     let options = dac::train::offline::Options {
         bags: bags.bags,
         from_topics: bags.from_topics,
+        robot,
         updates: training.updates,
         config_file: training.learner.config,
         overrides,

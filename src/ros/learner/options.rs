@@ -8,7 +8,7 @@ use super::robot_settings::{Interface, RobotCounts, RobotSettings};
 use crate::config::{Resolved, resolve_table, reward_scale_origin, set_keys};
 use crate::dac::UpdateStats;
 use crate::protocol::join::DropCounts;
-use crate::record::RecorderOptions;
+use crate::record::{RecorderOptions, RobotLog, RobotObservation};
 use crate::ros::args::{Param, declared, to_table};
 use crate::ros::node::{QOS_OVERRIDES, RosNode, check_qos_override};
 use anyhow::{Context as _, Result};
@@ -173,6 +173,39 @@ impl Options {
             steps: self.steps,
             episodes: self.episodes,
             ..Self::from_parameters(self.sources.0.clone(), &params)?
+        })
+    }
+
+    /// What a rebuild of a robot stack's log needs of robot mode's settings, its topics named
+    /// by `topic` (the node's full names for them, remaps applied); an error unless these are
+    /// robot-stack settings.
+    pub fn robot_log(&self, topic: impl Fn(&str) -> String) -> Result<RobotLog> {
+        let robot = &self.robot;
+        let observation = match self.node.interface {
+            Interface::JointState => RobotObservation::Joints {
+                topic: topic("joint_states"),
+                joints: robot.joint_names.clone(),
+                fields: robot.joint_fields,
+            },
+            Interface::Array => RobotObservation::Array {
+                topic: topic("observation_array"),
+                size: robot.observation_size as usize,
+            },
+            Interface::Dac => anyhow::bail!(
+                "a robot stack's log is read with robot mode's settings: -p interface:=joint_state (or array), joint_names (or observation_size), action_low, action_high, and the remaps of its topics, after --ros-args"
+            ),
+        };
+        Ok(RobotLog {
+            observation,
+            reward_topic: topic("robot_reward"),
+            done_topic: topic("robot_done"),
+            command_topic: topic("robot_command"),
+            action_topic: topic("robot_action"),
+            action_low: robot.action_low.clone(),
+            action_high: robot.action_high.clone(),
+            max_episode_steps: robot.max_episode_steps,
+            watchdog_timeout_ns: (robot.watchdog_timeout * 1e9) as u64,
+            at_once: self.node.pacing() == Pacing::Lockstep,
         })
     }
 
