@@ -7,7 +7,8 @@
 //! since the command before it (older ones are stale); a command with no new state before it is
 //! an idle tick's, and answers nothing. Its action (in [-1, 1]) is the action robot mode
 //! recorded for it (`robot_action`, in robot mode's own raw bags: the policy's own where the
-//! limits left it as it was), else the command scaled from `[action_low, action_high]`. A
+//! limits left it as it was), else the command scaled from `[action_low, action_high]` (beyond
+//! them, read as the bound). A
 //! command that answers the state ending an episode is the safe command and starts no step. A
 //! gap of `watchdog_timeout` or more between two states answered cuts the episode (its newest
 //! step truncated), as robot mode's watchdog does.
@@ -251,7 +252,8 @@ impl<'a> Pairer<'a> {
         }
     }
 
-    /// A command in native units as an action in [-1, 1].
+    /// A command in native units as an action in [-1, 1]: a value beyond the bounds (sent by
+    /// another controller) is read as the bound, where the learner's actions end.
     fn action_of(&self, command: &[f64]) -> Result<Vec<f32>, DropReason> {
         if command.len() != self.log.action_low.len() {
             return Err(DropReason::WrongSize);
@@ -259,7 +261,9 @@ impl<'a> Pairer<'a> {
         let action: Vec<f32> = command
             .iter()
             .zip(self.log.action_low.iter().zip(&self.log.action_high))
-            .map(|(&c, (&low, &high))| (2.0 * (c - low) / (high - low) - 1.0) as f32)
+            .map(|(&c, (&low, &high))| {
+                ((2.0 * (c - low) / (high - low) - 1.0) as f32).clamp(-1.0, 1.0)
+            })
             .collect();
         if action.iter().all(|a| a.is_finite()) {
             Ok(action)

@@ -881,3 +881,204 @@ fn a_resume_lines_bags_up_with_the_checkpoint_by_run_index() {
         .after(1200);
     assert_eq!(bits(&by_count), bits(&ts[1300..]));
 }
+
+/// A robot stack's message, for [`a_robot_stacks_bag_rebuilds_by_the_pairing_rule`].
+enum StackMessage {
+    /// Joint positions and velocities of `names` (values a, b), stamped at `stamp_ms`.
+    State(&'static [&'static str], f64, u32),
+    Reward(f64),
+    Done,
+    Command(Vec<f64>),
+}
+
+/// The robot of that test: joints `a` and `b`, positions then velocities, one effort command
+/// in [-2, 2], watchdog 0.5 s, the newest step held a tick (real-time pacing).
+fn stack_log() -> record::RobotLog {
+    record::RobotLog {
+        observation: record::RobotObservation::Joints {
+            topic: "/joint_states".into(),
+            joints: vec!["a".into(), "b".into()],
+            fields: dac::protocol::robot_state::JointFields::PositionsVelocities,
+        },
+        reward_topic: "/reward".into(),
+        done_topic: "/done".into(),
+        command_topic: "/effort_controller/commands".into(),
+        action_topic: "/robot_action".into(),
+        action_low: vec![-2.0],
+        action_high: vec![2.0],
+        max_episode_steps: 0,
+        watchdog_timeout_ns: 500_000_000,
+        at_once: false,
+    }
+}
+
+/// The observation a `State` with value `v` makes: positions v, v + 1; velocities -v, 2v.
+fn joint_obs(v: f64) -> Vec<f32> {
+    [v, v + 1.0, -v, 2.0 * v].map(|x| x as f32).to_vec()
+}
+
+#[test]
+fn a_robot_stacks_bag_rebuilds_by_the_pairing_rule() {
+    use StackMessage::{Command, Done, Reward, State};
+    const AB: &[&str] = &["b", "a"];
+    // (log time in ms, message), as a controller and a task node beside a robot would log
+    // them; the comments say what the rule makes of each.
+    let log: Vec<(u64, StackMessage)> = vec![
+        (0, State(AB, 0.0, 1000)),
+        (5, Command(vec![1.0])), // takes state 0, acts 0.5
+        (10, Reward(1.0)),
+        (20, State(AB, 1.0, 1020)), // stale: a newer one comes before the next command
+        (21, State(AB, 2.0, 1040)),
+        (22, Reward(0.5)),        // before the command taking state 2: in its step
+        (25, Command(vec![0.0])), // step A: 0 -> 2, reward 1.5
+        (30, Command(vec![0.0])), // an idle tick: no new state
+        (40, Reward(2.0)),
+        (41, State(AB, 2.0, 1040)), // state 2 again: a duplicate
+        (45, Command(vec![0.0])),
+        (50, State(&["a", "c"], 9.0, 1050)), // joint b missing: wrong size
+        (55, Command(vec![0.0])),
+        (57, Reward(f64::NAN)), // not finite: dropped
+        (60, State(AB, 5.0, 1100)),
+        (65, Command(vec![-2.0])), // step B: 2 -> 5, reward 2, acts -1
+        (70, Reward(1.0)),
+        (71, Done),
+        (80, State(AB, 6.0, 1140)),
+        (85, Command(vec![0.0])), // step C: 5 -> 6 terminated; the safe command
+        (90, Reward(5.0)),        // between episodes: no step's
+        (100, State(AB, 7.0, 1200)),
+        (105, Command(vec![3.0])), // the reset state; beyond the bound: acts 1
+        (110, Reward(1.0)),
+        (120, State(AB, 8.0, 1220)),
+        (125, Command(vec![1.0])), // step D: 7 -> 8
+        (900, State(AB, 9.0, 2000)),
+        (905, Command(vec![0.0])), // 780 ms since: D cut (truncated), 9 starts episode 2
+        (910, Reward(1.0)),
+        (920, State(AB, 10.0, 2020)),
+        (925, Command(vec![0.0])), // step E: 9 -> 10
+        (930, Reward(1.0)),
+        (940, State(AB, 11.0, 2040)),
+        (945, Command(vec![1.0, 1.0])), // step F: 10 -> 11; wrong length, so no action
+        (950, Reward(1.0)),
+        (960, State(AB, 12.0, 2060)),
+        (965, Command(vec![0.0])), // no step (11 was not acted on); acts 0
+        (970, Reward(0.25)),
+        (980, State(AB, 13.0, 2080)),
+        (985, Command(vec![0.0])), // step G: 12 -> 13, cut at the end of the log
+    ];
+    let step = |episode, step, from, action: f32, reward, to, terminated, truncated| Transition {
+        env_id: 0,
+        episode,
+        step,
+        observation: joint_obs(from),
+        action: vec![action],
+        reward,
+        next_observation: joint_obs(to),
+        terminated,
+        truncated,
+    };
+    let expected = vec![
+        step(0, 0, 0.0, 0.5, 1.5, 2.0, false, false),
+        step(0, 1, 2.0, 0.0, 2.0, 5.0, false, false),
+        step(0, 2, 5.0, -1.0, 1.0, 6.0, true, false),
+        step(1, 0, 7.0, 1.0, 1.0, 8.0, false, true),
+        step(2, 0, 9.0, 0.0, 1.0, 10.0, false, false),
+        step(2, 1, 10.0, 0.0, 1.0, 11.0, false, false),
+        step(2, 2, 12.0, 0.0, 0.25, 13.0, false, true),
+    ];
+
+    let (_dir_root, dir) = scratch("stack");
+    let mut recorder = Recorder::create(&dir, RecorderOptions::default()).unwrap();
+    let states = recorder
+        .add_topic::<msgs::JointState>("/joint_states", Qos::default())
+        .unwrap();
+    let rewards = recorder
+        .add_topic::<msgs::Float64>("/reward", Qos::default())
+        .unwrap();
+    let dones = recorder
+        .add_topic::<msgs::Bool>("/done", Qos::default())
+        .unwrap();
+    let commands = recorder
+        .add_topic::<msgs::Float64MultiArray>("/effort_controller/commands", Qos::default())
+        .unwrap();
+    for (ms, message) in &log {
+        let time = log_time(0) + ms * 1_000_000;
+        match message {
+            State(names, v, stamp_ms) => {
+                // Listed in the message's order: b before a.
+                let by_name = |values: [f64; 2]| {
+                    names
+                        .iter()
+                        .map(|n| if *n == "a" { values[0] } else { values[1] })
+                        .collect()
+                };
+                let state = msgs::JointState {
+                    header: Header {
+                        stamp: Time {
+                            sec: (stamp_ms / 1000) as i32,
+                            nanosec: stamp_ms % 1000 * 1_000_000,
+                        },
+                        frame_id: String::new(),
+                    },
+                    name: names.iter().map(|n| n.to_string()).collect(),
+                    position: by_name([*v, v + 1.0]),
+                    velocity: by_name([-v, 2.0 * v]),
+                    effort: Vec::new(),
+                };
+                recorder.write(states, &state, time).unwrap()
+            }
+            Reward(r) => recorder
+                .write(rewards, &msgs::Float64 { data: *r }, time)
+                .unwrap(),
+            Done => recorder
+                .write(dones, &msgs::Bool { data: true }, time)
+                .unwrap(),
+            Command(c) => {
+                let command = msgs::Float64MultiArray {
+                    data: c.clone(),
+                    ..msgs::Float64MultiArray::default()
+                };
+                recorder.write(commands, &command, time).unwrap()
+            }
+        }
+    }
+    recorder.finish().unwrap();
+
+    let rebuilt = record::rebuild_robot(std::slice::from_ref(&dir), &stack_log()).unwrap();
+    assert_eq!(bits(&rebuilt.transitions), bits(&expected));
+    let drops = &rebuilt.summary.drops;
+    assert_eq!(
+        (
+            drops.stale,
+            drops.duplicate,
+            drops.wrong_size,
+            drops.not_finite
+        ),
+        (1, 1, 2, 1),
+        "{drops:?}"
+    );
+    let returns: Vec<f64> = rebuilt.summary.episode_returns[&0].clone();
+    assert_eq!(
+        returns,
+        [4.5, 1.0, 2.25],
+        "every episode starts and ends in the bag"
+    );
+
+    // A bag without the robot's topics says which is missing.
+    let mut no_commands = stack_log();
+    no_commands.command_topic = "/other_controller/commands".into();
+    let error = record::rebuild_robot(std::slice::from_ref(&dir), &no_commands).unwrap_err();
+    assert!(
+        format!("{error:#}").contains("/other_controller/commands"),
+        "{error:#}"
+    );
+    let mut other_states = stack_log();
+    other_states.observation = record::RobotObservation::Array {
+        topic: "/observation_array".into(),
+        size: 4,
+    };
+    let error = record::rebuild_robot(&[dir], &other_states).unwrap_err();
+    assert!(
+        format!("{error:#}").contains("/observation_array"),
+        "{error:#}"
+    );
+}
