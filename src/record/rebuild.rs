@@ -108,6 +108,26 @@ pub fn rebuild_robot(paths: &[PathBuf], log: &RobotLog) -> Result<Rebuilt> {
     })
 }
 
+/// What of a bag becomes transitions.
+#[derive(Debug, Clone)]
+pub enum Source {
+    /// The transitions topic the learner records.
+    Transitions,
+    /// The raw dac_msgs Observation and Reward topics, joined as the learner joins them.
+    RawTopics,
+    /// A robot stack's log, paired as robot mode pairs it.
+    Robot(Box<RobotLog>),
+}
+
+/// Rebuilds the transitions of the bags at `paths` from `source`.
+pub fn rebuild_from(paths: &[PathBuf], source: &Source) -> Result<Rebuilt> {
+    match source {
+        Source::Transitions => rebuild(paths, false),
+        Source::RawTopics => rebuild(paths, true),
+        Source::Robot(log) => rebuild_robot(paths, log),
+    }
+}
+
 type Parts = (Vec<Transition>, DropCounts, TimeRange, Vec<FileRead>);
 
 /// Run indices from their low 32 bits (MCAP sequences), in recording order: each is taken as

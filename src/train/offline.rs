@@ -1,5 +1,6 @@
 //! `dac bag train`: DAC trained from recorded bags instead of an env. The transitions
-//! rebuilt from the bags (their transitions topic, or their raw topics through the live join)
+//! rebuilt from the bags (their transitions topic, their raw topics through the live join, or
+//! a robot stack's log paired as robot mode pairs it)
 //! fill the replay buffer, then `updates` updates run on it; the deterministic policy is
 //! evaluated on the task before and after, and the checkpoint goes to `out/checkpoint`.
 
@@ -8,16 +9,15 @@ use crate::config::{self, Overrides};
 use crate::dac::UpdateStats;
 use crate::dac::actor::Actor;
 use crate::learner::{Learner, save_checkpoint};
-use crate::record::{RobotLog, rebuild, rebuild_robot};
+use crate::record::{Source, rebuild_from};
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use std::path::PathBuf;
 
 pub struct Options {
     pub bags: Vec<PathBuf>,
-    pub from_topics: bool,
-    /// A robot stack's log, read with robot mode's settings (instead of `from_topics`).
-    pub robot: Option<RobotLog>,
+    /// What of the bags to read.
+    pub source: Source,
     pub updates: u64,
     pub config_file: Option<PathBuf>,
     pub overrides: Overrides,
@@ -41,10 +41,7 @@ pub struct Summary {
 
 pub fn train_offline(options: &Options) -> Result<Summary> {
     let config = config::resolve(options.config_file.as_deref(), &options.overrides)?;
-    let rebuilt = match &options.robot {
-        Some(log) => rebuild_robot(&options.bags, log)?,
-        None => rebuild(&options.bags, options.from_topics)?,
-    };
+    let rebuilt = rebuild_from(&options.bags, &options.source)?;
     let Some(first) = rebuilt.transitions.first() else {
         bail!("the bags hold no transitions")
     };

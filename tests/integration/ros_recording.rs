@@ -104,3 +104,61 @@ fn after_a_sigkill_the_bag_and_resume_recover_every_flushed_transition() {
         "the run so far, then the new steps"
     );
 }
+
+#[test]
+fn pretrain_fills_a_fresh_buffer_from_bags_trains_on_it_then_learns_on() {
+    let domain = domain(5);
+    let played_root = tempfile::tempdir().unwrap();
+    let played = played_root.path().join("played");
+    dac::play::play("InvertedPendulum-v5", 40, 9, Some(&played), |_, _| {}).unwrap();
+    let bag = rebuild(std::slice::from_ref(&played), false).unwrap();
+    let n = bag.transitions.len() as u64;
+    assert!(n > 100, "more than learning_starts: {n}");
+
+    let played_flag = played.display().to_string();
+    let flags = ["--pretrain", &played_flag, "--pretrain-updates", "30"];
+    let learner = learner(
+        &domain,
+        &[&flags[..], &["--steps", "60"]].concat(),
+        Some("InvertedPendulum-v5"),
+        &[],
+    );
+    let _sim = sim(&domain, "InvertedPendulum-v5", &[]);
+    let node = json(&learner.wait_with_output().stdout);
+    let pretrained = &node["pretrained"];
+    assert_eq!(
+        (
+            &pretrained["bags"],
+            &pretrained["transitions"],
+            &pretrained["skipped"],
+            &pretrained["episodes"],
+            &pretrained["updates"]
+        ),
+        (
+            &1.into(),
+            &n.into(),
+            &0.into(),
+            &bag.summary.episodes.into(),
+            &30.into()
+        ),
+        "{node}"
+    );
+    // Lockstep, with the buffer past learning_starts from the first step: one update for
+    // each of the 60 steps after the 30 of the pretraining.
+    assert_eq!(
+        (&node["transitions"], &node["updates"]),
+        (&60.into(), &90.into()),
+        "{node}"
+    );
+    let contents = replay_contents(&domain);
+    assert_eq!(
+        contents[..n as usize],
+        bag.transitions[..],
+        "the bag's, then the run's"
+    );
+    assert_eq!(contents.len() as u64, n + 60);
+    // The run's own bag counts its transitions on from the pretrained ones.
+    let own = rebuild(&[run_dir(&domain).join("bags").join("bag_000")], false).unwrap();
+    assert_eq!(own.transitions[..], contents[n as usize..]);
+    assert_eq!(own.run_indices.unwrap()[0], n);
+}

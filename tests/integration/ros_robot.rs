@@ -204,7 +204,30 @@ fn a_robot_mode_raw_bag_rebuilds_into_exactly_the_transitions_it_stored() {
         (&node["drops"]["stale"], &node["episodes"]),
         "{rebuilt} {node}"
     );
+    // That log pretrains a fresh learner, read with the learner's own robot-mode settings.
+    let pretrained = domain(78);
+    let bag = run_dir(&realtime).join("bags").join("bag_000");
+    let bag = bag.to_str().unwrap();
+    let flags = [
+        &["--pretrain", bag],
+        &PRETRAIN_FROM_ROBOT[..],
+        &["--steps", "40"],
+    ]
+    .concat();
+    let learner = robot_learner(&pretrained, &flags, &PENDULUM, &LOCKSTEP);
+    let sim = robot_sim(&pretrained, &["--task", "InvertedPendulum-v5"], &[]);
+    let node = json(&learner.finish_by(Duration::from_secs(60)).stdout);
+    sim.signal(libc::SIGTERM);
+    let (_, read) = recorded_and_rebuilt(&realtime, &robot_args(&PENDULUM, &LOCKSTEP));
+    assert_eq!(
+        node["pretrained"]["transitions"], read["transitions"],
+        "{node}"
+    );
+    // Lockstep past learning_starts: an update a step after the 20 of the pretraining.
+    assert_eq!(node["updates"], 60, "{node}");
 }
+
+const PRETRAIN_FROM_ROBOT: [&str; 4] = ["--pretrain-from", "robot", "--pretrain-updates", "20"];
 
 #[test]
 fn a_model_of_ones_own_robot_learns_through_robot_mode_as_in_dac_train() {

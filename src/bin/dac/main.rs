@@ -101,6 +101,16 @@ enum Command {
         /// recorded after it.
         #[arg(long)]
         resume: Option<PathBuf>,
+        /// Fill the buffer of a fresh run with these bags' transitions before acting.
+        #[arg(long, num_args = 1.., conflicts_with_all = ["resume", "eval"])]
+        pretrain: Vec<PathBuf>,
+        /// What of the pretrain bags to read: the transitions topic, the raw dac_msgs topics,
+        /// or a robot stack's log (read with this node's robot-mode settings).
+        #[arg(long, value_enum, requires = "pretrain")]
+        pretrain_from: Option<dac::ros::learner::PretrainFrom>,
+        /// Updates on the pretrain bags' transitions before acting (default 0: none).
+        #[arg(long, requires = "pretrain")]
+        pretrain_updates: Option<u64>,
         /// Stop after this many transitions (default: run until stopped).
         #[arg(long)]
         steps: Option<u64>,
@@ -769,6 +779,9 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             eval,
             out,
             resume,
+            pretrain,
+            pretrain_from,
+            pretrain_updates,
             steps,
             episodes,
             json,
@@ -791,6 +804,29 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 ("eval", path_param(eval)),
                 ("out", path_param(out.or(resume))),
                 ("resume", resuming),
+                (
+                    "pretrain",
+                    (!pretrain.is_empty()).then(|| {
+                        Param::StringArray(
+                            pretrain.iter().map(|p| p.display().to_string()).collect(),
+                        )
+                    }),
+                ),
+                (
+                    "pretrain_from",
+                    pretrain_from.map(|f| {
+                        Param::String(
+                            clap::ValueEnum::to_possible_value(&f)
+                                .expect("named")
+                                .get_name()
+                                .into(),
+                        )
+                    }),
+                ),
+                (
+                    "pretrain_updates",
+                    pretrain_updates.map(|n| Param::Integer(n as i64)),
+                ),
             ]);
             let (node_name, namespace) =
                 ros_args.node_identity("dac_learner", dac::ros::node::DEFAULT_NAMESPACE);
@@ -1261,11 +1297,17 @@ fn replaced(old: &str, new: &str) {
     eprintln!("note: `{old}` is now `{new}`");
 }
 
-/// With `--robot`: robot mode's settings for reading a robot stack's log, from the node's
-/// parameters and remaps (`--ros-args`), as `dac learner` would take them.
-fn robot_log(bags: &Bags, ros_args: &RosArgs) -> Result<Option<dac::record::RobotLog>> {
+/// What of the bags to read; with `--robot`, robot mode's settings for reading a robot
+/// stack's log, from the node's parameters and remaps (`--ros-args`), as `dac learner` would
+/// take them.
+fn source(bags: &Bags, ros_args: &RosArgs) -> Result<dac::record::Source> {
+    use dac::record::Source;
     if !bags.robot {
-        return Ok(None);
+        return Ok(if bags.from_topics {
+            Source::RawTopics
+        } else {
+            Source::Transitions
+        });
     }
     let (node, namespace) =
         ros_args.node_identity("dac_learner", dac::ros::node::DEFAULT_NAMESPACE);
@@ -1273,15 +1315,12 @@ fn robot_log(bags: &Bags, ros_args: &RosArgs) -> Result<Option<dac::record::Robo
     let options = dac::ros::learner::Options::from_parameters(toml::Table::new(), &params)?;
     options
         .robot_log(|topic| ros_args.remap_topic(&node, &namespace, topic))
-        .map(Some)
+        .map(|log| Source::Robot(Box::new(log)))
 }
 
 /// The transitions of the bags, as `bags` says to read them.
 fn rebuilt(bags: &Bags, ros_args: &RosArgs) -> Result<dac::record::Rebuilt> {
-    match robot_log(bags, ros_args)? {
-        Some(log) => dac::record::rebuild_robot(&bags.bags, &log),
-        None => dac::record::rebuild(&bags.bags, bags.from_topics),
-    }
+    dac::record::rebuild_from(&bags.bags, &source(bags, ros_args)?)
 }
 
 fn bag_rebuild(bags: &Bags, output: &RebuildOutput, ros_args: &RosArgs) -> Result<()> {
@@ -1311,11 +1350,10 @@ fn bag_plot(bags: &Bags, out: &std::path::Path, ros_args: &RosArgs) -> Result<()
 
 fn bag_train(bags: Bags, training: BagTraining, ros_args: &RosArgs) -> Result<()> {
     let overrides = training.learner.overrides(training.task, None, false);
-    let robot = robot_log(&bags, ros_args)?;
+    let source = source(&bags, ros_args)?;
     let options = dac::train::offline::Options {
         bags: bags.bags,
-        from_topics: bags.from_topics,
-        robot,
+        source,
         updates: training.updates,
         config_file: training.learner.config,
         overrides,

@@ -71,13 +71,17 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         return Ok(Summary::default());
     };
     let options = adopted.as_ref().unwrap_or(options);
-    let (policy, resumed) = Policy::start(
+    let plan = options.learning_plan(options.node.pacing() == Pacing::Lockstep, true, &node)?;
+    let (policy, started) = Policy::start(
         &options.config,
         observation_size,
         action_size,
         options.eval().as_deref(),
-        &options.learning_plan(options.node.pacing() == Pacing::Lockstep, true),
+        &plan,
     )?;
+    if let Some(line) = started.describe() {
+        node.info(&line);
+    }
     let sink = Sink::open(policy, options, &mut node)?;
     if let (Some(recording), Some(info)) = (&sink.recording, &first_info) {
         recording.env_info(info)?;
@@ -91,7 +95,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         last_action: HashMap::new(),
         pacing: options.node.pacing(),
     };
-    state.summary.resumed = resumed;
+    state.summary.started = started;
     // EnvInfos refused while waiting for a good one are malformed messages like any other.
     state.joiner.drops.wrong_size += refused;
     let mut ticker = StatsTicker::new(options.steps);

@@ -16,7 +16,7 @@ pub mod robot_settings;
 mod sink;
 mod updates;
 
-pub use options::{Options, Pacing, Summary};
+pub use options::{Options, Pacing, PretrainFrom, Summary};
 
 use crate::ros::args::RosArgs;
 use anyhow::Result;

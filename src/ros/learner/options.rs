@@ -3,12 +3,12 @@
 //! reports when it stops.
 
 use super::bag_writer::{Raw, Recording, TopicNames};
-use super::policy::{LearningPlan, Resumed};
+use super::policy::{LearningPlan, Start, Started};
 use super::robot_settings::{Interface, RobotCounts, RobotSettings};
 use crate::config::{Resolved, resolve_table, reward_scale_origin, set_keys};
 use crate::dac::UpdateStats;
 use crate::protocol::join::DropCounts;
-use crate::record::{RecorderOptions, RobotLog, RobotObservation};
+use crate::record::{RecorderOptions, RobotLog, RobotObservation, Source};
 use crate::ros::args::{Param, declared, to_table};
 use crate::ros::node::{QOS_OVERRIDES, RosNode, check_qos_override};
 use anyhow::{Context as _, Result};
@@ -22,6 +22,15 @@ use std::time::Duration;
 pub enum Pacing {
     Lockstep,
     Realtime,
+}
+
+/// What of a bag `pretrain` reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum PretrainFrom {
+    Transitions,
+    Topics,
+    Robot,
 }
 
 /// The node's own settings, each a ROS parameter beside the config's keys.
@@ -41,6 +50,15 @@ pub struct NodeSettings {
     pub out: String,
     /// Continue the run in `out`: its checkpoint, and the transitions its bags hold after it.
     pub resume: bool,
+    /// Bags (folders or .mcap files) whose transitions fill the buffer of a fresh run before
+    /// it acts.
+    pub pretrain: Vec<String>,
+    /// What of those bags to read: their transitions topic, their raw dac_msgs topics, or a
+    /// robot stack's log read with this node's robot-mode settings.
+    pub pretrain_from: PretrainFrom,
+    /// Updates on the bags' transitions before acting (0: none; online learning samples them
+    /// as it goes).
+    pub pretrain_updates: u64,
     /// Record every stored transition (with LearnerStats and EnvInfo) into out/bags/.
     pub record: bool,
     /// Record the observation, reward and action messages too.
@@ -80,6 +98,9 @@ impl Default for NodeSettings {
             eval: String::new(),
             out: "runs/learner".into(),
             resume: false,
+            pretrain: Vec::new(),
+            pretrain_from: PretrainFrom::Transitions,
+            pretrain_updates: 0,
             record: true,
             record_raw: false,
             max_bag_size: 0,
@@ -233,14 +254,40 @@ impl Options {
         Path::new(&self.node.out).join("bags")
     }
 
-    pub(super) fn learning_plan(&self, lockstep: bool, random_warmup: bool) -> LearningPlan {
-        LearningPlan {
+    /// How the node learns; `node` names its topics (a robot stack's log to pretrain from is
+    /// read under the node's own names for them).
+    pub(super) fn learning_plan(
+        &self,
+        lockstep: bool,
+        random_warmup: bool,
+        node: &RosNode,
+    ) -> Result<LearningPlan> {
+        let pretrain = &self.node.pretrain;
+        let start = match (self.node.resume, pretrain.is_empty()) {
+            (true, false) => anyhow::bail!(
+                "pretrain fills a fresh run's buffer; resume continues a run with its own: give one of them"
+            ),
+            (true, true) => Start::Resume(self.bags_dir()),
+            (false, true) => Start::Fresh,
+            (false, false) => Start::Pretrain {
+                bags: pretrain.iter().map(PathBuf::from).collect(),
+                source: match self.node.pretrain_from {
+                    PretrainFrom::Transitions => Source::Transitions,
+                    PretrainFrom::Topics => Source::RawTopics,
+                    PretrainFrom::Robot => {
+                        Source::Robot(Box::new(self.robot_log(|topic| node.topic_name(topic))?))
+                    }
+                },
+                updates: self.node.pretrain_updates,
+            },
+        };
+        Ok(LearningPlan {
             checkpoint: self.checkpoint_dir(),
             train_threads: self.node.train_threads as usize,
             lockstep,
             random_warmup,
-            resume_from_bags: self.node.resume.then(|| self.bags_dir()),
-        }
+            start,
+        })
     }
 
     /// A new bag under out/bags/ (bag_000, bag_001, ... in the order of the starts), unless
@@ -304,8 +351,9 @@ pub struct Summary {
     /// The bag this start recorded into, and how many messages it holds.
     pub bag: Option<PathBuf>,
     pub recorded: u64,
-    /// What `resume` restored.
-    pub resumed: Option<Resumed>,
+    /// What `resume` restored or `pretrain` read.
+    #[serde(flatten)]
+    pub started: Started,
 }
 
 /// Finishes the bag: its folder and message count.

@@ -10,6 +10,7 @@ use crate::dac::{Dac, UpdateStats};
 use crate::learner::{Acting, Health, Learner, learnable, load_checkpoint};
 use crate::protocol::join::DropCounts;
 use crate::protocol::msgs::{Header, LearnerStats};
+use crate::record::{Source, rebuild_from};
 use crate::ros::latency::Latencies;
 use crate::transition::Transition;
 use anyhow::{Result, bail};
@@ -36,14 +37,53 @@ pub enum Policy {
 }
 
 /// How a node learns: where checkpoints go, the training threads, whether warm-up actions are
-/// uniform random (robots may refuse them), and whether it resumes a run.
+/// uniform random (robots may refuse them), and what it starts from.
 pub struct LearningPlan {
     pub checkpoint: PathBuf,
     pub train_threads: usize,
     pub lockstep: bool,
     pub random_warmup: bool,
-    /// Resume from the checkpoint and the bags in this folder (the run's recordings).
-    pub resume_from_bags: Option<PathBuf>,
+    pub start: Start,
+}
+
+/// What a learning node starts from.
+pub enum Start {
+    /// An empty buffer and fresh networks.
+    Fresh,
+    /// The checkpoint, then the transitions of the bags in this folder (the run's recordings)
+    /// past it.
+    Resume(PathBuf),
+    /// Fresh networks, `updates` updates on the transitions `source` reads of `bags`.
+    Pretrain {
+        bags: Vec<PathBuf>,
+        source: Source,
+        updates: u64,
+    },
+}
+
+/// What a start restored or read.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct Started {
+    pub resumed: Option<Resumed>,
+    pub pretrained: Option<Pretrained>,
+}
+
+impl Started {
+    /// What the node logs of it at the start.
+    pub fn describe(&self) -> Option<String> {
+        if let Some(r) = &self.resumed {
+            return Some(format!(
+                "resumed: {} transitions from the checkpoint, {} more from {} bags",
+                r.from_checkpoint, r.from_bags, r.bags
+            ));
+        }
+        let p = self.pretrained.as_ref()?;
+        let mean = p.return_mean.map_or("-".into(), |r| format!("{r:.1}"));
+        Some(format!(
+            "pretrained: {} transitions of {} bags ({} episodes, mean return {mean}; {} skipped), then {} updates ({:.0}/s)",
+            p.transitions, p.bags, p.episodes, p.skipped, p.updates, p.updates_per_s
+        ))
+    }
 }
 
 /// What a resumed run restored.
@@ -55,6 +95,21 @@ pub struct Resumed {
     pub bags: usize,
 }
 
+/// What a pretrained run read and trained on before acting.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct Pretrained {
+    /// The paths given.
+    pub bags: usize,
+    /// Transitions stored (those the learner cannot take, not finite after the reward scale,
+    /// are `skipped`).
+    pub transitions: u64,
+    pub skipped: u64,
+    pub episodes: u64,
+    pub return_mean: Option<f64>,
+    pub updates: u64,
+    pub updates_per_s: f64,
+}
+
 impl Policy {
     /// Learns from scratch (or resumes, as `plan` says), or evaluates the checkpoint `eval` when
     /// given; what a resume restored.
@@ -64,7 +119,7 @@ impl Policy {
         action_size: usize,
         eval: Option<&Path>,
         plan: &LearningPlan,
-    ) -> Result<(Self, Option<Resumed>)> {
+    ) -> Result<(Self, Started)> {
         if let Some(dir) = eval {
             let dac = Dac::load(dir)?;
             if (dac.obs_size(), dac.action_size()) != (observation_size, action_size) {
@@ -79,15 +134,47 @@ impl Policy {
                 Policy::Evaluating {
                     actor: Actor::new(&dac, config.train.seed),
                 },
-                None,
+                Started::default(),
             ));
         }
-        let (learner, resumed) = match &plan.resume_from_bags {
-            Some(bags) => {
+        let (learner, started) = match &plan.start {
+            Start::Fresh => (
+                Learner::new(config, observation_size, action_size)?,
+                Started::default(),
+            ),
+            Start::Resume(bags) => {
                 let (learner, resumed) = resume(config, &plan.checkpoint, bags)?;
-                (learner, Some(resumed))
+                let resumed = Some(resumed);
+                (
+                    learner,
+                    Started {
+                        resumed,
+                        ..Started::default()
+                    },
+                )
             }
-            None => (Learner::new(config, observation_size, action_size)?, None),
+            Start::Pretrain {
+                bags,
+                source,
+                updates,
+            } => {
+                let mut learner = Learner::new(config, observation_size, action_size)?;
+                let pretrained = pretrain(
+                    &mut learner,
+                    config.dac.reward_scale,
+                    (bags, source),
+                    *updates,
+                    plan.train_threads,
+                )?;
+                let pretrained = Some(pretrained);
+                (
+                    learner,
+                    Started {
+                        pretrained,
+                        ..Started::default()
+                    },
+                )
+            }
         };
         if (learner.dac.obs_size(), learner.dac.action_size()) != (observation_size, action_size) {
             bail!(
@@ -113,7 +200,7 @@ impl Policy {
                 steps_before,
                 reward_scale,
             },
-            resumed,
+            started,
         ))
     }
 
@@ -250,6 +337,55 @@ fn resume(config: &Resolved, checkpoint: &Path, bags: &Path) -> Result<(Learner,
             bags: folders.len(),
         },
     ))
+}
+
+/// Stores the transitions `source` reads of `bags` in the fresh `learner` and runs `updates`
+/// updates on them (on `threads` threads, 0: one per core). The transitions count as the run's:
+/// the warm-up is over once they reach it, and the run's indices go on from them.
+fn pretrain(
+    learner: &mut Learner,
+    reward_scale: f64,
+    (bags, source): (&[PathBuf], &Source),
+    updates: u64,
+    threads: usize,
+) -> Result<Pretrained> {
+    let rebuilt = rebuild_from(bags, source)?;
+    let sizes = (learner.dac.obs_size(), learner.dac.action_size());
+    let mut skipped = 0;
+    for transition in &rebuilt.transitions {
+        let found = (transition.observation.len(), transition.action.len());
+        if found != sizes {
+            bail!(
+                "the pretrain bags hold transitions of {} observation and {} action values, the task has {} and {}",
+                found.0,
+                found.1,
+                sizes.0,
+                sizes.1
+            );
+        }
+        if learnable(transition, reward_scale) {
+            learner.store(transition)?;
+        } else {
+            skipped += 1;
+        }
+    }
+    if learner.replay.is_empty() {
+        bail!("the pretrain bags hold no transitions the learner can take");
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    let started = std::time::Instant::now();
+    pool.install(|| (0..updates).try_for_each(|_| learner.update().map(drop)))?;
+    Ok(Pretrained {
+        bags: bags.len(),
+        transitions: learner.stored_total,
+        skipped,
+        episodes: rebuilt.summary.episodes,
+        return_mean: rebuilt.summary.return_mean,
+        updates: learner.dac.updates(),
+        updates_per_s: updates as f64 / started.elapsed().as_secs_f64().max(1e-9),
+    })
 }
 
 /// The counters LearnerStats carries beside the learning figures.

@@ -154,21 +154,24 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         // Under use_sim_time the timer runs on /clock.
         ControlTrigger::Timer => node.watch_clock(&mut topics.events)?,
     }
-    let plan = options.learning_plan(lockstep, settings.random_warmup);
-    let (policy, resumed) = Policy::start(
+    let plan = options.learning_plan(lockstep, settings.random_warmup, &node)?;
+    let (policy, started) = Policy::start(
         &options.config,
         settings.observation_size(interface),
         commander.limits.size(),
         options.eval().as_deref(),
         &plan,
     )?;
+    if let Some(line) = started.describe() {
+        node.info(&line);
+    }
     let sink = Sink::open(policy, options, &mut node)?;
     let mut robot = Robot {
         settings,
         commander,
         sink,
         summary: Summary {
-            resumed,
+            started,
             ..Summary::default()
         },
         counts: RobotCounts::default(),
