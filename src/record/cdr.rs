@@ -33,8 +33,10 @@ pub fn decode<M: DeserializeOwned>(data: &[u8]) -> Result<M> {
         ),
     }
     .context("CDR does not decode as this type")?;
+    // Up to 3 bytes of padding may follow, of any value: Fast CDR (rmw_fastrtps, rclpy's
+    // serialize_message) leaves what its buffer held there.
     let rest = &body[used.min(body.len())..];
-    if rest.len() > 3 || rest.iter().any(|&b| b != 0) {
+    if rest.len() > 3 {
         bail!(
             "{} bytes left over after the message: not this type",
             rest.len()
@@ -77,9 +79,8 @@ fn read_transition(b: &mut Body) -> Option<Transition> {
         terminated: b.bool()?,
         truncated: b.bool()?,
     };
-    // As in decode: up to 3 zero bytes of padding may follow.
-    let rest = &b.bytes[b.at..];
-    (rest.len() <= 3 && rest.iter().all(|&x| x == 0)).then_some(t)
+    // As in decode: up to 3 bytes of padding may follow.
+    (b.bytes.len() - b.at <= 3).then_some(t)
 }
 
 /// A little-endian CDR body being read; CDR aligns each N-byte primitive to N bytes from the
@@ -132,6 +133,18 @@ impl Body<'_> {
 mod tests {
     use super::*;
     use crate::protocol::msgs::{Header, Reward, Time, Transition};
+
+    #[test]
+    fn padding_of_any_value_is_read_past_and_more_than_padding_is_refused() {
+        use crate::protocol::msgs::Bool;
+        // std_msgs/Bool as rclpy's serialize_message wrote it into a bag: Fast CDR pads the
+        // body to 4 bytes with whatever its buffer held.
+        let rclpy = [0x00, 0x01, 0x00, 0x00, 0x00, 0x00, 0x55, 0x00];
+        assert!(!decode::<Bool>(&rclpy).unwrap().data);
+        assert!(decode::<Bool>(&[0x00, 0x01, 0x00, 0x00, 0x01]).unwrap().data);
+        let too_long = [0x00, 0x01, 0x00, 0x00, 0x01, 0x00, 0x00, 0x00, 0x00];
+        assert!(decode::<Bool>(&too_long).is_err());
+    }
 
     #[test]
     fn a_message_round_trips_with_the_little_endian_header() {
