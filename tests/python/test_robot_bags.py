@@ -8,22 +8,28 @@ missing a joint, non-finite rewards and commands, commands beyond the bounds or 
 length, a silence past the watchdog, done flags and the step limit. The transitions are computed
 here from the rule as the README writes it ("Rebuilding a robot stack's log"), independently of
 the Rust code, and `dac bag rebuild --robot` must give exactly them, drops counted by reason.
+The same holds for a live robot stack's log: an rclpy controller (the noisy PD balancer of
+results/inverted_pendulum/) driving the robot-stack sim, logging what it saw with rosbags.
 """
 
 import json
 import math
 import subprocess
+import sys
 
 import numpy as np
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from conftest import dac_binary
+from conftest import ROOT, dac_binary, node_env, stop
+from rclpy_helpers import NetNamespace, rclpy_env, require_rclpy
 
 JOINTS = ["slider", "hinge"]
 LOW, HIGH = [-3.0], [3.0]
 WATCHDOG_NS = 500_000_000
 MAX_EPISODE_STEPS = 6
+# What the rule needs of robot mode's settings.
+SETTINGS = dict(joints=JOINTS, low=LOW, high=HIGH, watchdog_ns=WATCHDOG_NS, max_steps=MAX_EPISODE_STEPS)
 TOPICS = {
     "state": ("/arm/joint_states", "sensor_msgs/msg/JointState"),
     "reward": ("/task/reward", "std_msgs/msg/Float64"),
@@ -105,8 +111,10 @@ def f32(values):
     return [float(np.float32(v)) for v in values]
 
 
-def by_rule(log):
-    """The transitions and drops the README's pairing rule makes of the log."""
+def by_rule(log, settings=SETTINGS):
+    """The transitions and drops the README's pairing rule makes of the log: (log time, kind,
+    payload), a state's payload (stamp ns, names, positions, velocities), a command's its values."""
+    joints, low, high = settings["joints"], settings["low"], settings["high"]
     drops = dict(lost=0, late=0, duplicate=0, stale=0, wrong_size=0, not_finite=0)
     transitions = []
     pending = []
@@ -145,10 +153,10 @@ def by_rule(log):
             drops["stale"] += len(pending) - 1
             stamp, names, q, v = pending[-1]
             pending = []
-            if any(names.count(j) != 1 for j in JOINTS):
+            if any(names.count(j) != 1 for j in joints):
                 drops["wrong_size"] += 1
                 continue
-            index = [names.index(j) for j in JOINTS]
+            index = [names.index(j) for j in joints]
             obs = f32([q[i] for i in index] + [v[i] for i in index])
             if not all(math.isfinite(x) for x in obs):
                 drops["not_finite"] += 1
@@ -156,12 +164,12 @@ def by_rule(log):
             if stamp == answered_stamp:
                 drops["duplicate"] += 1
                 continue
-            if answered_at is not None and time - answered_at >= WATCHDOG_NS:
+            if answered_at is not None and time - answered_at >= settings["watchdog_ns"]:
                 cut()
             answered_at = time
             ends = False
             if previous is not None:
-                truncated = not done and step + 1 >= MAX_EPISODE_STEPS
+                truncated = not done and step + 1 >= settings["max_steps"]
                 new = dict(episode=episode, step=step, observation=previous[0], action=previous[1], reward=reward,
                            next_observation=obs, terminated=done, truncated=truncated)
                 step += 1
@@ -178,10 +186,10 @@ def by_rule(log):
             answered_stamp = stamp
             if ends:
                 continue
-            if len(payload) != len(LOW):
+            if len(payload) != len(low):
                 drops["wrong_size"] += 1
                 continue
-            action = [2.0 * (c - lo) / (hi - lo) - 1.0 for c, lo, hi in zip(payload, LOW, HIGH)]
+            action = [2.0 * (c - lo) / (hi - lo) - 1.0 for c, lo, hi in zip(payload, low, high)]
             if not all(math.isfinite(a) for a in action):
                 drops["not_finite"] += 1
                 continue
@@ -249,3 +257,58 @@ def test_a_bag_without_the_robots_topics_is_a_clear_error(tmp_path):
     # Robot mode's settings are needed: without an interface there is no telling what to read.
     code, _, stderr = rebuild(str(bag), "--robot")
     assert code != 0 and "interface:=joint_state" in stderr, stderr
+
+
+def read_log(bag):
+    """The log of a bag as `by_rule` takes it, decoded by rosbags."""
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    log = []
+    with Reader(bag) as reader:
+        for connection, time, raw in reader.messages():
+            m = store.deserialize_cdr(raw, connection.msgtype)
+            kind = {"sensor_msgs/msg/JointState": "state", "std_msgs/msg/Float64": "reward", "std_msgs/msg/Bool": "done"}.get(
+                connection.msgtype, "command")
+            payload = {
+                "state": lambda: (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, list(m.name), list(m.position), list(m.velocity)),
+                "reward": lambda: m.data,
+                "done": lambda: m.data,
+                "command": lambda: list(m.data),
+            }[kind]()
+            log.append((time, kind, payload))
+    return log
+
+
+def test_an_rclpy_controllers_log_of_the_robot_sim_rebuilds_by_the_rule(tmp_path):
+    require_rclpy()
+    bag, domain = tmp_path / "pd", 67
+    ns = NetNamespace()
+    try:
+        with open(tmp_path / "sim.log", "w") as log:
+            sim = ns.popen([dac_binary(), "sim", "--task", "InvertedPendulum-v5", "--seed", "3", "--ros-args", "-p", "interface:=joint_state"],
+                           env=node_env(domain), stdout=log, stderr=log)
+        try:
+            pd = ns.popen([sys.executable, str(ROOT / "results" / "inverted_pendulum" / "pd_balancer.py"), "--out", str(bag), "--steps", "1500",
+                           "--seed", "1"], env=rclpy_env(domain), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            output, _ = pd.communicate(timeout=240)
+            assert pd.returncode == 0, output + (tmp_path / "sim.log").read_text()
+        finally:
+            stop(sim)
+    finally:
+        ns.close()
+    settings = dict(joints=JOINTS, low=LOW, high=HIGH, watchdog_ns=WATCHDOG_NS, max_steps=1000)
+    expected, drops = by_rule(read_log(bag), settings)
+    code, stdout, stderr = rebuild(str(bag), "--robot", "--json", "--transitions", "--ros-args", "-p", "interface:=joint_state",
+                                   "-p", "joint_names:=[slider, hinge]", "-p", "action_low:=[-3.0]", "-p", "action_high:=[3.0]",
+                                   "-r", "robot_command:=forward_effort_controller/commands")
+    assert code == 0, stderr
+    out = json.loads(stdout)
+    vectors = ("observation", "action", "next_observation")
+    got = [{k: f32(t[k]) if k in vectors else t[k] for k in expected[0]} for t in out["transition_list"]]
+    assert got == expected
+    assert out["drops"] == drops
+    # Stepped: every state answered once, each step's reward and done flag before its state.
+    assert drops == dict(lost=0, late=0, duplicate=0, stale=0, wrong_size=0, not_finite=0), drops
+    # Each state answered ends a step but the first and those that start an episode anew.
+    ended = sum(t["terminated"] or t["truncated"] for t in expected[:-1])
+    assert len(expected) == 1500 - 1 - ended, (len(expected), ended)
+    assert expected[-1]["truncated"], "the end of the log cuts the last episode"
