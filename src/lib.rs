@@ -2,7 +2,8 @@
 //!
 //! Layers, each importing only from those below it (ARCHITECTURE.md): [`transition`], [`env`]
 //! (the tasks) and [`dac`] (the learner core, knowing no env, no ROS and no task id); then
-//! [`protocol`] (the nodes' messages and their join), [`replay`] and [`config`] (a run's
+//! [`protocol`] (the nodes' messages and their join), [`export`] (transitions out to Python's
+//! offline-RL formats), [`replay`] and [`config`] (a run's
 //! settings and every per-task default); [`learner`] and [`record`] (MCAP bags); then [`train`],
 //! [`rollout`], [`play`] and [`ros`] (the nodes); then [`experiment`] (grids of `dac train`
 //! runs). The benchmarks live in the binary.
@@ -11,6 +12,7 @@ pub mod config;
 pub mod dac;
 pub mod env;
 pub mod experiment;
+pub mod export;
 pub mod learner;
 pub mod netns;
 pub mod play;

@@ -141,7 +141,11 @@ mod tests {
         // body to 4 bytes with whatever its buffer held.
         let rclpy = [0x00, 0x01, 0x00, 0x00, 0x00, 0x00, 0x55, 0x00];
         assert!(!decode::<Bool>(&rclpy).unwrap().data);
-        assert!(decode::<Bool>(&[0x00, 0x01, 0x00, 0x00, 0x01]).unwrap().data);
+        assert!(
+            decode::<Bool>(&[0x00, 0x01, 0x00, 0x00, 0x01])
+                .unwrap()
+                .data
+        );
         let too_long = [0x00, 0x01, 0x00, 0x00, 0x01, 0x00, 0x00, 0x00, 0x00];
         assert!(decode::<Bool>(&too_long).is_err());
     }

@@ -246,3 +246,19 @@ def test_bench_record_reads_back_what_it_wrote_in_both_readers():
     assert report["act_path"] is None and report["targets"]["act_path_p99_increase"] is None
     # A Transition of these sizes is ~215 bytes of CDR; zstd keeps about 60% of random floats.
     assert 100 < report["bytes_per_transition"] < 200, report["bytes_per_transition"]
+
+
+def test_the_npz_export_holds_every_value_of_the_rebuild(played, tmp_path):
+    bag, _ = played
+    out = tmp_path / "played.npz"
+    dac("bag", "export", str(bag), "--format", "npz", "--out", str(out))
+    rebuilt = json.loads(dac("bag", "rebuild", str(bag), "--json", "--transitions"))["transition_list"]
+    d = np.load(out)
+    assert sorted(d.files) == sorted(["observations", "actions", "rewards", "next_observations", "terminals", "timeouts", "env_ids", "episodes", "steps"])
+    f32 = lambda key: np.asarray([t[key] for t in rebuilt], dtype=np.float32)
+    for name, key in [("observations", "observation"), ("actions", "action"), ("next_observations", "next_observation")]:
+        assert d[name].dtype == np.float32 and d[name].tobytes() == f32(key).tobytes(), name
+    assert d["rewards"].dtype == np.float64 and d["rewards"].tolist() == [t["reward"] for t in rebuilt]
+    for name, key in [("terminals", "terminated"), ("timeouts", "truncated"), ("env_ids", "env_id"), ("episodes", "episode"), ("steps", "step")]:
+        assert d[name].tolist() == [int(t[key]) for t in rebuilt], name
+    assert d["terminals"].sum() + d["timeouts"].sum() >= 4, "every episode's end is marked"

@@ -521,6 +521,23 @@ enum BagCommand {
         #[command(flatten)]
         training: BagTraining,
     },
+    /// Write the transitions the bags rebuild into for Python's offline-RL tools.
+    Export {
+        #[command(flatten)]
+        bags: Bags,
+        /// npz: a D4RL-style dict of arrays (observations, actions, rewards,
+        /// next_observations, terminals, timeouts, env_ids, episodes, steps).
+        #[arg(long, value_enum)]
+        format: ExportFormat,
+        /// The file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ExportFormat {
+    Npz,
 }
 
 #[derive(Subcommand)]
@@ -974,6 +991,21 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
         Command::Bag {
             command: BagCommand::Train { bags, training },
         } => bag_train(bags, training, &ros_args)?,
+        Command::Bag {
+            command: BagCommand::Export { bags, format, out },
+        } => {
+            let rebuilt = rebuilt(&bags, &ros_args)?;
+            match format {
+                ExportFormat::Npz => dac::export::write_npz(&rebuilt.transitions, &out)?,
+            }
+            println!(
+                "{} transitions ({} episodes, {} dropped) into {}",
+                rebuilt.summary.transitions,
+                rebuilt.summary.episodes,
+                rebuilt.summary.drops.total(),
+                out.display()
+            );
+        }
         #[cfg(feature = "security")]
         Command::Security { command } => match command {
             SecurityCommand::CreateKeystore { keystore } => {
