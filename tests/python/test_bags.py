@@ -262,3 +262,41 @@ def test_the_npz_export_holds_every_value_of_the_rebuild(played, tmp_path):
     for name, key in [("terminals", "terminated"), ("timeouts", "truncated"), ("env_ids", "env_id"), ("episodes", "episode"), ("steps", "step")]:
         assert d[name].tolist() == [int(t[key]) for t in rebuilt], name
     assert d["terminals"].sum() + d["timeouts"].sum() >= 4, "every episode's end is marked"
+
+
+def test_the_minari_export_loads_in_minari_with_every_value_of_the_rebuild(played, tmp_path, monkeypatch):
+    import minari
+
+    bag, _ = played
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+    dac("bag", "export", str(bag), "--format", "minari", "--out", str(tmp_path), "--dataset-id", "dac/played-v0")
+    rebuilt = json.loads(dac("bag", "rebuild", str(bag), "--json", "--transitions"))
+    dataset = minari.load_dataset("dac/played-v0")
+    assert (dataset.total_episodes, dataset.total_steps) == (rebuilt["episodes"], rebuilt["transitions"])
+    assert dataset.observation_space.shape == (4,) and dataset.action_space.shape == (1,)
+    assert dataset.action_space.low.tolist() == [-1.0] and dataset.action_space.high.tolist() == [1.0]
+    # The played episodes are whole and in order: each is the next run of transitions.
+    transitions = iter(rebuilt["transition_list"])
+    for episode in dataset.iterate_episodes():
+        steps = [next(transitions) for _ in range(len(episode))]
+        f32 = lambda key: np.asarray([t[key] for t in steps], dtype=np.float32)
+        observations = np.concatenate([f32("observation")[:1], f32("next_observation")])
+        assert episode.observations.dtype == np.float32 and episode.observations.tobytes() == observations.tobytes()
+        assert episode.actions.tobytes() == f32("action").tobytes()
+        assert episode.rewards.tolist() == [t["reward"] for t in steps]
+        assert episode.terminations.tolist() == [t["terminated"] for t in steps]
+        assert episode.truncations.tolist() == [t["truncated"] for t in steps]
+        assert steps[-1]["terminated"] or steps[-1]["truncated"]
+    assert next(transitions, None) is None
+    # What Minari's own tools build on reads it too.
+    assert len(list(dataset.sample_episodes(2))) == 2
+
+
+def test_a_minari_export_refuses_a_bad_id_and_an_existing_dataset(played, tmp_path):
+    bag, _ = played
+    args = ["bag", "export", str(bag), "--format", "minari", "--out", str(tmp_path), "--dataset-id"]
+    bad = subprocess.run([dac_binary(), *args, "no-version"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "name-vN" in bad.stderr, bad.stderr
+    dac(*args, "dac/x-v0")
+    again = subprocess.run([dac_binary(), *args, "dac/x-v0"], capture_output=True, text=True)
+    assert again.returncode != 0 and "exists" in again.stderr, again.stderr

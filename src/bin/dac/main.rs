@@ -526,18 +526,23 @@ enum BagCommand {
         #[command(flatten)]
         bags: Bags,
         /// npz: a D4RL-style dict of arrays (observations, actions, rewards,
-        /// next_observations, terminals, timeouts, env_ids, episodes, steps).
+        /// next_observations, terminals, timeouts, env_ids, episodes, steps); minari: a
+        /// Minari dataset (arrow storage) that `minari.load_dataset` opens.
         #[arg(long, value_enum)]
         format: ExportFormat,
-        /// The file to write.
+        /// npz: the file to write; minari: the datasets root (MINARI_DATASETS_PATH).
         #[arg(long)]
         out: PathBuf,
+        /// The Minari dataset's id, `[namespace/]name-vN`.
+        #[arg(long, required_if_eq("format", "minari"))]
+        dataset_id: Option<String>,
     },
 }
 
-#[derive(Clone, Copy, clap::ValueEnum)]
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum ExportFormat {
     Npz,
+    Minari,
 }
 
 #[derive(Subcommand)]
@@ -992,18 +997,31 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             command: BagCommand::Train { bags, training },
         } => bag_train(bags, training, &ros_args)?,
         Command::Bag {
-            command: BagCommand::Export { bags, format, out },
+            command:
+                BagCommand::Export {
+                    bags,
+                    format,
+                    out,
+                    dataset_id,
+                },
         } => {
             let rebuilt = rebuilt(&bags, &ros_args)?;
-            match format {
-                ExportFormat::Npz => dac::export::write_npz(&rebuilt.transitions, &out)?,
-            }
+            let written = match format {
+                ExportFormat::Minari => {
+                    let id = dataset_id.context("--format minari needs --dataset-id")?;
+                    dac::export::minari::write_minari(&rebuilt.transitions, &out, &id)?
+                }
+                ExportFormat::Npz => {
+                    dac::export::npz::write_npz(&rebuilt.transitions, &out)?;
+                    out
+                }
+            };
             println!(
                 "{} transitions ({} episodes, {} dropped) into {}",
                 rebuilt.summary.transitions,
                 rebuilt.summary.episodes,
                 rebuilt.summary.drops.total(),
-                out.display()
+                written.display()
             );
         }
         #[cfg(feature = "security")]

@@ -1,8 +1,9 @@
-//! Transitions out to Python's offline-RL tools: a D4RL-style dict of arrays in one `.npz`
-//! (numpy's zip of `.npy` files), the layout d3rlpy, CORL and D4RL's `qlearning_dataset` read.
+//! A D4RL-style dict of arrays in one `.npz` (numpy's zip of `.npy` files), the layout d3rlpy,
+//! CORL and D4RL's `qlearning_dataset` read.
 
+use super::shapes;
 use crate::transition::Transition;
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use candle_core::{Device, Tensor};
 use std::path::Path;
 
@@ -27,20 +28,7 @@ pub const NPZ_ARRAYS: [&str; 9] = [
 
 /// Writes `transitions` into the `.npz` file `path` (replaced if it exists).
 pub fn write_npz(transitions: &[Transition], path: &Path) -> Result<()> {
-    let Some(first) = transitions.first() else {
-        bail!("no transitions to export")
-    };
-    let (o, a) = (first.observation.len(), first.action.len());
-    if let Some(t) = transitions
-        .iter()
-        .find(|t| t.observation.len() != o || t.next_observation.len() != o || t.action.len() != a)
-    {
-        bail!(
-            "transitions of two shapes ({o} and {} observation, {a} and {} action values): one env's at a time",
-            t.observation.len(),
-            t.action.len()
-        );
-    }
+    let (o, a) = shapes(transitions)?;
     let n = transitions.len();
     let rows = |values: fn(&Transition) -> &[f32], width: usize| {
         let flat: Vec<f32> = transitions
