@@ -42,7 +42,10 @@ def robot_marks(folder):
     marks, episode_return, last = [], 0.0, None
     for steps, t in enumerate(transitions, start=1):
         episode_return += t["reward"]
-        if t["terminated"] or t["truncated"]:
+        # The run's last transition, truncated, is the stop's cut: that episode did not finish
+        # (as `dac train` does not count the episode under way when it stops).
+        stopped = steps == len(transitions) and t["truncated"] and not t["terminated"]
+        if (t["terminated"] or t["truncated"]) and not stopped:
             last, episode_return = episode_return, 0.0
         if steps % MARK == 0:
             marks.append((steps, last, None))

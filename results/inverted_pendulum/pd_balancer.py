@@ -7,7 +7,11 @@ effort command (std_msgs/Float64MultiArray) of a PD law on the cart and the pole
     u = clip(1 x + 10 theta + 1 x' + 1 theta' + noise, -3, 3),   noise ~ N(0, sigma^2),
 
 which with sigma = 0.8 N keeps the pole up for 580 steps an episode on average (from 209 to
-1000): data of a fair controller, with falls. It logs the states, the task's rewards and done
+1000): a fair controller, with falls. With `--random P` a share P of the commands is drawn
+uniformly in [-3, 3] instead, so that the log also shows what other actions do (the runs of
+pretrain_runs.sh use 0.3: trained on offline, a log of the PD law alone leads DAC to actions it
+never saw; measured on seed 0, 5000 steps, 5000 updates: evaluation 24.4 -> 2.0 without the
+random share, 24.4 -> 791 with it). It logs the states, the task's rewards and done
 flags and its own commands into a rosbag2 MCAP bag with rosbags' writer, each at the time it
 saw it, the CDR bytes as they came: a robot stack's log for `dac bag ... --robot` and
 `dac learner --pretrain ... --pretrain-from robot`.
@@ -44,6 +48,7 @@ def main():
     parser.add_argument("--out", required=True, help="the bag folder to write (must not exist)")
     parser.add_argument("--steps", type=int, default=5000, help="commands to send")
     parser.add_argument("--sigma", type=float, default=0.8, help="the command noise's deviation, N")
+    parser.add_argument("--random", type=float, default=0.0, help="the share of commands drawn uniformly in [-3, 3] instead")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
@@ -66,6 +71,8 @@ def main():
             x, theta = (state.position[at[j]] for j in ("slider", "hinge"))
             xd, thetad = (state.velocity[at[j]] for j in ("slider", "hinge"))
             u = float(np.clip(GAINS @ [x, theta, xd, thetad] + args.sigma * rng.normal(), -LIMIT, LIMIT))
+            if rng.random() < args.random:
+                u = float(rng.uniform(-LIMIT, LIMIT))
             command = Float64MultiArray(data=[u])
             commands.publish(command)
             log("command", command)

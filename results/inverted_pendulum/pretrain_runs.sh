@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Offline, then online, on InvertedPendulum-v5 through robot mode (the README's "Offline, then
-# online" figures): for each seed, a bag of the noisy PD balancer (pd_balancer.py, rclpy)
-# driving the stepped robot-stack sim; `dac bag train --robot` on it (deterministic evaluation
+# online" figures): for each seed, a bag of the noisy PD balancer (pd_balancer.py, rclpy; 30%
+# of its commands uniform random) driving the stepped robot-stack sim; `dac bag train --robot` on it (deterministic evaluation
 # before and after); and robot mode against the stepped sim, `--pretrain`ed from it, for STEPS
 # steps. Without pretraining robot mode stepped is `dac train` bit for bit (tested), so the
 # runs to compare with are `dac train --task InvertedPendulum-v5 --steps 20000 --seed N`.
@@ -39,7 +39,8 @@ with_sim() {
 for seed in ${seeds[@]}; do
   if [ ! -d "$out/pd_$seed" ]; then
     with_sim "'$python' '$root/tests/python/rclpy_helpers.py' run -- '$python' \
-      '$root/results/inverted_pendulum/pd_balancer.py' --out '$out/pd_$seed' --steps 5000 --seed $seed" "$seed"
+      '$root/results/inverted_pendulum/pd_balancer.py' --out '$out/pd_$seed' --steps 5000 --seed $seed \
+      --random 0.3" "$seed"
   fi
   if [ ! -s "$out/bag_train_$seed.json" ]; then
     "$dac" bag train "$out/pd_$seed" --robot --task InvertedPendulum-v5 --seed "$seed" \
