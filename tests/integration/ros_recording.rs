@@ -107,7 +107,8 @@ fn after_a_sigkill_the_bag_and_resume_recover_every_flushed_transition() {
 
 #[test]
 fn pretrain_fills_a_fresh_buffer_from_bags_trains_on_it_then_learns_on() {
-    let domain = domain(5);
+    // Not 5: ros_hosts takes 50 + k for its cells, the same domains (and run folders) mod 50.
+    let domain = domain(45);
     let played_root = tempfile::tempdir().unwrap();
     let played = played_root.path().join("played");
     dac::play::play("InvertedPendulum-v5", 40, 9, Some(&played), |_, _| {}).unwrap();
@@ -158,7 +159,8 @@ fn pretrain_fills_a_fresh_buffer_from_bags_trains_on_it_then_learns_on() {
     );
     assert_eq!(contents.len() as u64, n + 60);
     // The run's own bag counts its transitions on from the pretrained ones.
-    let own = rebuild(&[run_dir(&domain).join("bags").join("bag_000")], false).unwrap();
+    let own_bag = std::path::PathBuf::from(node["bag"].as_str().unwrap());
+    let own = rebuild(&[own_bag], false).unwrap();
     assert_eq!(own.transitions[..], contents[n as usize..]);
     assert_eq!(own.run_indices.unwrap()[0], n);
 }
