@@ -227,18 +227,23 @@ def rebuild(*args):
     return out.returncode, out.stdout, out.stderr
 
 
-def test_a_robot_stacks_rosbags_bag_rebuilds_into_the_transitions_of_the_written_rule(tmp_path):
-    log = stack_log(np.random.default_rng(5))
-    bag = tmp_path / "stack"
-    write_bag(bag, log)
-    expected, drops = by_rule(log)
-    code, stdout, stderr = rebuild(str(bag), "--robot", "--json", "--transitions", *ROBOT_ARGS)
+def assert_rebuilds_into(bag, robot_args, expected, drops):
+    """`dac bag rebuild --robot` of `bag` with `robot_args` gives `expected` and `drops`."""
+    code, stdout, stderr = rebuild(str(bag), "--robot", "--json", "--transitions", *robot_args)
     assert code == 0, stderr
     out = json.loads(stdout)
     vectors = ("observation", "action", "next_observation")
     got = [{k: f32(t[k]) if k in vectors else t[k] for k in expected[0]} for t in out["transition_list"]]
     assert got == expected
     assert out["drops"] == drops
+
+
+def test_a_robot_stacks_rosbags_bag_rebuilds_into_the_transitions_of_the_written_rule(tmp_path):
+    log = stack_log(np.random.default_rng(5))
+    bag = tmp_path / "stack"
+    write_bag(bag, log)
+    expected, drops = by_rule(log)
+    assert_rebuilds_into(bag, ROBOT_ARGS, expected, drops)
     # The log exercises every part of the rule.
     assert all(drops[k] > 0 for k in ("duplicate", "stale", "wrong_size", "not_finite")), drops
     assert any(t["terminated"] for t in expected) and sum(t["truncated"] for t in expected) >= 3
@@ -297,15 +302,8 @@ def test_an_rclpy_controllers_log_of_the_robot_sim_rebuilds_by_the_rule(tmp_path
         ns.close()
     settings = dict(joints=JOINTS, low=LOW, high=HIGH, watchdog_ns=WATCHDOG_NS, max_steps=1000)
     expected, drops = by_rule(read_log(bag), settings)
-    code, stdout, stderr = rebuild(str(bag), "--robot", "--json", "--transitions", "--ros-args", "-p", "interface:=joint_state",
-                                   "-p", "joint_names:=[slider, hinge]", "-p", "action_low:=[-3.0]", "-p", "action_high:=[3.0]",
-                                   "-r", "robot_command:=forward_effort_controller/commands")
-    assert code == 0, stderr
-    out = json.loads(stdout)
-    vectors = ("observation", "action", "next_observation")
-    got = [{k: f32(t[k]) if k in vectors else t[k] for k in expected[0]} for t in out["transition_list"]]
-    assert got == expected
-    assert out["drops"] == drops
+    assert_rebuilds_into(bag, ["--ros-args", "-p", "interface:=joint_state", "-p", "joint_names:=[slider, hinge]", "-p", "action_low:=[-3.0]",
+                               "-p", "action_high:=[3.0]", "-r", "robot_command:=forward_effort_controller/commands"], expected, drops)
     # Stepped: every state answered once, each step's reward and done flag before its state.
     assert drops == dict(lost=0, late=0, duplicate=0, stale=0, wrong_size=0, not_finite=0), drops
     # Each state answered ends a step but the first and those that start an episode anew.
