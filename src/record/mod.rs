@@ -38,4 +38,4 @@ pub use rebuild::{
 pub use recorder::{Compression, Recorder, RecorderOptions, Stamped, Topic};
 pub use robot_rebuild::{RobotLog, RobotObservation};
 pub use scan::Truncation;
-pub use time::{TimeRange, now_ns};
+pub use time::{TimeRange, header_at, now_ns};

@@ -16,11 +16,9 @@
 use super::bag::{self, FileRead};
 use super::rebuild::decode;
 use super::scan::Message;
-use super::time::TimeRange;
+use super::time::{TimeRange, header_at};
 use crate::protocol::join::{DropCounts, DropReason};
-use crate::protocol::msgs::{
-    Action, Bool, Float64, Float64MultiArray, Header, JointState, RosMessage, Time,
-};
+use crate::protocol::msgs::{Action, Bool, Float64, Float64MultiArray, JointState, RosMessage};
 use crate::protocol::robot_pairing::RobotPairing;
 use crate::protocol::robot_state::{self, Input, JointFields};
 use crate::transition::Transition;
@@ -215,7 +213,7 @@ impl<'a> Pairer<'a> {
             self.kept.extend(self.pairing.cut().map(|(t, _)| t));
         }
         self.last_answered_at = Some(time);
-        let observed = self.pairing.observe(&input.obs, &header(time));
+        let observed = self.pairing.observe(&input.obs, &header_at(time));
         self.kept.extend(observed.keep.into_iter().map(|(t, _)| t));
         self.pairing.answered(input.stamp);
         if !observed.acts {
@@ -276,15 +274,5 @@ impl<'a> Pairer<'a> {
     fn finish(mut self) -> Vec<Transition> {
         self.kept.extend(self.pairing.cut().map(|(t, _)| t));
         self.kept
-    }
-}
-
-fn header(log_time: u64) -> Header {
-    Header {
-        stamp: Time {
-            sec: (log_time / 1_000_000_000) as i32,
-            nanosec: (log_time % 1_000_000_000) as u32,
-        },
-        frame_id: String::new(),
     }
 }

@@ -1,6 +1,6 @@
 //! Message times as MCAP and rosbag2 hold them: ns since the epoch.
 
-use crate::protocol::msgs::Header;
+use crate::protocol::msgs::{Header, Time};
 use serde::Serialize;
 use std::time::{SystemTime, UNIX_EPOCH};
 
@@ -16,6 +16,17 @@ pub fn stamp_ns(header: &Header) -> u64 {
     u64::try_from(header.stamp.sec).map_or(0, |sec| {
         sec * 1_000_000_000 + u64::from(header.stamp.nanosec)
     })
+}
+
+/// A header stamped `ns` since the epoch (the inverse of [`stamp_ns`]), with no frame.
+pub fn header_at(ns: u64) -> Header {
+    Header {
+        stamp: Time {
+            sec: (ns / 1_000_000_000) as i32,
+            nanosec: (ns % 1_000_000_000) as u32,
+        },
+        frame_id: String::new(),
+    }
 }
 
 /// The first and last of some times; None before the first.

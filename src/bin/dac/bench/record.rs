@@ -277,19 +277,9 @@ fn write(dir: &Path, transitions: &[Transition]) -> Result<()> {
     let topic = recorder.add_topic("/dac/transitions", Qos::default())?;
     for (i, t) in transitions.iter().enumerate() {
         let log_time = FIRST_LOG_TIME_NS + i as u64 * 1_000_000;
-        let stamp = Time {
-            sec: (log_time / 1_000_000_000) as i32,
-            nanosec: (log_time % 1_000_000_000) as u32,
-        };
         recorder.write(
             topic,
-            &transition_message(
-                t,
-                Header {
-                    stamp,
-                    frame_id: String::new(),
-                },
-            ),
+            &transition_message(t, dac::record::header_at(log_time)),
             log_time,
         )?;
     }
