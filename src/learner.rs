@@ -242,13 +242,18 @@ impl Acting {
 /// moment one checkpoint can be loaded ([`load_checkpoint`]): the new one is written beside it
 /// first, the old one moved aside to [`previous_checkpoint`], the new one moved in, and only
 /// then the old one removed. A crash mid-write leaves the old one in place; a crash between the
-/// two moves leaves it aside, where loading finds it.
+/// two moves leaves it aside, where loading finds it. A write that fails (a full disk) leaves
+/// the old one as it was, and what it wrote is removed again.
 pub fn save_checkpoint(dir: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let staging = dir.with_extension("partial");
     let _ = std::fs::remove_dir_all(&staging);
-    std::fs::create_dir_all(&staging)
-        .with_context(|| format!("cannot create {}", staging.display()))?;
-    write(&staging)?;
+    let written = std::fs::create_dir_all(&staging)
+        .with_context(|| format!("cannot create {}", staging.display()))
+        .and_then(|()| write(&staging));
+    if let Err(e) = written {
+        let _ = std::fs::remove_dir_all(&staging);
+        return Err(e);
+    }
     let previous = previous_checkpoint(dir);
     let _ = std::fs::remove_dir_all(&previous);
     if dir.exists() {

@@ -32,3 +32,11 @@ bool learning_halted
 # so far, in microseconds (0 on the dac_msgs side and before the first command).
 float64 command_latency_p50_us
 float64 command_latency_p99_us
+# What the node could not keep, and goes on without: messages the bag did not get (its queue
+# full, or the recording stopped), whether the recording stopped on a failed write (a full
+# disk), transitions training could not take in real time (its queue full; the bag has them),
+# and checkpoints that could not be written (the previous one stays loadable).
+uint64 recording_dropped
+bool recording_stopped
+uint64 training_dropped
+uint64 checkpoints_failed

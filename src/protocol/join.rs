@@ -7,10 +7,11 @@
 //! always starts a new episode for its env_id (a restarted sim starts over). Whatever cannot be
 //! joined is dropped and counted by reason, never stored and never fatal.
 
+use super::env_map::EnvMap;
 use super::msgs::{Observation, Reward};
 use crate::transition::Transition;
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet};
 
 /// Why a message was not stored.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -78,8 +79,6 @@ struct Latest {
 #[derive(Debug, Default)]
 struct EnvState {
     latest: Option<Latest>,
-    /// The joiner's message count when this env last sent one (which env to forget first).
-    last_heard: u64,
     /// Observations taken so far: the clock of the waiting window.
     taken: u64,
     /// Transitions whose observation came but whose reward has not, by (episode, step) of
@@ -137,19 +136,13 @@ const WINDOW: u64 = 8;
 /// The most rewards one env may hold ahead of their observations.
 const EARLY_REWARDS: usize = 4 * WINDOW as usize;
 
-/// The most envs the joiner keeps state for: past it, the one heard from least recently is
-/// forgotten (what it had waiting counted lost), so messages with ever new env ids cannot grow
-/// the state without bound.
-pub const MAX_ENVS: usize = 256;
-
-/// The join state of every env, with the shapes every message is checked against.
+/// The join state of every env (at most [`super::env_map::MAX_ENVS`]: a forgotten env's waiting
+/// messages are counted lost), with the shapes every message is checked against.
 #[derive(Debug)]
 pub struct Joiner {
     observation_size: usize,
     action_size: usize,
-    envs: HashMap<u32, EnvState>,
-    /// Messages taken so far: the clock of `EnvState::last_heard`.
-    messages: u64,
+    envs: EnvMap<EnvState>,
     pub drops: DropCounts,
 }
 
@@ -158,8 +151,7 @@ impl Joiner {
         Self {
             observation_size,
             action_size,
-            envs: HashMap::new(),
-            messages: 0,
+            envs: EnvMap::default(),
             drops: DropCounts::default(),
         }
     }
@@ -184,23 +176,16 @@ impl Joiner {
     /// that it acts after storing every step before it, as `dac train` does.
     pub fn awaits_reward(&self, env_id: u32, episode: u64, step: u32) -> bool {
         self.envs
-            .get(&env_id)
+            .get(env_id)
             .is_some_and(|env| env.awaiting.range(..=(episode, step)).next().is_some())
     }
 
-    /// The state of `env_id`, made if new (forgetting the least recently heard env if that
-    /// would pass MAX_ENVS).
+    /// The state of `env_id`, made if new (what the env forgotten for it had waiting is lost).
     fn env(&mut self, env_id: u32) -> &mut EnvState {
-        self.messages += 1;
-        if self.envs.len() >= MAX_ENVS && !self.envs.contains_key(&env_id) {
-            let oldest = self.envs.iter().min_by_key(|(_, env)| env.last_heard);
-            if let Some((&id, env)) = oldest {
-                self.drops.lost += env.waiting();
-                self.envs.remove(&id);
-            }
+        let (env, forgotten) = self.envs.touch(env_id, EnvState::default);
+        if let Some(forgotten) = forgotten {
+            self.drops.lost += forgotten.waiting();
         }
-        let env = self.envs.entry(env_id).or_default();
-        env.last_heard = self.messages;
         env
     }
 
@@ -262,14 +247,10 @@ impl Joiner {
                 .is_some_and(|previous| obs.episode <= previous.key.0)
         {
             // A restarted sim counts episodes from its own start: forget the old run.
-            let lost = env.waiting();
-            *env = EnvState {
-                last_heard: env.last_heard,
-                ..EnvState::default()
-            };
+            let lost = std::mem::take(env).waiting();
             self.drops.lost += lost;
         }
-        let env = self.envs.get_mut(&obs.env_id).expect("made above");
+        let env = self.envs.get_mut(obs.env_id).expect("made above");
         env.taken += 1;
         self.drops.lost += env.expire();
         let Some(previous) = env.latest.replace(latest) else {
@@ -665,15 +646,17 @@ mod tests {
         for step in 1..=1000 {
             joiner.on_reward(&reward(0, 0, step, 1.0));
         }
-        assert_eq!(joiner.envs[&0].early_rewards.len(), EARLY_REWARDS);
+        let env = joiner.envs.get(0).unwrap();
+        assert_eq!(env.early_rewards.len(), EARLY_REWARDS);
         assert_eq!(joiner.drops.lost, 1000 - EARLY_REWARDS as u64);
         // The newest are kept: the next step's reward is still there.
         let last = 1000 - EARLY_REWARDS as u32 + 1;
-        assert!(joiner.envs[&0].early_rewards.contains_key(&(0, last)));
+        assert!(env.early_rewards.contains_key(&(0, last)));
     }
 
     #[test]
     fn ever_new_env_ids_forget_the_least_recently_heard_env() {
+        use crate::protocol::env_map::MAX_ENVS;
         let mut joiner = Joiner::new(2, 1);
         joiner.on_observation(&obs(7, 0, 0, 1.0));
         for env_id in 1000..1000 + 10 * MAX_ENVS as u32 {
@@ -685,7 +668,7 @@ mod tests {
             }
         }
         assert_eq!(joiner.envs.len(), MAX_ENVS);
-        assert!(joiner.envs.contains_key(&7));
+        assert!(joiner.envs.get(7).is_some());
         // Each forgotten env had its one early reward waiting.
         assert!(
             joiner.drops.lost >= (9 * MAX_ENVS) as u64,

@@ -3,10 +3,11 @@
 //! messages into the transitions the learner stores ([`join`]), the pairing of a robot stack's
 //! states, commands, rewards and done flags into steps ([`robot_pairing`]) after reading the
 //! states into observations ([`robot_state`]), and the conversion
-//! of a stored transition to its dac_msgs/Transition ([`convert`]). Knows no DDS, no bag and no
-//! learner.
+//! of a stored transition to its dac_msgs/Transition ([`convert`]); per-env state kept bounded
+//! ([`env_map`]). Knows no DDS, no bag and no learner.
 
 pub mod convert;
+pub mod env_map;
 pub mod join;
 pub mod msgs;
 pub mod robot_pairing;

@@ -226,6 +226,10 @@ ros_message!(
         learning_halted: bool,
         command_latency_p50_us: f64,
         command_latency_p99_us: f64,
+        recording_dropped: u64,
+        recording_stopped: bool,
+        training_dropped: u64,
+        checkpoints_failed: u64,
     }
 );
 

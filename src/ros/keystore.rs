@@ -11,13 +11,13 @@
 //!
 //! As sros2's: one EC P-256 CA (`CN=sros2CA`) for identities and permissions, each enclave's
 //! certificate `CN=NAME`, valid for ten years from a day ago, keys unencrypted PKCS#8, the
-//! documents signed S/MIME (text, detached) with SHA-256. The governance is sros2's default
-//! (authenticated participants only, discovery and liveliness encrypted; for every ROS domain,
-//! 0-232) but for where the encryption is done: whole RTPS messages and each submessage are
-//! encrypted (rtps and metadata protection ENCRYPT, which cover every payload and the topic
-//! announcements that DDS Security has no secure endpoint for), not payload by payload (data
-//! protection NONE). RustDDS 0.15's payload protection does not decrypt between two of its own
-//! participants (ring reports a failed tag on every sample; SIGN fails alike). An enclave's grant allows publishing and
+//! documents signed S/MIME (text, detached) with SHA-256. Two governances ([`Governance`]), both
+//! for domains 0-230 (Cyclone DDS refuses higher ids in a governance): sros2's default
+//! (authenticated participants only, discovery and liveliness encrypted, whole RTPS messages
+//! signed, each payload and submessage encrypted), and this project's default, which moves the
+//! encryption from each payload to whole RTPS messages (rtps protection ENCRYPT, data
+//! protection NONE), so that the topic announcements DDS Security has no secure endpoint for
+//! (their names and types) are hidden too. An enclave's grant allows publishing and
 //! subscribing the topics it is given (DDS names, `*` a wildcard), by default every ROS topic
 //! and service (`rt/*`, `rq/*`, `rr/*`) and ros_discovery_info, as sros2's default policy.
 
@@ -42,9 +42,30 @@ const VALID_DAYS: u32 = 3650;
 const CA_CERT: &str = "public/ca.cert.pem";
 const CA_KEY: &str = "private/ca.key.pem";
 
-/// Makes the keystore `dir` (its CA and governance); fails if it already has a CA, rather
+/// Which governance a keystore's enclaves share.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Governance {
+    /// Whole RTPS messages encrypted, payloads not again.
+    #[default]
+    Dac,
+    /// sros2's default: RTPS messages signed, payloads and submessages encrypted.
+    Sros2,
+}
+
+impl Governance {
+    /// The governance document.
+    pub fn xml(self) -> String {
+        let (rtps, data) = match self {
+            Governance::Dac => ("ENCRYPT", "NONE"),
+            Governance::Sros2 => ("SIGN", "ENCRYPT"),
+        };
+        GOVERNANCE.replace("{rtps}", rtps).replace("{data}", data)
+    }
+}
+
+/// Makes the keystore `dir` (its CA and `governance`); fails if it already has a CA, rather
 /// than orphan the enclaves signed by the old one.
-pub fn create_keystore(dir: &Path) -> Result<()> {
+pub fn create_keystore(dir: &Path, governance: Governance) -> Result<()> {
     ensure!(
         !dir.join(CA_CERT).exists(),
         "{} already holds a keystore",
@@ -63,10 +84,11 @@ pub fn create_keystore(dir: &Path) -> Result<()> {
         link("ca.key.pem", &dir.join(format!("private/{role}.key.pem")))?;
     }
     let enclaves = dir.join("enclaves");
-    std::fs::write(enclaves.join("governance.xml"), GOVERNANCE)?;
+    let governance = governance.xml();
+    std::fs::write(enclaves.join("governance.xml"), &governance)?;
     std::fs::write(
         enclaves.join("governance.p7s"),
-        sign(GOVERNANCE, &ca, &key)?,
+        sign(&governance, &ca, &key)?,
     )?;
     Ok(())
 }
@@ -207,7 +229,7 @@ fn permissions(name: &str, cert: &X509, grant: &[String]) -> Result<String> {
         <not_after>{}</not_after>
       </validity>
       <allow_rule>
-        <domains><id_range><min>0</min><max>232</max></id_range></domains>
+        <domains><id_range><min>0</min><max>230</max></id_range></domains>
         <publish><topics>{topics}</topics></publish>
         <subscribe><topics>{topics}</topics></subscribe>
       </allow_rule>
@@ -254,19 +276,18 @@ fn link(target: &str, path: &Path) -> Result<()> {
         .with_context(|| format!("cannot link {} to {target}", path.display()))
 }
 
-/// sros2's default governance (sros2/policy/defaults/dds/governance.xml), for every ROS domain,
-/// with user data encrypted by message and submessage instead of by payload (see the top of this
-/// file).
+/// sros2's default governance (sros2/policy/defaults/dds/governance.xml), with the protection
+/// of whole RTPS messages `{rtps}` and of each payload `{data}`.
 const GOVERNANCE: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
 <dds xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://www.omg.org/spec/DDS-SECURITY/20170901/omg_shared_ca_governance.xsd">
   <domain_access_rules>
     <domain_rule>
-      <domains><id_range><min>0</min><max>232</max></id_range></domains>
+      <domains><id_range><min>0</min><max>230</max></id_range></domains>
       <allow_unauthenticated_participants>false</allow_unauthenticated_participants>
       <enable_join_access_control>true</enable_join_access_control>
       <discovery_protection_kind>ENCRYPT</discovery_protection_kind>
       <liveliness_protection_kind>ENCRYPT</liveliness_protection_kind>
-      <rtps_protection_kind>ENCRYPT</rtps_protection_kind>
+      <rtps_protection_kind>{rtps}</rtps_protection_kind>
       <topic_access_rules>
         <topic_rule>
           <topic_expression>*</topic_expression>
@@ -275,7 +296,7 @@ const GOVERNANCE: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
           <enable_read_access_control>true</enable_read_access_control>
           <enable_write_access_control>true</enable_write_access_control>
           <metadata_protection_kind>ENCRYPT</metadata_protection_kind>
-          <data_protection_kind>NONE</data_protection_kind>
+          <data_protection_kind>{data}</data_protection_kind>
         </topic_rule>
       </topic_access_rules>
     </domain_rule>

@@ -564,7 +564,7 @@ mod tests {
         ),
         (
             "dac_msgs/msg/LearnerStats",
-            "RIHS01_ecc02a6eae78d33c8e3dc20bcdf6579e27b494dd686e2b103de8ef472bf852da",
+            "RIHS01_a128b5698e4bab43b5cc755646a923a2d211a3167826dedc88760384233d3160",
         ),
         (
             "dac_msgs/msg/Observation",

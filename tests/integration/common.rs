@@ -59,7 +59,7 @@ impl Guard {
     }
 
     /// Whether the process has exited, or does within `limit`.
-    fn exits_within(&mut self, limit: Duration) -> bool {
+    pub fn exits_within(&mut self, limit: Duration) -> bool {
         let child = self.0.as_mut().unwrap();
         let deadline = Instant::now() + limit;
         loop {
@@ -110,7 +110,8 @@ pub fn spawn_on(
     start(command, domain, args)
 }
 
-fn start(mut command: Command, domain: &str, args: &[String]) -> Guard {
+/// Starts `command` with `args` in `domain`, its stdout on a pipe.
+pub fn start(mut command: Command, domain: &str, args: &[String]) -> Guard {
     let child = command
         .args(args)
         .env("ROS_DOMAIN_ID", domain)

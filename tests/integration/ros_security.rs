@@ -20,8 +20,19 @@ fn dac(args: &[&str]) {
 
 /// A keystore in `dir` with the enclaves `names`.
 fn keystore(dir: &Path, names: &[&str]) -> PathBuf {
+    keystore_under(dir, names, "dac")
+}
+
+/// A keystore in `dir` with the enclaves `names`, under `governance` (dac or sros2).
+fn keystore_under(dir: &Path, names: &[&str], governance: &str) -> PathBuf {
     let keystore = dir.to_str().unwrap();
-    dac(&["security", "create-keystore", keystore]);
+    dac(&[
+        "security",
+        "create-keystore",
+        keystore,
+        "--governance",
+        governance,
+    ]);
     for name in names {
         dac(&["security", "create-enclave", keystore, name]);
     }
@@ -215,5 +226,24 @@ fn with_encryption_the_link_shows_no_observation_in_plaintext() {
     assert!(
         !holds(&secret, b"dac_msgs::msg::dds_::Observation_"),
         "types in plaintext"
+    );
+}
+
+#[test]
+fn under_sros2_s_governance_payloads_are_encrypted_and_secured_nodes_train() {
+    let scratch = tempfile::tempdir().unwrap();
+    let ours = keystore_under(scratch.path(), &["/dac/learner", "/dac/sim"], "sros2");
+    let governance = std::fs::read_to_string(ours.join("enclaves/governance.xml")).unwrap();
+    assert!(governance.contains("<data_protection_kind>ENCRYPT</data_protection_kind>"));
+    let hosts = hosts(2, true);
+    let (learner, sim) = (secured(&ours, "/dac/learner"), secured(&ours, "/dac/sim"));
+    let secret = capture(&hosts, 1, || {
+        lockstep_across_hosts_equals_dac_train(&hosts, &learner, &sim, &domain(18), 100)
+    });
+    // (Topic names and types do cross in plaintext here: RustDDS announces its topics, which
+    // DDS Security has no secure endpoint for, and sros2's governance only signs whole messages.)
+    assert!(
+        !holds(&secret, &first_observation()),
+        "an observation crossed in plaintext"
     );
 }

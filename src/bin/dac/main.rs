@@ -474,6 +474,10 @@ enum SecurityCommand {
     CreateKeystore {
         /// The keystore's folder (made if missing).
         keystore: PathBuf,
+        /// dac: whole RTPS messages encrypted (topic announcements hidden too); sros2: sros2's
+        /// default (messages signed, each payload and submessage encrypted).
+        #[arg(long, value_enum, default_value_t = dac::ros::keystore::Governance::Dac)]
+        governance: dac::ros::keystore::Governance,
     },
     /// An enclave: its identity certificate and key, and its permissions, signed by the
     /// keystore's authority. Give a node the enclave with `--ros-args --enclave NAME`.
@@ -1026,8 +1030,11 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
         }
         #[cfg(feature = "security")]
         Command::Security { command } => match command {
-            SecurityCommand::CreateKeystore { keystore } => {
-                dac::ros::keystore::create_keystore(&keystore)?;
+            SecurityCommand::CreateKeystore {
+                keystore,
+                governance,
+            } => {
+                dac::ros::keystore::create_keystore(&keystore, governance)?;
                 println!("keystore {}", keystore.display());
             }
             SecurityCommand::CreateEnclave {

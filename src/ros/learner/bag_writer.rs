@@ -8,6 +8,12 @@
 //! 1 us: `dac bench record`); the thread takes them in batches, so that it does not wake (and
 //! take a core from acting) once a message. The open chunk reaches the disk at least every
 //! `flush_interval`, and the bag is finished when the node stops.
+//!
+//! The act path never waits on the disk: the queue holds at most [`QUEUE`] messages, and what
+//! finds it full is dropped and counted. A write that fails (a full disk) stops the recording
+//! thread: what it wrote stays readable (up to the last chunk that reached the disk), the node
+//! is told ([`Recording::failure`]) and goes on acting and learning, and what it hands over
+//! after that is counted as dropped too.
 
 use crate::protocol::msgs::{
     self, Action, Bool, EnvInfo, Float64, Float64MultiArray, Header, JointState, LearnerStats,
@@ -19,12 +25,19 @@ use crate::record::{
 use crate::transition::Transition;
 use anyhow::{Result, anyhow};
 use std::path::Path;
-use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError, TrySendError};
+use std::sync::{Arc, OnceLock};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
 /// How often the recording thread takes what was handed over.
 const BATCH_PERIOD: Duration = Duration::from_millis(20);
+
+/// The most messages waiting for the recording thread: seconds of the busiest node's traffic
+/// (8 sims at 1 kHz hand over about 32k messages a second with `record_raw`), so that only a
+/// disk that stalls for that long drops any.
+pub const QUEUE: usize = 1 << 17;
 
 /// What the node hands over, with the time it received or made it.
 enum Item {
@@ -60,10 +73,34 @@ pub enum Raw {
 }
 
 pub struct Recording {
-    sender: Option<Sender<(Item, u64)>>,
+    sender: Option<SyncSender<(Item, u64)>>,
     handle: Option<JoinHandle<Result<BagMetadata>>>,
     raw: Option<Raw>,
     dir: std::path::PathBuf,
+    /// Messages handed over but not recorded: the queue was full, or the thread had stopped.
+    dropped: AtomicU64,
+    thread: Arc<ThreadState>,
+}
+
+/// What the recording thread tells the node as it goes.
+#[derive(Default)]
+struct ThreadState {
+    /// Messages written into the bag.
+    written: AtomicU64,
+    /// Why the thread stopped before the node did.
+    failure: OnceLock<String>,
+}
+
+/// What a recording left.
+#[derive(Debug, Default)]
+pub struct Recorded {
+    /// Messages in the bag: all of its files' when it was finished, else those written before
+    /// the failure (the last chunk's may not have reached the disk).
+    pub messages: u64,
+    /// Messages handed over that the bag did not get.
+    pub dropped: u64,
+    /// Why the recording stopped early, if it did.
+    pub failure: Option<String>,
 }
 
 /// The bag's topics, named as the node's (namespace and remaps applied).
@@ -143,16 +180,36 @@ impl Recording {
                 _ => None,
             },
         };
-        let (sender, receiver) = mpsc::channel();
+        let (sender, receiver) = mpsc::sync_channel(QUEUE);
+        let thread = Arc::new(ThreadState::default());
+        let state = Arc::clone(&thread);
         let handle = std::thread::Builder::new()
             .name("dac-recording".into())
-            .spawn(move || record(recorder, topics, receiver, flush_interval))?;
+            .spawn(move || {
+                let recorded = record(recorder, topics, receiver, flush_interval, &state.written);
+                if let Err(e) = &recorded {
+                    let _ = state.failure.set(format!("{e:#}"));
+                }
+                recorded
+            })?;
         Ok(Self {
             sender: Some(sender),
             handle: Some(handle),
             raw,
             dir: dir.to_path_buf(),
+            dropped: AtomicU64::new(0),
+            thread,
         })
+    }
+
+    /// Messages handed over that the bag did not get.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// Why the recording stopped while the node goes on (a write failed), if it did.
+    pub fn failure(&self) -> Option<&str> {
+        self.thread.failure.get().map(String::as_str)
     }
 
     /// The bag folder.
@@ -162,42 +219,36 @@ impl Recording {
 
     /// Records a stored transition, the `index`-th of the run (counting from 0 over every start
     /// of a resumed run), which its MCAP sequence carries.
-    pub fn transition(&self, transition: &Transition, header: Header, index: u64) -> Result<()> {
+    pub fn transition(&self, transition: &Transition, header: Header, index: u64) {
         self.send(Item::Transition(
             transition_message(transition, header),
             index,
         ))
     }
 
-    pub fn stats(&self, stats: &LearnerStats) -> Result<()> {
+    pub fn stats(&self, stats: &LearnerStats) {
         self.send(Item::Stats(stats.clone()))
     }
 
-    pub fn env_info(&self, info: &EnvInfo) -> Result<()> {
+    pub fn env_info(&self, info: &EnvInfo) {
         self.send(Item::EnvInfo(info.clone()))
     }
 
-    pub fn observation(&self, obs: &Observation) -> Result<()> {
+    pub fn observation(&self, obs: &Observation) {
         if self.raw == Some(Raw::Dac) {
             self.send(Item::Observation(obs.clone()))
-        } else {
-            Ok(())
         }
     }
 
-    pub fn reward(&self, reward: &Reward) -> Result<()> {
+    pub fn reward(&self, reward: &Reward) {
         if self.raw == Some(Raw::Dac) {
             self.send(Item::Reward(reward.clone()))
-        } else {
-            Ok(())
         }
     }
 
-    pub fn action(&self, action: &Action) -> Result<()> {
+    pub fn action(&self, action: &Action) {
         if self.raw == Some(Raw::Dac) {
             self.send(Item::Action(action.clone()))
-        } else {
-            Ok(())
         }
     }
 
@@ -208,33 +259,47 @@ impl Recording {
 
     /// Records a robot stack's message (with `record_raw` in robot-stack mode), logged at
     /// `tick_ns`, the time of the tick that took or sent it.
-    pub fn robot(&self, message: RobotMessage, tick_ns: u64) -> Result<()> {
+    pub fn robot(&self, message: RobotMessage, tick_ns: u64) {
         if self.records_robot() {
             self.send_at(Item::Robot(message), tick_ns)
-        } else {
-            Ok(())
         }
     }
 
-    fn send(&self, item: Item) -> Result<()> {
+    fn send(&self, item: Item) {
         self.send_at(item, now_ns())
     }
 
-    fn send_at(&self, item: Item, time: u64) -> Result<()> {
+    /// Queues `item` for the thread, or counts it dropped (the queue full, or the thread
+    /// stopped): never waits.
+    fn send_at(&self, item: Item, time: u64) {
         let sender = self.sender.as_ref().expect("sending before finish");
-        sender.send((item, time)).map_err(|_| {
-            anyhow!("the recording thread stopped (its error comes when the node stops)")
-        })
+        if let Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) =
+            sender.try_send((item, time))
+        {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+        }
     }
 
-    /// Records what was sent, finishes the bag, and returns what it holds.
-    pub fn finish(mut self) -> Result<BagMetadata> {
+    /// Records what was sent and finishes the bag; what it holds. A recording that stopped on
+    /// a failed write is not an error here: the node said so when it happened.
+    pub fn finish(mut self) -> Result<Recorded> {
         drop(self.sender.take());
-        self.handle
+        let finished = self
+            .handle
             .take()
             .expect("finished once")
             .join()
-            .map_err(|_| anyhow!("the recording thread panicked"))?
+            .map_err(|_| anyhow!("the recording thread panicked"))?;
+        // The thread's error is its failure, which it set.
+        let messages = match finished {
+            Ok(metadata) => metadata.files.iter().map(|f| f.message_count).sum(),
+            Err(_) => self.thread.written.load(Ordering::Relaxed),
+        };
+        Ok(Recorded {
+            messages,
+            dropped: self.dropped(),
+            failure: self.failure().map(str::to_string),
+        })
     }
 }
 
@@ -272,13 +337,17 @@ fn record(
     topics: BagTopics,
     receiver: Receiver<(Item, u64)>,
     flush_interval: Duration,
+    written: &AtomicU64,
 ) -> Result<BagMetadata> {
     // Polled, not waited on: a send never has to wake this thread, which wakes once a
     // BATCH_PERIOD rather than once a message.
     let period = BATCH_PERIOD.min(flush_interval / 4);
     loop {
         match receiver.try_recv() {
-            Ok((item, time)) => write(&mut recorder, &topics, item, time)?,
+            Ok((item, time)) => {
+                write(&mut recorder, &topics, item, time)?;
+                written.fetch_add(1, Ordering::Relaxed);
+            }
             Err(TryRecvError::Empty) => {
                 recorder.tick()?;
                 std::thread::sleep(period);

@@ -11,6 +11,7 @@
 use super::options::{Options, Pacing, Summary};
 use super::policy::{Counters, Policy, StatsTicker};
 use super::sink::Sink;
+use crate::protocol::env_map::{EnvMap, MAX_ENVS};
 use crate::protocol::join::{DropReason, Joiner};
 use crate::protocol::msgs::{Action, EnvInfo, Header, LearnerStats, Observation, Reward};
 use crate::ros::args::{Param, RosArgs};
@@ -21,7 +22,6 @@ use crate::transition::Transition;
 use anyhow::Result;
 use ros2_client::{Publisher, Subscription};
 use serde::de::DeserializeOwned;
-use std::collections::HashMap;
 
 /// Deep enough that several sims bursting at once lose nothing (an unkeyed topic's keep-last
 /// history is shared by all of its writers).
@@ -32,12 +32,13 @@ struct State {
     sink: Sink,
     joiner: Joiner,
     summary: Summary,
-    /// Observations still to answer, in arrival order (lockstep).
+    /// Observations still to answer, in arrival order (lockstep): each env's newest, of at
+    /// most MAX_ENVS envs.
     pending: Vec<Observation>,
     /// The running return of each env's episode.
-    returns: HashMap<u32, f64>,
+    returns: EnvMap<f64>,
     /// The last action sent to each env, sent again when a sim re-publishes its observation.
-    last_action: HashMap<u32, Action>,
+    last_action: EnvMap<Action>,
     pacing: Pacing,
 }
 
@@ -84,15 +85,15 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     }
     let sink = Sink::open(policy, options, &mut node)?;
     if let (Some(recording), Some(info)) = (&sink.recording, &first_info) {
-        recording.env_info(info)?;
+        recording.env_info(info);
     }
     let mut state = State {
         sink,
         joiner: Joiner::new(observation_size, action_size),
         summary: Summary::default(),
         pending: Vec::new(),
-        returns: HashMap::new(),
-        last_action: HashMap::new(),
+        returns: EnvMap::default(),
+        last_action: EnvMap::default(),
         pacing: options.node.pacing(),
     };
     state.summary.started = started;
@@ -289,7 +290,7 @@ fn drain<M: DeserializeOwned + 'static>(
 impl State {
     fn on_observation(&mut self, obs: Observation, actions: &Publisher<Action>) -> Result<()> {
         if let Some(recording) = &self.sink.recording {
-            recording.observation(&obs)?;
+            recording.observation(&obs);
         }
         let joined = self.joiner.on_observation(&obs);
         if let Some(transition) = joined.transition {
@@ -298,12 +299,12 @@ impl State {
         let ends = obs.terminated || obs.truncated;
         match joined.dropped {
             // Taken (a gap before it is counted, but the observation itself is good).
-            None | Some(DropReason::Lost) if !ends => self.pending.push(obs),
+            None | Some(DropReason::Lost) if !ends => self.wait_for_answer(obs),
             // The sim did not get our answer and asks again: the same answer.
             Some(DropReason::Duplicate) => {
                 if let Some(action) = self
                     .last_action
-                    .get(&obs.env_id)
+                    .get(obs.env_id)
                     .filter(|a| (a.episode, a.step) == (obs.episode, obs.step))
                 {
                     publish(actions, action.clone())?;
@@ -314,9 +315,19 @@ impl State {
         Ok(())
     }
 
+    /// Queues `obs` to be answered, in place of an older one of its env (which its sim no
+    /// longer waits on); past MAX_ENVS envs waiting, the oldest is given up (its sim asks again).
+    fn wait_for_answer(&mut self, obs: Observation) {
+        self.pending.retain(|o| o.env_id != obs.env_id);
+        if self.pending.len() >= MAX_ENVS {
+            self.pending.remove(0);
+        }
+        self.pending.push(obs);
+    }
+
     fn on_reward(&mut self, reward: &Reward) -> Result<()> {
         if let Some(recording) = &self.sink.recording {
-            recording.reward(reward)?;
+            recording.reward(reward);
         }
         if let Some(transition) = self.joiner.on_reward(reward).transition {
             self.store(transition, &reward.header)?;
@@ -347,7 +358,7 @@ impl State {
                 ));
             }
             if let Some(recording) = &self.sink.recording {
-                recording.env_info(&info)?;
+                recording.env_info(&info);
             }
         }
     }
@@ -364,7 +375,7 @@ impl State {
         {
             return Ok(());
         }
-        let episode_return = self.returns.entry(env_id).or_default();
+        let (episode_return, _) = self.returns.touch(env_id, f64::default);
         *episode_return += reward;
         if ends {
             self.summary.last_episode_return = Some(std::mem::take(episode_return));
@@ -410,7 +421,7 @@ impl State {
             };
             publish(actions, action.clone())?;
             if let Some(recording) = &self.sink.recording {
-                recording.action(&action)?;
+                recording.action(&action);
             }
             self.last_action.insert(obs.env_id, action);
         }

@@ -2,7 +2,7 @@
 //! node's own settings and robot-stack mode's ([`super::robot_settings`]) — and the summary it
 //! reports when it stops.
 
-use super::bag_writer::{Raw, Recording, TopicNames};
+use super::bag_writer::{Raw, Recorded, Recording, TopicNames};
 use super::policy::{LearningPlan, Start, Started};
 use super::robot_settings::{Interface, RobotCounts, RobotSettings};
 use crate::config::{Resolved, resolve_table, reward_scale_origin, set_keys};
@@ -351,20 +351,25 @@ pub struct Summary {
     /// The bag this start recorded into, and how many messages it holds.
     pub bag: Option<PathBuf>,
     pub recorded: u64,
+    /// Messages the bag did not get, and why the recording stopped early, if it did.
+    pub recording_dropped: u64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recording_failure: Option<String>,
+    /// Transitions training could not take (real time) and checkpoints it could not write.
+    pub training_dropped: u64,
+    pub checkpoints_failed: u64,
     /// What `resume` restored or `pretrain` read.
     #[serde(flatten)]
     pub started: Started,
 }
 
-/// Finishes the bag: its folder and message count.
-pub(super) fn finish_recording(recording: Option<Recording>) -> Result<(Option<PathBuf>, u64)> {
+/// Finishes the bag: its folder and what it holds (nothing when there is none).
+pub(super) fn finish_recording(
+    recording: Option<Recording>,
+) -> Result<(Option<PathBuf>, Recorded)> {
     let Some(recording) = recording else {
-        return Ok((None, 0));
+        return Ok((None, Recorded::default()));
     };
     let dir = recording.dir().to_path_buf();
-    let metadata = recording.finish()?;
-    Ok((
-        Some(dir),
-        metadata.files.iter().map(|f| f.message_count).sum(),
-    ))
+    Ok((Some(dir), recording.finish()?))
 }

@@ -3,7 +3,8 @@
 //! the warm-up schedule) or evaluates a checkpoint (deterministic, nothing stored), and the
 //! LearnerStats message both publish once a second.
 
-use super::updates::{CheckpointPlan, Training};
+use super::bag_writer::Recording;
+use super::updates::{CheckpointPlan, Faults, Training};
 use crate::config::Resolved;
 use crate::dac::actor::Actor;
 use crate::dac::{Dac, UpdateStats};
@@ -12,6 +13,7 @@ use crate::protocol::join::DropCounts;
 use crate::protocol::msgs::{Header, LearnerStats};
 use crate::record::{Source, rebuild_from};
 use crate::ros::latency::Latencies;
+use crate::ros::node::RosNode;
 use crate::transition::Transition;
 use anyhow::{Result, bail};
 use std::path::{Path, PathBuf};
@@ -293,6 +295,14 @@ impl Policy {
         }
     }
 
+    /// What training could not keep so far (transitions, checkpoints).
+    pub fn faults(&self) -> Faults {
+        match self {
+            Policy::Learning { training, .. } => training.faults(),
+            Policy::Evaluating { .. } => Faults::default(),
+        }
+    }
+
     /// Stops training after its final checkpoint: the updates made and the last statistics.
     pub fn finish(self) -> Result<(u64, UpdateStats)> {
         match self {
@@ -399,14 +409,15 @@ pub struct Counters<'a> {
 }
 
 /// LearnerStats, with the updates made over the last second.
-pub fn stats_message(
+fn stats_message(
     header: Header,
     counters: Counters,
-    policy: &Policy,
+    (policy, recording): (&Policy, Option<&Recording>),
     updates_per_s: f64,
 ) -> LearnerStats {
     let s = policy.last_stats();
     let health = policy.health();
+    let faults = policy.faults();
     let d = counters.drops;
     let latency = counters
         .command_latency
@@ -439,6 +450,10 @@ pub fn stats_message(
         learning_halted: health.halted(),
         command_latency_p50_us: latency.p50_us,
         command_latency_p99_us: latency.p99_us,
+        recording_dropped: recording.map_or(0, Recording::dropped),
+        recording_stopped: recording.is_some_and(|r| r.failure().is_some()),
+        training_dropped: faults.dropped,
+        checkpoints_failed: faults.checkpoints_failed,
     }
 }
 
@@ -449,6 +464,9 @@ pub struct StatsTicker {
     updates_at_last: u64,
     drops_logged: u64,
     discarded_logged: u64,
+    /// What of the recording and of training's faults was logged already.
+    recording_logged: bool,
+    faults_logged: Faults,
     bar: indicatif::ProgressBar,
 }
 
@@ -472,6 +490,8 @@ impl StatsTicker {
             updates_at_last: 0,
             drops_logged: 0,
             discarded_logged: 0,
+            recording_logged: false,
+            faults_logged: Faults::default(),
             bar,
         }
     }
@@ -479,11 +499,11 @@ impl StatsTicker {
     /// Publishes (and records) LearnerStats if a second has passed.
     pub fn tick(
         &mut self,
-        node: &crate::ros::node::RosNode,
+        node: &RosNode,
         stats: &ros2_client::Publisher<LearnerStats>,
         counters: Counters,
         policy: &Policy,
-        recording: Option<&super::bag_writer::Recording>,
+        recording: Option<&Recording>,
     ) -> Result<()> {
         if std::time::Instant::now() < self.next {
             return Ok(());
@@ -497,10 +517,11 @@ impl StatsTicker {
             ));
             self.drops_logged = drops;
         }
+        self.log_faults(node, policy, recording);
         let message = stats_message(
             node.header(),
             counters,
-            policy,
+            (policy, recording),
             (updates - self.updates_at_last) as f64,
         );
         if message.updates_discarded > self.discarded_logged {
@@ -528,12 +549,41 @@ impl StatsTicker {
             message.episodes, message.updates, message.updates_per_s
         ));
         if let Some(recording) = recording {
-            recording.stats(&message)?;
+            recording.stats(&message);
         }
         crate::ros::node::publish(stats, message)?;
         (self.next, self.updates_at_last) =
             (self.next + std::time::Duration::from_secs(1), updates);
         Ok(())
+    }
+}
+
+impl StatsTicker {
+    /// Logs, once each, a recording that stopped and what training could not keep.
+    fn log_faults(&mut self, node: &RosNode, policy: &Policy, recording: Option<&Recording>) {
+        if let Some(why) = recording.and_then(Recording::failure)
+            && !self.recording_logged
+        {
+            node.error(&format!(
+                "recording stopped: {why}; acting and learning go on, nothing more is recorded (what was, stays readable)"
+            ));
+            self.recording_logged = true;
+        }
+        let faults = policy.faults();
+        if faults.checkpoints_failed > self.faults_logged.checkpoints_failed {
+            node.error(&format!(
+                "a checkpoint could not be written ({} so far): {}; the previous one stays loadable, learning goes on",
+                faults.checkpoints_failed,
+                faults.checkpoint_error.as_deref().unwrap_or("-")
+            ));
+        }
+        if faults.dropped > self.faults_logged.dropped {
+            node.warn(&format!(
+                "training could not keep up: {} transitions dropped so far (they are in the bag)",
+                faults.dropped
+            ));
+        }
+        self.faults_logged = faults;
     }
 }
 

@@ -307,7 +307,11 @@ fn control_loop(
         // flags before the observations, so that a rebuild pairs them as the tick did.
         let tick_ns = now_ns();
         let raw = robot.sink.recording.as_ref().filter(|r| r.records_robot());
-        let record = |message: RobotMessage| raw.map_or(Ok(()), |r| r.robot(message, tick_ns));
+        let record = |message: RobotMessage| {
+            if let Some(raw) = raw {
+                raw.robot(message, tick_ns);
+            }
+        };
         if !unmatched_checked && started.elapsed() >= UNMATCHED_WARNING {
             unmatched_checked = true;
             warn_unmatched(topics, node, interface);
@@ -315,7 +319,7 @@ fn control_loop(
         topics.warn_incompatible_qos(node, &mut incompatible_qos);
         for reward in take_all(&topics.rewards, &mut robot.drops) {
             if raw.is_some() {
-                record(RobotMessage::Reward(reward.clone()))?;
+                record(RobotMessage::Reward(reward.clone()));
             }
             if let Err(reason) = robot.pairing.reward(reward.data) {
                 robot.drops.count(reason);
@@ -323,7 +327,7 @@ fn control_loop(
         }
         for done in take_all(&topics.dones, &mut robot.drops) {
             if raw.is_some() {
-                record(RobotMessage::Done(done.clone()))?;
+                record(RobotMessage::Done(done.clone()));
             }
             robot.pairing.done(done.data);
         }
@@ -341,7 +345,7 @@ fn control_loop(
                 record(match message {
                     ObservationMessage::Joints(m) => RobotMessage::JointState(m.clone()),
                     ObservationMessage::Array(m) => RobotMessage::ObservationArray(m.clone()),
-                })?;
+                });
             }
         }
         let input = newest(arrived, &mut robot.drops).map(|m| match m {
@@ -391,7 +395,7 @@ fn control_loop(
                 robot.pairing.answered(stamp);
             }
             if let Some(raw) = robot.sink.recording.as_ref().filter(|r| r.records_robot()) {
-                raw.robot(RobotMessage::Command(command), tick_ns)?;
+                raw.robot(RobotMessage::Command(command), tick_ns);
                 // The action stored for the command, where the policy's made it.
                 if let Some((episode, step, action)) = robot.pairing.pending().filter(|_| observed)
                 {
@@ -402,7 +406,7 @@ fn control_loop(
                         step,
                         data: action.to_vec(),
                     };
-                    raw.robot(RobotMessage::Action(action), tick_ns)?;
+                    raw.robot(RobotMessage::Action(action), tick_ns);
                 }
             }
         }

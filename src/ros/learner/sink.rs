@@ -52,7 +52,7 @@ impl Sink {
         }
         if let Some(recording) = &self.recording {
             let index = self.policy.run_index(self.stored);
-            recording.transition(&transition, header.clone(), index)?;
+            recording.transition(&transition, header.clone(), index);
         }
         if let Some(live) = &self.live {
             publish(live, crate::record::transition_message(&transition, header))?;
@@ -71,12 +71,19 @@ impl Sink {
     /// the transitions stored).
     pub fn finish(self, summary: &mut Summary) -> Result<()> {
         summary.transitions = self.stored;
+        let faults = self.policy.faults();
+        (summary.training_dropped, summary.checkpoints_failed) =
+            (faults.dropped, faults.checkpoints_failed);
         let trained = self
             .policy
             .finish()
             .map(|(updates, stats)| (summary.updates, summary.last_stats) = (updates, stats));
-        let recorded = finish_recording(self.recording)
-            .map(|(bag, recorded)| (summary.bag, summary.recorded) = (bag, recorded));
+        let recorded = finish_recording(self.recording).map(|(bag, recorded)| {
+            summary.bag = bag;
+            summary.recorded = recorded.messages;
+            summary.recording_dropped = recorded.dropped;
+            summary.recording_failure = recorded.failure;
+        });
         trained.and(recorded)
     }
 }

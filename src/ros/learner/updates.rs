@@ -9,9 +9,12 @@
 //! a ceiling (the figures say how close it stays).
 //!
 //! An update whose results are not finite is refused by the learner ([`Health`]); the acting
-//! side keeps the last policy published, which is always finite. Dropping a [`Training`]
-//! without [`Training::finish`] (an error or a panic on the acting side) still stops the
-//! thread after its final checkpoint.
+//! side keeps the last policy published, which is always finite. A checkpoint that cannot be
+//! written (a full disk) is counted and training goes on: the previous checkpoint stays the
+//! run's, loadable; only the final one failing is an error. The acting side never waits on the
+//! thread in real time: past [`QUEUE`] transitions waiting, one is dropped and counted. Dropping
+//! a [`Training`] without [`Training::finish`] (an error or a panic on the acting side) still
+//! stops the thread after its final checkpoint.
 
 use crate::dac::UpdateStats;
 use crate::dac::actor::{Actor, PolicySnapshot};
@@ -20,16 +23,33 @@ use crate::transition::Transition;
 use anyhow::{Result, anyhow};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
+/// The most transitions waiting for the training thread: seconds of 8 sims at 1 kHz, so that
+/// only a thread stalled that long (a checkpoint on a slow disk) loses any.
+pub const QUEUE: usize = 1 << 16;
+
 pub struct Training {
-    sender: Option<Sender<Transition>>,
+    sender: Option<SyncSender<Transition>>,
     shared: Arc<Shared>,
     handle: Option<JoinHandle<Result<Learner>>>,
+    lockstep: bool,
     sent: u64,
+    /// Transitions the queue had no room for (real time).
+    dropped: u64,
+}
+
+/// What training could not keep, and went on without.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Faults {
+    /// Transitions dropped for want of room in the queue (real time).
+    pub dropped: u64,
+    /// Checkpoints that could not be written, and why the last one could not.
+    pub checkpoints_failed: u64,
+    pub checkpoint_error: Option<String>,
 }
 
 /// Where checkpoints go, and how often (in stored transitions; 0: only when stopping).
@@ -48,6 +68,8 @@ struct Shared {
     processed_changed: Condvar,
     last_stats: Mutex<UpdateStats>,
     health: Mutex<Health>,
+    /// Checkpoints that could not be written, and the last one's error.
+    checkpoint_failures: Mutex<(u64, Option<String>)>,
     paused: AtomicBool,
     /// Set when the thread ends, by error or not.
     finished: AtomicBool,
@@ -72,10 +94,11 @@ impl Training {
             processed_changed: Condvar::new(),
             last_stats: Mutex::new(learner.last_stats.clone()),
             health: Mutex::new(learner.health.clone()),
+            checkpoint_failures: Mutex::new((0, None)),
             paused: AtomicBool::new(false),
             finished: AtomicBool::new(false),
         });
-        let (sender, receiver) = mpsc::channel();
+        let (sender, receiver) = mpsc::sync_channel(QUEUE);
         let thread_shared = Arc::clone(&shared);
         let handle = std::thread::Builder::new()
             .name("dac-training".into())
@@ -90,17 +113,46 @@ impl Training {
             sender: Some(sender),
             shared,
             handle: Some(handle),
+            lockstep,
             sent: 0,
+            dropped: 0,
         })
     }
 
+    /// Hands `transition` to the thread: in lockstep waiting for room (the acting side waits
+    /// for the thread anyway), in real time dropping it if there is none.
     pub fn send(&mut self, transition: Transition) -> Result<()> {
         let sender = self.sender.as_ref().expect("sending before finish");
-        if sender.send(transition).is_err() {
+        let sent = if self.lockstep {
+            sender.send(transition).map_err(|_| ())
+        } else {
+            match sender.try_send(transition) {
+                Err(TrySendError::Full(_)) => {
+                    self.dropped += 1;
+                    return Ok(());
+                }
+                sent => sent.map_err(|_| ()),
+            }
+        };
+        if sent.is_err() {
             return Err(self.failure());
         }
         self.sent += 1;
         Ok(())
+    }
+
+    pub fn faults(&self) -> Faults {
+        let (checkpoints_failed, checkpoint_error) = self
+            .shared
+            .checkpoint_failures
+            .lock()
+            .expect("checkpoint lock")
+            .clone();
+        Faults {
+            dropped: self.dropped,
+            checkpoints_failed,
+            checkpoint_error,
+        }
     }
 
     /// Waits until every transition sent is stored and its scheduled updates are done.
@@ -214,8 +266,12 @@ fn train(
                     }
                     publish(&learner, &mut snapshot, shared);
                 }
-                if checkpoints.interval > 0 && stored.is_multiple_of(checkpoints.interval) {
-                    save_checkpoint(&checkpoints.dir, |dir| learner.save(dir))?;
+                if checkpoints.interval > 0
+                    && stored.is_multiple_of(checkpoints.interval)
+                    && let Err(e) = save_checkpoint(&checkpoints.dir, |dir| learner.save(dir))
+                {
+                    let mut failures = shared.checkpoint_failures.lock().expect("checkpoint lock");
+                    *failures = (failures.0 + 1, Some(format!("{e:#}")));
                 }
                 *shared.processed.lock().expect("training lock") = stored;
                 shared.processed_changed.notify_all();
@@ -227,7 +283,12 @@ fn train(
             }
         }
     }
-    save_checkpoint(&checkpoints.dir, |dir| learner.save(dir))?;
+    save_checkpoint(&checkpoints.dir, |dir| learner.save(dir)).map_err(|e| {
+        e.context(format!(
+            "the final checkpoint could not be written (the last one written stays in {})",
+            checkpoints.dir.display()
+        ))
+    })?;
     Ok(learner)
 }
 

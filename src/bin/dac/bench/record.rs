@@ -323,16 +323,11 @@ fn handover(transitions: &[Transition], bag: &Path) -> Result<Handover> {
         made.record(start.elapsed());
         std::thread::sleep(HANDOVER_PACE);
         let start = Instant::now();
-        recording.transition(t, header, i as u64)?;
+        recording.transition(t, header, i as u64);
         queued.record(start.elapsed());
         std::thread::sleep(HANDOVER_PACE);
     }
-    let recorded: u64 = recording
-        .finish()?
-        .topics
-        .iter()
-        .map(|t| t.message_count)
-        .sum();
+    let recorded = recording.finish()?.messages;
     ensure!(
         recorded == transitions.len() as u64,
         "the recording thread wrote {recorded} of {} transitions",

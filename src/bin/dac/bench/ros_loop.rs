@@ -102,8 +102,8 @@ impl Placement<'_> {
 /// A keystore in `dir` with the bench's two enclaves.
 #[cfg(feature = "security")]
 fn bench_keystore(dir: &Path) -> Result<PathBuf> {
-    use dac::ros::keystore::{DEFAULT_GRANT, create_enclave, create_keystore};
-    create_keystore(dir)?;
+    use dac::ros::keystore::{DEFAULT_GRANT, Governance, create_enclave, create_keystore};
+    create_keystore(dir, Governance::Dac)?;
     for enclave in ["/dac/learner", "/dac/sim"] {
         create_enclave(dir, enclave, &DEFAULT_GRANT.map(String::from))?;
     }
