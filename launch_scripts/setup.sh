@@ -9,6 +9,9 @@
 #                 venv and builds msg/ (dac_msgs) with colcon into .deps/ros_ws/install, for the
 #                 rclpy peer tests (their environment: tests/python/rclpy_helpers.py), and
 #                 cargo-ament-build into .deps/cargo, for `colcon build` of the repository.
+#   --with-secure-cyclone  also installs Debian's Cyclone DDS 0.10.2 with its DDS Security plugins
+#                 (apt) and builds its Python binding against it into .deps/secure-cyclone, for
+#                 the secured Cyclone DDS peer (tests/python/secured_cyclone_peer.py).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -28,12 +31,13 @@ if [ "$(cat "$venv/.stamp" 2>/dev/null)" != "$want" ]; then
   rm -f "$venv/.torch-stamp"
 fi
 
-with_torch=0 with_ros=0
+with_torch=0 with_ros=0 with_secure_cyclone=0
 for arg in "$@"; do
   case "$arg" in
     --with-torch) with_torch=1 ;;
     --with-ros) with_ros=1 ;;
-    *) echo "setup: unknown argument '$arg' (expected --with-torch, --with-ros)" >&2; exit 2 ;;
+    --with-secure-cyclone) with_secure_cyclone=1 ;;
+    *) echo "setup: unknown argument '$arg' (expected --with-torch, --with-ros, --with-secure-cyclone)" >&2; exit 2 ;;
   esac
 done
 
@@ -130,4 +134,24 @@ if [ "$with_ros" = 1 ] && [ "$(cat "$ros_ws/.stamp" 2>/dev/null)" != "$msgs_want
     exit 1
   fi
   echo "$msgs_want" > "$ros_ws/.stamp"
+fi
+
+# Debian's Cyclone DDS with its security plugins, and its Python binding built against it (the
+# binding's setup finds the library under CYCLONEDDS_HOME: a folder of links to the system's).
+secure_requirements=tests/python/requirements-secure-cyclone.txt
+secure_venv="$deps/secure-cyclone"
+secure_want="$(sha256sum "$secure_requirements" | cut -c1-16)"
+if [ "$with_secure_cyclone" = 1 ] && [ "$(cat "$secure_venv/.stamp" 2>/dev/null)" != "$secure_want" ]; then
+  echo "setup: installing Debian's Cyclone DDS and building its Python binding into $secure_venv (about a minute, once)" >&2
+  packages=(cyclonedds-tools libddsc0debian cyclonedds-dev)
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get install -y -qq "${packages[@]}" > /dev/null 2>&1 \
+    || { apt-get update -qq > /dev/null && apt-get install -y -qq "${packages[@]}" > /dev/null; }
+  home="$deps/cyclonedds-home"
+  rm -rf "$home" "$secure_venv" && mkdir -p "$home"
+  ln -s /usr/include "$home/include" && ln -s /usr/lib/x86_64-linux-gnu "$home/lib" && ln -s /usr/bin "$home/bin"
+  python3 -m venv "$secure_venv"
+  CYCLONEDDS_HOME="$root/$home" "$secure_venv/bin/pip" install --quiet --disable-pip-version-check --no-cache-dir \
+    --no-binary cyclonedds -r "$secure_requirements"
+  echo "$secure_want" > "$secure_venv/.stamp"
 fi

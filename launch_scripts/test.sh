@@ -25,7 +25,7 @@ finish() {
 
 # What the build needs (the MuJoCo library); the rest of the setup downloads and builds beside it.
 bash launch_scripts/setup.sh
-bash launch_scripts/setup.sh --with-torch --with-ros > "$logs/setup.log" 2>&1 &
+bash launch_scripts/setup.sh --with-torch --with-ros --with-secure-cyclone > "$logs/setup.log" 2>&1 &
 setup=$!
 background+=("$setup")
 
