@@ -240,10 +240,12 @@ fn under_sros2_s_governance_payloads_are_encrypted_and_secured_nodes_train() {
     let secret = capture(&hosts, 1, || {
         lockstep_across_hosts_equals_dac_train(&hosts, &learner, &sim, &domain(18), 100)
     });
-    // (Topic names and types do cross in plaintext here: RustDDS announces its topics, which
-    // DDS Security has no secure endpoint for, and sros2's governance only signs whole messages.)
     assert!(
         !holds(&secret, &first_observation()),
         "an observation crossed in plaintext"
+    );
+    assert!(
+        !holds(&secret, b"dac_msgs::msg::dds_::Observation_"),
+        "types in plaintext"
     );
 }
