@@ -2,9 +2,10 @@
 with its own plugins (secured_cyclone_peer.py, under the venv setup.sh --with-secure-cyclone
 makes), each run in a private network namespace. The peer plays the sim against a secured
 `dac learner` and the learner against a secured `dac sim`, with keystores `dac security` makes
-under both of its governances, and in both handshake roles: DDS Security derives a participant's
-GUID from its certificate's subject, and the lower GUID sends the handshake request, so the
-peer's enclave name decides who begins."""
+under both of its governances and one sros2_keystore.sh makes with the openssl command line
+(sros2's defaults: its governance, one domain id), and in both handshake roles: DDS Security
+derives a participant's GUID from its certificate's subject, and the lower GUID sends the
+handshake request, so the peer's enclave name decides who begins."""
 
 import hashlib
 import os
@@ -19,14 +20,13 @@ PYTHON = ROOT / ".deps" / "secure-cyclone" / "bin" / "python"
 PEER = ROOT / "tests" / "python" / "secured_cyclone_peer.py"
 
 
-def guid_prefix(enclave):
+def guid_prefix(keystore, enclave):
     """The first 6 bytes of a secured participant's GUID (DDS Security 9.3.3): a set top bit,
-    then the first 47 bits of the SHA-256 of its certificate's subject (DER, CN=enclave)."""
+    then the first 47 bits of the SHA-256 of its certificate's subject (DER)."""
     from cryptography import x509
-    from cryptography.x509.oid import NameOID
 
-    subject = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, enclave)]).public_bytes()
-    bits = int.from_bytes(hashlib.sha256(subject).digest()[:6], "big") >> 1
+    cert = x509.load_pem_x509_certificate((keystore / "enclaves" / enclave.lstrip("/") / "cert.pem").read_bytes())
+    bits = int.from_bytes(hashlib.sha256(cert.subject.public_bytes()).digest()[:6], "big") >> 1
     return (bits | 1 << 47).to_bytes(6, "big")
 
 
@@ -49,22 +49,33 @@ def peer_python():
     return PYTHON
 
 
-def keystore(path, governance):
+# How the keystore is made: `dac security` under its governances, or sros2_keystore.sh.
+KEYSTORES = ["dac", "dac-sros2", "openssl-sros2"]
+
+
+def keystore(path, made_by):
+    enclaves = sorted({"/dac/learner", "/dac/sim"} | {peer for _, peer, _ in CASES})
+    if made_by == "openssl-sros2":
+        subprocess.run(["bash", str(PEER.parent / "sros2_keystore.sh"), str(path), "0", *enclaves], check=True, capture_output=True)
+        return path
+    governance = {"dac": "dac", "dac-sros2": "sros2"}[made_by]
     subprocess.run([dac_binary(), "security", "create-keystore", str(path), "--governance", governance], check=True, capture_output=True)
-    for enclave in {"/dac/learner", "/dac/sim"} | {peer for _, peer, _ in CASES}:
+    for enclave in enclaves:
         subprocess.run([dac_binary(), "security", "create-enclave", str(path), enclave], check=True, capture_output=True)
     return path
 
 
-def test_the_cases_cover_both_handshake_roles_against_each_node():
-    begins = [guid_prefix(node) < guid_prefix(peer) for _, peer, node in CASES]
+@pytest.mark.parametrize("made_by", KEYSTORES)
+def test_the_cases_cover_both_handshake_roles_against_each_node(tmp_path, made_by):
+    keys = keystore(tmp_path / "keystore", made_by)
+    begins = [guid_prefix(keys, node) < guid_prefix(keys, peer) for _, peer, node in CASES]
     assert begins == [True, False, True, False], begins
 
 
-@pytest.mark.parametrize("governance", ["dac", "sros2"])
+@pytest.mark.parametrize("made_by", KEYSTORES)
 @pytest.mark.parametrize("role,peer_enclave,node_enclave", CASES)
-def test_a_secured_cyclone_peer_steps_with_the_secured_nodes(tmp_path, peer_python, governance, role, peer_enclave, node_enclave):
-    keys = keystore(tmp_path / "keystore", governance)
+def test_a_secured_cyclone_peer_steps_with_the_secured_nodes(tmp_path, peer_python, made_by, role, peer_enclave, node_enclave):
+    keys = keystore(tmp_path / "keystore", made_by)
     script = f'ip link set lo up && exec "{peer_python}" "{PEER}" {role} "{keys}" {peer_enclave} {node_enclave}'
     done = subprocess.run(["unshare", "-n", "sh", "-c", script], cwd=PEER.parent, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
