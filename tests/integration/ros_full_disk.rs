@@ -1,11 +1,13 @@
 //! A learner whose disk fills up mid-run: its run folder is a small tmpfs in a mount namespace of
 //! its own (`unshare --mount`), which this test fills once the first checkpoint is there. The
 //! learner logs the error, stops recording (LearnerStats says so) and goes on acting and
-//! learning; every checkpoint after that fails, counted, and leaves the one before it in place
-//! and loadable; the bag it left is readable and holds what was stored.
+//! learning (in robot mode, commanding the robot every step); every checkpoint after that
+//! fails, counted, and leaves the one before it in place and loadable; the bag it left is
+//! readable and holds what was stored.
 
-use crate::common::{BIN, domain, learner_args, peer_node, sim, start};
+use crate::common::{BIN, Guard, domain, learner_args, peer_node, sim, start};
 use crate::ros_hosts::TASK;
+use crate::ros_robot::{LOCKSTEP, PENDULUM, robot_args, robot_sim};
 use dac::protocol::msgs::LearnerStats;
 use dac::record::rebuild;
 use dac::replay::ReplayBuffer;
@@ -25,21 +27,46 @@ exit $status"#;
 
 const STEPS: u64 = 6000;
 
+/// Checkpoints every 1000 transitions, the bag's chunks flushed often.
+const OFTEN: [(&str, &str); 2] = [("checkpoint_interval", "1000"), ("flush_interval", "0.2")];
+
 #[test]
 fn a_full_disk_stops_recording_and_checkpoints_but_not_acting_or_learning() {
     let domain = domain(16);
+    let args = learner_args(&domain, &[], Some(TASK), &OFTEN);
+    let _sim = sim(&domain, TASK, &[]);
+    fill_the_disk_under(&domain, args);
+}
+
+#[test]
+fn in_robot_mode_a_full_disk_leaves_the_robot_commanded_every_step() {
+    let domain = domain(19);
+    let params: Vec<_> = LOCKSTEP.iter().chain(&OFTEN).copied().collect();
+    let mut args: Vec<String> = ["learner", "--json", "--out", "-"]
+        .map(String::from)
+        .to_vec();
+    args.extend(robot_args(&PENDULUM, &params));
+    let robot = robot_sim(&domain, &["--task", TASK], &[]);
+    let stats = fill_the_disk_under(&domain, args);
+    robot.signal(libc::SIGTERM);
+    let robot = crate::common::json(&robot.finish_by(Duration::from_secs(20)).stdout);
+    // Every step the learner took was a command the robot applied: it was commanded throughout.
+    let steps = stats.last().unwrap().env_steps;
+    assert!(robot["steps"].as_u64().unwrap() >= steps, "{robot}");
+    assert_eq!(robot["ignored_actions"], 0, "{robot}");
+}
+
+/// Runs the learner of `args` (its `--out` replaced by a tmpfs of its own, `--steps STEPS`
+/// added) beside its peer, fills the tmpfs once the first checkpoint is there, and checks what
+/// the module says; the LearnerStats it published.
+fn fill_the_disk_under(domain: &str, mut args: Vec<String>) -> Vec<LearnerStats> {
     let scratch = tempfile::tempdir().unwrap();
     let (run, copy) = (scratch.path().join("run"), scratch.path().join("copy"));
     std::fs::create_dir_all(&run).unwrap();
     std::fs::create_dir_all(&copy).unwrap();
-    let mut args = learner_args(
-        &domain,
-        &["--steps", &STEPS.to_string()],
-        Some(TASK),
-        &[("checkpoint_interval", "1000"), ("flush_interval", "0.2")],
-    );
     let out = args.iter().position(|a| a == "--out").unwrap() + 1;
     args[out] = run.display().to_string();
+    args.splice(out + 1..out + 1, ["--steps".to_string(), STEPS.to_string()]);
     let mut command = Command::new("unshare");
     command
         .args(["--mount", "--propagation", "private", "sh", "-c"])
@@ -47,9 +74,8 @@ fn a_full_disk_stops_recording_and_checkpoints_but_not_acting_or_learning() {
         .env("RUN", &run)
         .env("COPY", &copy)
         .stderr(Stdio::piped());
-    let learner = start(command, &domain, &args);
-    let _sim = sim(&domain, TASK, &[]);
-    let mut watcher = peer_node("full_disk_watcher", &domain);
+    let learner: Guard = start(command, domain, &args);
+    let mut watcher = peer_node("full_disk_watcher", domain);
     let stats = watcher
         .subscription::<LearnerStats>("stats", "dac_msgs/LearnerStats", reliable(100))
         .unwrap();
@@ -133,6 +159,7 @@ fn a_full_disk_stops_recording_and_checkpoints_but_not_acting_or_learning() {
     for (i, t) in bag.transitions.iter().take(common).enumerate() {
         assert_eq!(*t, replay.get(i).unwrap(), "transition {i}");
     }
+    seen
 }
 
 /// Writes zeros to `path` until the filesystem is full.

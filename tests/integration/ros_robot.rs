@@ -20,7 +20,7 @@ fn cartpole_task_file() -> String {
 }
 
 /// The robot-stack sim of `task` (`--task ID` or `--task-file FILE`), stepped, seed 4.
-fn robot_sim(domain: &str, task: &[&str], extra: &[&str]) -> crate::common::Guard {
+pub fn robot_sim(domain: &str, task: &[&str], extra: &[&str]) -> crate::common::Guard {
     let args: Vec<String> = ["sim", "--seed", "4", "--json"]
         .iter()
         .chain(task)
@@ -51,7 +51,7 @@ fn robot_learner(
 
 /// `--ros-args` and what follows for robot mode on `robot`: the remap of its command topic,
 /// SMALL_CONFIG and the robot's parameters, then `params`.
-fn robot_args(robot: &Robot, params: &[(&str, &str)]) -> Vec<String> {
+pub fn robot_args(robot: &Robot, params: &[(&str, &str)]) -> Vec<String> {
     let mut args: Vec<String> = [
         "--ros-args",
         "-r",
@@ -83,21 +83,21 @@ fn robot_args(robot: &Robot, params: &[(&str, &str)]) -> Vec<String> {
 }
 
 /// What robot mode is told of a robot.
-struct Robot<'a> {
+pub struct Robot<'a> {
     /// ("task", id) or ("task_file", path).
     task: (&'a str, &'a str),
     joints: &'a str,
     bounds: (f64, f64),
 }
 
-const PENDULUM: Robot = Robot {
+pub const PENDULUM: Robot = Robot {
     task: ("task", "InvertedPendulum-v5"),
     joints: "[slider, hinge]",
     bounds: (-3.0, 3.0),
 };
 
 /// Robot mode on each state, in lockstep: what makes it `dac train`'s run.
-const LOCKSTEP: [(&str, &str); 3] = [
+pub const LOCKSTEP: [(&str, &str); 3] = [
     ("control_trigger", "joint_state"),
     ("pacing", "lockstep"),
     ("random_warmup", "true"),
