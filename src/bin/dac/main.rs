@@ -681,6 +681,10 @@ enum BenchCommand {
         /// veth links; needs root), beside its loopback row.
         #[arg(long)]
         across_hosts: bool,
+        /// With --across-hosts: also run each scenario across hosts whose links each drop this
+        /// percentage of the packets they send, at random (nftables).
+        #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=100))]
+        loss: u32,
         /// Also run each scenario with both nodes secured (DDS Security, enforced, with a
         /// keystore made for the run), beside its unsecured row.
         #[arg(long)]
@@ -1276,6 +1280,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                     ddsperf_seconds,
                     domain,
                     across_hosts,
+                    loss,
                     secured,
                     json,
                 },
@@ -1295,6 +1300,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 ddsperf_seconds,
                 first_domain: domain,
                 across_hosts,
+                loss,
                 secured,
             };
             print_report(

@@ -69,6 +69,9 @@ pub struct Options {
     /// Each scenario once more with the learner and the sims on virtual hosts of their own
     /// (`dac::netns`: a veth link each, through a bridge), discovered by multicast.
     pub across_hosts: bool,
+    /// With `across_hosts`, each scenario once more across hosts whose links each drop this
+    /// percentage of what they send, at random (0: no such row).
+    pub loss: u32,
     /// Each scenario once more with both nodes secured (DDS Security, a fresh keystore).
     pub secured: bool,
 }
@@ -79,16 +82,18 @@ struct Placement<'a> {
     /// None: all on this host, over loopback. Some: the learner on host 0, the sims shared out
     /// over the others.
     hosts: Option<&'a VirtualHosts>,
+    /// The percentage of packets each host's link drops.
+    loss: u32,
     /// DDS Security with this keystore's enclaves /dac/learner and /dac/sim, enforced.
     keystore: Option<&'a Path>,
 }
 
 impl Placement<'_> {
     fn describe(&self, scenario: &str) -> String {
-        let hosts = if self.hosts.is_some() {
-            ", across hosts"
-        } else {
-            ""
+        let hosts = match (self.hosts.is_some(), self.loss) {
+            (false, _) => String::new(),
+            (true, 0) => ", across hosts".to_string(),
+            (true, loss) => format!(", across hosts, {loss}% loss"),
         };
         let secured = if self.keystore.is_some() {
             ", secured"
@@ -219,6 +224,20 @@ pub fn run(options: &Options) -> Result<Report> {
         true => Some(VirtualHosts::new(1 + SIM_HOSTS)?),
         false => None,
     };
+    anyhow::ensure!(
+        options.loss == 0 || options.across_hosts,
+        "--loss impairs the links between hosts: give --across-hosts too"
+    );
+    let lossy_hosts = match options.loss {
+        0 => None,
+        loss => {
+            let lossy = VirtualHosts::new(1 + SIM_HOSTS)?;
+            for k in 0..1 + SIM_HOSTS {
+                lossy.drop_randomly(k, loss)?;
+            }
+            Some(lossy)
+        }
+    };
     let keystore = match options.secured {
         true => Some(bench_keystore(&scratch.join("keystore"))?),
         false => None,
@@ -226,9 +245,16 @@ pub fn run(options: &Options) -> Result<Report> {
     // Each scenario on loopback, then secured, then across hosts (in namespaces of their own:
     // the same domain hears nothing of the other rows'), then across hosts secured.
     let mut placements = Vec::new();
-    for hosts in std::iter::once(None).chain(hosts.as_ref().map(Some)) {
+    let networks = std::iter::once((None, 0))
+        .chain(hosts.as_ref().map(|h| (Some(h), 0)))
+        .chain(lossy_hosts.as_ref().map(|h| (Some(h), options.loss)));
+    for (hosts, loss) in networks {
         for keystore in std::iter::once(None).chain(keystore.as_deref().map(Some)) {
-            placements.push(Placement { hosts, keystore });
+            placements.push(Placement {
+                hosts,
+                loss,
+                keystore,
+            });
         }
     }
     let rows: Result<Vec<Row>> = scenarios
@@ -345,15 +371,17 @@ impl Scenario {
         self.steps * u64::from(self.sims)
     }
 
-    /// Generous: twice the period in real time; in lockstep 500 steps/s, or 50 with training.
-    fn deadline(&self) -> Instant {
+    /// Generous: twice the period in real time; in lockstep 500 steps/s, or 50 with training;
+    /// on links losing `loss`% of their packets, 30 ms a step more for each percent (a lost
+    /// sample can wait for a heartbeat).
+    fn deadline(&self, loss: u32) -> Instant {
         let per_step = if self.rate > 0.0 {
             2.0 / self.rate
         } else if self.training {
             0.02
         } else {
             0.002
-        };
+        } + 0.03 * f64::from(loss);
         Instant::now() + STARTUP + Duration::from_secs_f64(per_step * self.total_steps() as f64)
     }
 
@@ -467,7 +495,7 @@ fn measure(
             )
         })
         .collect::<Result<Vec<_>>>()?;
-    let sims = wait_for_sims(sims, &mut learner, scenario.deadline())?;
+    let sims = wait_for_sims(sims, &mut learner, scenario.deadline(placement.loss))?;
     let (learner, learner_stopped) = finish_learner(&mut learner)?;
     let learner: LearnerSummary = summary(&learner, "dac learner")?;
     let summaries = sims
