@@ -21,6 +21,8 @@ pub const SMALL_CONFIG: [(&str, &str); 5] = [
 
 /// A domain id of this test process's own: the tests run at once, each with an offset of its own.
 /// They take 100-149, tests/python 150-199, so that the two suites can run at the same time.
+/// Offsets must differ below 50 (the ids repeat every 50): a learner's run folder is named by
+/// its domain, so two tests on one id share it too. Taken: 0-43, 45, 46.
 pub fn domain(offset: u32) -> String {
     (100 + (std::process::id() + offset) % 50).to_string()
 }

@@ -176,7 +176,8 @@ fn discovery_ranges_and_static_peers_decide_who_meets_as_in_rcl() {
             .iter()
             .enumerate()
             .map(|(k, cell)| {
-                let domain = domain(50 + k as u32);
+                // Offsets no other test takes (domain ids repeat every 50).
+                let domain = domain([32, 33, 34, 35, 36, 37, 38, 39, 46][k]);
                 let hosts = &hosts;
                 let steps = &steps;
                 scope.spawn(move || {

@@ -105,7 +105,7 @@ pub const LOCKSTEP: [(&str, &str); 3] = [
 
 #[test]
 fn robot_mode_against_the_stepped_robot_sim_equals_dac_train() {
-    let domain = domain(70);
+    let domain = domain(22);
     let learner = robot_learner(&domain, &[], &PENDULUM, &LOCKSTEP);
     let sim = robot_sim(&domain, &["--task", "InvertedPendulum-v5"], &[]);
     let output = learner.finish_by(Duration::from_secs(120));
@@ -157,7 +157,7 @@ fn recorded_and_rebuilt(
 #[test]
 fn a_robot_mode_raw_bag_rebuilds_into_exactly_the_transitions_it_stored() {
     // Stepped, in lockstep: every transition stored at once.
-    let stepped = domain(76);
+    let stepped = domain(28);
     let raw = [("record_raw", "true")];
     let params: Vec<(&str, &str)> = LOCKSTEP.iter().chain(&raw).copied().collect();
     let learner = robot_learner(&stepped, &[], &PENDULUM, &params);
@@ -186,7 +186,7 @@ fn a_robot_mode_raw_bag_rebuilds_into_exactly_the_transitions_it_stored() {
     }
     // In real time on a timer, against the robot stepping on its own clock: ticks fall
     // between steps (stale states, idle ticks), each transition held back a tick.
-    let realtime = domain(77);
+    let realtime = domain(29);
     let params = [("control_rate", "100"), ("record_raw", "true")];
     let learner = robot_learner(&realtime, &["--steps", "300"], &PENDULUM, &params);
     let sim = robot_sim(
@@ -205,7 +205,7 @@ fn a_robot_mode_raw_bag_rebuilds_into_exactly_the_transitions_it_stored() {
         "{rebuilt} {node}"
     );
     // That log pretrains a fresh learner, read with the learner's own robot-mode settings.
-    let pretrained = domain(78);
+    let pretrained = domain(15);
     let bag = run_dir(&realtime).join("bags").join("bag_000");
     let bag = bag.to_str().unwrap();
     let flags = [
@@ -231,7 +231,7 @@ const PRETRAIN_FROM_ROBOT: [&str; 4] = ["--pretrain-from", "robot", "--pretrain-
 
 #[test]
 fn a_model_of_ones_own_robot_learns_through_robot_mode_as_in_dac_train() {
-    let domain = domain(71);
+    let domain = domain(23);
     let task_file = cartpole_task_file();
     let cartpole = Robot {
         task: ("task_file", &task_file),
@@ -250,14 +250,14 @@ fn a_model_of_ones_own_robot_learns_through_robot_mode_as_in_dac_train() {
 
 #[test]
 fn a_policy_trained_on_the_stepped_robot_runs_unchanged_on_the_real_time_one() {
-    let train_domain = domain(73);
+    let train_domain = domain(25);
     let learner = robot_learner(&train_domain, &[], &PENDULUM, &LOCKSTEP);
     let sim = robot_sim(&train_domain, &["--task", "InvertedPendulum-v5"], &[]);
     assert!(learner.finish_by(Duration::from_secs(120)).status.success());
     sim.signal(libc::SIGTERM);
     let checkpoint = checkpoint_dir(&train_domain);
     // The same robot stepping on its own clock at 100 Hz, the learner ticking at 100 Hz.
-    let domain = domain(74);
+    let domain = domain(26);
     let eval = robot_learner(
         &domain,
         &["--eval", checkpoint.to_str().unwrap(), "--steps", "150"],
@@ -290,7 +290,7 @@ fn a_policy_trained_on_the_stepped_robot_runs_unchanged_on_the_real_time_one() {
 
 #[test]
 fn under_use_sim_time_the_timer_ticks_on_the_robots_clock() {
-    let domain = domain(75);
+    let domain = domain(27);
     // InvertedPendulum-v5's period is 0.04 s: at 100 steps a second the robot's clock runs 4x
     // the wall clock, and a 25 Hz timer on sim time ticks once a step (on the wall clock it
     // would tick once every four).
@@ -326,7 +326,7 @@ fn under_use_sim_time_the_timer_ticks_on_the_robots_clock() {
 
 #[test]
 fn bad_commands_are_counted_and_never_applied() {
-    let domain = domain(72);
+    let domain = domain(24);
     let sim = robot_sim(
         &domain,
         &["--task-file", &cartpole_task_file(), "--steps", "2"],

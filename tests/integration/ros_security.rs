@@ -80,7 +80,7 @@ fn secured_nodes_train_exactly_as_unsecured_ones_and_shut_out_every_intruder() {
         .unwrap();
     }
     let hosts = hosts(3, true);
-    let domain = domain(60);
+    let domain = domain(5);
     let intruders = [
         intruder(&hosts, &vec![(RANGE, "SUBNET".into())], &domain),
         intruder(&hosts, &secured(&theirs, "/dac/sim"), &domain),
@@ -130,14 +130,14 @@ fn a_node_whose_permissions_do_not_grant_its_topics_does_not_start() {
         args.extend(["--grant", topic]);
     }
     dac(&args);
-    let stderr = sim_that_fails(&keystore, domain(61));
+    let stderr = sim_that_fails(&keystore, domain(6));
     assert!(stderr.contains("security"), "{stderr}");
 }
 
 #[test]
 fn enforce_without_a_keystore_refuses_to_start_and_says_why() {
     let missing = std::env::temp_dir().join(format!("dac-no-keystore-{}", std::process::id()));
-    let stderr = sim_that_fails(&missing, domain(62));
+    let stderr = sim_that_fails(&missing, domain(7));
     let enclave = missing.join("enclaves/dac/sim");
     assert!(
         stderr.contains(&format!("'{}' does not exist", enclave.display())),
@@ -207,14 +207,14 @@ fn with_encryption_the_link_shows_no_observation_in_plaintext() {
     };
     let subnet = vec![(RANGE, "SUBNET".to_string())];
     // The control: unsecured, the observation is on the wire as it is.
-    let plain = run(subnet.clone(), subnet, domain(63));
+    let plain = run(subnet.clone(), subnet, domain(8));
     assert!(
         holds(&plain, &pattern),
         "the control capture holds the observation"
     );
     assert!(holds(&plain, b"dac_msgs::msg::dds_::Observation_"));
     let learner = secured(&ours, "/dac/learner");
-    let secret = run(learner, secured(&ours, "/dac/sim"), domain(64));
+    let secret = run(learner, secured(&ours, "/dac/sim"), domain(9));
     assert!(
         secret.len() > plain.len() / 2,
         "the secured run was captured too"
