@@ -80,10 +80,8 @@ LEARNER_PARAMS = [
 EFFORT_COST = 0.01
 # How long the robot takes to reset after an episode ends (a homing move, an operator). The
 # learner takes the terminal state at its next tick and sends no command for it; the first
-# state of the next episode must come in a later tick, or the learner would see only the newest
-# (and take the episode's done flag for it): longer than the learner's tick can come late on a
-# loaded 2-core machine (beside the learning test, 0.1 s was not always: twice in CI runs).
-RESET_S = 0.3
+# state of the next episode must come in a later tick, or the learner would see only the newest.
+RESET_S = 0.1
 # A domain per test. The Rust tests take 100-199 by process id, test_dds_peer.py 150-189,
 # ros_malformed.rs 200-229, test_ros_graph.py 230-232 (Cyclone refuses ids past 232), the rclpy
 # tests 60-69; "disabled" 70-71.
