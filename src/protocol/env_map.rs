@@ -28,16 +28,8 @@ impl<V> EnvMap<V> {
     /// The value of `env_id`, made by `make` if new, marked as heard from now; with the value
     /// forgotten to make room for it.
     pub fn touch(&mut self, env_id: u32, make: impl FnOnce() -> V) -> (&mut V, Option<V>) {
+        let forgotten = self.make_room(env_id);
         self.clock += 1;
-        let forgotten = if self.entries.len() >= MAX_ENVS && !self.entries.contains_key(&env_id) {
-            let oldest = self.entries.iter().min_by_key(|(_, (heard, _))| *heard);
-            let oldest = oldest.map(|(&id, _)| id);
-            oldest
-                .and_then(|id| self.entries.remove(&id))
-                .map(|(_, v)| v)
-        } else {
-            None
-        };
         let entry = self.entries.entry(env_id).or_insert_with(|| (0, make()));
         entry.0 = self.clock;
         (&mut entry.1, forgotten)
@@ -45,12 +37,19 @@ impl<V> EnvMap<V> {
 
     /// Sets the value of `env_id` (heard from now); the value forgotten to make room, if any.
     pub fn insert(&mut self, env_id: u32, value: V) -> Option<V> {
-        let mut value = Some(value);
-        let (slot, forgotten) = self.touch(env_id, || value.take().expect("made once"));
-        if let Some(value) = value {
-            *slot = value;
-        }
+        let forgotten = self.make_room(env_id);
+        self.clock += 1;
+        self.entries.insert(env_id, (self.clock, value));
         forgotten
+    }
+
+    /// Forgets the env heard from least recently if `env_id` is new and the map is full.
+    fn make_room(&mut self, env_id: u32) -> Option<V> {
+        if self.entries.len() < MAX_ENVS || self.entries.contains_key(&env_id) {
+            return None;
+        }
+        let (&oldest, _) = self.entries.iter().min_by_key(|(_, (heard, _))| *heard)?;
+        self.entries.remove(&oldest).map(|(_, v)| v)
     }
 
     pub fn get(&self, env_id: u32) -> Option<&V> {

@@ -12,6 +12,7 @@ on success and prints a JSON line of what happened.
 """
 
 import ctypes
+import functools
 import json
 import os
 import pathlib
@@ -52,18 +53,25 @@ def node_env(keystore, enclave):
     return env
 
 
+class Matched(ctypes.Structure):
+    """dds_publication_matched_status_t and dds_subscription_matched_status_t (the same layout)."""
+    _fields_ = [("total_count", ctypes.c_uint32), ("total_count_change", ctypes.c_int32),
+                ("current_count", ctypes.c_uint32), ("current_count_change", ctypes.c_int32), ("last_handle", ctypes.c_uint64)]
+
+
+@functools.cache
+def ddsc():
+    """The Cyclone DDS C library the binding loaded."""
+    from cyclonedds.internal import load_cyclonedds
+
+    return load_cyclonedds()
+
+
 def matched_count(entity, reader):
     """The current matched count of a writer or reader, from the C library (the 0.10 binding
     does not expose it)."""
-    from cyclonedds.internal import load_cyclonedds
-
-    class Matched(ctypes.Structure):
-        _fields_ = [("total_count", ctypes.c_uint32), ("total_count_change", ctypes.c_int32),
-                    ("current_count", ctypes.c_uint32), ("current_count_change", ctypes.c_int32), ("last_handle", ctypes.c_uint64)]
-
-    ddsc = load_cyclonedds()
     status = Matched()
-    call = ddsc.dds_get_subscription_matched_status if reader else ddsc.dds_get_publication_matched_status
+    call = ddsc().dds_get_subscription_matched_status if reader else ddsc().dds_get_publication_matched_status
     assert call(ctypes.c_int32(entity._ref), ctypes.byref(status)) == 0
     return status.current_count
 

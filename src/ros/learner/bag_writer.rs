@@ -26,7 +26,7 @@ use crate::transition::Transition;
 use anyhow::{Result, anyhow};
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError, TrySendError};
+use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
 use std::sync::{Arc, OnceLock};
 use std::thread::JoinHandle;
 use std::time::Duration;
@@ -273,9 +273,7 @@ impl Recording {
     /// stopped): never waits.
     fn send_at(&self, item: Item, time: u64) {
         let sender = self.sender.as_ref().expect("sending before finish");
-        if let Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) =
-            sender.try_send((item, time))
-        {
+        if sender.try_send((item, time)).is_err() {
             self.dropped.fetch_add(1, Ordering::Relaxed);
         }
     }

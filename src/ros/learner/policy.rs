@@ -412,12 +412,12 @@ pub struct Counters<'a> {
 fn stats_message(
     header: Header,
     counters: Counters,
-    (policy, recording): (&Policy, Option<&Recording>),
+    policy: &Policy,
+    (recording, faults): (Option<&Recording>, &Faults),
     updates_per_s: f64,
 ) -> LearnerStats {
     let s = policy.last_stats();
     let health = policy.health();
-    let faults = policy.faults();
     let d = counters.drops;
     let latency = counters
         .command_latency
@@ -517,11 +517,13 @@ impl StatsTicker {
             ));
             self.drops_logged = drops;
         }
-        self.log_faults(node, policy, recording);
+        let faults = policy.faults();
+        self.log_faults(node, &faults, recording);
         let message = stats_message(
             node.header(),
             counters,
-            (policy, recording),
+            policy,
+            (recording, &faults),
             (updates - self.updates_at_last) as f64,
         );
         if message.updates_discarded > self.discarded_logged {
@@ -560,7 +562,7 @@ impl StatsTicker {
 
 impl StatsTicker {
     /// Logs, once each, a recording that stopped and what training could not keep.
-    fn log_faults(&mut self, node: &RosNode, policy: &Policy, recording: Option<&Recording>) {
+    fn log_faults(&mut self, node: &RosNode, faults: &Faults, recording: Option<&Recording>) {
         if let Some(why) = recording.and_then(Recording::failure)
             && !self.recording_logged
         {
@@ -569,7 +571,6 @@ impl StatsTicker {
             ));
             self.recording_logged = true;
         }
-        let faults = policy.faults();
         if faults.checkpoints_failed > self.faults_logged.checkpoints_failed {
             node.error(&format!(
                 "a checkpoint could not be written ({} so far): {}; the previous one stays loadable, learning goes on",
@@ -583,7 +584,7 @@ impl StatsTicker {
                 faults.dropped
             ));
         }
-        self.faults_logged = faults;
+        self.faults_logged = faults.clone();
     }
 }
 

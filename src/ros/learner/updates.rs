@@ -123,18 +123,19 @@ impl Training {
     /// for the thread anyway), in real time dropping it if there is none.
     pub fn send(&mut self, transition: Transition) -> Result<()> {
         let sender = self.sender.as_ref().expect("sending before finish");
-        let sent = if self.lockstep {
-            sender.send(transition).map_err(|_| ())
+        let thread_gone = if self.lockstep {
+            sender.send(transition).is_err()
         } else {
             match sender.try_send(transition) {
+                Ok(()) => false,
                 Err(TrySendError::Full(_)) => {
                     self.dropped += 1;
                     return Ok(());
                 }
-                sent => sent.map_err(|_| ()),
+                Err(TrySendError::Disconnected(_)) => true,
             }
         };
-        if sent.is_err() {
+        if thread_gone {
             return Err(self.failure());
         }
         self.sent += 1;
