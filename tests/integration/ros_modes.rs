@@ -14,15 +14,20 @@ fn in_real_time_the_learner_keeps_up_and_trains_without_holding_the_sim() {
         Some("InvertedPendulum-v5"),
         &[("train_threads", "1")],
     );
-    let sim = json(
-        &sim(
-            &domain,
-            "InvertedPendulum-v5",
-            &["--rate", "200", "--steps", "1500"],
-        )
-        .wait_with_output()
-        .stdout,
-    );
+    let output = sim(
+        &domain,
+        "InvertedPendulum-v5",
+        &["--rate", "200", "--steps", "1500", "--report-every", "2"],
+    )
+    .wait_with_output()
+    .stdout;
+    // The reports of each 2 s come first, one JSON line each; the summary is the last line.
+    let lines: Vec<serde_json::Value> = output
+        .split(|&b| b == b'\n')
+        .filter(|line| !line.is_empty())
+        .map(json)
+        .collect();
+    let (sim, windows) = lines.split_last().unwrap();
     std::thread::sleep(std::time::Duration::from_millis(500));
     learner.signal(libc::SIGTERM);
     let node = json(&learner.wait_with_output().stdout);
@@ -43,6 +48,26 @@ fn in_real_time_the_learner_keeps_up_and_trains_without_holding_the_sim() {
     assert_eq!(sim["steps"], 1500, "{sim}");
     assert_eq!(sim["timeouts"], 0, "{sim}");
     assert!(sim["latency"]["count"].as_u64().unwrap() > 1000, "{sim}");
+    // Each report covers its own period: together they are the run but for its unreported end.
+    assert!(!windows.is_empty(), "no reports: {sim}");
+    let total = |pointer: &str| -> u64 {
+        windows
+            .iter()
+            .map(|w| w.pointer(pointer).and_then(|v| v.as_u64()).unwrap())
+            .sum()
+    };
+    let (steps, answered) = (total("/window/steps"), total("/window/latency/count"));
+    assert!(steps > 0 && steps <= 1500, "{windows:?}");
+    assert!(
+        answered <= sim["latency"]["count"].as_u64().unwrap(),
+        "{windows:?}"
+    );
+    assert!(
+        windows
+            .iter()
+            .all(|w| w["window"]["seconds"].as_f64().unwrap() >= 2.0),
+        "{windows:?}"
+    );
 }
 
 /// Trains briefly in lockstep and returns the checkpoint's folder.

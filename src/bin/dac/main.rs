@@ -74,7 +74,12 @@ enum Command {
         /// Stop after this many env steps, mid-episode if so (default: run until stopped).
         #[arg(long)]
         steps: Option<u64>,
-        /// Print one JSON object of the final figures instead of the summary.
+        /// Report the last period's steps, overruns and latency every this many seconds (the
+        /// `report_period` parameter; default: no reports).
+        #[arg(long)]
+        report_every: Option<f64>,
+        /// Print one JSON object of the final figures instead of the summary (and the reports
+        /// as JSON lines before it).
         #[arg(long)]
         json: bool,
     },
@@ -693,6 +698,34 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Hours of the heaviest steady load: several sims in real time into one learner that trains
+    /// and records; memory, drops and latency every minute, and the bag checked against what the
+    /// learner stored at the end.
+    Soak {
+        /// How long the sims step.
+        #[arg(long, default_value_t = 60)]
+        minutes: u64,
+        #[arg(long, default_value_t = 8)]
+        sims: u32,
+        /// Each sim's steps per second.
+        #[arg(long, default_value_t = 1000.0)]
+        rate: f64,
+        #[arg(long, default_value = "InvertedPendulum-v5")]
+        task: String,
+        #[arg(long, default_value_t = 150)]
+        domain: u16,
+        /// Keep the learner's run folder (bag and checkpoint) here (default: a scratch folder,
+        /// removed at the end).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// The learner only acts and records (no updates), as when training runs elsewhere.
+        #[arg(long)]
+        no_updates: bool,
+        /// Print one JSON object instead of the table (the minutes still go to stderr as they
+        /// come).
+        #[arg(long)]
+        json: bool,
+    },
     /// Transitions per second recorded and rebuilt vs mcap-ros2-support, bytes per transition,
     /// and the real-time act path's p99 with recording and without.
     Record {
@@ -757,6 +790,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             rate,
             episodes,
             steps,
+            report_every,
             json,
         } => {
             use dac::ros::args::Param;
@@ -764,6 +798,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 ("seed", seed.map(|v| Param::Integer(v as i64))),
                 ("env_id", env_id.map(|v| Param::Integer(v.into()))),
                 ("rate", rate.map(Param::Double)),
+                ("report_period", report_every.map(Param::Double)),
             ]);
             let (node_name, namespace) = ros_args.node_identity(
                 &dac::ros::sim::node_name(env_id.unwrap_or(0)),
@@ -783,6 +818,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 settings: dac::ros::sim::Settings::from_parameters(&params)?,
                 episodes,
                 steps,
+                json,
             };
             let summary = dac::ros::sim::run(&options, ros_args)?;
             if json {
@@ -1309,6 +1345,38 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 &bench::ros_loop::run(&options)?,
                 bench::ros_loop::table,
             )?;
+        }
+        Command::Bench {
+            command:
+                BenchCommand::Soak {
+                    minutes,
+                    sims,
+                    rate,
+                    task,
+                    domain,
+                    out,
+                    no_updates,
+                    json,
+                },
+        } => {
+            anyhow::ensure!(
+                rate > 0.0 && rate.is_finite(),
+                "--rate must be a positive number of steps per second"
+            );
+            let options = bench::soak::Options {
+                task,
+                sims,
+                rate,
+                minutes,
+                domain,
+                out,
+                training: !no_updates,
+            };
+            eprint!("{}", bench::soak::header());
+            let report = bench::soak::run(&options, |minute| {
+                eprint!("{}", bench::soak::minute_row(minute))
+            })?;
+            print_report(json, "soak", &report, bench::soak::table)?;
         }
         Command::Bench {
             command:

@@ -9,6 +9,7 @@
 //! action, and cuts the episode when no action came for the timeout. It never steps with an
 //! action it invented. Either way it measures how long each observation took to be answered.
 
+use super::progress::Progress;
 use super::{Options, Settings, SimClock, Summary, TICK_WAKE, node_name, to_f32};
 use crate::env::{Env, EnvSpec};
 use crate::protocol::msgs::{Action, EnvInfo, Observation, Reward};
@@ -23,6 +24,7 @@ use ros2_client::{Publisher, Subscription};
 use std::time::{Duration, Instant};
 
 struct Sim {
+    node: RosNode,
     env: Box<dyn Env>,
     spec: EnvSpec,
     settings: Settings,
@@ -34,6 +36,7 @@ struct Sim {
     /// When the observation awaiting its first answer was published.
     awaiting: Option<(u64, u32, Instant)>,
     latencies: Latencies,
+    progress: Progress,
     /// Wakes the sim when an action arrives.
     events: ReaderEvents,
 }
@@ -59,7 +62,9 @@ pub(super) fn run(options: &Options, env: Box<dyn Env>, args: RosArgs) -> Result
         },
         awaiting: None,
         latencies: Latencies::default(),
+        progress: Progress::new(options.settings.report_period, options.json),
         events: ReaderEvents::new()?,
+        node,
     };
     sim.events.watch(&mut sim.action)?;
     // SIGTERM from here on is a request to stop, also while waiting for a learner (else it
@@ -68,12 +73,12 @@ pub(super) fn run(options: &Options, env: Box<dyn Env>, args: RosArgs) -> Result
     // Wait for the learner's endpoints, so that neither the first observation nor its reward is
     // published into the void (saying why, where a peer's QoS keeps it from matching).
     let mut incompatible_qos = IncompatibleQos::default();
-    while (sim.action.get_publisher_count(&node.node) == 0
-        || sim.observation.get_subscription_count(&node.node) == 0
-        || sim.reward.get_subscription_count(&node.node) == 0)
+    while (sim.action.get_publisher_count(&sim.node.node) == 0
+        || sim.observation.get_subscription_count(&sim.node.node) == 0
+        || sim.reward.get_subscription_count(&sim.node.node) == 0)
         && !shutdown::requested()
     {
-        sim.warn_incompatible_qos(&node, &mut incompatible_qos);
+        sim.warn_incompatible_qos(&mut incompatible_qos);
         std::thread::sleep(Duration::from_millis(20));
     }
     let info = EnvInfo {
@@ -88,7 +93,7 @@ pub(super) fn run(options: &Options, env: Box<dyn Env>, args: RosArgs) -> Result
         max_episode_steps: spec.episode_step_limit,
     };
     publish(&info_pub, info)?;
-    node.info(&format!(
+    sim.node.info(&format!(
         "stepping {} as env {} ({})",
         spec.task,
         sim.settings.env_id,
@@ -105,7 +110,7 @@ pub(super) fn run(options: &Options, env: Box<dyn Env>, args: RosArgs) -> Result
             && !shutdown::requested()
     };
     while more(&sim.summary) {
-        sim.warn_incompatible_qos(&node, &mut incompatible_qos);
+        sim.warn_incompatible_qos(&mut incompatible_qos);
         let episode = sim.summary.episodes;
         let finished = if sim.settings.rate > 0.0 {
             sim.run_realtime_episode(episode, options.steps)?
@@ -117,15 +122,16 @@ pub(super) fn run(options: &Options, env: Box<dyn Env>, args: RosArgs) -> Result
         }
     }
     // The learner still needs the last observation and its reward.
-    flush(&node, "observation", &sim.observation);
-    flush(&node, "reward", &sim.reward);
+    flush(&sim.node, "observation", &sim.observation);
+    flush(&sim.node, "reward", &sim.reward);
     sim.summary.latency = sim.latencies.summary();
     Ok(sim.summary)
 }
 
 impl Sim {
     /// Warns of each peer endpoint DDS refused to match with one of ours for its QoS.
-    fn warn_incompatible_qos(&self, node: &RosNode, log: &mut IncompatibleQos) {
+    fn warn_incompatible_qos(&self, log: &mut IncompatibleQos) {
+        let node = &self.node;
         log.when_due(|log| {
             log.subscription(node, "action", &self.action);
             log.publisher(node, "observation", &self.observation);
@@ -160,6 +166,7 @@ impl Sim {
     fn step(&mut self, current: &Observation, action: Vec<f32>) -> Result<Observation> {
         let step = self.env.step(&self.spec.native_action(&action))?;
         self.summary.steps += 1;
+        self.progress.report_if_due(&self.node, &self.summary);
         self.clock.advance(self.spec.control_period)?;
         let next = Observation {
             header: stamped(self.clock.now()),
@@ -204,6 +211,7 @@ impl Sim {
                         && (e, t) == (action.episode, action.step)
                     {
                         self.latencies.record(sent.elapsed());
+                        self.progress.record(sent.elapsed());
                         self.awaiting = None;
                     }
                     return Some(action);

@@ -4,6 +4,7 @@
 //! ([`robot`]), so that robot mode can learn on a model of one's own robot.
 
 mod dac_topics;
+mod progress;
 mod robot;
 
 use super::args::{Param, RosArgs, to_table};
@@ -43,6 +44,8 @@ pub struct Settings {
     pub action_timeout: f64,
     /// Re-publications before a lockstep episode is cut.
     pub retries: u32,
+    /// Seconds between reports of the last period's steps, overruns and latency (0: none).
+    pub report_period: f64,
     /// Publish /clock (default: only env_id 0 does).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub publish_clock: Option<bool>,
@@ -77,6 +80,7 @@ impl Default for Settings {
             rate: 0.0,
             action_timeout: 1.0,
             retries: 3,
+            report_period: 0.0,
             publish_clock: None,
             interface: Interface::Dac,
             controller: String::new(),
@@ -98,6 +102,10 @@ impl Settings {
             settings.action_timeout > 0.0,
             "action_timeout must be positive seconds"
         );
+        anyhow::ensure!(
+            settings.report_period >= 0.0 && settings.report_period.is_finite(),
+            "report_period must be 0 (no reports) or positive seconds"
+        );
         Ok(settings)
     }
 }
@@ -108,6 +116,8 @@ pub struct Options {
     pub episodes: Option<u64>,
     /// Stop after this many env steps, mid-episode if so (None: no limit).
     pub steps: Option<u64>,
+    /// Reports (see `report_period`) as JSON lines on stdout instead of log lines.
+    pub json: bool,
 }
 
 /// What a sim did. On the robot-stack interface an action is a command.

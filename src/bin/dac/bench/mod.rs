@@ -9,5 +9,6 @@ pub mod robot;
 pub mod ros_loop;
 pub mod rustdds_floor;
 pub mod scaling;
+pub mod soak;
 pub mod timing;
 pub mod train;

@@ -23,6 +23,7 @@ use serde::{Deserialize, Serialize};
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
+use std::sync::mpsc::{self, Receiver, Sender};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -78,7 +79,7 @@ pub struct Options {
 
 /// Where a scenario's nodes run, and whether secured.
 #[derive(Clone, Copy, Default)]
-struct Placement<'a> {
+pub(super) struct Placement<'a> {
     /// None: all on this host, over loopback. Some: the learner on host 0, the sims shared out
     /// over the others.
     hosts: Option<&'a VirtualHosts>,
@@ -531,7 +532,7 @@ fn measure(
 /// `dac ARGS` in `domain`: on loopback whatever this shell's ROS_AUTOMATIC_DISCOVERY_RANGE says
 /// (ddsperf is held to loopback too), or on virtual host `host`, discovering by multicast; with
 /// `enclave` when secured, and never secured otherwise whatever this shell's ROS_SECURITY_*.
-fn node_command(
+pub(super) fn node_command(
     domain: u16,
     args: &[String],
     placement: Placement,
@@ -598,7 +599,7 @@ fn finish_learner(learner: &mut Process) -> Result<(Exited, bool)> {
 }
 
 /// The one JSON line a node prints on stdout when it stops.
-fn summary<T: DeserializeOwned>(exited: &Exited, label: &str) -> Result<T> {
+pub(super) fn summary<T: DeserializeOwned>(exited: &Exited, label: &str) -> Result<T> {
     let line = exited
         .stdout
         .text
@@ -719,11 +720,13 @@ fn parse_window(line: &str) -> Option<[f64; 4]> {
 /// A child process whose stdout and stderr are read on threads of their own (so that neither
 /// pipe fills and blocks it). Dropping it kills and reaps the process: no child outlives the
 /// bench, whatever error cut a scenario short.
-struct Process {
+pub(super) struct Process {
     label: String,
     child: std::process::Child,
     stdout: Option<JoinHandle<Captured>>,
     stderr: Option<JoinHandle<Captured>>,
+    /// Each line of stdout as it comes, until taken by [`Process::stdout_lines`].
+    lines: Option<Receiver<String>>,
 }
 
 /// What one pipe of a process carried.
@@ -736,45 +739,60 @@ struct Captured {
 }
 
 /// Both pipes of a process that exited successfully.
-struct Exited {
+pub(super) struct Exited {
     stdout: Captured,
     stderr: Captured,
 }
 
 impl Process {
-    fn spawn(label: &str, mut command: Command) -> Result<Self> {
+    pub(super) fn spawn(label: &str, mut command: Command) -> Result<Self> {
         let mut child = command
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
             .with_context(|| format!("cannot start {label}"))?;
-        let stdout = child.stdout.take().map(read_pipe);
-        let stderr = child.stderr.take().map(read_pipe);
+        let (forward, lines) = mpsc::channel();
+        let stdout = child
+            .stdout
+            .take()
+            .map(|pipe| read_pipe(pipe, Some(forward)));
+        let stderr = child.stderr.take().map(|pipe| read_pipe(pipe, None));
         Ok(Self {
             label: label.to_string(),
             child,
             stdout,
             stderr,
+            lines: Some(lines),
         })
     }
 
+    pub(super) fn id(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Its stdout line by line, as the lines come (all of them are in [`Exited`] too); taken
+    /// once (a second call gets none).
+    pub(super) fn stdout_lines(&mut self) -> Receiver<String> {
+        self.lines.take().unwrap_or_else(|| mpsc::channel().1)
+    }
+
     /// None while it runs.
-    fn exit_status(&mut self) -> Result<Option<ExitStatus>> {
+    pub(super) fn exit_status(&mut self) -> Result<Option<ExitStatus>> {
         self.child
             .try_wait()
             .with_context(|| format!("cannot watch {}", self.label))
     }
 
     /// Asks it to stop: the nodes finish, checkpoint and print their summary on SIGTERM.
-    fn terminate(&self) {
+    pub(super) fn terminate(&self) {
         // SAFETY: kill(2) on our own child's pid, which is not reaped yet (so not reused).
         unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM) };
     }
 
     /// Its output once it has exited, by `deadline`; an error (with the end of its stderr) if
     /// it failed or was still running, in which case it is killed.
-    fn wait(&mut self, deadline: Instant) -> Result<Exited> {
+    pub(super) fn wait(&mut self, deadline: Instant) -> Result<Exited> {
         let status = loop {
             match self.exit_status()? {
                 Some(status) => break Some(status),
@@ -822,13 +840,20 @@ impl Drop for Process {
     }
 }
 
-/// Reads a pipe to its end on a thread of its own, noting when the stepping mark came.
-fn read_pipe(pipe: impl Read + Send + 'static) -> JoinHandle<Captured> {
+/// Reads a pipe to its end on a thread of its own, noting when the stepping mark came, and
+/// passing each line on to `forward` if there is one (and it still listens).
+fn read_pipe(
+    pipe: impl Read + Send + 'static,
+    forward: Option<Sender<String>>,
+) -> JoinHandle<Captured> {
     std::thread::spawn(move || {
         let (mut text, mut marked_at) = (String::new(), None);
         for line in BufReader::new(pipe).lines().map_while(std::io::Result::ok) {
             if marked_at.is_none() && line.contains(STEPPING_MARK) {
                 marked_at = Some(Instant::now());
+            }
+            if let Some(forward) = &forward {
+                let _ = forward.send(line.clone());
             }
             text += &line;
             text.push('\n');
