@@ -4,8 +4,10 @@
 //! states, commands, rewards and done flags into steps ([`robot_pairing`]) after reading the
 //! states into observations ([`robot_state`]), and the conversion
 //! of a stored transition to its dac_msgs/Transition ([`convert`]); per-env state kept bounded
-//! ([`env_map`]). Knows no DDS, no bag and no learner.
+//! ([`env_map`]); two readers' messages taken in the order they arrived ([`arrival`]). Knows no
+//! DDS, no bag and no learner.
 
+pub mod arrival;
 pub mod convert;
 pub mod env_map;
 pub mod join;

@@ -694,6 +694,10 @@ enum BenchCommand {
         /// keystore made for the run), beside its unsecured row.
         #[arg(long)]
         secured: bool,
+        /// With --secured: also run each scenario beside a participant of another CA that
+        /// fails authentication over and over (started anew each second).
+        #[arg(long)]
+        intruder: bool,
         /// Print one JSON object instead of the table.
         #[arg(long)]
         json: bool,
@@ -1318,6 +1322,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                     across_hosts,
                     loss,
                     secured,
+                    intruder,
                     json,
                 },
         } => {
@@ -1338,6 +1343,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 across_hosts,
                 loss,
                 secured,
+                intruder,
             };
             print_report(
                 json,

@@ -11,6 +11,7 @@
 use super::options::{Options, Pacing, Summary};
 use super::policy::{Counters, Policy, StatsTicker};
 use super::sink::Sink;
+use crate::protocol::arrival::{ArrivalOrder, Arrived};
 use crate::protocol::env_map::{EnvMap, MAX_ENVS};
 use crate::protocol::join::{DropReason, Joiner};
 use crate::protocol::msgs::{Action, EnvInfo, Header, LearnerStats, Observation, Reward};
@@ -20,8 +21,9 @@ use crate::ros::qos_events::IncompatibleQos;
 use crate::ros::reader_events::{IDLE_WAKE, ReaderEvents};
 use crate::transition::Transition;
 use anyhow::Result;
-use ros2_client::{Publisher, Subscription};
+use ros2_client::{Publisher, ROSTime, Subscription};
 use serde::de::DeserializeOwned;
+use std::cell::Cell;
 
 /// Deep enough that several sims bursting at once lose nothing (an unkeyed topic's keep-last
 /// history is shared by all of its writers).
@@ -106,12 +108,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     };
     let mut serve = || -> Result<()> {
         while !done(&state) && !crate::ros::shutdown::requested() {
-            let got_observations = drain(&topics.observations, &mut state, &done, |state, obs| {
-                state.on_observation(obs, &topics.actions)
-            })?;
-            let got_rewards = drain(&topics.rewards, &mut state, &done, |state, reward| {
-                state.on_reward(&reward)
-            })?;
+            let got = drain_in_arrival_order(&topics, &mut state, &done)?;
             state.answer(&topics.actions, &node)?;
             state.follow_env_info(&topics.env_info, &node)?;
             topics.warn_incompatible_qos(&node, &mut incompatible_qos);
@@ -126,7 +123,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
                 &state.sink.policy,
                 state.sink.recording.as_ref(),
             )?;
-            if !got_observations && !got_rewards {
+            if !got {
                 events.wait(IDLE_WAKE)?;
             }
         }
@@ -266,25 +263,51 @@ fn shapes(
     Ok(None)
 }
 
-/// Hands the waiting messages to `handle` one by one (so that the limits are exact with several
-/// sims) until none is left or `done`; one that does not decode is counted as malformed. Whether
-/// any came.
-fn drain<M: DeserializeOwned + 'static>(
-    subscription: &Subscription<M>,
+/// Hands the waiting observations and rewards to the join one by one, in the order they
+/// arrived ([`ArrivalOrder`]: a backlog must not be taken one topic first), until none is left
+/// or `done` (so that the limits are exact with several sims); whether any came. One that does
+/// not decode is counted as malformed.
+fn drain_in_arrival_order(
+    topics: &Topics,
     state: &mut State,
     done: &impl Fn(&State) -> bool,
-    mut handle: impl FnMut(&mut State, M) -> Result<()>,
 ) -> Result<bool> {
+    let mut order = ArrivalOrder::default();
+    let undecodable = Cell::new(0);
     let mut any = false;
     while !done(state) {
-        match subscription.take() {
-            Ok(Some((message, _))) => handle(state, message)?,
-            Ok(None) => break,
-            Err(_) => state.joiner.drops.count(DropReason::WrongSize),
+        let next = order.next(
+            || next_message(&topics.observations, &undecodable),
+            || next_message(&topics.rewards, &undecodable),
+        );
+        match next {
+            None => break,
+            Some(Arrived::First(observation)) => {
+                state.on_observation(observation, &topics.actions)?
+            }
+            Some(Arrived::Second(reward)) => state.on_reward(&reward)?,
         }
         any = true;
     }
-    Ok(any)
+    for _ in 0..undecodable.get() {
+        state.joiner.drops.count(DropReason::WrongSize);
+    }
+    Ok(any || undecodable.get() > 0)
+}
+
+/// The next message waiting and when it arrived; those that do not decode are skipped and
+/// counted in `undecodable`.
+fn next_message<M: DeserializeOwned + 'static>(
+    subscription: &Subscription<M>,
+    undecodable: &Cell<u64>,
+) -> Option<(M, Option<ROSTime>)> {
+    loop {
+        match subscription.take() {
+            Ok(Some((message, info))) => return Some((message, info.received_timestamp())),
+            Ok(None) => return None,
+            Err(_) => undecodable.set(undecodable.get() + 1),
+        }
+    }
 }
 
 impl State {

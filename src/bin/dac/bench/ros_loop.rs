@@ -75,6 +75,9 @@ pub struct Options {
     pub loss: u32,
     /// Each scenario once more with both nodes secured (DDS Security, a fresh keystore).
     pub secured: bool,
+    /// With `secured`, each scenario once more beside a participant that fails
+    /// authentication over and over.
+    pub intruder: bool,
 }
 
 /// Where a scenario's nodes run, and whether secured.
@@ -87,6 +90,9 @@ pub(super) struct Placement<'a> {
     loss: u32,
     /// DDS Security with this keystore's enclaves /dac/learner and /dac/sim, enforced.
     keystore: Option<&'a Path>,
+    /// Beside the nodes, a participant of another keystore (another CA), started anew every
+    /// INTRUDER_LIFE: it fails authentication over and over.
+    intruder: Option<&'a Path>,
 }
 
 impl Placement<'_> {
@@ -96,10 +102,10 @@ impl Placement<'_> {
             (true, 0) => ", across hosts".to_string(),
             (true, loss) => format!(", across hosts, {loss}% loss"),
         };
-        let secured = if self.keystore.is_some() {
-            ", secured"
-        } else {
-            ""
+        let secured = match (self.keystore.is_some(), self.intruder.is_some()) {
+            (false, _) => "",
+            (true, false) => ", secured",
+            (true, true) => ", secured, beside an intruder",
         };
         format!("{scenario}{hosts}{secured}")
     }
@@ -149,6 +155,9 @@ pub struct Row {
     /// includes its close (a node lingers ~0.3 s for its last samples). None: a sim never
     /// logged its start.
     pub steps_per_s: Option<f64>,
+    /// From starting the sims (the learner a moment before) to the last one's first step: the
+    /// nodes' discovery (and, secured, authentication). None: a sim never logged its start.
+    pub discovery_s: Option<f64>,
     /// The sim's answer latency; with several sims, the worst sim's of each figure.
     pub latency: Latency,
     /// Sums over the sims. In real time every episode's start costs a tick without a step (the
@@ -243,18 +252,35 @@ pub fn run(options: &Options) -> Result<Report> {
         true => Some(bench_keystore(&scratch.join("keystore"))?),
         false => None,
     };
-    // Each scenario on loopback, then secured, then across hosts (in namespaces of their own:
-    // the same domain hears nothing of the other rows'), then across hosts secured.
+    anyhow::ensure!(
+        !options.intruder || options.secured,
+        "--intruder fails to authenticate against secured nodes: give --secured too"
+    );
+    let foreign = match options.intruder {
+        true => Some(bench_keystore(&scratch.join("foreign"))?),
+        false => None,
+    };
+    // Each scenario on loopback, then secured (and beside an intruder), then across hosts (in
+    // namespaces of their own: the same domain hears nothing of the other rows'), alike.
     let mut placements = Vec::new();
     let networks = std::iter::once((None, 0))
         .chain(hosts.as_ref().map(|h| (Some(h), 0)))
         .chain(lossy_hosts.as_ref().map(|h| (Some(h), options.loss)));
     for (hosts, loss) in networks {
-        for keystore in std::iter::once(None).chain(keystore.as_deref().map(Some)) {
+        let security = std::iter::once((None, None))
+            .chain(keystore.as_deref().map(|k| (Some(k), None)))
+            .chain(
+                keystore
+                    .as_deref()
+                    .zip(foreign.as_deref())
+                    .map(|(k, f)| (Some(k), Some(f))),
+            );
+        for (keystore, intruder) in security {
             placements.push(Placement {
                 hosts,
                 loss,
                 keystore,
+                intruder,
             });
         }
     }
@@ -481,11 +507,16 @@ fn measure(
     run: &Path,
     placement: Placement,
 ) -> Result<Row> {
+    let _intruder = placement
+        .intruder
+        .map(|keystore| Intruder::start(domain, task, placement, keystore))
+        .transpose()?;
     let learner_args = scenario.learner_args(task, run);
     let mut learner = Process::spawn(
         "dac learner",
         node_command(domain, &learner_args, placement, (0, "/dac/learner"))?,
     )?;
+    let spawned = Instant::now();
     let sims = (0..scenario.sims)
         .map(|id| {
             let host = 1 + id as usize % SIM_HOSTS;
@@ -511,6 +542,7 @@ fn measure(
         sims: scenario.sims,
         steps,
         steps_per_s: stepping_seconds(&sims).map(|seconds| steps as f64 / seconds),
+        discovery_s: discovery_seconds(&sims, spawned),
         latency,
         episodes: sum(|s| s.episodes),
         overruns: sum(|s| s.overruns),
@@ -621,8 +653,80 @@ fn stepping_seconds(sims: &[Exited]) -> Option<f64> {
     Some((end - start).as_secs_f64())
 }
 
+/// Seconds from `spawned` to the last sim's first step.
+fn discovery_seconds(sims: &[Exited], spawned: Instant) -> Option<f64> {
+    let marks = sims.iter().map(|s| s.stderr.marked_at);
+    let last = marks.collect::<Option<Vec<_>>>()?.into_iter().max()?;
+    Some((last - spawned).as_secs_f64())
+}
+
+/// How long each intruding participant lives before the next takes its place.
+const INTRUDER_LIFE: Duration = Duration::from_secs(1);
+
+/// A `dac sim` with a keystore of another CA, in the nodes' domain and network, started anew
+/// every INTRUDER_LIFE (a new participant, new handshakes that fail) until dropped.
+struct Intruder {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Intruder {
+    fn start(domain: u16, task: &str, placement: Placement, keystore: &Path) -> Result<Self> {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let placement = Placement {
+            keystore: Some(keystore),
+            intruder: None,
+            ..placement
+        };
+        let args: Vec<String> = ["sim", "--task", task, "--env-id", "999", "--json"]
+            .map(String::from)
+            .to_vec();
+        let command = node_command(domain, &args, placement, (1, "/dac/sim"))?;
+        let thread = {
+            let stop = stop.clone();
+            std::thread::spawn(move || {
+                while !stop.load(Ordering::Relaxed) {
+                    // A new participant each time; dropping the process kills it.
+                    let _intruder = Process::spawn("intruder", copy_of(&command));
+                    std::thread::sleep(INTRUDER_LIFE);
+                }
+            })
+        };
+        Ok(Self {
+            stop,
+            thread: Some(thread),
+        })
+    }
+}
+
+impl Drop for Intruder {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
+/// A command like `command`: its program, arguments, environment and folder.
+fn copy_of(command: &Command) -> Command {
+    let mut copy = Command::new(command.get_program());
+    copy.args(command.get_args());
+    for (key, value) in command.get_envs() {
+        match value {
+            Some(value) => copy.env(key, value),
+            None => copy.env_remove(key),
+        };
+    }
+    if let Some(dir) = command.get_current_dir() {
+        copy.current_dir(dir);
+    }
+    copy
+}
+
 /// The worst of several sims' figures (percentiles of different runs do not combine).
-fn worst<'a>(latencies: impl Iterator<Item = &'a Latency>) -> Latency {
+pub(super) fn worst<'a>(latencies: impl Iterator<Item = &'a Latency>) -> Latency {
     latencies.fold(Latency::default(), |w, l| Latency {
         count: w.count + l.count,
         p50_us: w.p50_us.max(l.p50_us),
@@ -878,13 +982,13 @@ pub fn table(report: &Report) -> String {
         "dac bench loop: {}, {} cores; latency (us): observation published -> action received, at the sim\n",
         report.task, report.cores
     );
-    out +=
-        "steps/s: first step to the sims' exit (which includes a node's ~0.3 s linger on close)\n";
+    out += "steps/s: first step to the sims' exit (which includes a node's ~0.3 s linger on close); disc_s: sims started to the last one's first step\n";
     out += &format!(
-        "{:<52} {:>7} {:>8} {:>6} {:>6} {:>6} {:>7} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
+        "{:<52} {:>7} {:>8} {:>6} {:>6} {:>6} {:>6} {:>7} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
         "scenario",
         "steps",
         "steps/s",
+        "disc_s",
         "p50",
         "p99",
         "p99.9",
@@ -901,12 +1005,14 @@ pub fn table(report: &Report) -> String {
     );
     for r in &report.scenarios {
         let rate = r.steps_per_s.map_or("-".into(), |v| format!("{v:.0}"));
+        let discovery = r.discovery_s.map_or("-".into(), |v| format!("{v:.1}"));
         let l = &r.latency;
         out += &format!(
-            "{:<52} {:>7} {:>8} {:>6.0} {:>6.0} {:>6.0} {:>7.0} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
+            "{:<52} {:>7} {:>8} {:>6} {:>6.0} {:>6.0} {:>6.0} {:>7.0} {:>8} {:>8} {:>5} {:>6} {:>8} {:>7} {:>5}  {:<12} {}\n",
             r.scenario,
             r.steps,
             rate,
+            discovery,
             l.p50_us,
             l.p99_us,
             l.p999_us,
@@ -925,8 +1031,15 @@ pub fn table(report: &Report) -> String {
     match (&report.ddsperf, &report.ddsperf_note) {
         (Some(d), _) => {
             out += &format!(
-                "{:<52} {:>7} {:>8} {:>6.0} {:>6.0} {:>6} {:>7.0}  (reference)\n",
-                "ddsperf ping/pong round trip", d.samples, "-", d.p50_us, d.p99_us, "-", d.max_us
+                "{:<52} {:>7} {:>8} {:>6} {:>6.0} {:>6.0} {:>6} {:>7.0}  (reference)\n",
+                "ddsperf ping/pong round trip",
+                d.samples,
+                "-",
+                "-",
+                d.p50_us,
+                d.p99_us,
+                "-",
+                d.max_us
             );
             out += &format!(
                 "ddsperf: medians over {} one-second windows; worst window p99 {:.0} us\n",
@@ -939,9 +1052,10 @@ pub fn table(report: &Report) -> String {
     match (&report.rustdds_floor, &report.rustdds_floor_note) {
         (Some(f), _) => {
             out += &format!(
-                "{:<52} {:>7} {:>8} {:>6.0} {:>6.0} {:>6.0} {:>7.0}  (floor)\n",
+                "{:<52} {:>7} {:>8} {:>6} {:>6.0} {:>6.0} {:>6.0} {:>7.0}  (floor)\n",
                 "RustDDS ping/pong round trip",
                 f.count,
+                "-",
                 "-",
                 f.p50_us,
                 f.p99_us,

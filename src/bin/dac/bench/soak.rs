@@ -8,7 +8,7 @@
 //! transition the learner stored, in order, and its last ones must equal the replay buffer the
 //! final checkpoint holds. It asserts no time; what it finds is printed.
 
-use super::ros_loop::{Exited, Placement, Process, node_command, summary};
+use super::ros_loop::{Exited, Placement, Process, node_command, summary, worst};
 use anyhow::{Context, Result, ensure};
 use dac::protocol::join::DropCounts;
 use dac::protocol::msgs::LearnerStats;
@@ -28,9 +28,6 @@ const STOP: Duration = Duration::from_secs(120);
 const REPORT_GRACE: Duration = Duration::from_secs(10);
 /// The learner's replay buffer (given to it, so that the bench reads its checkpoint alike).
 const REPLAY_CAPACITY: usize = 1_000_000;
-/// Minutes whose memory is left out of the flatness figure: the replay buffer's pages are
-/// touched as it fills (1M transitions: about two minutes of 8 sims at 1 kHz).
-pub const WARM_UP_MINUTES: usize = 5;
 
 #[derive(Debug, Clone)]
 pub struct Options {
@@ -54,7 +51,9 @@ pub struct Report {
     pub training: bool,
     pub cores: usize,
     pub minutes: Vec<Minute>,
-    /// Resident memory of the learner after the warm-up: (largest - smallest) / smallest.
+    /// The warm-up: minutes until the learner's replay buffer was full (its pages are touched
+    /// as it fills). After it, the learner's resident memory: (largest - smallest) / smallest.
+    pub warm_up_minutes: Option<usize>,
     pub learner_rss_growth: Option<f64>,
     pub end: End,
 }
@@ -204,7 +203,8 @@ pub fn run(options: &Options, mut each_minute: impl FnMut(&Minute)) -> Result<Re
         rate: options.rate,
         training: options.training,
         cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
-        learner_rss_growth: growth(&minutes),
+        warm_up_minutes: warm_up(&minutes),
+        learner_rss_growth: warm_up(&minutes).and_then(|warm| growth(&minutes[warm..])),
         minutes,
         end,
     })
@@ -345,17 +345,6 @@ fn next_window(lines: &Receiver<String>) -> Option<Window> {
     None
 }
 
-/// The worst of several sims' figures (percentiles of different sims do not combine).
-fn worst<'a>(latencies: impl Iterator<Item = &'a Latency>) -> Latency {
-    latencies.fold(Latency::default(), |w, l| Latency {
-        count: w.count + l.count,
-        p50_us: w.p50_us.max(l.p50_us),
-        p99_us: w.p99_us.max(l.p99_us),
-        p999_us: w.p999_us.max(l.p999_us),
-        max_us: w.max_us.max(l.max_us),
-    })
-}
-
 /// VmRSS of a process, in KiB (0 once it is gone).
 fn rss_kib(pid: u32) -> u64 {
     std::fs::read_to_string(format!("/proc/{pid}/status"))
@@ -367,14 +356,18 @@ fn rss_kib(pid: u32) -> u64 {
         .unwrap_or(0)
 }
 
-/// (largest - smallest) / smallest of the learner's memory after the warm-up.
-fn growth(minutes: &[Minute]) -> Option<f64> {
-    let after: Vec<u64> = minutes
+/// The minutes before the first one that ended with the replay buffer full.
+fn warm_up(minutes: &[Minute]) -> Option<usize> {
+    minutes
         .iter()
-        .skip(WARM_UP_MINUTES)
-        .map(|m| m.learner_rss_kib)
-        .collect();
-    let (min, max) = (*after.iter().min()?, *after.iter().max()?);
+        .position(|m| m.env_steps >= REPLAY_CAPACITY as u64)
+        .map(|full| full + 1)
+}
+
+/// (largest - smallest) / smallest of the learner's memory over `minutes`.
+fn growth(minutes: &[Minute]) -> Option<f64> {
+    let rss = || minutes.iter().map(|m| m.learner_rss_kib);
+    let (min, max) = (rss().min()?, rss().max()?);
     (min > 0).then(|| (max - min) as f64 / min as f64)
 }
 
@@ -441,16 +434,17 @@ pub fn table(report: &Report) -> String {
     for m in &report.minutes {
         out += &minute_row(m);
     }
-    match report.learner_rss_growth {
-        Some(g) => {
+    match (report.warm_up_minutes, report.learner_rss_growth) {
+        (Some(warm), Some(g)) => {
             out += &format!(
-                "learner memory after minute {WARM_UP_MINUTES}: {:.1}% from smallest to largest (target: within 5%)\n",
+                "learner memory after minute {warm} (the replay buffer full): {:.1}% from smallest to largest (target: within 5%)\n",
                 100.0 * g
             )
         }
-        None => {
-            out +=
-                &format!("learner memory: no minutes after the {WARM_UP_MINUTES}-minute warm-up\n")
+        _ => {
+            out += &format!(
+                "learner memory: no minute after the replay buffer ({REPLAY_CAPACITY} transitions) was full\n"
+            )
         }
     }
     let e = &report.end;
