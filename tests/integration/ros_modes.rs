@@ -62,10 +62,19 @@ fn in_real_time_the_learner_keeps_up_and_trains_without_holding_the_sim() {
         answered <= sim["latency"]["count"].as_u64().unwrap(),
         "{windows:?}"
     );
+    // One after the other, each from where the one before it ended (a report comes at the
+    // sim's first step past its time, so a window can be a little shorter or longer).
+    let at = |w: &serde_json::Value| w["window"]["at_s"].as_f64().unwrap();
+    let seconds: f64 = windows
+        .iter()
+        .map(|w| w["window"]["seconds"].as_f64().unwrap())
+        .sum();
     assert!(
-        windows
-            .iter()
-            .all(|w| w["window"]["seconds"].as_f64().unwrap() >= 2.0),
+        windows.windows(2).all(|p| at(&p[0]) < at(&p[1])),
+        "{windows:?}"
+    );
+    assert!(
+        (seconds - at(windows.last().unwrap())).abs() < 1e-6,
         "{windows:?}"
     );
 }

@@ -47,7 +47,7 @@ impl Progress {
             json,
             started: now,
             window_start: now,
-            due: now + period.unwrap_or(Duration::MAX / 4),
+            due: now + period.unwrap_or_default(),
             latencies: Latencies::default(),
             before: Summary::default(),
         }
