@@ -2,9 +2,9 @@
 # One-time, idempotent setup: the pinned Python tools (.venv), the MuJoCo 3.17.0 shared library and
 # the Gymnasium task models (.deps), and nftables (a system package, for the tests' lossy links). Everything lands in git-ignored folders of the project.
 # Fast when already done: each part is skipped while its stamp matches its inputs.
-#   --with-torch  also installs PyTorch, JAX, SB3 and SBX (the learner's cross-check and the
+#   --with-torch  also installs PyTorch, SB3 and SBX (the cross-check's second reference and the
 #                 peers of `dac bench learner` and `dac bench train`; PyPI's Linux torch wheel
-#                 brings ~6 GB of CUDA libraries, used on CPU).
+#                 brings ~6 GB of CUDA libraries, used on CPU, so the test command leaves it out).
 #   --with-ros    also installs ROS 2 Jazzy's wheels (rclpy, rmw_fastrtps_cpp, colcon) into the
 #                 venv and builds msg/ (dac_msgs) with colcon into .deps/ros_ws/install, for the
 #                 rclpy peer tests (their environment: tests/python/rclpy_helpers.py), and

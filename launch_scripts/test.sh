@@ -1,12 +1,22 @@
 #!/usr/bin/env bash
 # Every test: the code's standards (rustfmt, clippy), the Rust unit and integration tests, then
 # the checks against third-party implementations in tests/python. Does its own setup on a fresh
-# machine. The steps overlap where two cores allow: PyTorch and ROS 2 install while the Rust
-# tests build, and the long learning test (CPU only, no DDS) runs niced beside the others, which
-# keep their timing. Logs of the background steps: target/test-logs/.
+# machine. The steps overlap where two cores allow: ROS 2 and the Python tools install while the
+# Rust tests build, and the long learning test (CPU only, no DDS) runs niced beside the others,
+# which keep their timing. Logs of the background steps: target/test-logs/.
+#   --with-torch  also installs PyTorch (~6.6 GB) and runs the checks of the PyTorch peers (the
+#                 cross-check's PyTorch side, the JAX bench port against it, SB3 and SBX), which
+#                 otherwise skip.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
+
+torch_setup=()
+case "${1:-}" in
+  "") ;;
+  --with-torch) torch_setup=(--with-torch) && export DAC_REQUIRE_TORCH=1 ;;
+  *) echo "test: unknown argument '$1' (expected --with-torch)" >&2; exit 2 ;;
+esac
 logs="$root/target/test-logs"
 mkdir -p "$logs"
 
@@ -25,7 +35,7 @@ finish() {
 
 # What the build needs (the MuJoCo library); the rest of the setup downloads and builds beside it.
 bash launch_scripts/setup.sh
-bash launch_scripts/setup.sh --with-torch --with-ros --with-secure-cyclone > "$logs/setup.log" 2>&1 &
+bash launch_scripts/setup.sh "${torch_setup[@]}" --with-ros --with-secure-cyclone > "$logs/setup.log" 2>&1 &
 setup=$!
 background+=("$setup")
 

@@ -29,6 +29,18 @@ def dac_binary():
     return str(path)
 
 
+def needs_torch():
+    """PyTorch, for the checks of the PyTorch and SB3 peers. It is not in the test command's setup
+    (PyPI's Linux wheel brings ~6 GB of CUDA libraries): where it is missing the calling test or
+    module is skipped, unless DAC_REQUIRE_TORCH=1 (`launch_scripts/test.sh --with-torch`) makes
+    that a failure."""
+    if os.environ.get("DAC_REQUIRE_TORCH") == "1":
+        import torch
+
+        return torch
+    return pytest.importorskip("torch", reason="PyTorch is not installed (launch_scripts/test.sh --with-torch installs it)")
+
+
 def node_env(domain):
     """The environment for a node of ours on `domain`, over loopback."""
     return dict(os.environ, ROS_DOMAIN_ID=str(domain), CYCLONEDDS_URI=LOOPBACK)

@@ -9,11 +9,14 @@ XLA's tanh differ by that ulp; with an unclipped draw one such row moved a loss 
 
 import numpy as np
 import pytest
-import torch
 
-from dac_jax import DacJax
-from dac_reference import DacReference, random_setup
-from test_dac_crosscheck import TOLERANCE, relative_error
+from conftest import needs_torch
+
+torch = needs_torch()
+
+from dac_jax import DacJax  # noqa: E402 (the imports after the skip)
+from dac_reference import DacReference, random_setup  # noqa: E402
+from test_dac_crosscheck import TOLERANCE, relative_error  # noqa: E402
 
 ACTION_SIZE = 6
 

@@ -7,7 +7,11 @@ network that only the authors' SAC trains."""
 import numpy as np
 import pytest
 
-import sac_peers
+from conftest import needs_torch
+
+needs_torch()
+
+import sac_peers  # noqa: E402
 
 OBS, ACTION = 17, 6  # HalfCheetah-v5
 

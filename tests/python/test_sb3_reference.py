@@ -3,7 +3,11 @@
 one, and every evaluation is one deterministic episode on an env of its own, every
 --eval-interval env steps."""
 
-import sb3_reference
+from conftest import needs_torch
+
+needs_torch()
+
+import sb3_reference  # noqa: E402
 
 
 def test_the_reference_trains_sb3_sac_with_our_settings_and_evaluates_deterministically():

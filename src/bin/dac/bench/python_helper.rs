@@ -51,7 +51,12 @@ impl PythonHelper {
             input,
             output,
         };
-        helper.reply::<serde_json::Value>()?; // {"ready": true}
+        helper.reply::<serde_json::Value>().with_context(|| {
+            format!(
+                "{script} did not start: launch_scripts/setup.sh installs what it needs \
+                 (with --with-torch: PyTorch, SB3 and SBX, for the learner and train peers)"
+            )
+        })?; // {"ready": true}
         Ok(helper)
     }
 
