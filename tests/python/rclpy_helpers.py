@@ -679,11 +679,16 @@ def scenario_robot(node, args):
         if terminated:
             dones.publish(Bool(data=True))
         if terminated or truncated:
-            # The terminal state: no command comes for it; the robot resets itself.
+            # The terminal state: no action comes for it, only the safe command; the robot resets
+            # itself once that came (or after a second, best effort may lose the state), so that
+            # the next state cannot reach the learner in the same tick, superseding this one.
             message, observation = state()
             out["states"].append(observation)
+            before = len(commands)
             joint_states.publish(message)
-            spin(0.1)
+            deadline = time.monotonic() + 1.0
+            while len(commands) == before and time.monotonic() < deadline:
+                rclpy.spin_once(node, timeout_sec=0.002)
             env.reset()
         command = good_state(f"the state after step {step}")
 
