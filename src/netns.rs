@@ -73,12 +73,25 @@ impl VirtualHosts {
     /// this kernel has no `tc netem`, so loss is all that can be impaired; there is no delay).
     pub fn drop_randomly(&self, k: usize, percent: u32) -> Result<()> {
         ensure!(percent <= 100, "a percentage, not {percent}");
+        self.impair(k, &format!("numgen random mod 100 '<' {percent}"))
+    }
+
+    /// Makes host `k` drop every `n`th packet it sends on its link: the same share as
+    /// `drop_randomly(k, 100 / n)`, without the runs of losses chance brings, for tests that
+    /// must not depend on it.
+    pub fn drop_every(&self, k: usize, n: u32) -> Result<()> {
+        ensure!(n > 0, "every 0th packet");
+        self.impair(k, &format!("numgen inc mod {n} == 0"))
+    }
+
+    /// Drops what host `k` sends on its link where the nftables expression `matches` holds.
+    fn impair(&self, k: usize, matches: &str) -> Result<()> {
         self.run(
             k,
             &format!(
                 "nft add table inet impair && \
                  nft add chain inet impair out '{{ type filter hook output priority 0; }}' && \
-                 nft add rule inet impair out oifname eth0 numgen random mod 100 '<' {percent} drop"
+                 nft add rule inet impair out oifname eth0 {matches} drop"
             ),
         )
         .context("cannot impair the link (nftables needed: launch_scripts/setup.sh installs it)")

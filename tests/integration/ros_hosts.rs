@@ -73,15 +73,43 @@ fn lockstep_across_hosts_discovered_by_static_peers_alone_equals_dac_train() {
     lockstep_across_hosts_equals_dac_train(&hosts, &peer(1), &peer(0), &domain(41), LOCKSTEP_STEPS);
 }
 
-#[test]
-fn lockstep_over_links_that_drop_3_percent_still_equals_dac_train() {
+/// Two hosts whose links each drop every tenth packet they send: 10% loss each way, repaired
+/// within a millisecond or two (a writer's HEARTBEAT 1 ms after a write prompts the reader's
+/// NACK), with none of the runs of losses that random loss brings now and then.
+fn lossy_hosts() -> VirtualHosts {
     let hosts = hosts(2, true);
     for k in 0..2 {
-        hosts.drop_randomly(k, 3).unwrap();
+        hosts.drop_every(k, 10).unwrap();
     }
+    hosts
+}
+
+#[test]
+fn lockstep_over_links_that_lose_10_percent_still_equals_dac_train() {
+    let hosts = lossy_hosts();
     let subnet = vec![(RANGE, "SUBNET".to_string())];
-    // Fewer steps: each lost sample waits for its writer's next heartbeat (up to 1 s).
-    lockstep_across_hosts_equals_dac_train(&hosts, &subnet, &subnet, &domain(43), 150);
+    lockstep_across_hosts_equals_dac_train(&hosts, &subnet, &subnet, &domain(43), LOCKSTEP_STEPS);
+}
+
+#[test]
+fn real_time_over_links_that_lose_10_percent_joins_every_step() {
+    const STEPS: u64 = 400;
+    let hosts = lossy_hosts();
+    let domain = domain(44);
+    let subnet = vec![(RANGE, "SUBNET".to_string())];
+    let total = STEPS.to_string();
+    let flags = ["--pacing", "realtime", "--steps", &total];
+    let learner_args = learner_args(&domain, &flags, Some(TASK), &[]);
+    let learner = spawn_on(&hosts, 0, &subnet, &domain, &learner_args);
+    let extra = ["--rate", "200", "--steps", &total];
+    let sim = spawn_on(&hosts, 1, &subnet, &domain, &sim_args(TASK, &extra));
+    let sim = json(&sim.finish_by(Duration::from_secs(60)).stdout);
+    assert_eq!(sim["steps"], STEPS, "{sim}");
+    let node = json(&learner.finish_by(Duration::from_secs(30)).stdout);
+    // Every observation and reward reached the learner (a lost one sent again), in time for the
+    // join: none lost, late or stale.
+    assert_eq!(node["transitions"], STEPS, "{node}");
+    assert_eq!(node["drops"], no_drops(), "sim: {sim}");
 }
 
 #[test]
