@@ -3,6 +3,7 @@
 pub mod env;
 pub mod flops;
 pub mod learner;
+pub mod pauses;
 pub mod python_helper;
 pub mod record;
 pub mod robot;

@@ -8,6 +8,7 @@
 //! transition the learner stored, in order, and its last ones must equal the replay buffer the
 //! final checkpoint holds. It asserts no time; what it finds is printed.
 
+use super::pauses::{PAUSE, PauseProbe, Pauses};
 use super::ros_loop::{Exited, Placement, Process, node_command, summary, worst};
 use anyhow::{Context, Result, ensure};
 use dac::protocol::join::DropCounts;
@@ -76,6 +77,8 @@ pub struct Minute {
     pub overruns: u64,
     pub timeouts: u64,
     pub latency: Latency,
+    /// The machine's own stalls in the minute (`pauses`), which every node shares.
+    pub pauses: Pauses,
 }
 
 /// What the run left.
@@ -145,6 +148,7 @@ pub fn run(options: &Options, mut each_minute: impl FnMut(&Minute)) -> Result<Re
 
     // The first minute includes start-up and discovery.
     let mut minutes = Vec::new();
+    let mut probe = PauseProbe::start();
     let start = Instant::now();
     for minute in 1..=options.minutes as usize {
         let due = start + Duration::from_secs(60 * minute as u64);
@@ -170,6 +174,7 @@ pub fn run(options: &Options, mut each_minute: impl FnMut(&Minute)) -> Result<Re
             overruns: windows.iter().map(|w| w.overruns).sum(),
             timeouts: windows.iter().map(|w| w.timeouts).sum(),
             latency: worst(windows.iter().map(|w| &w.latency)),
+            pauses: probe.take(),
         });
         each_minute(minutes.last().expect("just pushed"));
     }
@@ -373,9 +378,12 @@ fn growth(minutes: &[Minute]) -> Option<f64> {
 
 /// The columns of [`minute_row`].
 pub fn header() -> String {
-    let mut out = "per minute: resident memory (KiB), the learner's counters, the sims' minute (latency in us: observation published -> action received, worst sim)\n".to_string();
+    let mut out = format!(
+        "per minute: resident memory (KiB), the learner's counters, the sims' minute (latency in us: observation published -> action received, worst sim), the machine's pauses (a 1 ms sleep woken {} ms or more late: count, longest ms) and steal time (ms)\n",
+        PAUSE.as_millis()
+    );
     out += &format!(
-        "{:>6} {:>11} {:>10} {:>10} {:>9} {:>10} {:>8} {:>8} {:>8} {:>9} {:>8} {:>6} {:>7} {:>7} {:>8}\n",
+        "{:>6} {:>11} {:>10} {:>10} {:>9} {:>10} {:>8} {:>8} {:>8} {:>9} {:>8} {:>6} {:>7} {:>7} {:>8} {:>6} {:>7} {:>6}\n",
         "minute",
         "learner_rss",
         "sims_rss",
@@ -390,7 +398,10 @@ pub fn header() -> String {
         "p50",
         "p99",
         "p99.9",
-        "max"
+        "max",
+        "pauses",
+        "longest",
+        "steal"
     );
     out
 }
@@ -398,7 +409,7 @@ pub fn header() -> String {
 pub fn minute_row(m: &Minute) -> String {
     let l = &m.latency;
     format!(
-        "{:>6} {:>11} {:>10} {:>10} {:>9} {:>10} {:>8} {:>8} {:>8} {:>9} {:>8} {:>6.0} {:>7.0} {:>7.0} {:>8.0}\n",
+        "{:>6} {:>11} {:>10} {:>10} {:>9} {:>10} {:>8} {:>8} {:>8} {:>9} {:>8} {:>6.0} {:>7.0} {:>7.0} {:>8.0} {:>6} {:>7.1} {:>6}\n",
         m.minute,
         m.learner_rss_kib,
         m.sims_rss_kib,
@@ -413,7 +424,10 @@ pub fn minute_row(m: &Minute) -> String {
         l.p50_us,
         l.p99_us,
         l.p999_us,
-        l.max_us
+        l.max_us,
+        m.pauses.count,
+        m.pauses.longest_ms,
+        m.pauses.steal_ms
     )
 }
 
