@@ -659,7 +659,7 @@ enum BenchCommand {
         #[arg(long, default_value = "InvertedPendulum-v5")]
         task: String,
         /// Steps per second of the real-time rows (the sim's and ddsperf's rate).
-        #[arg(long, default_value_t = 1000.0)]
+        #[arg(long, default_value_t = 1000.0, value_parser = positive_rate)]
         rate: f64,
         /// Steps of each real-time row.
         #[arg(long, default_value_t = 15_000)]
@@ -712,7 +712,7 @@ enum BenchCommand {
         #[arg(long, default_value_t = 8)]
         sims: u32,
         /// Each sim's steps per second.
-        #[arg(long, default_value_t = 1000.0)]
+        #[arg(long, default_value_t = 1000.0, value_parser = positive_rate)]
         rate: f64,
         #[arg(long, default_value = "InvertedPendulum-v5")]
         task: String,
@@ -748,7 +748,7 @@ enum BenchCommand {
         #[arg(long, default_value = "InvertedPendulum-v5")]
         task: String,
         /// The sim's steps per second in the act-path runs.
-        #[arg(long, default_value_t = 1000.0)]
+        #[arg(long, default_value_t = 1000.0, value_parser = positive_rate)]
         rate: f64,
         /// Steps of each act-path run.
         #[arg(long, default_value_t = 15_000)]
@@ -766,6 +766,16 @@ enum BenchCommand {
     /// Replaced by `dac debug trace`.
     #[command(hide = true)]
     Trace(TraceArgs),
+}
+
+/// A benchmark's --rate: a positive, finite number of steps per second.
+fn positive_rate(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(rate) if rate > 0.0 && rate.is_finite() => Ok(rate),
+        _ => Err(format!(
+            "'{text}' is not a positive number of steps per second"
+        )),
+    }
 }
 
 fn main() -> ExitCode {
@@ -1326,10 +1336,6 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                     json,
                 },
         } => {
-            anyhow::ensure!(
-                rate > 0.0 && rate.is_finite(),
-                "--rate must be a positive number of steps per second"
-            );
             let options = bench::ros_loop::Options {
                 task,
                 rate,
@@ -1365,10 +1371,6 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                     json,
                 },
         } => {
-            anyhow::ensure!(
-                rate > 0.0 && rate.is_finite(),
-                "--rate must be a positive number of steps per second"
-            );
             let options = bench::soak::Options {
                 task,
                 sims,
@@ -1399,10 +1401,6 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                     json,
                 },
         } => {
-            anyhow::ensure!(
-                rate > 0.0 && rate.is_finite(),
-                "--rate must be a positive number of steps per second"
-            );
             let last_domain = usize::from(domain) + 2 * pairs;
             anyhow::ensure!(
                 last_domain <= 233,

@@ -122,10 +122,7 @@ struct Window {
 
 /// Runs the soak; `each_minute` sees every minute's sample as it is taken.
 pub fn run(options: &Options, mut each_minute: impl FnMut(&Minute)) -> Result<Report> {
-    ensure!(
-        options.sims > 0 && options.rate > 0.0,
-        "soak needs sims stepping in real time"
-    );
+    ensure!(options.sims > 0, "soak needs at least one sim");
     let scratch = std::env::temp_dir().join(format!("dac-bench-soak-{}", std::process::id()));
     let run = options.out.clone().unwrap_or_else(|| scratch.clone());
     let domain = options.domain.to_string();
@@ -202,14 +199,15 @@ pub fn run(options: &Options, mut each_minute: impl FnMut(&Minute)) -> Result<Re
         let _ = std::fs::remove_dir_all(&scratch);
     }
     let end = end?;
+    let warm = warm_up(&minutes);
     Ok(Report {
         task: options.task.clone(),
         sims: options.sims,
         rate: options.rate,
         training: options.training,
         cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
-        warm_up_minutes: warm_up(&minutes),
-        learner_rss_growth: warm_up(&minutes).and_then(|warm| growth(&minutes[warm..])),
+        warm_up_minutes: warm,
+        learner_rss_growth: warm.and_then(|warm| growth(&minutes[warm..])),
         minutes,
         end,
     })
