@@ -33,6 +33,8 @@ hidden = [16, 16]
 batch_size = 16
 "#;
 
+// Two workers, whose runs must come out as one worker's would. When each run happens is not
+// asserted: on a loaded machine one worker can finish a run before the other starts one.
 const OPTIONS: Options = Options {
     parallel: 2,
     quiet: true,
@@ -64,17 +66,6 @@ fn every_run_trains_once_and_an_interrupted_one_resumes_exactly() {
     );
     assert!(outcome.failed.is_empty(), "{:?}", outcome.failed);
     assert!(straight.runs.iter().all(|r| r.state() == State::Finished));
-    // Two at once: the second run started (wrote its config) before the first finished (wrote
-    // its summary), and the other way round.
-    let written = |run: &dac::experiment::Run, file: &str| {
-        std::fs::metadata(run.dir.join(file))
-            .unwrap()
-            .modified()
-            .unwrap()
-    };
-    let (a, b) = (&straight.runs[0], &straight.runs[1]);
-    assert!(written(b, "config.toml") < written(a, "summary.json"));
-    assert!(written(a, "config.toml") < written(b, "summary.json"));
     let again = runner::run(&straight, &OPTIONS).unwrap();
     assert_eq!((again.finished, again.skipped), (0, 4));
     summary_agrees_with_the_runs(&straight);
