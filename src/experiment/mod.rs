@@ -24,6 +24,13 @@
 //! task = "FourRoomMaze-v0"      # seed, paths relative to the working folder
 //! files = ["results/maze/sb3_sac_seed_0.csv"]
 //!
+//! [[preregistered]]             # comparisons fixed before the runs (optional; see preregistered)
+//! metric = "visited_cells"
+//! from = 50000
+//! to = 50000
+//! variant = "dac"
+//! against = "sac"
+//!
 //! [train]                       # [train] and [dac] keys for every run, as in `dac train`'s config
 //! checkpoint_interval = 10000   # (default 10000 here, so that a stopped run loses little)
 //! [dac]
@@ -31,7 +38,9 @@
 //! ```
 
 mod plots;
+pub mod preregistered;
 pub mod runner;
+pub mod stats;
 pub mod summary;
 
 use crate::config::{self, Overrides, Resolved};
@@ -39,6 +48,7 @@ use crate::dac::Alpha;
 use crate::learner::previous_checkpoint;
 use crate::train::run::Summary;
 use anyhow::{Context, Result, bail};
+use preregistered::Preregistered;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -61,6 +71,8 @@ struct File {
     variants: Vec<Variant>,
     #[serde(default)]
     references: Vec<Reference>,
+    #[serde(default)]
+    preregistered: Vec<Preregistered>,
     #[serde(default)]
     train: toml::Table,
     #[serde(default)]
@@ -102,6 +114,7 @@ pub struct Experiment {
     pub dir: PathBuf,
     pub runs: Vec<Run>,
     pub references: Vec<Reference>,
+    pub preregistered: Vec<Preregistered>,
 }
 
 /// One cell of the grid.
@@ -153,6 +166,28 @@ impl Experiment {
                 );
             }
         }
+        let variant_names: Vec<&String> = file.variants.iter().map(|v| &v.name).collect();
+        for plan in &file.preregistered {
+            if !variant_names.contains(&&plan.variant)
+                || !variant_names.contains(&&plan.against)
+                || plan.variant == plan.against
+            {
+                bail!(
+                    "a preregistered comparison must name two of the variants {variant_names:?} \
+                     (it names '{}' and '{}')",
+                    plan.variant,
+                    plan.against
+                );
+            }
+            if plan.from > plan.to || plan.to > file.steps {
+                bail!(
+                    "a preregistered window must lie within the runs' steps (from {} to {}, steps {})",
+                    plan.from,
+                    plan.to,
+                    file.steps
+                );
+            }
+        }
         for name in [&file.name]
             .into_iter()
             .chain(file.variants.iter().map(|v| &v.name))
@@ -192,17 +227,25 @@ impl Experiment {
                         config::resolve_table(table.clone(), "[train] / [dac]", &overrides)?;
                     // A task file's runs are filed under its task's name.
                     let name = config.train.task.clone();
-                    runs.push(Run {
-                        dir: root
-                            .join(&name)
-                            .join(&variant.name)
-                            .join(format!("seed_{seed}")),
+                    let mut run = Run {
+                        dir: PathBuf::new(),
                         task: name,
                         variant: variant.name.clone(),
                         seed,
                         config,
-                    });
+                    };
+                    run.dir = root.join(run.cell());
+                    runs.push(run);
                 }
+            }
+        }
+        for plan in &file.preregistered {
+            if let Some(task) = &plan.task
+                && !runs.iter().any(|r| &r.task == task)
+            {
+                bail!(
+                    "the preregistered comparison's task '{task}' is not one of the experiment's"
+                );
             }
         }
         Ok(Self {
@@ -212,7 +255,39 @@ impl Experiment {
             dir: root,
             runs,
             references: file.references,
+            preregistered: file.preregistered,
         })
+    }
+
+    /// Keeps only the run whose cell (`Run::cell`) is `cell`.
+    pub fn keep_only(&mut self, cell: &str) -> Result<()> {
+        if !self.runs.iter().any(|r| r.cell() == cell) {
+            bail!(
+                "the experiment {} has no cell '{cell}' (task/variant/seed_N)",
+                self.name
+            );
+        }
+        self.runs.retain(|r| r.cell() == cell);
+        Ok(())
+    }
+
+    /// Looks for each run that has not started in its folder under the other `roots` (folders
+    /// of runs gathered from other machines, laid out as `run` lays them out) and takes the
+    /// first started copy found.
+    pub fn find_runs_in(&mut self, roots: &[PathBuf]) {
+        for run in self
+            .runs
+            .iter_mut()
+            .filter(|r| r.state() == State::NotStarted)
+        {
+            let elsewhere = roots
+                .iter()
+                .map(|root| root.join(&self.name).join(run.cell()))
+                .find(|dir| state_of(dir, run.config.train.steps) != State::NotStarted);
+            if let Some(dir) = elsewhere {
+                run.dir = dir;
+            }
+        }
     }
 }
 
@@ -220,24 +295,39 @@ impl Run {
     /// Finished once its summary counts the run's steps: a run whose `steps` grew since it
     /// finished is interrupted, and resumes to the new count.
     pub fn state(&self) -> State {
-        let summary = std::fs::read_to_string(self.dir.join(SUMMARY_FILE))
-            .ok()
-            .and_then(|text| serde_json::from_str::<Summary>(&text).ok());
-        if summary.is_some_and(|s| s.env_steps >= self.config.train.steps) {
-            State::Finished
-        } else if self.checkpoint().exists() || previous_checkpoint(&self.checkpoint()).exists() {
-            State::Interrupted
-        } else {
-            State::NotStarted
-        }
+        state_of(&self.dir, self.config.train.steps)
     }
 
     pub fn checkpoint(&self) -> PathBuf {
-        self.dir.join("checkpoint")
+        checkpoint_in(&self.dir)
+    }
+
+    /// "task/variant/seed_N": its folder under the experiment's, and its name on the command line.
+    pub fn cell(&self) -> String {
+        format!("{}/{}/seed_{}", self.task, self.variant, self.seed)
     }
 
     /// "task / variant / seed N", for progress and errors.
     pub fn label(&self) -> String {
         format!("{} / {} / seed {}", self.task, self.variant, self.seed)
     }
+}
+
+/// Where the run of `steps` steps in folder `dir` stands.
+fn state_of(dir: &Path, steps: u64) -> State {
+    let summary = std::fs::read_to_string(dir.join(SUMMARY_FILE))
+        .ok()
+        .and_then(|text| serde_json::from_str::<Summary>(&text).ok());
+    let checkpoint = checkpoint_in(dir);
+    if summary.is_some_and(|s| s.env_steps >= steps) {
+        State::Finished
+    } else if checkpoint.exists() || previous_checkpoint(&checkpoint).exists() {
+        State::Interrupted
+    } else {
+        State::NotStarted
+    }
+}
+
+fn checkpoint_in(dir: &Path) -> PathBuf {
+    dir.join("checkpoint")
 }

@@ -7,6 +7,7 @@ use crate::train::Trainer;
 use crate::train::run::{Summary, progress_bar, train_to_end};
 use anyhow::{Context, Result, bail};
 use std::collections::VecDeque;
+use std::path::Path;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
@@ -98,6 +99,36 @@ pub fn run(experiment: &Experiment, options: &Options) -> Result<Outcome> {
         finished: finished.len(),
         failed,
     })
+}
+
+/// The command that runs each cell of `experiment` (read from `file`, runs under `runs`) that
+/// has not finished: `dac experiment run FILE --runs RUNS --cell CELL --parallel 1`. Each gives
+/// the cell exactly what `run` would, so that the lines can go to any engine that runs
+/// commands and the folders be gathered under RUNS afterwards.
+pub fn commands(experiment: &Experiment, file: &Path, runs: &Path) -> Result<Vec<String>> {
+    let quote = |text: &str| -> Result<String> {
+        Ok(shlex::try_quote(text)
+            .with_context(|| format!("'{text}' cannot be quoted for a shell"))?
+            .into_owned())
+    };
+    let path = |path: &Path| -> Result<String> {
+        quote(
+            path.to_str()
+                .with_context(|| format!("{} is not UTF-8", path.display()))?,
+        )
+    };
+    let (file, runs) = (path(file)?, path(runs)?);
+    experiment
+        .runs
+        .iter()
+        .filter(|run| run.state() != State::Finished)
+        .map(|run| {
+            Ok(format!(
+                "dac experiment run {file} --runs {runs} --cell {} --parallel 1",
+                quote(&run.cell())?
+            ))
+        })
+        .collect()
 }
 
 /// Trains one run to its end (resuming it from its checkpoint when interrupted) and leaves its

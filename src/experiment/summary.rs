@@ -4,8 +4,10 @@
 //! visited), `curves.png` (one panel per task with a reward, a mean line with a one-sigma band
 //! per variant, as the paper's figures), `cells.png` on the maze (the same for distinct cells), one
 //! `maze_<variant>.png` heatmap of the visits of all its seeds, `rooms.csv` on the maze (the
-//! env step at which each seed first reached each room), and `table.md` (the figures at the
-//! report steps, and on the maze when each seed reached the far room: markdown for the README).
+//! env step at which each seed first reached each room), and `table.md` (markdown for the
+//! README: first the preregistered comparisons with their tests, which `preregistered.json`
+//! holds too, per seed and over seeds; then, labelled exploratory, the figures at the report
+//! steps and on the maze when each seed reached the far room).
 //!
 //! An experiment file's references join their task's panel, the CSV and the table as curves
 //! labelled "(reference)".
@@ -13,6 +15,7 @@
 //! A run that has not started is left out; one still running counts up to its last checkpoint.
 //! Standard deviations are over seeds, with the population formula (NumPy's default).
 
+use super::preregistered::{self, Metric, Outcome, SeedEvaluations};
 use super::{Experiment, Reference, Run};
 use crate::env::CellVisits;
 use crate::env::maze::ROOMS;
@@ -62,6 +65,17 @@ impl Spread {
     }
 }
 
+/// What `summarize` found.
+#[derive(Debug, Clone, Serialize)]
+pub struct Results {
+    pub curves: Vec<Curve>,
+    /// The experiment's preregistered comparisons, on each task they apply to.
+    pub preregistered: Vec<Outcome>,
+}
+
+/// Each started seed's evaluations, by (task, variant).
+type SeedsOf = BTreeMap<(String, String), Vec<(u64, Vec<Sample>)>>;
+
 /// One evaluation of one seed.
 struct Sample {
     env_steps: u64,
@@ -108,7 +122,7 @@ fn shown_figures(curves: &[Curve]) -> Vec<&'static Figure> {
 }
 
 /// Writes the results of `experiment` into `out`.
-pub fn summarize(experiment: &Experiment, out: &Path) -> Result<Vec<Curve>> {
+pub fn summarize(experiment: &Experiment, out: &Path) -> Result<Results> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let mut groups: BTreeMap<(String, String), Vec<&Run>> = BTreeMap::new();
     for run in &experiment.runs {
@@ -118,6 +132,7 @@ pub fn summarize(experiment: &Experiment, out: &Path) -> Result<Vec<Curve>> {
             .push(run);
     }
     let mut curves = Vec::new();
+    let mut seeds_of = SeedsOf::new();
     for ((task, variant), runs) in &groups {
         let started: Vec<&Run> = runs
             .iter()
@@ -132,23 +147,30 @@ pub fn summarize(experiment: &Experiment, out: &Path) -> Result<Vec<Curve>> {
             let title = format!("{task}, {variant}, {} seeds", histories.len());
             plots::maze_heatmap(&out.join(format!("maze_{variant}.png")), &title, &visits)?;
         }
+        let seeds: Vec<(u64, Vec<Sample>)> = started
+            .iter()
+            .zip(&histories)
+            .map(|(r, h)| {
+                let samples = h.metrics.iter().map(|row| Sample {
+                    env_steps: row.env_steps,
+                    eval_return: row.eval_return,
+                    visited_cells: row.visited_cells,
+                });
+                (r.seed, samples.collect())
+            })
+            .collect();
         curves.push(Curve {
             task: task.clone(),
             variant: variant.clone(),
             seeds: histories.len(),
-            points: points(histories.iter().map(|h| {
-                h.metrics.iter().map(|row| Sample {
-                    env_steps: row.env_steps,
-                    eval_return: row.eval_return,
-                    visited_cells: row.visited_cells,
-                })
-            })),
+            points: points(seeds.iter().map(|(_, samples)| samples.as_slice())),
             room_entries: started
                 .iter()
                 .zip(&histories)
                 .filter_map(|(r, h)| Some((r.seed, h.visits.as_ref()?.first_entries())))
                 .collect(),
         });
+        seeds_of.insert((task.clone(), variant.clone()), seeds);
     }
     for reference in &experiment.references {
         curves.push(reference_curve(reference)?);
@@ -168,12 +190,61 @@ pub fn summarize(experiment: &Experiment, out: &Path) -> Result<Vec<Curve>> {
     if curves.iter().any(|c| !c.room_entries.is_empty()) {
         write_rooms_csv(&out.join("rooms.csv"), &curves)?;
     }
-    let mut tables = table(&curves, &figures, &experiment.report_steps);
+    let outcomes = compare(experiment, &seeds_of);
+    let mut tables = String::new();
+    if !outcomes.is_empty() {
+        tables += "## Preregistered\n\n";
+        tables += &preregistered::table(&outcomes);
+        let json = serde_json::to_string_pretty(&outcomes)?;
+        std::fs::write(out.join("preregistered.json"), json + "\n")?;
+        tables += "\n";
+    }
+    tables += "## Exploratory\n\nMean ± standard deviation over seeds (population formula) and, \
+               in brackets, the seeds that reached each step.\n\n";
+    tables += &table(&curves, &figures, &experiment.report_steps);
     if curves.iter().any(|c| !c.room_entries.is_empty()) {
         tables += &format!("\n{}", far_room_table(&curves));
     }
     std::fs::write(out.join("table.md"), tables)?;
-    Ok(curves)
+    Ok(Results {
+        curves,
+        preregistered: outcomes,
+    })
+}
+
+/// Each preregistered comparison on each task it applies to.
+fn compare(experiment: &Experiment, seeds_of: &SeedsOf) -> Vec<Outcome> {
+    let tasks: std::collections::BTreeSet<&str> =
+        experiment.runs.iter().map(|r| r.task.as_str()).collect();
+    let mut outcomes = Vec::new();
+    for plan in &experiment.preregistered {
+        for &task in tasks.iter().filter(|t| plan.applies_to(t)) {
+            let evaluations = |variant: &str| -> Vec<SeedEvaluations> {
+                let seeds = seeds_of.get(&(task.to_owned(), variant.to_owned()));
+                seeds
+                    .into_iter()
+                    .flatten()
+                    .map(|(seed, samples)| SeedEvaluations {
+                        seed: *seed,
+                        evaluations: samples
+                            .iter()
+                            .filter_map(|s| Some((s.env_steps, metric(s, plan.metric)?)))
+                            .collect(),
+                    })
+                    .collect()
+            };
+            let (variant, against) = (evaluations(&plan.variant), evaluations(&plan.against));
+            outcomes.push(plan.evaluate(task, &variant, &against));
+        }
+    }
+    outcomes
+}
+
+fn metric(sample: &Sample, metric: Metric) -> Option<f64> {
+    match metric {
+        Metric::EvalReturn => Some(sample.eval_return),
+        Metric::VisitedCells => sample.visited_cells.map(|c| c as f64),
+    }
 }
 
 fn merged_visits(histories: &[History]) -> Option<CellVisits> {
@@ -188,7 +259,7 @@ fn merged_visits(histories: &[History]) -> Option<CellVisits> {
 }
 
 /// Mean and spread at every evaluation step some seed reached.
-fn points(seeds: impl Iterator<Item = impl Iterator<Item = Sample>>) -> Vec<Point> {
+fn points<'a>(seeds: impl Iterator<Item = &'a [Sample]>) -> Vec<Point> {
     let mut at: BTreeMap<u64, (Vec<f64>, Vec<f64>)> = BTreeMap::new();
     for seed in seeds {
         for sample in seed {
@@ -221,7 +292,7 @@ fn reference_curve(reference: &Reference) -> Result<Curve> {
         task: reference.task.clone(),
         variant: format!("{} (reference)", reference.name),
         seeds: seeds.len(),
-        points: points(seeds.into_iter().map(Vec::into_iter)),
+        points: points(seeds.iter().map(Vec::as_slice)),
         room_entries: Vec::new(),
     })
 }

@@ -148,7 +148,7 @@ fn a_maze_summary_has_cells_and_when_each_seed_reached_each_room() {
     let experiment = Experiment::parse(&grid, root.path()).unwrap();
     runner::run(&experiment, &OPTIONS).unwrap();
     let out = tempfile::tempdir().unwrap();
-    let curves = summary::summarize(&experiment, out.path()).unwrap();
+    let curves = summary::summarize(&experiment, out.path()).unwrap().curves;
     let rooms = std::fs::read_to_string(out.path().join("rooms.csv")).unwrap();
     let table = std::fs::read_to_string(out.path().join("table.md")).unwrap();
     assert_eq!(rooms.lines().count(), 1 + 4 * 4, "a row per run and room");
@@ -213,7 +213,7 @@ fn references_join_the_summary_and_bad_ones_are_clear_errors() {
     let experiment = Experiment::parse(&grid_with(&[&a, &b]), root.path()).unwrap();
     runner::run(&experiment, &OPTIONS).unwrap();
     let out = tempfile::tempdir().unwrap();
-    let curves = summary::summarize(&experiment, out.path()).unwrap();
+    let curves = summary::summarize(&experiment, out.path()).unwrap().curves;
     let peer = curves
         .iter()
         .find(|c| c.variant == "peer (reference)")
@@ -265,13 +265,76 @@ fn malformed_experiments_are_clear_errors() {
     assert!(error(&GRID.replace("InvertedPendulum-v5", "Nope-v0")).contains("unknown task id"));
     assert!(error(&GRID.replace("alpha = 0.5", "alpha = 2")).contains("alpha"));
     assert!(error(&GRID.replace("hidden = [16, 16]", "hiden = [16, 16]")).contains("hiden"));
+
+    let preregistered = |plan: &str| format!("{GRID}\n[[preregistered]]\n{plan}");
+    let plan =
+        "metric = \"eval_return\"\nfrom = 200\nto = 400\nvariant = \"dac\"\nagainst = \"adaptive\"";
+    let cell = Experiment::parse(&preregistered(plan), root).unwrap();
+    assert_eq!(cell.preregistered.len(), 1);
+    for (bad, says) in [
+        (
+            plan.replace("\"adaptive\"", "\"sac\""),
+            "two of the variants",
+        ),
+        (
+            plan.replace("\"adaptive\"", "\"dac\""),
+            "two of the variants",
+        ),
+        (
+            plan.replace("to = 400", "to = 500"),
+            "within the runs' steps",
+        ),
+        (
+            plan.replace("from = 200", "from = 401"),
+            "within the runs' steps",
+        ),
+        (
+            format!("{plan}\ntask = \"Hopper-v5\""),
+            "not one of the experiment's",
+        ),
+        (
+            format!("{plan}\nalternative = \"bigger\""),
+            "unknown variant",
+        ),
+    ] {
+        let error = error(&preregistered(&bad));
+        assert!(error.contains(says), "{bad}: {error}");
+    }
+}
+
+#[test]
+fn a_cell_runs_alone_and_gathered_folders_are_found() {
+    let (here, elsewhere) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let mut one = Experiment::parse(GRID, elsewhere.path()).unwrap();
+    assert!(
+        one.keep_only("InvertedPendulum-v5/adaptive/seed_7")
+            .is_err()
+    );
+    one.keep_only("InvertedPendulum-v5/adaptive/seed_1")
+        .unwrap();
+    assert_eq!(one.runs.len(), 1);
+    runner::run(&one, &OPTIONS).unwrap();
+
+    let mut all = Experiment::parse(GRID, here.path()).unwrap();
+    let commands = runner::commands(&all, Path::new("my grid.toml"), here.path()).unwrap();
+    assert_eq!(commands.len(), 4);
+    assert!(
+        commands[3].starts_with("dac experiment run 'my grid.toml' --runs ")
+            && commands[3].ends_with(" --cell InvertedPendulum-v5/adaptive/seed_1 --parallel 1"),
+        "{commands:?}"
+    );
+    all.find_runs_in(&[elsewhere.path().to_path_buf()]);
+    let states: Vec<State> = all.runs.iter().map(|r| r.state()).collect();
+    assert_eq!(states[..3], [State::NotStarted; 3]);
+    assert_eq!(states[3], State::Finished);
+    assert!(all.runs[3].dir.starts_with(elsewhere.path()));
 }
 
 /// The summary's mean and spread at every evaluation are those of the seeds' own metrics, in the
 /// CSV and the table, and its plots are written.
 fn summary_agrees_with_the_runs(experiment: &Experiment) {
     let out = tempfile::tempdir().unwrap();
-    let curves = summary::summarize(experiment, out.path()).unwrap();
+    let curves = summary::summarize(experiment, out.path()).unwrap().curves;
     assert_eq!(curves.len(), 2);
     let csv = std::fs::read_to_string(out.path().join("curves.csv")).unwrap();
     let table = std::fs::read_to_string(out.path().join("table.md")).unwrap();

@@ -454,6 +454,13 @@ enum ExperimentCommand {
         /// Runs at once (default: one per core).
         #[arg(long)]
         parallel: Option<usize>,
+        /// Only this cell of the grid: TASK/VARIANT/seed_N, as its folder is named.
+        #[arg(long, value_name = "CELL")]
+        cell: Option<String>,
+        /// Train nothing: print, one per line, the command that runs each cell that has not
+        /// finished (for a Slurm job array, GNU parallel or ssh; `dac` on PATH).
+        #[arg(long, conflicts_with_all = ["json", "cell"])]
+        commands: bool,
         /// Print one JSON object of what was done instead of the summary.
         #[arg(long)]
         json: bool,
@@ -463,9 +470,11 @@ enum ExperimentCommand {
     Summarize {
         /// The experiment's TOML file.
         file: PathBuf,
-        /// Where the runs' folders are (as for `run`).
+        /// Where the runs' folders are (as for `run`); given again, each run is also looked for
+        /// under the other folders (runs gathered from other machines), the first started copy
+        /// counting.
         #[arg(long, default_value = "runs/experiments")]
-        runs: PathBuf,
+        runs: Vec<PathBuf>,
         /// The results folder (default: results/<name>).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -1128,10 +1137,21 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                     file,
                     runs,
                     parallel,
+                    cell,
+                    commands,
                     json,
                 },
         } => {
-            let experiment = dac::experiment::Experiment::load(&file, &runs)?;
+            let mut experiment = dac::experiment::Experiment::load(&file, &runs)?;
+            if commands {
+                for line in dac::experiment::runner::commands(&experiment, &file, &runs)? {
+                    println!("{line}");
+                }
+                return Ok(());
+            }
+            if let Some(cell) = cell {
+                experiment.keep_only(&cell)?;
+            }
             let parallel = parallel.unwrap_or_else(|| {
                 std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
             });
@@ -1164,7 +1184,8 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
         Command::Experiment {
             command: ExperimentCommand::Summarize { file, runs, out },
         } => {
-            let experiment = dac::experiment::Experiment::load(&file, &runs)?;
+            let mut experiment = dac::experiment::Experiment::load(&file, &runs[0])?;
+            experiment.find_runs_in(&runs[1..]);
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&experiment.name));
             dac::experiment::summary::summarize(&experiment, &out)?;
             let started = experiment
