@@ -430,15 +430,20 @@ impl Drop for RosNode {
     }
 }
 
-/// Publishes, retrying while the writer is still discovering its readers.
+/// Publishes, retrying while the writer is still discovering its readers (or, reliable, while
+/// its send window is full of samples some reader has not acknowledged).
 pub fn publish<M: Serialize + Clone>(publisher: &Publisher<M>, message: M) -> Result<()> {
+    let mut last_error = String::new();
     for _ in 0..100 {
         match publisher.publish(message.clone()) {
             Ok(()) => return Ok(()),
-            Err(_) => std::thread::sleep(Duration::from_millis(10)),
+            Err(e) => {
+                last_error = e.to_string();
+                std::thread::sleep(Duration::from_millis(10));
+            }
         }
     }
-    anyhow::bail!("cannot publish: the DDS writer stays blocked")
+    anyhow::bail!("cannot publish: the DDS writer stays blocked ({last_error}, 100 tries)")
 }
 
 /// How long a closing node waits for its last messages to be acknowledged.

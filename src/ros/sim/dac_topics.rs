@@ -19,7 +19,7 @@ use crate::ros::node::{RosNode, flush, latched, publish, reliable, stamped};
 use crate::ros::qos_events::IncompatibleQos;
 use crate::ros::reader_events::ReaderEvents;
 use crate::ros::shutdown;
-use anyhow::Result;
+use anyhow::{Context, Result};
 use ros2_client::{Publisher, Subscription};
 use std::time::{Duration, Instant};
 
@@ -140,7 +140,7 @@ impl Sim {
     }
 
     fn publish_observation(&mut self, obs: &Observation) -> Result<()> {
-        publish(&self.observation, obs.clone())?;
+        publish(&self.observation, obs.clone()).context("observation")?;
         if !(obs.terminated || obs.truncated) {
             self.awaiting = Some((obs.episode, obs.step, Instant::now()));
         }
@@ -188,7 +188,8 @@ impl Sim {
                 step: next.step,
                 reward: step.reward,
             },
-        )?;
+        )
+        .context("reward")?;
         Ok(next)
     }
 
