@@ -86,6 +86,15 @@ impl Preregistered {
         self.task.as_deref().is_none_or(|t| t == task)
     }
 
+    /// "steps 150000-200000", or "at step 50000" for a window of one step.
+    fn window(&self) -> String {
+        if self.from == self.to {
+            format!("at step {}", self.to)
+        } else {
+            format!("steps {}-{}", self.from, self.to)
+        }
+    }
+
     /// The comparison on `task`, from the started seeds of its two variants.
     pub fn evaluate(
         &self,
@@ -170,11 +179,10 @@ pub fn table(outcomes: &[Outcome]) -> String {
             .map_or("-".into(), |m| format!("{}, p = {:.3}", m.u, m.p));
         writeln!(
             text,
-            "| {} | {}, steps {}-{} | {} | {} / {} | {} / {} | {welch} | {mwu} |",
+            "| {} | {}, {} | {} | {} / {} | {} / {} | {welch} | {mwu} |",
             o.task,
             o.plan.metric.label(),
-            o.plan.from,
-            o.plan.to,
+            o.plan.window(),
             o.comparison(),
             o.variant.seeds.len(),
             o.against.seeds.len(),
@@ -183,7 +191,7 @@ pub fn table(outcomes: &[Outcome]) -> String {
         )
         .expect("writing to a String");
     }
-    text += "\nEach seed's figure:\n\n| task | hypothesis | steps | variant | per seed |\n|---|---|---|---|---|\n";
+    text += "\nEach seed's figure:\n\n| task | hypothesis | window | variant | per seed |\n|---|---|---|---|---|\n";
     for o in outcomes {
         for side in [&o.variant, &o.against] {
             let mut seeds: Vec<String> = side
@@ -198,11 +206,10 @@ pub fn table(outcomes: &[Outcome]) -> String {
             );
             writeln!(
                 text,
-                "| {} | {} | {}-{} | {} | {} |",
+                "| {} | {} | {} | {} | {} |",
                 o.task,
                 o.comparison(),
-                o.plan.from,
-                o.plan.to,
+                o.plan.window(),
                 side.variant,
                 seeds.join(", ")
             )
@@ -250,7 +257,9 @@ mod tests {
         let table = table(&[outcome]);
         assert!(table.contains("| Task | evaluation return, steps 20-30 | dac > sac | 2 / 2 |"));
         assert!(
-            table.contains("| Task | dac > sac | 20-30 | dac | 0: 5.0, 1: 9.0, 2: not yet at 30 |"),
+            table.contains(
+                "| Task | dac > sac | steps 20-30 | dac | 0: 5.0, 1: 9.0, 2: not yet at 30 |"
+            ),
             "{table}"
         );
     }
