@@ -1,7 +1,7 @@
 //! `dac debug trace`: writes what an independent implementation needs to replay a few DAC
-//! updates and compare (tests/python/test_dac_crosscheck.py does so with JAX in float64 and with PyTorch): the config,
-//! every network's initial weights, and per update the batch, the policy noise, the losses,
-//! every gradient and the parameters after the step. Adam takes PyTorch's epsilon form so that
+//! updates and compare (tests/python/test_dac_crosscheck.py does so with JAX in float64 and
+//! with PyTorch): the config, every network's initial weights, and per update the batch, the
+//! policy noise, the losses, every gradient and the parameters after the step. Adam takes PyTorch's epsilon form so that
 //! torch.optim.Adam is the reference.
 
 use crate::bench::learner::{ACTION_SIZE, OBS_SIZE, random_batch};
