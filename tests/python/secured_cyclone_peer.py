@@ -16,6 +16,7 @@ import functools
 import json
 import os
 import pathlib
+import signal
 import subprocess
 import sys
 import tempfile
@@ -51,6 +52,20 @@ def node_env(keystore, enclave):
                ROS_SECURITY_KEYSTORE=str(keystore), ROS_SECURITY_ENCLAVE_OVERRIDE=enclave)
     env.pop("CYCLONEDDS_URI", None)
     return env
+
+
+def start_node(command, keystore, enclave):
+    """A secured node of ours that dies with this peer (PR_SET_PDEATHSIG): should the Cyclone
+    binding crash this process, the node must not linger and hold the test's pipes open."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    pr_set_pdeathsig = 1
+    return subprocess.Popen(
+        command,
+        env=node_env(keystore, enclave),
+        stdout=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: libc.prctl(pr_set_pdeathsig, signal.SIGKILL),
+    )
 
 
 class Matched(ctypes.Structure):
@@ -91,7 +106,7 @@ def play_sim(participant, keystore, node_enclave):
     peer = SecuredPeerSim(participant, TASK, SEED, max_episode_steps=50)
     with tempfile.TemporaryDirectory() as run:
         command = [conftest.dac_binary(), "learner", "--out", run, "--json", "--steps", str(STEPS), "--ros-args", *peer_sim.SMALL_LEARNER]
-        learner = subprocess.Popen(command, env=node_env(keystore, node_enclave), stdout=subprocess.PIPE, text=True)
+        learner = start_node(command, keystore, node_enclave)
         try:
             started = time.monotonic()
             summary = peer.serve(learner, 60)
@@ -118,7 +133,7 @@ def play_learner(participant, keystore, node_enclave):
     rewards = DataReader(participant, Topic(participant, "rt/dac/reward", types["Reward"]), qos=reliable)
     actions = DataWriter(participant, Topic(participant, "rt/dac/action", types["Action"]), qos=reliable)
     command = [conftest.dac_binary(), "sim", "--task", TASK, "--seed", str(SEED), "--steps", str(STEPS), "--json"]
-    sim = subprocess.Popen(command, env=node_env(keystore, node_enclave), stdout=subprocess.PIPE, text=True)
+    sim = start_node(command, keystore, node_enclave)
     started, answered = time.monotonic(), set()
     try:
         while sim.poll() is None:

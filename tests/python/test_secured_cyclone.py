@@ -78,5 +78,6 @@ def test_a_secured_cyclone_peer_steps_with_the_secured_nodes(tmp_path, peer_pyth
     keys = keystore(tmp_path / "keystore", made_by)
     script = f'ip link set lo up && exec "{peer_python}" "{PEER}" {role} "{keys}" {peer_enclave} {node_enclave}'
     done = subprocess.run(["unshare", "-n", "sh", "-c", script], cwd=PEER.parent, capture_output=True, text=True, timeout=120)
+    assert done.returncode != -11, "the Cyclone peer crashed (SIGSEGV): " + done.stdout + done.stderr
     assert done.returncode == 0, done.stdout + done.stderr
     print(done.stdout, file=sys.stderr)
