@@ -1,8 +1,9 @@
 //! `dac experiment summarize`: an experiment's run folders into its results folder:
 //! `curves.csv` (per task, variant and evaluation step: the seeds that reached it, mean and
-//! standard deviation of the evaluation return and, on the maze, of the distinct cells
-//! visited), `curves.png` (one panel per task with a reward, a mean line with a one-sigma band
-//! per variant, as the paper's figures), `cells.png` on the maze (the same for distinct cells), one
+//! standard deviation of the evaluation return, on the maze of the distinct cells visited, and
+//! of alpha where it is adapted), `curves.png` (one panel per task with a reward, a mean line with
+//! a one-sigma band per variant, as the paper's figures), `cells.png` on the maze (the same for
+//! distinct cells), `alpha.png` where a variant adapts alpha, one
 //! `maze_<variant>.png` heatmap of the visits of all its seeds, `rooms.csv` on the maze (the
 //! env step at which each seed first reached each room), and `table.md` (markdown for the
 //! README: first the preregistered comparisons with their tests, which `preregistered.json`
@@ -17,6 +18,7 @@
 
 use super::preregistered::{self, Metric, Outcome, SeedEvaluations};
 use super::{Experiment, Reference, Run};
+use crate::dac::Alpha;
 use crate::env::CellVisits;
 use crate::env::maze::ROOMS;
 use crate::train::checkpoint::History;
@@ -46,6 +48,8 @@ pub struct Point {
     pub seeds: usize,
     pub eval_return: Spread,
     pub visited_cells: Option<Spread>,
+    /// A variant whose alpha is adapted: its mean over each evaluation's last update's batch.
+    pub adapted_alpha: Option<Spread>,
 }
 
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -81,6 +85,7 @@ struct Sample {
     env_steps: u64,
     eval_return: f64,
     visited_cells: Option<usize>,
+    adapted_alpha: Option<f64>,
 }
 
 /// A figure the plots and the table show.
@@ -93,8 +98,8 @@ struct Figure {
 }
 
 /// The evaluation return, where the task has a reward (the maze has none: its points carry the
-/// cells visited instead), and the cells visited.
-const FIGURES: [Figure; 2] = [
+/// cells visited instead), the cells visited, and an adapted alpha.
+const FIGURES: [Figure; 3] = [
     Figure {
         name: "return",
         plot: "curves.png",
@@ -106,6 +111,12 @@ const FIGURES: [Figure; 2] = [
         plot: "cells.png",
         axis: "distinct cells visited",
         value: |p| p.visited_cells,
+    },
+    Figure {
+        name: "adapted alpha",
+        plot: "alpha.png",
+        axis: "adapted alpha (batch mean)",
+        value: |p| p.adapted_alpha,
     },
 ];
 
@@ -151,10 +162,12 @@ pub fn summarize(experiment: &Experiment, out: &Path) -> Result<Results> {
             .iter()
             .zip(&histories)
             .map(|(r, h)| {
+                let adapted = r.config.dac.alpha == Alpha::Adaptive;
                 let samples = h.metrics.iter().map(|row| Sample {
                     env_steps: row.env_steps,
                     eval_return: row.eval_return,
                     visited_cells: row.visited_cells,
+                    adapted_alpha: adapted.then_some(row.stats.alpha),
                 });
                 (r.seed, samples.collect())
             })
@@ -260,20 +273,23 @@ fn merged_visits(histories: &[History]) -> Option<CellVisits> {
 
 /// Mean and spread at every evaluation step some seed reached.
 fn points<'a>(seeds: impl Iterator<Item = &'a [Sample]>) -> Vec<Point> {
-    let mut at: BTreeMap<u64, (Vec<f64>, Vec<f64>)> = BTreeMap::new();
+    let mut at: BTreeMap<u64, [Vec<f64>; 3]> = BTreeMap::new();
     for seed in seeds {
         for sample in seed {
-            let (returns, cells) = at.entry(sample.env_steps).or_default();
+            let [returns, cells, alphas] = at.entry(sample.env_steps).or_default();
             returns.push(sample.eval_return);
             cells.extend(sample.visited_cells.map(|c| c as f64));
+            alphas.extend(sample.adapted_alpha);
         }
     }
+    let spread = |values: &[f64]| (!values.is_empty()).then(|| Spread::of(values));
     at.into_iter()
-        .map(|(env_steps, (returns, cells))| Point {
+        .map(|(env_steps, [returns, cells, alphas])| Point {
             env_steps,
             seeds: returns.len(),
             eval_return: Spread::of(&returns),
-            visited_cells: (!cells.is_empty()).then(|| Spread::of(&cells)),
+            visited_cells: spread(&cells),
+            adapted_alpha: spread(&alphas),
         })
         .collect()
 }
@@ -326,6 +342,7 @@ fn read_evaluations(path: &Path) -> Result<Vec<Sample>> {
             env_steps,
             eval_return,
             visited_cells: None,
+            adapted_alpha: None,
         });
     }
     Ok(samples)
@@ -333,18 +350,24 @@ fn read_evaluations(path: &Path) -> Result<Vec<Sample>> {
 
 fn write_csv(path: &Path, curves: &[Curve]) -> Result<()> {
     let mut text = String::from(
-        "task,variant,env_steps,seeds,eval_return_mean,eval_return_std,visited_cells_mean,visited_cells_std\n",
+        "task,variant,env_steps,seeds,eval_return_mean,eval_return_std,visited_cells_mean,visited_cells_std,adapted_alpha_mean,adapted_alpha_std\n",
     );
+    let columns = |spread: Option<Spread>| {
+        spread.map_or(",".to_string(), |s| format!("{},{}", s.mean, s.std))
+    };
     for c in curves {
         for p in &c.points {
-            let (cells_mean, cells_std) =
-                p.visited_cells.map_or((String::new(), String::new()), |s| {
-                    (s.mean.to_string(), s.std.to_string())
-                });
             writeln!(
                 text,
-                "{},{},{},{},{},{},{cells_mean},{cells_std}",
-                c.task, c.variant, p.env_steps, p.seeds, p.eval_return.mean, p.eval_return.std
+                "{},{},{},{},{},{},{},{}",
+                c.task,
+                c.variant,
+                p.env_steps,
+                p.seeds,
+                p.eval_return.mean,
+                p.eval_return.std,
+                columns(p.visited_cells),
+                columns(p.adapted_alpha)
             )?;
         }
     }

@@ -358,6 +358,18 @@ fn summary_agrees_with_the_runs(experiment: &Experiment) {
             );
             assert_eq!(point.env_steps, seeds[0].metrics[k].env_steps);
             assert_eq!(point.eval_return.mean, (a + b) / 2.0);
+            let alphas = (
+                seeds[0].metrics[k].stats.alpha,
+                seeds[1].metrics[k].stats.alpha,
+            );
+            match curve.variant.as_str() {
+                "adaptive" => {
+                    let alpha = point.adapted_alpha.unwrap();
+                    assert!((alpha.mean - (alphas.0 + alphas.1) / 2.0).abs() < 1e-12);
+                    assert!(alpha.mean > 0.5 && alpha.mean < 0.99, "{alpha:?}");
+                }
+                _ => assert!(point.adapted_alpha.is_none(), "a fixed alpha is not shown"),
+            }
             assert!((point.eval_return.std - (a - b).abs() / 2.0).abs() < 1e-9);
             let line = format!(
                 "InvertedPendulum-v5,{},{},2,{},{},,",
@@ -372,8 +384,11 @@ fn summary_agrees_with_the_runs(experiment: &Experiment) {
         );
         assert!(table.contains(&row), "{row} not in\n{table}");
     }
-    let png = std::fs::read(out.path().join("curves.png")).unwrap();
-    assert_eq!(&png[1..4], b"PNG");
+    for plot in ["curves.png", "alpha.png"] {
+        let png = std::fs::read(out.path().join(plot)).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+    }
+    assert!(table.contains("adapted alpha at 400"), "{table}");
     assert!(
         !out.path().join("cells.png").exists(),
         "no maze, no cells plot"
