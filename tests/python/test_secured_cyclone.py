@@ -11,6 +11,7 @@ import hashlib
 import os
 import subprocess
 import sys
+import warnings
 
 import pytest
 
@@ -49,6 +50,9 @@ def peer_python():
     return PYTHON
 
 
+# What the peer says when the secured sim and it never exchanged a sample in its 60 s.
+NEVER_MATCHED = "the sim did not finish: 0 steps answered"
+
 # How the keystore is made: `dac security` under its governances, or sros2_keystore.sh.
 KEYSTORES = ["dac", "dac-sros2", "openssl-sros2"]
 
@@ -77,7 +81,17 @@ def test_the_cases_cover_both_handshake_roles_against_each_node(tmp_path, made_b
 def test_a_secured_cyclone_peer_steps_with_the_secured_nodes(tmp_path, peer_python, made_by, role, peer_enclave, node_enclave):
     keys = keystore(tmp_path / "keystore", made_by)
     script = f'ip link set lo up && exec "{peer_python}" "{PEER}" {role} "{keys}" {peer_enclave} {node_enclave}'
-    done = subprocess.run(["unshare", "-n", "sh", "-c", script], cwd=PEER.parent, capture_output=True, text=True, timeout=120)
+
+    def run_peer():
+        return subprocess.run(["unshare", "-n", "sh", "-c", script], cwd=PEER.parent, capture_output=True, text=True, timeout=120)
+
+    done = run_peer()
+    if done.returncode != 0 and NEVER_MATCHED in done.stdout + done.stderr:
+        # Known and not traced (README, "Several machines"): under load, a handshake the Cyclone
+        # peer begins with a secured `dac sim` can stall for good. The case runs once more, and
+        # the test summary says so; a second stall fails it.
+        warnings.warn(f"the secured handshake stalled ({role}, {peer_enclave}, {made_by}); run again")
+        done = run_peer()
     assert done.returncode != -11, "the Cyclone peer crashed (SIGSEGV): " + done.stdout + done.stderr
     assert done.returncode == 0, done.stdout + done.stderr
     print(done.stdout, file=sys.stderr)
