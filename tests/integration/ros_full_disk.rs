@@ -25,7 +25,9 @@ status=$?
 cp -a "$RUN/." "$COPY/"
 exit $status"#;
 
-const STEPS: u64 = 6000;
+/// Enough for several LearnerStats (one a second) after the disk fills: with 6000, a loaded CI
+/// machine heard one only, and could not tell that acting went on after it.
+const STEPS: u64 = 20_000;
 
 /// Checkpoints every 1000 transitions, the bag's chunks flushed often.
 const OFTEN: [(&str, &str); 2] = [("checkpoint_interval", "1000"), ("flush_interval", "0.2")];

@@ -87,9 +87,10 @@ def test_a_secured_cyclone_peer_steps_with_the_secured_nodes(tmp_path, peer_pyth
 
     done = run_peer()
     if done.returncode != 0 and NEVER_MATCHED in done.stdout + done.stderr:
-        # Known and not traced (README, "Several machines"): under load, a handshake the Cyclone
-        # peer begins with a secured `dac sim` can stall for good. The case runs once more, and
-        # the test summary says so; a second stall fails it.
+        # Under load, a handshake the Cyclone peer began with a secured `dac sim` stalled for good
+        # in 2 of 3 full test runs (README, "Several machines"), before RustDDS answered resent
+        # requests (vendor/README.md, the tenth change). Not confirmed gone: the case runs once
+        # more, and the test summary says so; a second stall fails it.
         warnings.warn(f"the secured handshake stalled ({role}, {peer_enclave}, {made_by}); run again")
         done = run_peer()
     assert done.returncode != -11, "the Cyclone peer crashed (SIGSEGV): " + done.stdout + done.stderr
