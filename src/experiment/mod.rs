@@ -226,16 +226,14 @@ impl Experiment {
                     let config =
                         config::resolve_table(table.clone(), "[train] / [dac]", &overrides)?;
                     // A task file's runs are filed under its task's name.
-                    let name = config.train.task.clone();
-                    let mut run = Run {
-                        dir: PathBuf::new(),
-                        task: name,
+                    let task = config.train.task.clone();
+                    runs.push(Run {
+                        dir: root.join(cell(&task, &variant.name, seed)),
+                        task,
                         variant: variant.name.clone(),
                         seed,
                         config,
-                    };
-                    run.dir = root.join(run.cell());
-                    runs.push(run);
+                    });
                 }
             }
         }
@@ -304,13 +302,18 @@ impl Run {
 
     /// "task/variant/seed_N": its folder under the experiment's, and its name on the command line.
     pub fn cell(&self) -> String {
-        format!("{}/{}/seed_{}", self.task, self.variant, self.seed)
+        cell(&self.task, &self.variant, self.seed)
     }
 
     /// "task / variant / seed N", for progress and errors.
     pub fn label(&self) -> String {
         format!("{} / {} / seed {}", self.task, self.variant, self.seed)
     }
+}
+
+/// A run's cell: "task/variant/seed_N".
+fn cell(task: &str, variant: &str, seed: u64) -> String {
+    format!("{task}/{variant}/seed_{seed}")
 }
 
 /// Where the run of `steps` steps in folder `dir` stands.

@@ -135,7 +135,7 @@ impl Preregistered {
             }
         }
         let values: Vec<f64> = counted.iter().map(|(_, v)| *v).collect();
-        let spread = stats::mean_and_sample_variance(&values);
+        let spread = stats::mean_and_variance(&values, 1);
         Side {
             variant: name.to_owned(),
             mean: spread

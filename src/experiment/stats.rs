@@ -29,8 +29,8 @@ pub struct Welch {
 
 /// Welch's t test; `None` when either sample has fewer than two values or neither varies.
 pub fn welch(a: &[f64], b: &[f64], alternative: Alternative) -> Option<Welch> {
-    let (mean_a, var_a) = mean_and_sample_variance(a)?;
-    let (mean_b, var_b) = mean_and_sample_variance(b)?;
+    let (mean_a, var_a) = mean_and_variance(a, 1)?;
+    let (mean_b, var_b) = mean_and_variance(b, 1)?;
     let (se_a, se_b) = (var_a / a.len() as f64, var_b / b.len() as f64);
     let se = (se_a + se_b).sqrt();
     if se == 0.0 || !se.is_finite() {
@@ -48,15 +48,16 @@ pub fn welch(a: &[f64], b: &[f64], alternative: Alternative) -> Option<Welch> {
     Some(Welch { t, df, p })
 }
 
-/// Mean and variance with Bessel's correction (NumPy's `ddof=1`); `None` below two values.
-pub fn mean_and_sample_variance(values: &[f64]) -> Option<(f64, f64)> {
-    if values.len() < 2 {
+/// Mean and variance, the squared deviations divided by the count less `ddof` (NumPy's
+/// `ddof`: 0 for the values' own spread, 1 for Bessel's correction); `None` unless there are
+/// more than `ddof` values.
+pub fn mean_and_variance(values: &[f64], ddof: usize) -> Option<(f64, f64)> {
+    if values.len() <= ddof {
         return None;
     }
-    let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    Some((mean, var))
+    let mean = values.iter().sum::<f64>() / values.len() as f64;
+    let squares = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>();
+    Some((mean, squares / (values.len() - ddof) as f64))
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

@@ -17,6 +17,7 @@
 //! Standard deviations are over seeds, with the population formula (NumPy's default).
 
 use super::preregistered::{self, Metric, Outcome, SeedEvaluations};
+use super::stats;
 use super::{Experiment, Reference, Run};
 use crate::dac::Alpha;
 use crate::env::CellVisits;
@@ -59,13 +60,13 @@ pub struct Spread {
 }
 
 impl Spread {
-    fn of(values: &[f64]) -> Self {
-        let mean = values.iter().sum::<f64>() / values.len() as f64;
-        let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / values.len() as f64;
-        Self {
+    /// The values' mean and standard deviation (NumPy's default, `ddof=0`); `None` for none.
+    fn of(values: &[f64]) -> Option<Self> {
+        let (mean, var) = stats::mean_and_variance(values, 0)?;
+        Some(Self {
             mean,
             std: var.sqrt(),
-        }
+        })
     }
 }
 
@@ -282,14 +283,15 @@ fn points<'a>(seeds: impl Iterator<Item = &'a [Sample]>) -> Vec<Point> {
             alphas.extend(sample.adapted_alpha);
         }
     }
-    let spread = |values: &[f64]| (!values.is_empty()).then(|| Spread::of(values));
     at.into_iter()
-        .map(|(env_steps, [returns, cells, alphas])| Point {
-            env_steps,
-            seeds: returns.len(),
-            eval_return: Spread::of(&returns),
-            visited_cells: spread(&cells),
-            adapted_alpha: spread(&alphas),
+        .filter_map(|(env_steps, [returns, cells, alphas])| {
+            Some(Point {
+                env_steps,
+                seeds: returns.len(),
+                eval_return: Spread::of(&returns)?,
+                visited_cells: Spread::of(&cells),
+                adapted_alpha: Spread::of(&alphas),
+            })
         })
         .collect()
 }

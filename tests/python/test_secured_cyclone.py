@@ -11,7 +11,6 @@ import hashlib
 import os
 import subprocess
 import sys
-import warnings
 
 import pytest
 
@@ -82,17 +81,7 @@ def test_a_secured_cyclone_peer_steps_with_the_secured_nodes(tmp_path, peer_pyth
     keys = keystore(tmp_path / "keystore", made_by)
     script = f'ip link set lo up && exec "{peer_python}" "{PEER}" {role} "{keys}" {peer_enclave} {node_enclave}'
 
-    def run_peer():
-        return subprocess.run(["unshare", "-n", "sh", "-c", script], cwd=PEER.parent, capture_output=True, text=True, timeout=120)
-
-    done = run_peer()
-    if done.returncode != 0 and NEVER_MATCHED in done.stdout + done.stderr:
-        # Under load, a handshake the Cyclone peer began with a secured `dac sim` stalled for good
-        # in 2 of 3 full test runs (README, "Several machines"), before RustDDS answered resent
-        # requests (vendor/README.md, the tenth change). Not confirmed gone: the case runs once
-        # more, and the test summary says so; a second stall fails it.
-        warnings.warn(f"the secured handshake stalled ({role}, {peer_enclave}, {made_by}); run again")
-        done = run_peer()
+    done = subprocess.run(["unshare", "-n", "sh", "-c", script], cwd=PEER.parent, capture_output=True, text=True, timeout=120)
     assert done.returncode != -11, "the Cyclone peer crashed (SIGSEGV): " + done.stdout + done.stderr
     assert done.returncode == 0, done.stdout + done.stderr
     print(done.stdout, file=sys.stderr)
