@@ -74,8 +74,9 @@ fn lockstep_across_hosts_discovered_by_static_peers_alone_equals_dac_train() {
 }
 
 /// Two hosts whose links each drop every tenth packet they send: 10% loss each way, repaired
-/// within a millisecond or two (a writer's HEARTBEAT 1 ms after a write prompts the reader's
-/// NACK), with none of the runs of losses that random loss brings now and then.
+/// within a round trip (a writer asked for repairs sends an advisory HEARTBEAT after each write,
+/// which prompts the reader's NACK) or a millisecond or two (the HEARTBEAT 1 ms after a write),
+/// with none of the runs of losses that random loss brings now and then.
 fn lossy_hosts() -> VirtualHosts {
     let hosts = hosts(2, true);
     for k in 0..2 {
