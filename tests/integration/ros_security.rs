@@ -94,7 +94,9 @@ fn secured_nodes_train_exactly_as_unsecured_ones_and_shut_out_every_intruder() {
         crate::common::LOCKSTEP_STEPS,
     );
     for (k, intruder) in intruders.into_iter().enumerate() {
-        let summary = json(&intruder.finish_by(Duration::ZERO).stdout);
+        let output = intruder.finish_by(Duration::ZERO);
+        assert!(output.status.success(), "intruder {k}: {}", output.status);
+        let summary = json(&output.stdout);
         assert_eq!(summary["steps"], 0, "intruder {k} got an action: {summary}");
     }
 }

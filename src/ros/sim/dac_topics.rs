@@ -81,6 +81,10 @@ pub(super) fn run(options: &Options, env: Box<dyn Env>, args: RosArgs) -> Result
         sim.warn_incompatible_qos(&mut incompatible_qos);
         std::thread::sleep(Duration::from_millis(20));
     }
+    if shutdown::requested() {
+        // Stopped before a learner was found: nothing was stepped, nothing to announce.
+        return Ok(sim.summary);
+    }
     let info = EnvInfo {
         header: stamped(sim.clock.now()),
         task: spec.task.clone(),
