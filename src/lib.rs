@@ -1,7 +1,7 @@
 //! Diversity Actor-Critic (DAC) for ROS 2: the tasks, the learner, and the tools around them.
 //!
 //! Layers, each importing only from those below it (ARCHITECTURE.md): [`transition`], [`env`]
-//! (the tasks) and [`dac`] (the learner core, knowing no env, no ROS and no task id); then
+//! (the tasks), [`progress`] and [`dac`] (the learner core, knowing no env, no ROS and no task id); then
 //! [`protocol`] (the nodes' messages and their join), [`export`] (transitions out to Python's
 //! offline-RL formats), [`replay`] and [`config`] (a run's
 //! settings and every per-task default); [`learner`] and [`record`] (MCAP bags); then [`train`],
@@ -16,6 +16,7 @@ pub mod export;
 pub mod learner;
 pub mod netns;
 pub mod play;
+pub mod progress;
 pub mod protocol;
 pub mod record;
 pub mod replay;

@@ -3,8 +3,9 @@
 //! run that fails does not stop the others; its error is reported at the end.
 
 use super::{Experiment, Run, SUMMARY_FILE, State};
+use crate::progress::{Display, Progress};
 use crate::train::Trainer;
-use crate::train::run::{Summary, progress_bar, train_to_end};
+use crate::train::run::{Summary, train_to_end};
 use anyhow::{Context, Result, bail};
 use std::collections::VecDeque;
 use std::path::Path;
@@ -15,7 +16,7 @@ use std::time::Duration;
 pub struct Options {
     /// Runs at once.
     pub parallel: usize,
-    /// No progress line.
+    /// Show no progress (--quiet, --json).
     pub quiet: bool,
 }
 
@@ -45,7 +46,7 @@ pub fn run(experiment: &Experiment, options: &Options) -> Result<Outcome> {
     let progress: Vec<AtomicU64> = pending.iter().map(|_| AtomicU64::new(0)).collect();
     let queue = Mutex::new((0..pending.len()).collect::<VecDeque<_>>());
     let results: Mutex<Vec<(usize, Result<Summary>)>> = Mutex::new(Vec::new());
-    let bar = progress_bar(total, options.quiet);
+    let mut bar = Progress::new(Some(total), "steps", Display::for_stderr(options.quiet)?);
     std::thread::scope(|scope| {
         let workers: Vec<_> = (0..options.parallel.clamp(1, pending.len().max(1)))
             .map(|_| {
@@ -71,10 +72,13 @@ pub fn run(experiment: &Experiment, options: &Options) -> Result<Outcome> {
                 skipped + finished,
                 experiment.runs.len(),
             ));
+            if let Some(line) = bar.due_line() {
+                eprintln!("{line}");
+            }
             std::thread::sleep(Duration::from_millis(200));
         }
     });
-    bar.finish_and_clear();
+    bar.finish();
     let results = results.into_inner().expect("no worker panics");
     let failed: Vec<(String, String)> = results
         .iter()
@@ -152,7 +156,8 @@ fn run_one(run: &Run, state: State, threads: usize, progress: &AtomicU64) -> Res
         }
         _ => Trainer::new(run.config.clone())?,
     };
-    let summary = pool.install(|| train_to_end(trainer, &run.dir, true, Some(progress)))?;
+    let summary =
+        pool.install(|| train_to_end(trainer, &run.dir, Display::Quiet, Some(progress)))?;
     // Written last and whole: a summary in the folder means the run is complete.
     let staging = run.dir.join(format!("{SUMMARY_FILE}.partial"));
     std::fs::write(&staging, serde_json::to_string_pretty(&summary)?)?;

@@ -1,11 +1,11 @@
-//! `dac train` as a command: resolve the config, train with a progress bar, and leave the run
+//! `dac train` as a command: resolve the config, train showing progress, and leave the run
 //! folder (config.toml, metrics.csv, learning_curve.png, maze_visits.png on the maze,
 //! checkpoint/) behind.
 
 use super::{Trainer, metrics, plots};
 use crate::config::{self, Overrides};
+use crate::progress::{Display, Progress};
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -15,7 +15,7 @@ pub struct Options {
     pub overrides: Overrides,
     pub out: PathBuf,
     pub resume: Option<PathBuf>,
-    /// Hide the progress bar (with --json).
+    /// Show no progress (--quiet, --json).
     pub quiet: bool,
 }
 
@@ -62,22 +62,27 @@ pub fn train(options: &Options) -> Result<Summary> {
             &options.overrides,
         )?)?,
     };
-    train_to_end(trainer, &options.out, options.quiet, None)
+    train_to_end(
+        trainer,
+        &options.out,
+        Display::for_stderr(options.quiet)?,
+        None,
+    )
 }
 
 /// Trains `trainer` to its step count with `out` as its run folder (config.toml, the reports
 /// at every evaluation, checkpoints every `checkpoint_interval` steps and at the end), with a
-/// progress bar unless `quiet`; `progress`, when given, follows the env steps.
+/// its progress shown as `display` says; `progress`, when given, follows the env steps.
 pub fn train_to_end(
     mut trainer: Trainer,
     out: &Path,
-    quiet: bool,
+    display: Display,
     progress: Option<&AtomicU64>,
 ) -> Result<Summary> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     std::fs::write(out.join("config.toml"), trainer.config.to_toml())?;
 
-    let bar = progress_bar(trainer.config.train.steps, quiet);
+    let mut bar = Progress::new(Some(trainer.config.train.steps), "steps", display);
     bar.set_position(trainer.progress.env_steps);
     let checkpoint_dir = out.join("checkpoint");
     let (checkpoint_every, eval_every) = (
@@ -94,6 +99,9 @@ pub fn train_to_end(
         if step % 100 == 0 {
             bar.set_message(status(t));
         }
+        if let Some(line) = bar.due_line() {
+            eprintln!("{line}");
+        }
         if step % eval_every == 0 {
             write_reports(t, out)?;
         }
@@ -102,7 +110,7 @@ pub fn train_to_end(
         }
         Ok(())
     });
-    bar.finish_and_clear();
+    bar.finish();
     if let Err(error) = ran {
         // What was learned up to the error is kept: --resume starts from here.
         return Err(match trainer.save(&checkpoint_dir) {
@@ -137,18 +145,6 @@ fn write_reports(trainer: &Trainer, out: &Path) -> Result<()> {
         plots::maze_heatmap(&out.join("maze_visits.png"), &title, visits)?;
     }
     Ok(())
-}
-
-pub fn progress_bar(steps: u64, quiet: bool) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::new(steps);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}")
-            .expect("a valid template"),
-    );
-    bar
 }
 
 fn status(t: &Trainer) -> String {

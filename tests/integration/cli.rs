@@ -197,3 +197,55 @@ fn missing_files_are_named() {
     ));
     assert!(err.contains("/nonexistent/init.json"), "{err}");
 }
+
+/// `dac train` on a small config for 300 steps into a scratch folder, with `env` set.
+fn train(extra: &[&str], env: &[(&str, &str)]) -> Output {
+    let config = scratch(
+        "[train]\nlearning_starts = 100\nwarmup_steps = 50\neval_interval = 300\n\
+         [dac]\nhidden = [32, 32]\nbatch_size = 32\n",
+    );
+    let out = tempfile::tempdir().unwrap();
+    let mut args = vec![
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--steps",
+        "300",
+    ];
+    args.extend(["--out", out.path().to_str().unwrap()]);
+    args.extend_from_slice(extra);
+    Command::new(crate::common::BIN)
+        .args(args)
+        .envs(env.iter().copied())
+        .output()
+        .expect("run dac")
+}
+
+#[test]
+fn away_from_a_terminal_train_prints_progress_lines_unless_quiet() {
+    // stderr is a pipe here: no bar, a line every DAC_PROGRESS_SECONDS (0: at every step).
+    let every_step = [("DAC_PROGRESS_SECONDS", "0")];
+    let shown = train(&[], &every_step);
+    assert!(shown.status.success(), "{}", stderr(&shown));
+    let lines = stderr(&shown);
+    for expected in ["150/300 steps (50%), ", "300/300 steps (100%), "] {
+        assert!(lines.contains(expected), "no {expected:?} in:\n{lines}");
+    }
+    assert!(lines.contains("/s, eta "), "{lines}");
+    for flag in ["--quiet", "--json"] {
+        let quiet = train(&[flag], &every_step);
+        assert!(quiet.status.success(), "{}", stderr(&quiet));
+        assert!(
+            !stderr(&quiet).contains(" steps ("),
+            "{flag}: {}",
+            stderr(&quiet)
+        );
+    }
+    let bad = train(&[], &[("DAC_PROGRESS_SECONDS", "soon")]);
+    assert!(!bad.status.success());
+    assert!(
+        stderr(&bad).contains("DAC_PROGRESS_SECONDS=soon: not a number of seconds"),
+        "{}",
+        stderr(&bad)
+    );
+}

@@ -53,6 +53,10 @@ enum Command {
         /// Print one JSON object of the final figures instead of the summary.
         #[arg(long)]
         json: bool,
+        /// Show no progress: neither the bar (on a terminal) nor, elsewhere, its line every
+        /// few seconds.
+        #[arg(long)]
+        quiet: bool,
     },
     /// A ROS 2 node stepping a task for the learner, in lockstep or in real time (takes
     /// --ros-args; every setting is a parameter: -p task:=Hopper-v5 -p rate:=100). The flags
@@ -125,6 +129,10 @@ enum Command {
         /// Print one JSON object of the final figures instead of the summary.
         #[arg(long)]
         json: bool,
+        /// Show no progress: neither the bar (on a terminal) nor, elsewhere, its line every
+        /// few seconds.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Bags: what they hold, the transitions they rebuild into, their learning curve, and
     /// training from them.
@@ -464,6 +472,10 @@ enum ExperimentCommand {
         /// Print one JSON object of what was done instead of the summary.
         #[arg(long)]
         json: bool,
+        /// Show no progress: neither the bar (on a terminal) nor, elsewhere, its line every
+        /// few seconds.
+        #[arg(long)]
+        quiet: bool,
     },
     /// The runs' results: curves.csv, curves.png (mean and one-sigma band per variant, one
     /// panel per task), on the maze cells.png and a visits heatmap per variant, table.md.
@@ -874,6 +886,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             steps,
             episodes,
             json,
+            quiet,
         } => {
             use dac::ros::args::Param;
             let path_param = |p: Option<PathBuf>| p.map(|p| Param::String(p.display().to_string()));
@@ -936,8 +949,9 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                     .into_iter()
                     .filter_map(|(k, v)| Some((k.to_string(), v?))),
             );
-            let options = dac::ros::learner::Options::from_parameters(file, &params)?
+            let mut options = dac::ros::learner::Options::from_parameters(file, &params)?
                 .with_limits(steps, episodes);
+            options.progress = dac::progress::Display::for_stderr(json || quiet)?;
             let summary = dac::ros::learner::run(&options, ros_args)?;
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
@@ -1017,6 +1031,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             resume,
             print_config,
             json,
+            quiet,
         } => {
             let overrides = learner.overrides(task, steps, algo == Some(Algo::Sac));
             let config = learner.config;
@@ -1035,7 +1050,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 overrides,
                 out,
                 resume,
-                quiet: json,
+                quiet: json || quiet,
             };
             let summary = dac::train::run::train(&options)?;
             if json {
@@ -1140,6 +1155,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                     cell,
                     commands,
                     json,
+                    quiet,
                 },
         } => {
             let mut experiment = dac::experiment::Experiment::load(&file, &runs)?;
@@ -1157,7 +1173,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
             });
             let options = dac::experiment::runner::Options {
                 parallel,
-                quiet: json,
+                quiet: json || quiet,
             };
             let outcome = dac::experiment::runner::run(&experiment, &options)?;
             if json {

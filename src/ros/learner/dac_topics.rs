@@ -101,7 +101,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     state.summary.started = started;
     // EnvInfos refused while waiting for a good one are malformed messages like any other.
     state.joiner.drops.wrong_size += refused;
-    let mut ticker = StatsTicker::new(options.steps);
+    let mut ticker = StatsTicker::new(options.steps, options.progress);
     let done = |s: &State| {
         options.steps.is_some_and(|n| s.sink.stored() >= n)
             || options.episodes.is_some_and(|n| s.summary.episodes >= n)

@@ -7,6 +7,7 @@ use super::policy::{LearningPlan, Start, Started};
 use super::robot_settings::{Interface, RobotCounts, RobotSettings};
 use crate::config::{Resolved, resolve_table, reward_scale_origin, set_keys};
 use crate::dac::UpdateStats;
+use crate::progress::Display;
 use crate::protocol::join::DropCounts;
 use crate::record::{RecorderOptions, RobotLog, RobotObservation, Source};
 use crate::ros::args::{Param, declared, to_table};
@@ -130,6 +131,8 @@ pub struct Options {
     pub steps: Option<u64>,
     /// Stop after this many episodes' last transitions (None: no limit).
     pub episodes: Option<u64>,
+    /// How the node shows its progress.
+    pub progress: Display,
 }
 
 impl Options {
@@ -174,6 +177,7 @@ impl Options {
             sources,
             steps: None,
             episodes: None,
+            progress: Display::Bar,
         })
     }
 

@@ -9,6 +9,7 @@ use crate::config::Resolved;
 use crate::dac::actor::Actor;
 use crate::dac::{Dac, UpdateStats};
 use crate::learner::{Acting, Health, Learner, learnable, load_checkpoint};
+use crate::progress::{Display, Progress};
 use crate::protocol::join::DropCounts;
 use crate::protocol::msgs::{Header, LearnerStats};
 use crate::record::{Source, rebuild_from};
@@ -457,8 +458,8 @@ fn stats_message(
     }
 }
 
-/// Publishes LearnerStats once a second, logs new drops, and shows the figures on a progress
-/// line (on a terminal only).
+/// Publishes LearnerStats once a second, logs new drops, and shows the figures as progress (a
+/// bar on a terminal, a log line every few seconds elsewhere).
 pub struct StatsTicker {
     next: std::time::Instant,
     updates_at_last: u64,
@@ -467,24 +468,12 @@ pub struct StatsTicker {
     /// What of the recording and of training's faults was logged already.
     recording_logged: bool,
     faults_logged: Faults,
-    bar: indicatif::ProgressBar,
+    progress: Progress,
 }
 
 impl StatsTicker {
     /// `steps`: the transitions the node stops at, if it does.
-    pub fn new(steps: Option<u64>) -> Self {
-        let bar = match steps {
-            Some(n) => indicatif::ProgressBar::new(n).with_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:30} {pos}/{len} transitions  eta {eta}  {msg}",
-                )
-                .expect("a valid template"),
-            ),
-            None => indicatif::ProgressBar::new_spinner().with_style(
-                indicatif::ProgressStyle::with_template("{spinner} {pos} transitions  {msg}")
-                    .expect("a valid template"),
-            ),
-        };
+    pub fn new(steps: Option<u64>, display: Display) -> Self {
         Self {
             next: std::time::Instant::now() + std::time::Duration::from_secs(1),
             updates_at_last: 0,
@@ -492,7 +481,7 @@ impl StatsTicker {
             discarded_logged: 0,
             recording_logged: false,
             faults_logged: Faults::default(),
-            bar,
+            progress: Progress::new(steps, "transitions", display),
         }
     }
 
@@ -540,16 +529,19 @@ impl StatsTicker {
             }
             self.discarded_logged = message.updates_discarded;
         }
-        self.bar.set_position(message.env_steps);
+        self.progress.set_position(message.env_steps);
         let last = if message.last_episode_return.is_nan() {
             "-".to_string()
         } else {
             format!("{:.1}", message.last_episode_return)
         };
-        self.bar.set_message(format!(
+        self.progress.set_message(format!(
             "{} episodes, last return {last}, {} updates ({:.0}/s), {drops} dropped",
             message.episodes, message.updates, message.updates_per_s
         ));
+        if let Some(line) = self.progress.due_line() {
+            node.info(&line);
+        }
         if let Some(recording) = recording {
             recording.stats(&message);
         }
@@ -590,6 +582,6 @@ impl StatsTicker {
 
 impl Drop for StatsTicker {
     fn drop(&mut self) {
-        self.bar.finish_and_clear();
+        self.progress.finish();
     }
 }

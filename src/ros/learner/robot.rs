@@ -253,8 +253,11 @@ fn control_loop(
     let settings = robot.settings;
     let period = Duration::from_secs_f64(1.0 / settings.control_rate);
     let started = Instant::now();
-    let (mut next_tick, mut ticker, mut unmatched_checked) =
-        (started + period, StatsTicker::new(options.steps), false);
+    let (mut next_tick, mut ticker, mut unmatched_checked) = (
+        started + period,
+        StatsTicker::new(options.steps, options.progress),
+        false,
+    );
     // The timer's next tick in sim time, under use_sim_time (set by the first clock seen).
     let mut next_sim_tick: Option<Duration> = None;
     let mut incompatible_qos = IncompatibleQos::default();

@@ -9,7 +9,7 @@
 //! action, and cuts the episode when no action came for the timeout. It never steps with an
 //! action it invented. Either way it measures how long each observation took to be answered.
 
-use super::progress::Progress;
+use super::reports::Reports;
 use super::{Options, Settings, SimClock, Summary, TICK_WAKE, node_name, to_f32};
 use crate::env::{Env, EnvSpec};
 use crate::protocol::msgs::{Action, EnvInfo, Observation, Reward};
@@ -36,7 +36,7 @@ struct Sim {
     /// When the observation awaiting its first answer was published.
     awaiting: Option<(u64, u32, Instant)>,
     latencies: Latencies,
-    progress: Progress,
+    reports: Reports,
     /// Wakes the sim when an action arrives.
     events: ReaderEvents,
 }
@@ -62,7 +62,7 @@ pub(super) fn run(options: &Options, env: Box<dyn Env>, args: RosArgs) -> Result
         },
         awaiting: None,
         latencies: Latencies::default(),
-        progress: Progress::new(options.settings.report_period, options.json),
+        reports: Reports::new(options.settings.report_period, options.json),
         events: ReaderEvents::new()?,
         node,
     };
@@ -170,7 +170,7 @@ impl Sim {
     fn step(&mut self, current: &Observation, action: Vec<f32>) -> Result<Observation> {
         let step = self.env.step(&self.spec.native_action(&action))?;
         self.summary.steps += 1;
-        self.progress.report_if_due(&self.node, &self.summary);
+        self.reports.report_if_due(&self.node, &self.summary);
         self.clock.advance(self.spec.control_period)?;
         let next = Observation {
             header: stamped(self.clock.now()),
@@ -216,7 +216,7 @@ impl Sim {
                         && (e, t) == (action.episode, action.step)
                     {
                         self.latencies.record(sent.elapsed());
-                        self.progress.record(sent.elapsed());
+                        self.reports.record(sent.elapsed());
                         self.awaiting = None;
                     }
                     return Some(action);

@@ -4,7 +4,7 @@
 //! ([`robot`]), so that robot mode can learn on a model of one's own robot.
 
 mod dac_topics;
-mod progress;
+mod reports;
 mod robot;
 
 use super::args::{Param, RosArgs, to_table};

@@ -22,7 +22,7 @@
 //! the episode when none came for `action_timeout`, and resets a period after an episode ends
 //! (so that the last state is seen before the first of the next).
 
-use super::progress::Progress;
+use super::reports::Reports;
 use super::{Options, SimClock, Summary, TICK_WAKE, node_name};
 use crate::env::{CommandInterface, Env, EnvSpec};
 use crate::protocol::msgs::{Bool, Float64, Float64MultiArray, JointState};
@@ -52,7 +52,7 @@ struct Robot {
     /// The state published last, for publishing it again.
     last_state: Option<JointState>,
     latencies: Latencies,
-    progress: Progress,
+    reports: Reports,
     events: ReaderEvents,
 }
 
@@ -80,7 +80,7 @@ pub(super) fn run(options: &Options, env: Box<dyn Env>, args: RosArgs) -> Result
         awaiting: None,
         last_state: None,
         latencies: Latencies::default(),
-        progress: Progress::new(settings.report_period, options.json),
+        reports: Reports::new(settings.report_period, options.json),
         events: ReaderEvents::new()?,
     };
     robot.summary.task = robot.spec.task.clone();
@@ -224,7 +224,7 @@ impl Robot {
                     }
                     if let Some(sent) = self.awaiting.take() {
                         self.latencies.record(sent.elapsed());
-                        self.progress.record(sent.elapsed());
+                        self.reports.record(sent.elapsed());
                     }
                     return Some(command);
                 }
@@ -289,7 +289,7 @@ impl Robot {
         let mut ended = false;
         while self.more(options) {
             self.warn_incompatible_qos(node, log);
-            self.progress.report_if_due(node, &self.summary);
+            self.reports.report_if_due(node, &self.summary);
             let Some(command) = self.next_command(timeout)? else {
                 break;
             };
@@ -320,7 +320,7 @@ impl Robot {
         let mut next_tick = Instant::now() + period;
         while self.more(options) {
             self.warn_incompatible_qos(node, log);
-            self.progress.report_if_due(node, &self.summary);
+            self.reports.report_if_due(node, &self.summary);
             loop {
                 // The newest command holds.
                 while let Some(command) = self.take_command() {

@@ -9,7 +9,7 @@ use crate::ros::node::RosNode;
 use serde::Serialize;
 use std::time::{Duration, Instant};
 
-pub(super) struct Progress {
+pub(super) struct Reports {
     period: Option<Duration>,
     json: bool,
     started: Instant,
@@ -37,7 +37,7 @@ struct Window {
     latency: Latency,
 }
 
-impl Progress {
+impl Reports {
     /// Reports every `period_s` seconds (none for 0), as JSON lines with `json`.
     pub(super) fn new(period_s: f64, json: bool) -> Self {
         let period = (period_s > 0.0).then(|| Duration::from_secs_f64(period_s));
