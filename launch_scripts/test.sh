@@ -40,27 +40,24 @@ setup=$!
 background+=("$setup")
 
 cargo fmt --check
-# `cargo clippy --all-targets -- -D warnings` as part of the test build: clippy-driver compiles
-# this package (its lints, with warnings as errors, then the same code rustc would make), so the
-# dependencies are built once instead of once more as clippy's check-only build (55 s more here).
-# Exported: every later cargo run (and colcon's, in tests/python) reuses these artifacts.
+# clippy's lints as part of the test build: clippy-driver (as `cargo clippy` runs it) compiles
+# this package, with the lints Cargo.toml's [lints] sets, then makes the same code rustc would,
+# so the dependencies are built once instead of once more as clippy's check-only build (55 s
+# more here). A warning of rustc's or clippy's fails the build below (checked_build.py), as
+# `-D warnings` would. Exported: every later cargo run (and colcon's, in tests/python) reuses
+# these artifacts.
 command -v clippy-driver > /dev/null || { echo "test: needs clippy (rustup component add clippy)" >&2; exit 1; }
-export RUSTC_WORKSPACE_WRAPPER=clippy-driver CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
+export RUSTC_WORKSPACE_WRAPPER=clippy-driver
 # Built once from nothing here: incremental compilation's bookkeeping would only cost.
 export CARGO_INCREMENTAL=0
-cargo test --locked --no-run
+# Every test executable; the learning test's path is kept, to run it straight from it (a second
+# cargo would wait for the first's lock on target/ until all of the other tests had run).
+learning_exe="$(cargo test --locked --no-run --message-format=json-diagnostic-rendered-ansi \
+  | python3 launch_scripts/checked_build.py learning)"
 
 finish setup "$setup" "$logs/setup.log"
 cat "$logs/setup.log" >&2
 
-# The learning test straight from its executable: a second cargo would wait for the first's
-# lock on target/ until all of the other tests had run.
-learning_exe="$(cargo test --locked --no-run --test learning --message-format=json | python3 -c '
-import json, sys
-for line in sys.stdin:
-    m = json.loads(line)
-    if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["name"] == "learning":
-        print(m["executable"])')"
 learning_test=dac_learns_inverted_pendulum_within_20k_steps_and_not_without_updates
 nice -n 19 "$learning_exe" --exact "$learning_test" > "$logs/learning.log" 2>&1 &
 learning=$!

@@ -35,18 +35,27 @@ fn best_eval_return(updates_per_step: u32) -> f64 {
     };
     let ran = trainer.run(|t| {
         if best(t) >= THRESHOLD {
-            anyhow::bail!(REACHED)
+            return Err(Reached.into());
         }
         Ok(())
     });
     if let Err(e) = ran {
-        assert_eq!(e.to_string(), REACHED, "the run failed");
+        assert!(e.is::<Reached>(), "the run failed: {e:#}");
     }
     best(&trainer)
 }
 
-/// What stops a run early.
-const REACHED: &str = "the threshold is reached";
+/// What stops a run early: the threshold is reached.
+#[derive(Debug)]
+struct Reached;
+
+impl std::fmt::Display for Reached {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "the threshold is reached")
+    }
+}
+
+impl std::error::Error for Reached {}
 
 #[test]
 fn dac_learns_inverted_pendulum_within_20k_steps_and_not_without_updates() {

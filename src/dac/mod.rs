@@ -120,8 +120,10 @@ pub struct Dac {
     noise_rng: ChaCha8Rng,
 }
 
-// A learner holds one, so the variants' sizes do not matter.
-#[allow(clippy::large_enum_variant)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "a learner holds one, so the variants' sizes do not matter"
+)]
 enum Nets {
     Native(NativeNets),
     /// The candle networks, and the policy as of the last update on the CPU: acting takes one

@@ -19,8 +19,10 @@ use crate::transition::Transition;
 use anyhow::{Result, bail};
 use std::path::{Path, PathBuf};
 
-// One per node: the size of its larger variant costs nothing.
-#[allow(clippy::large_enum_variant)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "one per node: the size of its larger variant costs nothing"
+)]
 pub enum Policy {
     /// `steps_before`: the env steps of the run before this start (a resumed run's warm-up is
     /// over when the run's is).
