@@ -2,6 +2,7 @@
 //! instead of one per file; the modules' tests run at once, each DDS test in a domain of its
 //! own). tests/learning.rs, the long one, is a binary of its own so that it can run beside these.
 
+mod architecture;
 mod cli;
 mod common;
 mod env_state;

@@ -21,7 +21,7 @@ from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
 import dac_msgs_idl
-from conftest import LOOPBACK, dac_binary
+from conftest import LOOPBACK, dac_binary, wait_for
 
 TASK, SEED, EPISODES = "InvertedPendulum-v5", 5, 3
 
@@ -55,6 +55,12 @@ def test_an_independent_peer_steps_our_sim_as_the_learner(tmp_path):
                 if not isinstance(obs, types["Observation"]):
                     continue
                 seen.append(obs)
+                if not seen[1:]:
+                    # A volatile reader gets only what is written once it has matched the writer,
+                    # and the sim's first reward answers the first action: act only once the
+                    # reward reader has matched (it may lag the observation reader).
+                    wait_for("the reward reader to match the sim's writer",
+                             lambda: rewards.get_subscription_matched_status().current_count, {"sim": sim})
                 if not (obs.terminated or obs.truncated):
                     actions.write(types["Action"](env_id=obs.env_id, episode=obs.episode, step=obs.step, data=[0.0]))
             take_rewards(rewards, types, reward_of)
