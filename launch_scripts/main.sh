@@ -20,5 +20,5 @@ curve() {
 }
 trap curve INT TERM EXIT
 start sim --task InvertedPendulum-v5
-# 15000 steps: `dac train` reaches the maximum return (1000) at 12k-14k steps (README, "Learning").
+# 15000 steps: `dac train` reaches the maximum return (1000) at 12k-14k steps (docs/benchmarks.md, "Learning").
 "$dac" learner --task InvertedPendulum-v5 --steps 15000 --out "$out" "$@"

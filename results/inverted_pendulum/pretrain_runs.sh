@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Offline, then online, on InvertedPendulum-v5 through robot mode (the README's "Offline, then
-# online" figures): for each seed, a bag of the noisy PD balancer (pd_balancer.py, rclpy; 30%
+# Offline, then online, on InvertedPendulum-v5 through robot mode (the figures in
+# docs/recording.md): for each seed, a bag of the noisy PD balancer (pd_balancer.py, rclpy; 30%
 # of its commands uniform random) driving the stepped robot-stack sim; `dac bag train --robot` on it (deterministic evaluation
 # before and after); and robot mode against the stepped sim, `--pretrain`ed from it, for STEPS
 # steps. Without pretraining robot mode stepped is `dac train` bit for bit (tested), so the

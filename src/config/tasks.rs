@@ -22,7 +22,7 @@ const TASKS: &[(&str, TaskDefaults)] = &[
     ("HumanoidStandup-v5", defaults(1.0, 1000)),
     // Not among the authors' tasks. Its reward (1 per step alive, returns up to 1000) at scale
     // 5 stalls near an evaluation return of 100 through 20k steps; at 1 it is solved by ~12k
-    // (README, "Learning").
+    // (docs/benchmarks.md, "Learning").
     ("InvertedPendulum-v5", defaults(1.0, 1000)),
     ("InvertedDoublePendulum-v5", defaults(5.0, 1000)),
     ("SparseHalfCheetah-v5", defaults(50.0, 10_000)),

@@ -1,7 +1,7 @@
 //! The native update: every network runs forward once per input set, each loss's gradient in
 //! the network outputs comes in closed form ([`losses`](super::losses), [`policy`](super::policy)),
 //! and each network backpropagates only what its own loss needs. Written out rather than left to
-//! a generic autograd, it is what makes the learner faster than eager PyTorch on a CPU (README,
+//! a generic autograd, it is what makes the learner faster than eager PyTorch on a CPU (docs/benchmarks.md,
 //! "Learner speed"); [`super::candle`] computes the same update with candle's autograd.
 
 use super::adam::Adam;

@@ -5,8 +5,8 @@
 //! a one-sigma band per variant, as the paper's figures), `cells.png` on the maze (the same for
 //! distinct cells), `alpha.png` where a variant adapts alpha, one
 //! `maze_<variant>.png` heatmap of the visits of all its seeds, `rooms.csv` on the maze (the
-//! env step at which each seed first reached each room), and `table.md` (markdown for the
-//! README: first the preregistered comparisons with their tests, which `preregistered.json`
+//! env step at which each seed first reached each room), and `table.md` (markdown for
+//! docs/experiments.md: first the preregistered comparisons with their tests, which `preregistered.json`
 //! holds too, per seed and over seeds; then, labelled exploratory, the figures at the report
 //! steps and on the maze when each seed reached the far room).
 //!

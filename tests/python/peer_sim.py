@@ -1,6 +1,6 @@
 """A Cyclone DDS peer (the cyclonedds Python binding, dac_msgs types generated from msg/) that
 plays the SIM against `dac learner`, stepping a Gymnasium task in lockstep by the step protocol
-(README, "The step protocol"), and a launcher for the learner it steps against.
+(docs/nodes.md, "The step protocol"), and a launcher for the learner it steps against.
 
 The peer publishes EnvInfo (reliable, transient-local, keep-last 1), Observation and Reward
 (reliable, volatile), and /clock (best effort, keep-last 1, as rclcpp's and our nodes' time

@@ -6,7 +6,7 @@ logged by rosbags' own writer (storage mcap, its own standard types) with seeded
 timing: states the controller skips, ticks with no new state, a state published twice, states
 missing a joint, non-finite rewards and commands, commands beyond the bounds or of another
 length, a silence past the watchdog, done flags and the step limit. The transitions are computed
-here from the rule as the README writes it ("Rebuilding a robot stack's log"), independently of
+here from the rule as docs/recording.md writes it ("Rebuilding a robot stack's log"), independently of
 the Rust code, and `dac bag rebuild --robot` must give exactly them, drops counted by reason.
 The same holds for a live robot stack's log: an rclpy controller (the noisy PD balancer of
 results/inverted_pendulum/) driving the robot-stack sim, logging what it saw with rosbags.
@@ -112,7 +112,7 @@ def f32(values):
 
 
 def by_rule(log, settings=SETTINGS):
-    """The transitions and drops the README's pairing rule makes of the log: (log time, kind,
+    """The transitions and drops docs/recording.md's pairing rule makes of the log: (log time, kind,
     payload), a state's payload (stamp ns, names, positions, velocities), a command's its values."""
     joints, low, high = settings["joints"], settings["low"], settings["high"]
     drops = dict(lost=0, late=0, duplicate=0, stale=0, wrong_size=0, not_finite=0)

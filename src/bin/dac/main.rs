@@ -1803,13 +1803,15 @@ mod tests {
     }
 
     #[test]
-    fn every_command_line_in_the_readme_and_the_scripts_parses() {
+    fn every_command_line_in_the_readme_the_docs_and_the_scripts_parses() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
         let mut files = vec![root.join("README.md"), root.join("bags/make_samples.sh")];
-        for entry in std::fs::read_dir(root.join("launch_scripts")).unwrap() {
-            let path = entry.unwrap().path();
-            if path.extension().is_some_and(|e| e == "sh") {
-                files.push(path);
+        for (folder, extension) in [("launch_scripts", "sh"), ("docs", "md")] {
+            for entry in std::fs::read_dir(root.join(folder)).unwrap() {
+                let path = entry.unwrap().path();
+                if path.extension().is_some_and(|e| e == extension) {
+                    files.push(path);
+                }
             }
         }
         let mut checked = 0;
