@@ -162,24 +162,6 @@ enum Command {
         #[command(subcommand)]
         command: DebugCommand,
     },
-    /// Replaced by `dac bag rebuild` (and `dac bag plot` for --plot).
-    #[command(hide = true)]
-    Replay {
-        #[command(flatten)]
-        bags: LegacyBags,
-        #[command(flatten)]
-        output: RebuildOutput,
-        #[arg(long)]
-        plot: Option<PathBuf>,
-    },
-    /// Replaced by `dac bag train`.
-    #[command(hide = true)]
-    TrainOffline {
-        #[command(flatten)]
-        bags: LegacyBags,
-        #[command(flatten)]
-        training: BagTraining,
-    },
 }
 
 /// The bags a command reads, and how their transitions are rebuilt.
@@ -196,25 +178,6 @@ struct Bags {
     /// with robot mode's parameters and remaps after --ros-args.
     #[arg(long, conflicts_with = "from_topics")]
     robot: bool,
-}
-
-/// The bags as the old commands named them (`--bag PATH...`).
-#[derive(clap::Args)]
-struct LegacyBags {
-    #[arg(long = "bag", required = true, num_args = 1..)]
-    bags: Vec<PathBuf>,
-    #[arg(long)]
-    from_topics: bool,
-}
-
-impl From<LegacyBags> for Bags {
-    fn from(old: LegacyBags) -> Self {
-        Self {
-            bags: old.bags,
-            from_topics: old.from_topics,
-            robot: false,
-        }
-    }
 }
 
 /// What `dac bag rebuild` prints.
@@ -784,9 +747,6 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
-    /// Replaced by `dac debug trace`.
-    #[command(hide = true)]
-    Trace(TraceArgs),
 }
 
 /// A benchmark's --rate: a positive, finite number of steps per second.
@@ -1128,21 +1088,6 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 println!("enclave {name}: {}", dir.display());
             }
         },
-        Command::Replay { bags, output, plot } => {
-            replaced(
-                "dac replay --bag PATH...",
-                "dac bag rebuild PATH... (and dac bag plot PATH... --out PNG)",
-            );
-            let bags = bags.into();
-            if let Some(out) = &plot {
-                bag_plot(&bags, out, &ros_args)?;
-            }
-            bag_rebuild(&bags, &output, &ros_args)?;
-        }
-        Command::TrainOffline { bags, training } => {
-            replaced("dac train-offline --bag PATH...", "dac bag train PATH...");
-            bag_train(bags.into(), training, &ros_args)?;
-        }
         Command::Debug {
             command: DebugCommand::Trace(args),
         } => trace(args)?,
@@ -1239,12 +1184,6 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 &bench::robot::run(&options)?,
                 bench::robot::table,
             )?;
-        }
-        Command::Bench {
-            command: BenchCommand::Trace(args),
-        } => {
-            replaced("dac bench trace", "dac debug trace");
-            trace(args)?;
         }
         Command::Bag {
             command: BagCommand::Info { path, json },
@@ -1462,11 +1401,6 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
         }
     }
     Ok(())
-}
-
-/// Says on stderr that `old` is now `new` (the old commands still work, hidden from --help).
-fn replaced(old: &str, new: &str) {
-    eprintln!("note: `{old}` is now `{new}`");
 }
 
 /// What of the bags to read; with `--robot`, robot mode's settings for reading a robot
@@ -1839,13 +1773,13 @@ mod tests {
     }
 
     #[test]
-    fn the_old_commands_still_parse_hidden() {
+    fn every_command_is_shown_and_none_is_an_alias() {
         for old in [
             &["dac", "replay", "--bag", "b", "--plot", "p.png"][..],
             &["dac", "train-offline", "--bag", "b", "--updates", "3"],
             &["dac", "bench", "trace", "--out", "t"],
         ] {
-            assert!(Cli::try_parse_from(old).is_ok(), "{old:?}");
+            assert!(Cli::try_parse_from(old).is_err(), "{old:?}");
         }
         let command = Cli::command();
         let shown: Vec<&str> = command
