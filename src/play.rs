@@ -5,7 +5,7 @@
 //! /dac/transitions — which makes small sample bags for `dac bag rebuild` (bags/ holds one).
 
 use crate::env;
-use crate::protocol::join::Joiner;
+use crate::protocol::join::{Joined, Joiner};
 use crate::protocol::msgs::{Action, EnvInfo, Header, Observation, Reward, Time, Transition};
 use crate::record::{Qos, Recorder, RecorderOptions, Topic, now_ns, transition_message};
 use anyhow::Result;
@@ -193,7 +193,7 @@ impl Recording {
             self.joiner.on_observation(next),
             self.joiner.on_reward(&reward),
         ];
-        for transition in joined.into_iter().filter_map(|j| j.transition) {
+        for transition in joined.into_iter().filter_map(Joined::transition) {
             self.recorder.write(
                 self.transitions,
                 &transition_message(&transition, reward.header.clone()),

@@ -110,7 +110,7 @@ mod tests {
                 Arrived::First(obs) => joiner.on_observation(&obs),
                 Arrived::Second(reward) => joiner.on_reward(&reward),
             };
-            stored += usize::from(joined.transition.is_some());
+            stored += usize::from(joined.transition().is_some());
         }
         assert_eq!((stored, joiner.drops.clone()), (40, DropCounts::default()));
 
@@ -119,10 +119,10 @@ mod tests {
         let mut joiner = Joiner::new(4, 1);
         let mut stored = 0;
         for (obs, _) in &observations {
-            stored += usize::from(joiner.on_observation(obs).transition.is_some());
+            stored += usize::from(joiner.on_observation(obs).transition().is_some());
         }
         for (reward, _) in &rewards {
-            stored += usize::from(joiner.on_reward(reward).transition.is_some());
+            stored += usize::from(joiner.on_reward(reward).transition().is_some());
         }
         assert!(
             stored < 40 && joiner.drops.lost > 0,

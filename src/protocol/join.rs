@@ -59,12 +59,24 @@ impl DropCounts {
 }
 
 /// What the join made of one message.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct Joined {
-    /// The transition this message completed.
-    pub transition: Option<Transition>,
-    /// The message was dropped, and why.
-    pub dropped: Option<DropReason>,
+#[derive(Debug, Clone, PartialEq)]
+pub enum Joined {
+    /// It completed this transition.
+    Transition(Transition),
+    /// It was taken and waits for the rest of its step.
+    Taken,
+    /// It was dropped (and counted), for this reason.
+    Dropped(DropReason),
+}
+
+impl Joined {
+    /// The transition the message completed, if it did.
+    pub fn transition(self) -> Option<Transition> {
+        match self {
+            Joined::Transition(transition) => Some(transition),
+            Joined::Taken | Joined::Dropped(_) => None,
+        }
+    }
 }
 
 /// The newest observation taken for an env.
@@ -191,16 +203,11 @@ impl Joiner {
 
     fn tally(&mut self, joined: Result<Option<Transition>, DropReason>) -> Joined {
         match joined {
-            Ok(transition) => Joined {
-                transition,
-                dropped: None,
-            },
+            Ok(Some(transition)) => Joined::Transition(transition),
+            Ok(None) => Joined::Taken,
             Err(reason) => {
                 self.drops.count(reason);
-                Joined {
-                    transition: None,
-                    dropped: Some(reason),
-                }
+                Joined::Dropped(reason)
             }
         }
     }
@@ -369,7 +376,7 @@ mod tests {
                 Msg::O(o) => joiner.on_observation(o),
                 Msg::R(r) => joiner.on_reward(r),
             };
-            out.extend(joined.transition);
+            out.extend(joined.transition());
         }
         (out, joiner.drops)
     }
@@ -730,13 +737,13 @@ mod tests {
                 cdr_encoding::from_bytes::<Observation, byteorder::LittleEndian>(&o_bytes)
             {
                 decoded += 1;
-                out.extend(joiner.on_observation(&o).transition);
+                out.extend(joiner.on_observation(&o).transition());
             }
             if let Ok((r, _)) =
                 cdr_encoding::from_bytes::<Reward, byteorder::LittleEndian>(&r_bytes)
             {
                 decoded += 1;
-                out.extend(joiner.on_reward(&r).transition);
+                out.extend(joiner.on_reward(&r).transition());
             }
             for t in out {
                 joined += 1;

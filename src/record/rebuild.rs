@@ -281,7 +281,7 @@ fn from_raw_topics(paths: &[PathBuf]) -> Result<Parts> {
             Step::Observation(o) => joiner.on_observation(o),
             Step::Reward(r) => joiner.on_reward(r),
         };
-        transitions.extend(joined.transition);
+        transitions.extend(joined.transition());
     }
     let mut drops = joiner.drops;
     drops.wrong_size += undecodable;

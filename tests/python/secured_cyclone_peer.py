@@ -12,6 +12,7 @@ on success and prints a JSON line of what happened.
 """
 
 import ctypes
+import faulthandler
 import functools
 import json
 import os
@@ -23,6 +24,10 @@ import tempfile
 import time
 
 import conftest
+
+# Should the binding crash (SIGSEGV, seen twice in CI), the Python stack it crashed in goes to
+# stderr, which the test shows.
+faulthandler.enable()
 
 TASK, SEED, STEPS = "InvertedPendulum-v5", 4, 200
 PLUGINS = "/usr/lib/x86_64-linux-gnu/libddsc0debian"

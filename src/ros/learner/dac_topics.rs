@@ -13,7 +13,7 @@ use super::policy::{Counters, Policy, StatsTicker};
 use super::sink::Sink;
 use crate::protocol::arrival::{ArrivalOrder, Arrived};
 use crate::protocol::env_map::{EnvMap, MAX_ENVS};
-use crate::protocol::join::{DropReason, Joiner};
+use crate::protocol::join::{DropReason, Joined, Joiner};
 use crate::protocol::msgs::{Action, EnvInfo, Header, LearnerStats, Observation, Reward};
 use crate::ros::args::{Param, RosArgs};
 use crate::ros::node::{RosNode, flush, latched, publish, reliable};
@@ -315,12 +315,16 @@ impl State {
         if let Some(recording) = &self.sink.recording {
             recording.observation(&obs);
         }
-        let joined = self.joiner.on_observation(&obs);
-        if let Some(transition) = joined.transition {
-            self.store(transition, &obs.header)?;
-        }
+        let dropped = match self.joiner.on_observation(&obs) {
+            Joined::Transition(transition) => {
+                self.store(transition, &obs.header)?;
+                None
+            }
+            Joined::Taken => None,
+            Joined::Dropped(reason) => Some(reason),
+        };
         let ends = obs.terminated || obs.truncated;
-        match joined.dropped {
+        match dropped {
             // Taken (a gap before it is counted, but the observation itself is good).
             None | Some(DropReason::Lost) if !ends => self.wait_for_answer(obs),
             // The sim did not get our answer and asks again: the same answer.
@@ -352,7 +356,7 @@ impl State {
         if let Some(recording) = &self.sink.recording {
             recording.reward(reward);
         }
-        if let Some(transition) = self.joiner.on_reward(reward).transition {
+        if let Some(transition) = self.joiner.on_reward(reward).transition() {
             self.store(transition, &reward.header)?;
         }
         Ok(())
