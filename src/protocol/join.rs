@@ -690,37 +690,16 @@ mod tests {
     /// learner reads it.
     #[test]
     fn no_bytes_from_the_network_panic_the_join_or_reach_it_not_finite() {
-        use rand::{Rng, SeedableRng};
+        use crate::protocol::hostile::damaged;
+        use rand::SeedableRng;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let specials = [f64::NAN, f64::INFINITY, 1e300, -4e38, 3e38, 0.0];
         let mut joiner = Joiner::new(2, 1);
         let (mut joined, mut decoded) = (0, 0);
-        let mutate = |mut bytes: Vec<u8>, rng: &mut rand_chacha::ChaCha8Rng| {
-            // One message in four damaged: the others keep episodes going, so that joins happen.
-            match rng.random_range(0..12) {
-                0 => {
-                    bytes = (0..rng.random_range(0..120))
-                        .map(|_| rng.random())
-                        .collect()
-                }
-                1 => bytes.truncate(rng.random_range(0..bytes.len())),
-                2 => {
-                    let at = rng.random_range(0..bytes.len());
-                    bytes[at] = rng.random();
-                }
-                _ => {}
-            }
-            bytes
-        };
+        // One message in four damaged: the others keep episodes going, so that joins happen.
+        let mutate = |bytes, rng: &mut _| damaged(bytes, rng, 9, 120);
         for i in 0..40_000u32 {
             let (episode, step) = (u64::from(i / 50), i % 50);
-            let value = |rng: &mut rand_chacha::ChaCha8Rng| {
-                if rng.random_bool(0.1) {
-                    specials[rng.random_range(0..specials.len())]
-                } else {
-                    rng.random_range(-5.0..5.0)
-                }
-            };
+            let value = |rng: &mut _| crate::protocol::hostile::value(rng, 0.1, 5.0);
             let mut o = obs(0, episode, step, value(&mut rng) as f32);
             o.data[1] = value(&mut rng) as f32;
             let r = reward(0, episode, step, value(&mut rng));

@@ -10,6 +10,8 @@
 pub mod arrival;
 pub mod convert;
 pub mod env_map;
+#[cfg(test)]
+pub(crate) mod hostile;
 pub mod join;
 pub mod msgs;
 pub mod robot_pairing;

@@ -549,23 +549,7 @@ mod tests {
     #[test]
     fn every_command_is_finite_in_bounds_and_rate_limited_whatever_comes_in() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-        let specials = [
-            f64::NAN,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            1e300,
-            -1e300,
-            0.0,
-            -0.0,
-            f64::MIN_POSITIVE,
-        ];
-        let value = |rng: &mut rand_chacha::ChaCha8Rng| {
-            if rng.random_bool(0.3) {
-                specials[rng.random_range(0..specials.len())]
-            } else {
-                rng.random_range(-20.0..20.0)
-            }
-        };
+        let value = |rng: &mut _| crate::protocol::hostile::value(rng, 0.3, 20.0);
         for safe in [
             SafeCommand::HoldMeasured,
             SafeCommand::HoldLast,

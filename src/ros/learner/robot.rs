@@ -735,15 +735,6 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let joints = ["a".to_string(), "b".to_string()];
         let limits = Limits::new(vec![-1.0, 0.0], vec![1.0, 2.0], 0.1).unwrap();
-        let specials = [
-            f64::NAN,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            1e300,
-            -1e300,
-            3.5e38,
-            0.0,
-        ];
         let (mut commands, mut dropped) = (0, 0);
         for fields in [
             JointFields::Positions,
@@ -757,13 +748,7 @@ mod tests {
             );
             let mut last: Option<Vec<f64>> = None;
             for _ in 0..20_000 {
-                let mut value = || {
-                    if rng.random_bool(0.2) {
-                        specials[rng.random_range(0..specials.len())]
-                    } else {
-                        rng.random_range(-5.0..5.0)
-                    }
-                };
+                let mut value = || crate::protocol::hostile::value(&mut rng, 0.2, 5.0);
                 let valid = JointState {
                     name: vec!["b".into(), "a".into()],
                     position: vec![value(), value()],
@@ -771,22 +756,13 @@ mod tests {
                     effort: vec![value(), value()],
                     ..JointState::default()
                 };
-                let mut bytes = cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&valid).unwrap();
-                match rng.random_range(0..4) {
-                    0 => {
-                        bytes = (0..rng.random_range(0..200))
-                            .map(|_| rng.random())
-                            .collect()
-                    }
-                    1 => bytes.truncate(rng.random_range(0..bytes.len())),
-                    2 => {
-                        for _ in 0..rng.random_range(1..6) {
-                            let at = rng.random_range(0..bytes.len());
-                            bytes[at] = rng.random();
-                        }
-                    }
-                    _ => {}
-                }
+                let bytes = crate::protocol::hostile::damaged(
+                    cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&valid).unwrap(),
+                    &mut rng,
+                    // Three messages in four damaged.
+                    1,
+                    200,
+                );
                 let Ok((message, _)) =
                     cdr_encoding::from_bytes::<JointState, byteorder::LittleEndian>(&bytes)
                 else {
