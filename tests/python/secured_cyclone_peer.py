@@ -117,7 +117,10 @@ def play_sim(participant, keystore, node_enclave):
             summary = peer.serve(learner, 60)
         finally:
             learner.kill()
-        assert summary["transitions"] == STEPS and all(n == 0 for n in summary["drops"].values()), summary
+        assert summary["transitions"] == STEPS, summary
+        # No drop but the duplicates of observations the peer published again (its first action
+        # can go to no one: the learner's action writer has not matched the peer's reader yet).
+        peer.assert_answered_once_each(summary)
         peer_sim.assert_replay_is_the_log(pathlib.Path(run) / "checkpoint" / "replay.safetensors", peer.transitions, STEPS)
     return {"transitions": summary["transitions"], "seconds": round(time.monotonic() - started, 2)}
 
