@@ -108,18 +108,21 @@ pub struct Resolved {
 }
 
 pub fn resolve(file: Option<&Path>, overrides: &Overrides) -> Result<Resolved> {
-    let table = match file {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read config {}", path.display()))?;
-            toml::from_str(&text).with_context(|| format!("config {}", path.display()))?
-        }
-        None => toml::Table::new(),
-    };
+    let table = read(file)?;
     let origin = file
         .map(|p| format!("config {}", p.display()))
         .unwrap_or_else(|| "config".into());
     resolve_table(table, &origin, overrides)
+}
+
+/// A config file's TOML tree (an empty one without a file), before its keys are checked.
+pub fn read(file: Option<&Path>) -> Result<toml::Table> {
+    let Some(path) = file else {
+        return Ok(toml::Table::new());
+    };
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read config {}", path.display()))?;
+    toml::from_str(&text).with_context(|| format!("config {}", path.display()))
 }
 
 /// The config file's TOML tree with each named key set (a ROS parameter: `task`, `seed`,

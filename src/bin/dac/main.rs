@@ -896,13 +896,7 @@ fn run(cli: Cli, ros_args: Vec<String>) -> Result<()> {
                 &ros_args,
                 &dac::ros::logging::logger_name(&node_name, &namespace),
             );
-            let file =
-                match &config {
-                    Some(path) => toml::from_str(&std::fs::read_to_string(path).map_err(|e| {
-                        anyhow::anyhow!("cannot read config {}: {e}", path.display())
-                    })?)?,
-                    None => toml::Table::new(),
-                };
+            let file = dac::config::read(config.as_deref())?;
             let mut params = ros_args.parameters(&node_name, &namespace)?;
             params.extend(
                 flags
