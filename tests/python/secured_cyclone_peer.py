@@ -25,8 +25,8 @@ import time
 
 import conftest
 
-# Should the binding crash (SIGSEGV, seen twice in CI), the Python stack it crashed in goes to
-# stderr, which the test shows.
+# Should the binding crash while the peer runs, the Python stack it crashed in goes to stderr,
+# which the test shows.
 faulthandler.enable()
 
 TASK, SEED, STEPS = "InvertedPendulum-v5", 4, 200
@@ -170,7 +170,12 @@ def main():
 
     participant = DomainParticipant(0)
     played = (play_sim if role == "sim" else play_learner)(participant, keystore, node_enclave)
-    print(json.dumps(played))
+    print(json.dumps(played), flush=True)
+    # Deleting a secured participant can crash Debian's Cyclone 0.10.2 (SIGSEGV in its teardown,
+    # a timer thread clearing memory the interpreter still used: seen in a core dump, in about
+    # one case in 250): the run is over and reported, so leave without deleting it.
+    sys.stderr.flush()
+    os._exit(0)
 
 
 if __name__ == "__main__":
