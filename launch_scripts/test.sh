@@ -65,6 +65,6 @@ background+=("$learning")
 cargo test --locked -- --skip "$learning_test" --exact
 # The rclpy peer tests must run here, not skip for want of ROS 2 (setup installed it); they drive
 # the dev build of `dac` that cargo test made.
-DAC_REQUIRE_RCLPY=1 .venv/bin/python -m pytest -q tests/python
+DAC_REQUIRE_RCLPY=1 .venv/bin/python -m pytest -q -rs tests/python
 finish "the learning test" "$learning" "$logs/learning.log"
 cat "$logs/learning.log"
