@@ -85,7 +85,15 @@ def test_the_release_with_its_patches_is_the_vendored_source(name, tmp_path):
     assert not differing, f"vendor/{name}/src differs from the release with its patches in: {differing}"
 
 
-def test_every_patch_belongs_to_a_vendored_crate():
+def test_every_patch_belongs_to_a_vendored_crate_and_marks_each_place_it_changes():
     for patch in sorted(PATCHES.iterdir()):
         assert patch.suffix == ".patch", patch.name
         assert any(patch.name.startswith(f"{name}-") for name in CRATES), patch.name
+        # Each hunk adds the marker that names the patch, so a reader of the vendored source
+        # finds every patched place (grep "dac: vendor/patches").
+        marker = f"// dac: vendor/patches/{patch.name} (vendor/README.md)"
+        hunks = patch.read_text().split("\n@@ ")[1:]
+        assert hunks, patch.name
+        for hunk in hunks:
+            added = [line[1:].strip() for line in hunk.splitlines() if line.startswith("+")]
+            assert marker in added, f"{patch.name}: a hunk without its marker:\n@@ {hunk[:300]}"
