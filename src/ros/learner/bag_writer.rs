@@ -15,6 +15,7 @@
 //! is told ([`Recording::failure`]) and goes on acting and learning, and what it hands over
 //! after that is counted as dropped too.
 
+use super::worker::Worker;
 use crate::protocol::msgs::{
     self, Action, Bool, EnvInfo, Float64, Float64MultiArray, Header, JointState, LearnerStats,
     Observation, Reward,
@@ -23,12 +24,11 @@ use crate::record::{
     BagMetadata, Qos, Recorder, RecorderOptions, Stamped, Topic, now_ns, transition_message,
 };
 use crate::transition::Transition;
-use anyhow::{Result, anyhow};
+use anyhow::Result;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
+use std::sync::mpsc::{Receiver, TryRecvError};
 use std::sync::{Arc, OnceLock};
-use std::thread::JoinHandle;
 use std::time::Duration;
 
 /// How often the recording thread takes what was handed over.
@@ -73,8 +73,7 @@ pub enum Raw {
 }
 
 pub struct Recording {
-    sender: Option<SyncSender<(Item, u64)>>,
-    handle: Option<JoinHandle<Result<BagMetadata>>>,
+    worker: Worker<(Item, u64), BagMetadata>,
     raw: Option<Raw>,
     dir: std::path::PathBuf,
     /// Messages handed over but not recorded: the queue was full, or the thread had stopped.
@@ -180,21 +179,17 @@ impl Recording {
                 _ => None,
             },
         };
-        let (sender, receiver) = mpsc::sync_channel(QUEUE);
         let thread = Arc::new(ThreadState::default());
         let state = Arc::clone(&thread);
-        let handle = std::thread::Builder::new()
-            .name("dac-recording".into())
-            .spawn(move || {
-                let recorded = record(recorder, topics, receiver, flush_interval, &state.written);
-                if let Err(e) = &recorded {
-                    let _ = state.failure.set(format!("{e:#}"));
-                }
-                recorded
-            })?;
+        let worker = Worker::start("recording", QUEUE, move |receiver| {
+            let recorded = record(recorder, topics, receiver, flush_interval, &state.written);
+            if let Err(e) = &recorded {
+                let _ = state.failure.set(format!("{e:#}"));
+            }
+            recorded
+        })?;
         Ok(Self {
-            sender: Some(sender),
-            handle: Some(handle),
+            worker,
             raw,
             dir: dir.to_path_buf(),
             dropped: AtomicU64::new(0),
@@ -272,8 +267,7 @@ impl Recording {
     /// Queues `item` for the thread, or counts it dropped (the queue full, or the thread
     /// stopped): never waits.
     fn send_at(&self, item: Item, time: u64) {
-        let sender = self.sender.as_ref().expect("sending before finish");
-        if sender.try_send((item, time)).is_err() {
+        if self.worker.sender().try_send((item, time)).is_err() {
             self.dropped.fetch_add(1, Ordering::Relaxed);
         }
     }
@@ -281,13 +275,7 @@ impl Recording {
     /// Records what was sent and finishes the bag; what it holds. A recording that stopped on
     /// a failed write is not an error here: the node said so when it happened.
     pub fn finish(mut self) -> Result<Recorded> {
-        drop(self.sender.take());
-        let finished = self
-            .handle
-            .take()
-            .expect("finished once")
-            .join()
-            .map_err(|_| anyhow!("the recording thread panicked"))?;
+        let finished = self.worker.finish()?;
         // The thread's error is its failure, which it set.
         let messages = match finished {
             Ok(metadata) => metadata.files.iter().map(|f| f.message_count).sum(),
@@ -298,17 +286,6 @@ impl Recording {
             dropped: self.dropped(),
             failure: self.failure().map(str::to_string),
         })
-    }
-}
-
-impl Drop for Recording {
-    /// Finishes the bag as [`Recording::finish`] does, so that a node that stops by an error
-    /// still leaves a finished bag.
-    fn drop(&mut self) {
-        drop(self.sender.take());
-        if let Some(handle) = self.handle.take() {
-            let _ = handle.join();
-        }
     }
 }
 

@@ -15,6 +15,7 @@ mod robot;
 pub mod robot_settings;
 mod sink;
 mod updates;
+mod worker;
 
 pub use options::{Options, Pacing, PretrainFrom, Summary};
 

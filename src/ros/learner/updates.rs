@@ -16,16 +16,16 @@
 //! a [`Training`] without [`Training::finish`] (an error or a panic on the acting side) still
 //! stops the thread after its final checkpoint.
 
+use super::worker::Worker;
 use crate::dac::UpdateStats;
 use crate::dac::actor::{Actor, PolicySnapshot};
 use crate::learner::{Health, Learner, save_checkpoint};
 use crate::transition::Transition;
-use anyhow::{Result, anyhow};
+use anyhow::Result;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, TrySendError};
 use std::sync::{Arc, Condvar, Mutex};
-use std::thread::JoinHandle;
 use std::time::Duration;
 
 /// The most transitions waiting for the training thread: seconds of 8 sims at 1 kHz, so that
@@ -33,9 +33,8 @@ use std::time::Duration;
 pub const QUEUE: usize = 1 << 16;
 
 pub struct Training {
-    sender: Option<SyncSender<Transition>>,
+    worker: Worker<Transition, Learner>,
     shared: Arc<Shared>,
-    handle: Option<JoinHandle<Result<Learner>>>,
     lockstep: bool,
     sent: u64,
     /// Transitions the queue had no room for (real time).
@@ -98,21 +97,17 @@ impl Training {
             paused: AtomicBool::new(false),
             finished: AtomicBool::new(false),
         });
-        let (sender, receiver) = mpsc::sync_channel(QUEUE);
         let thread_shared = Arc::clone(&shared);
-        let handle = std::thread::Builder::new()
-            .name("dac-training".into())
-            .spawn(move || {
-                let result = pool
-                    .install(|| train(learner, receiver, &thread_shared, lockstep, &checkpoints));
-                thread_shared.finished.store(true, Ordering::SeqCst);
-                thread_shared.processed_changed.notify_all();
-                result
-            })?;
+        let worker = Worker::start("training", QUEUE, move |receiver| {
+            let result =
+                pool.install(|| train(learner, receiver, &thread_shared, lockstep, &checkpoints));
+            thread_shared.finished.store(true, Ordering::SeqCst);
+            thread_shared.processed_changed.notify_all();
+            result
+        })?;
         Ok(Self {
-            sender: Some(sender),
+            worker,
             shared,
-            handle: Some(handle),
             lockstep,
             sent: 0,
             dropped: 0,
@@ -122,7 +117,7 @@ impl Training {
     /// Hands `transition` to the thread: in lockstep waiting for room (the acting side waits
     /// for the thread anyway), in real time dropping it if there is none.
     pub fn send(&mut self, transition: Transition) -> Result<()> {
-        let sender = self.sender.as_ref().expect("sending before finish");
+        let sender = self.worker.sender();
         let thread_gone = if self.lockstep {
             sender.send(transition).is_err()
         } else {
@@ -202,31 +197,12 @@ impl Training {
     /// Stops the thread once it has stored everything sent (and, in lockstep, done its updates),
     /// after its final checkpoint; the learner it trained.
     pub fn finish(mut self) -> Result<Learner> {
-        drop(self.sender.take());
-        self.handle
-            .take()
-            .expect("finished once")
-            .join()
-            .map_err(|_| anyhow!("the training thread panicked"))?
+        self.worker.finish()?
     }
 
     /// The error the thread ended with.
     fn failure(&mut self) -> anyhow::Error {
-        match self.handle.take().map(|h| h.join()) {
-            Some(Ok(Err(e))) => e.context("training stopped"),
-            _ => anyhow!("the training thread stopped"),
-        }
-    }
-}
-
-impl Drop for Training {
-    /// Stops the thread as [`Training::finish`] does, so that a run that ends by an error
-    /// still leaves its final checkpoint.
-    fn drop(&mut self) {
-        drop(self.sender.take());
-        if let Some(handle) = self.handle.take() {
-            let _ = handle.join();
-        }
+        self.worker.failure()
     }
 }
 

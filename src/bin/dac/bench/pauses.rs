@@ -35,10 +35,12 @@ impl PauseProbe {
         let stop = Arc::new(AtomicBool::new(false));
         let count = Arc::new(AtomicU64::new(0));
         let longest_us = Arc::new(AtomicU64::new(0));
+        // From the start, not from the thread's first turn: a probe whose thread is scheduled
+        // late has seen that much of a pause too.
+        let mut last = Instant::now();
         let thread = {
             let (stop, count, longest_us) = (stop.clone(), count.clone(), longest_us.clone());
             std::thread::spawn(move || {
-                let mut last = Instant::now();
                 while !stop.load(Ordering::Relaxed) {
                     std::thread::sleep(Duration::from_millis(1));
                     let now = Instant::now();
@@ -111,8 +113,13 @@ mod tests {
             .status()
             .unwrap();
         assert!(stopped.success());
-        std::thread::sleep(Duration::from_millis(20));
-        let pauses = probe.take();
+        // The probe's thread sees the gap once it runs again: on a busy machine, not at once.
+        let deadline = Instant::now() + Duration::from_secs(10);
+        let mut pauses = probe.take();
+        while pauses.count == 0 && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(10));
+            pauses = probe.take();
+        }
         assert!(pauses.count >= 1, "{pauses:?}");
         assert!(pauses.longest_ms >= 150.0, "{pauses:?}");
     }
