@@ -214,17 +214,13 @@ pub fn resolve_table(table: toml::Table, origin: &str, overrides: &Overrides) ->
     ));
     let mut dac: DacConfig = keys.try_into().context("[dac]")?;
     if overrides.sac {
-        let from_file = (file_alpha && dac.alpha != Alpha::Fixed(1.0)).then_some(dac.alpha);
-        if let Some(alpha) = overrides
-            .alpha
-            .filter(|a| *a != Alpha::Fixed(1.0))
-            .or(from_file)
-        {
+        let from_file = (file_alpha && dac.alpha != Alpha::SAC).then_some(dac.alpha);
+        if let Some(alpha) = overrides.alpha.filter(|a| *a != Alpha::SAC).or(from_file) {
             bail!(
                 "--algo sac means alpha = 1; it conflicts with alpha {alpha} (from --alpha or dac.alpha)"
             );
         }
-        dac.alpha = Alpha::Fixed(1.0);
+        dac.alpha = Alpha::SAC;
     } else if let Some(alpha) = overrides.alpha {
         dac.alpha = alpha;
     }

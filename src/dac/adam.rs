@@ -3,6 +3,7 @@
 
 use super::config::AdamEpsilon;
 use super::matrix::Matrix;
+use rayon::prelude::*;
 
 pub const BETA1: f32 = 0.9;
 pub const BETA2: f32 = 0.999;
@@ -43,6 +44,8 @@ impl Adam {
 
     /// One step on every parameter, each with its gradient, in the order the moments follow.
     /// All parameters share the step counter, as separate optimisers stepped together would.
+    /// The parameters are stepped in parallel on rayon's pool, each on one thread, so the
+    /// result does not depend on the thread count.
     pub fn step<'a>(
         &mut self,
         params: impl Iterator<Item = &'a mut Matrix>,
@@ -54,16 +57,18 @@ impl Adam {
             1.0 - f64::from(BETA1).powi(t),
             1.0 - f64::from(BETA2).powi(t),
         );
-        for ((param, grad), (m, v)) in params.zip(grads).zip(self.moments.iter_mut()) {
+        let (learning_rate, form) = (self.learning_rate, self.epsilon_form);
+        let mut each: Vec<_> = params.zip(grads).zip(self.moments.iter_mut()).collect();
+        each.par_iter_mut().for_each(|((param, grad), (m, v))| {
             let elements = param
                 .data_mut()
                 .iter_mut()
                 .zip(grad.data())
                 .zip(m.data_mut().iter_mut().zip(v.data_mut().iter_mut()));
-            match self.epsilon_form {
+            match form {
                 // TF1: p -= lr_t m / (sqrt(v) + eps) with lr_t = lr sqrt(1 - b2^t) / (1 - b1^t).
                 AdamEpsilon::Tf1 => {
-                    let lr_t = (self.learning_rate * bias2.sqrt() / bias1) as f32;
+                    let lr_t = (learning_rate * bias2.sqrt() / bias1) as f32;
                     for ((p, &g), (m, v)) in elements {
                         (*m, *v) = moments(*m, *v, g);
                         *p -= lr_t * *m / (v.sqrt() + EPSILON);
@@ -72,14 +77,14 @@ impl Adam {
                 // PyTorch: p -= (lr / (1 - b1^t)) m / (sqrt(v) / sqrt(1 - b2^t) + eps).
                 AdamEpsilon::Pytorch => {
                     let (step_size, bias2_sqrt) =
-                        ((self.learning_rate / bias1) as f32, bias2.sqrt() as f32);
+                        ((learning_rate / bias1) as f32, bias2.sqrt() as f32);
                     for ((p, &g), (m, v)) in elements {
                         (*m, *v) = moments(*m, *v, g);
                         *p -= step_size * (*m / (v.sqrt() / bias2_sqrt + EPSILON));
                     }
                 }
             }
-        }
+        });
     }
 }
 

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 pub enum Alpha {
     /// A constant in [0, 1]. 1 is SAC (with a V network), 0 is off-policy RL without entropy.
     Fixed(f64),
-    /// alpha(s) = 0.49 * sigmoid(net(s)) + 0.5, in (0.5, 0.99), learned (paper section 5).
+    /// alpha(s) in (0.5, 0.99), learned (paper section 5; [`Weighting::Learned`]).
     Adaptive,
 }
 
@@ -41,15 +41,53 @@ impl From<Alpha> for AlphaRepr {
 }
 
 impl Alpha {
-    /// Whether the losses need the ratio network R: for 0 < alpha < 1 and adaptive alpha (the
-    /// limits 0 and 1 have log R = 0 or no entropy terms).
-    pub fn uses_ratio(self) -> bool {
+    /// alpha = 1: SAC (with a V network).
+    pub const SAC: Alpha = Alpha::Fixed(1.0);
+
+    /// How this alpha enters the losses: the one place that decides it, for both backends and
+    /// for which networks exist.
+    pub fn regime(self) -> Regime {
         match self {
-            Alpha::Fixed(a) => a > 0.0 && a < 1.0,
-            Alpha::Adaptive => true,
+            Alpha::Fixed(a) if a >= 1.0 => Regime::Sac,
+            Alpha::Fixed(a) if a <= 0.0 => Regime::NoEntropy,
+            Alpha::Fixed(a) => Regime::Diverse(Weighting::Constant(a as f32)),
+            Alpha::Adaptive => Regime::Diverse(Weighting::Learned),
         }
     }
+
+    /// Whether the losses need the ratio network R.
+    pub fn uses_ratio(self) -> bool {
+        matches!(self.regime(), Regime::Diverse(_))
+    }
+
+    /// Whether alpha is a network of its own.
+    pub fn is_learned(self) -> bool {
+        self.regime() == Regime::Diverse(Weighting::Learned)
+    }
 }
+
+/// How alpha enters the losses; alpha = 0 and 1 are taken as limits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Regime {
+    /// alpha = 1, SAC with a V network: log R = 0, so no ratio network.
+    Sac,
+    /// alpha = 0: no entropy terms, no ratio network.
+    NoEntropy,
+    /// 0 < alpha < 1, or adaptive: the ratio network R, and alpha per row.
+    Diverse(Weighting),
+}
+
+/// Where a diverse regime's alpha comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Weighting {
+    Constant(f32),
+    /// alpha(s) = [`ADAPTIVE_ALPHA_SPAN`] sigmoid(z(s)) + [`ADAPTIVE_ALPHA_MIN`] (section 5).
+    Learned,
+}
+
+/// The adaptive alpha's range: alpha(s) = 0.49 sigmoid(z) + 0.5, in (0.5, 0.99).
+pub const ADAPTIVE_ALPHA_SPAN: f32 = 0.49;
+pub const ADAPTIVE_ALPHA_MIN: f32 = 0.5;
 
 impl std::fmt::Display for Alpha {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {

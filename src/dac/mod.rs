@@ -19,6 +19,7 @@ pub mod nets;
 pub mod policy;
 
 pub use config::{AdamEpsilon, Alpha, Backend, DacConfig, PolicyQ};
+pub use native::take_busy_times;
 
 use anyhow::{Result, ensure};
 use candle::CandleNets;

@@ -19,7 +19,6 @@
 use super::preregistered::{self, Metric, Outcome, SeedEvaluations};
 use super::stats;
 use super::{Experiment, Reference, Run};
-use crate::dac::Alpha;
 use crate::env::CellVisits;
 use crate::env::maze::ROOMS;
 use crate::train::checkpoint::History;
@@ -163,7 +162,7 @@ pub fn summarize(experiment: &Experiment, out: &Path) -> Result<Results> {
             .iter()
             .zip(&histories)
             .map(|(r, h)| {
-                let adapted = r.config.dac.alpha == Alpha::Adaptive;
+                let adapted = r.config.dac.alpha.is_learned();
                 let samples = h.metrics.iter().map(|row| Sample {
                     env_steps: row.env_steps,
                     eval_return: row.eval_return,

@@ -6,7 +6,7 @@ their sum (what a loss must not train through goes through jax.lax.stop_gradient
 policy reads Q and R with stopped weights, so each network gets its own loss's gradient), Adam
 in PyTorch's form, the target-V EMA, all in one jitted function.
 
-As a script it speaks the helper protocol of dac_reference.py: it builds the networks and a batch
+As a script it speaks the helper protocol of bench_helper.py: it builds the networks and a batch
 (random_setup), prints {"ready": true}, and for every "round" line on stdin times that many
 updates and prints {"ms_per_update": ...}. --threads pins the process to that many CPUs before
 XLA starts, which is what bounds XLA's CPU thread pools.
@@ -148,7 +148,7 @@ class DacJax:
 
 
 def main():
-    from dac_reference import helper_args, random_setup, serve, timed
+    from bench_helper import helper_args, random_setup, serve, timed
 
     args = helper_args()
     # Before XLA starts: its CPU thread pools size themselves to the CPUs allowed.
@@ -157,7 +157,6 @@ def main():
 
     params, config, batch = random_setup(args.obs_size, args.action_size, args.hidden, args.alpha, args.batch_size, 0)
     dac = DacJax({k: np.asarray(v) for k, v in params.items()}, config, args.action_size)
-    batch = {k: v.numpy() for k, v in batch.items()}
     rng = np.random.default_rng(0)
 
     def run(updates):

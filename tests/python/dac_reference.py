@@ -10,14 +10,11 @@ prints {"ready": true}, and for every "round" line on stdin times that many upda
 {"ms_per_update": ...} (wall-clock, torch.set_num_threads(--threads)).
 """
 
-import argparse
-import json
 import math
-import sys
-import time
 
 import numpy as np
 import torch
+from bench_helper import helper_args, random_setup, serve, timed
 
 HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 LOG_SIGMA_MIN, LOG_SIGMA_MAX = -20.0, 2.0
@@ -155,79 +152,11 @@ class DacReference:
         return {n: net.p[n].detach() for net in nets for n in net.names}
 
 
-def random_setup(obs_size, action_size, hidden, alpha, batch_size, seed):
-    """Glorot-initialised networks and a batch, for timing."""
-    rng = np.random.default_rng(seed)
-
-    def glorot(fan_in, fan_out):
-        limit = math.sqrt(6.0 / (fan_in + fan_out))
-        return rng.uniform(-limit, limit, (fan_in, fan_out)).astype(np.float32)
-
-    params = {}
-
-    def add(name, inputs, output):
-        widths = hidden + [output]
-        for suffix, n in inputs:
-            params[f"{name}.0.weight{suffix}"] = glorot(n, widths[0])
-        for l in range(1, len(widths)):
-            params[f"{name}.{l}.weight"] = glorot(widths[l - 1], widths[l])
-        for l, w in enumerate(widths):
-            params[f"{name}.{l}.bias"] = np.zeros((1, w), np.float32)
-
-    add("policy", [("", obs_size)], 2 * action_size)
-    for name in ["q1", "q2", "ratio"]:
-        add(name, [("_obs", obs_size), ("_action", action_size)], 1)
-    for name in ["v", "v_target", "alpha"]:
-        add(name, [("", obs_size)], 1)
-    config = {"alpha": alpha, "reward_scale": 5.0, "gamma": 0.99, "tau": 0.005, "learning_rate": 3e-4,
-              "alpha_control": 2.0, "alpha_l2": 1e-3, "policy_q": "min"}
-    t = lambda x: torch.tensor(x, dtype=torch.float32)
-    batch = {
-        "obs": t(rng.standard_normal((batch_size, obs_size))),
-        "action": t(rng.uniform(-1.0, 1.0, (batch_size, action_size))),
-        "reward": t(rng.standard_normal((batch_size, 1))),
-        "next_obs": t(rng.standard_normal((batch_size, obs_size))),
-        "terminated": t((rng.uniform(size=(batch_size, 1)) < 0.1).astype(np.float32)),
-    }
-    return params, config, batch
-
-
-def helper_args():
-    """The bench helper's command line (dac_jax.py's too); alpha as a number or "adaptive"."""
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--alpha", default="0.5", help="a number or 'adaptive'")
-    parser.add_argument("--updates", type=int, default=10, help="updates per round")
-    parser.add_argument("--obs-size", type=int, default=17)
-    parser.add_argument("--action-size", type=int, default=6)
-    parser.add_argument("--hidden", type=int, nargs="+", default=[256, 256])
-    parser.add_argument("--batch-size", type=int, default=256)
-    args = parser.parse_args()
-    args.alpha = args.alpha if args.alpha == "adaptive" else float(args.alpha)
-    return args
-
-
-def serve(round_figures):
-    """The bench helper protocol: {"ready": true}, then for every "round" line on stdin the dict
-    round_figures() returns, as one JSON line; any other line ends it."""
-    print(json.dumps({"ready": True}), flush=True)
-    for line in sys.stdin:
-        if line.strip() != "round":
-            break
-        print(json.dumps(round_figures()), flush=True)
-
-
-def timed(run, count, unit="update"):
-    """{"ms_per_<unit>": ...} of run(count), which returns once they are done."""
-    start = time.perf_counter()
-    run(count)
-    return {f"ms_per_{unit}": (time.perf_counter() - start) * 1e3 / count}
-
-
 def main():
     args = helper_args()
     torch.set_num_threads(args.threads)
     params, config, batch = random_setup(args.obs_size, args.action_size, args.hidden, args.alpha, args.batch_size, 0)
+    batch = {k: torch.from_numpy(v) for k, v in batch.items()}
     dac = DacReference(params, config, args.action_size)
     generator = torch.Generator().manual_seed(0)
 

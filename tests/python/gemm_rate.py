@@ -52,19 +52,23 @@ def main():
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
     import numpy as np
-    import torch
 
-    torch.set_num_threads(1)
     libraries = {
         "numpy (OpenBLAS)": (
             lambda a, out: np.matmul(a, a, out=out),
             lambda n: np.random.default_rng(0).random((n, n), dtype=np.float32),
         ),
-        "pytorch": (
+    }
+    try:  # PyTorch comes with launch_scripts/setup.sh --with-torch only.
+        import torch
+    except ImportError:
+        torch = None
+    if torch is not None:
+        torch.set_num_threads(1)
+        libraries["pytorch"] = (
             lambda a, out: torch.mm(a, a, out=out),
             lambda n: torch.rand((n, n), generator=torch.Generator().manual_seed(0)),
-        ),
-    }
+        )
     print(json.dumps({"ready": True}), flush=True)
     if sys.stdin.readline().strip() != "round":
         return

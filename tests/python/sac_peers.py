@@ -7,7 +7,7 @@ the entropy coefficient fixed at 1 / reward_scale, as in the authors' SAC. Their
 targets of both Q networks; the authors' SAC that `dac train` runs also trains a V network and
 keeps the EMA target of V instead.
 
-As a script it speaks the helper protocol of dac_reference.py: it trains to --start-at env steps
+As a script it speaks the helper protocol of bench_helper.py: it trains to --start-at env steps
 (past learning_starts, so that every timed step updates and the JIT has compiled), prints
 {"ready": true}, and for every "round" line on stdin times --steps more steps of model.learn,
 then a quarter as many updates alone (model.train, minibatches from the same buffer), and prints
@@ -86,7 +86,7 @@ def main():
     import torch
 
     torch.set_num_threads(args.threads)
-    from dac_reference import serve, timed
+    from bench_helper import serve, timed
 
     model = make_model(args)
     model.learn(args.start_at)

@@ -15,7 +15,8 @@ from conftest import needs_torch
 torch = needs_torch()
 
 from dac_jax import DacJax  # noqa: E402 (the imports after the skip)
-from dac_reference import DacReference, random_setup  # noqa: E402
+from bench_helper import random_setup  # noqa: E402
+from dac_reference import DacReference  # noqa: E402
 from test_dac_crosscheck import TOLERANCE, relative_error  # noqa: E402
 
 ACTION_SIZE = 6
@@ -24,7 +25,8 @@ ACTION_SIZE = 6
 @pytest.mark.parametrize("alpha", [0.5, "adaptive", 1.0, 0.0])
 def test_the_jax_update_matches_pytorch(alpha):
     torch.set_num_threads(1)
-    params, config, batch = random_setup(17, ACTION_SIZE, [64, 64], alpha, 64, 0)
+    params, config, arrays = random_setup(17, ACTION_SIZE, [64, 64], alpha, 64, 0)
+    batch = {k: torch.from_numpy(v) for k, v in arrays.items()}
     reference = DacReference(params, config, ACTION_SIZE)
     ported = DacJax({k: np.asarray(v) for k, v in params.items()}, config, ACTION_SIZE)
     generator = torch.Generator().manual_seed(1)

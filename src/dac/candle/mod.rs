@@ -12,12 +12,13 @@ mod nets;
 #[cfg(test)]
 mod tests;
 
+use super::config::{ADAPTIVE_ALPHA_MIN, ADAPTIVE_ALPHA_SPAN, Regime, Weighting};
 use super::losses::RATIO_EPS;
 use super::matrix::Matrix;
 use super::native::NativeNets;
 use super::nets::Mlp;
 use super::policy::{HALF_LOG_2PI, LOG_SIGMA_MAX, LOG_SIGMA_MIN, SQUASH_EPS};
-use super::{Alpha, Batch, DacConfig, MAX_GRADIENT, PolicyQ, UpdateStats};
+use super::{Batch, DacConfig, MAX_GRADIENT, PolicyQ, UpdateStats};
 use adam::CandleAdam;
 use candle_core::{Device, Result, Tensor, Var};
 use candle_nn::ops::sigmoid;
@@ -224,9 +225,9 @@ impl CandleNets {
         };
 
         let rows = batch.len();
-        let (v_target, policy_rows, ratio, alpha_loss, alpha_rows) = match cfg.alpha {
+        let (v_target, policy_rows, ratio, alpha_loss, alpha_rows) = match cfg.alpha.regime() {
             // alpha = 1, SAC with a V network: log R = 0 and no ratio network.
-            Alpha::Fixed(a) if a >= 1.0 => (
+            Regime::Sac => (
                 (&q_pi_min - log_pi.detach())?,
                 log_pi.clone(),
                 None,
@@ -234,23 +235,25 @@ impl CandleNets {
                 Tensor::ones((rows, 1), candle_core::DType::F32, device)?,
             ),
             // alpha = 0: no entropy terms.
-            Alpha::Fixed(a) if a <= 0.0 => (
+            Regime::NoEntropy => (
                 q_pi_min.clone(),
                 log_pi.zeros_like()?,
                 None,
                 None,
                 Tensor::zeros((rows, 1), candle_core::DType::F32, device)?,
             ),
-            _ => {
+            Regime::Diverse(weighting) => {
                 let ratio_net = self
                     .ratio
                     .as_ref()
-                    .expect("0 < alpha < 1 and adaptive alpha have a ratio network");
-                // alpha(s) = 0.49 sigmoid(f(s)) + 0.5 (section 5), or the fixed value.
-                let alpha = match (&self.alpha_net, cfg.alpha) {
-                    (Some(net), _) => sigmoid(&net.forward(&[&s])?)?.affine(0.49, 0.5)?,
-                    (None, Alpha::Fixed(a)) => Tensor::full(a as f32, (rows, 1), device)?,
-                    (None, Alpha::Adaptive) => unreachable!("adaptive alpha has its network"),
+                    .expect("a diverse regime has a ratio network");
+                let alpha = match (weighting, &self.alpha_net) {
+                    (Weighting::Constant(a), _) => Tensor::full(a, (rows, 1), device)?,
+                    (Weighting::Learned, Some(net)) => sigmoid(&net.forward(&[&s])?)?.affine(
+                        f64::from(ADAPTIVE_ALPHA_SPAN),
+                        f64::from(ADAPTIVE_ALPHA_MIN),
+                    )?,
+                    (Weighting::Learned, None) => unreachable!("a learned alpha has its network"),
                 };
                 // alpha is a constant in every loss but its own.
                 let alpha_c = alpha.detach();

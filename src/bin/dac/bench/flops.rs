@@ -3,8 +3,8 @@
 
 use super::timing::median;
 use anyhow::{Context, Result};
+use dac::dac::DacConfig;
 use dac::dac::matrix::{Matrix, matmul_into};
-use dac::dac::{Alpha, DacConfig};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -29,7 +29,7 @@ pub fn update_flops(config: &DacConfig, obs: usize, act: usize) -> f64 {
         // R on a_D and a_pi, both trained, and read on a_pi (one forward pass serves both).
         per_row += trained(&q) + read_for_policy(&q) + q.parameter_grads() + q.hidden_grads();
     }
-    if config.alpha == Alpha::Adaptive {
+    if config.alpha.is_learned() {
         per_row += trained(&v);
     }
     b * per_row
@@ -130,12 +130,13 @@ fn products_rate(pool: &rayon::ThreadPool, threads: usize, size: usize, rounds: 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use dac::dac::Alpha;
 
     /// Counted by hand for one hidden layer: obs 3, act 2, width 4, batch 1, alpha 1 (no R).
     #[test]
     fn the_flop_count_of_a_tiny_sac_update() {
         let config = DacConfig {
-            alpha: Alpha::Fixed(1.0),
+            alpha: Alpha::SAC,
             hidden: vec![4],
             batch_size: 1,
             ..DacConfig::default()

@@ -12,14 +12,15 @@
 //! every side may use two threads.
 
 use super::flops::{GemmPeak, gemm_peak, update_flops};
-use super::python_helper::PythonHelper;
+use super::python_helper::{PythonHelper, has_module};
 use super::timing::{Side, median, ms_per_call};
 use anyhow::{Context, Result};
-use dac::dac::{Alpha, Backend, Batch, Dac, DacConfig};
+use dac::dac::{Alpha, Backend, Batch, Dac, DacConfig, take_busy_times};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
+use std::time::Duration;
 
 /// HalfCheetah-v5's observation and action sizes.
 pub const OBS_SIZE: usize = 17;
@@ -59,6 +60,10 @@ pub struct Figures {
     pub threads: usize,
     /// The native backend's.
     pub ms_per_update: f64,
+    /// The fraction of the native updates' wall time each thread of the pool spent inside
+    /// the update's passes (the rest is waiting, or rayon handing work over): how evenly the
+    /// parallel schedule loads the threads.
+    pub busy_fraction: Vec<f64>,
     pub updates_per_s: f64,
     /// Matrix-product FLOPs of one update, the rate the native update ran them at, and that
     /// rate over the GEMM peak at the same thread count.
@@ -99,10 +104,16 @@ pub fn run(options: &Options) -> Result<Report> {
     } else {
         blas_peaks(&options.threads, options.rounds)?
     };
+    let with_pytorch = !options.skip_peers && has_module("torch");
+    if !options.skip_peers && !with_pytorch {
+        eprintln!(
+            "PyTorch is not installed (launch_scripts/setup.sh --with-torch adds it): no PyTorch figures"
+        );
+    }
     let mut figures = Vec::new();
     for alpha in [Alpha::Fixed(0.5), Alpha::Adaptive] {
         for (&threads, peak) in options.threads.iter().zip(&gemm_peak) {
-            let mut f = measure(alpha, threads, peak.gflops, options)?;
+            let mut f = measure(alpha, threads, peak.gflops, with_pytorch, options)?;
             f.fraction_of_best_peak = blas_peaks
                 .iter()
                 .filter(|p| p.threads == threads)
@@ -143,7 +154,13 @@ fn blas_peaks(threads: &[usize], rounds: usize) -> Result<Vec<BlasPeak>> {
     Ok(peaks)
 }
 
-fn measure(alpha: Alpha, threads: usize, peak_gflops: f64, options: &Options) -> Result<Figures> {
+fn measure(
+    alpha: Alpha,
+    threads: usize,
+    peak_gflops: f64,
+    with_pytorch: bool,
+    options: &Options,
+) -> Result<Figures> {
     let config = DacConfig {
         alpha,
         ..DacConfig::default()
@@ -165,6 +182,7 @@ fn measure(alpha: Alpha, threads: usize, peak_gflops: f64, options: &Options) ->
     // Warm-up.
     time_round(&mut native)?;
     time_round(&mut candle)?;
+    let busy_times = || pool.install(take_busy_times);
     let args = [
         "--threads",
         &threads.to_string(),
@@ -174,34 +192,48 @@ fn measure(alpha: Alpha, threads: usize, peak_gflops: f64, options: &Options) ->
         &options.updates_per_round.to_string(),
     ]
     .map(String::from);
+    // The PyTorch reference first, then JAX; PyTorch only where it is installed.
     let mut peers = Vec::new();
     if !options.skip_peers {
-        for script in ["dac_reference.py", "dac_jax.py"] {
-            peers.push((
-                PythonHelper::start(script, &args, "--skip-peers")?,
-                Side::default(),
-            ));
+        for (script, wanted) in [("dac_reference.py", with_pytorch), ("dac_jax.py", true)] {
+            let helper = wanted
+                .then(|| PythonHelper::start(script, &args, "--skip-peers"))
+                .transpose()?;
+            peers.push((helper, Side::default()));
         }
     }
     let (mut ours, mut candle_side) = (Vec::new(), Side::default());
+    // Each thread's time inside the native update's passes, over the rounds.
+    let mut busy = vec![Duration::ZERO; threads];
     for _ in 0..options.rounds {
+        busy_times();
         let ms = time_round(&mut native)?;
+        for (total, round) in busy.iter_mut().zip(busy_times()) {
+            *total += round;
+        }
         ours.push(ms);
         candle_side.record(time_round(&mut candle)?, ms);
         for (helper, side) in peers.iter_mut() {
-            side.record(helper.round::<PeerReply>()?.ms_per_update, ms);
+            if let Some(helper) = helper {
+                side.record(helper.round::<PeerReply>()?.ms_per_update, ms);
+            }
         }
     }
+    let native_s: f64 = ours.iter().sum::<f64>() * options.updates_per_round as f64 * 1e-3;
+    let busy_fraction = busy.iter().map(|b| b.as_secs_f64() / native_s).collect();
     let ms = median(&mut ours).unwrap_or(f64::NAN);
     let flops = update_flops(&native.config, OBS_SIZE, ACTION_SIZE);
     let gflops = flops / (ms * 1e-3) / 1e9;
-    let mut peer_figures = peers.into_iter().map(|(_, side)| side.figures());
-    let (pytorch, jax) = (peer_figures.next(), peer_figures.next());
+    let mut peer_figures = peers
+        .into_iter()
+        .map(|(helper, side)| helper.map(|_| side.figures()));
+    let (pytorch, jax) = (peer_figures.next().flatten(), peer_figures.next().flatten());
     let candle = candle_side.figures();
     Ok(Figures {
         alpha: alpha.to_string(),
         threads,
         ms_per_update: ms,
+        busy_fraction,
         updates_per_s: 1e3 / ms,
         gflop_per_update: flops / 1e9,
         gflops,
@@ -270,11 +302,12 @@ pub fn table(report: &Report) -> String {
         );
     }
     out += &format!(
-        "{:<9} {:>7} {:>10} {:>10} {:>7} {:>7} {:>7} {:>7} {:>10} {:>10} {:>11} {:>10} {:>7} {:>7}\n",
+        "{:<9} {:>7} {:>10} {:>10} {:>11} {:>7} {:>7} {:>7} {:>7} {:>10} {:>10} {:>11} {:>10} {:>7} {:>7}\n",
         "alpha",
         "threads",
         "ms/update",
         "updates/s",
+        "busy",
         "GFLOP",
         "GFLOP/s",
         "of peak",
@@ -288,11 +321,16 @@ pub fn table(report: &Report) -> String {
     );
     for f in &report.figures {
         out += &format!(
-            "{:<9} {:>7} {:>10.2} {:>10.1} {:>7.3} {:>7.1} {:>6.0}% {:>7} {:>10.2} {:>9.2}x {:>11} {:>10} {:>7} {:>7}\n",
+            "{:<9} {:>7} {:>10.2} {:>10.1} {:>11} {:>7.3} {:>7.1} {:>6.0}% {:>7} {:>10.2} {:>9.2}x {:>11} {:>10} {:>7} {:>7}\n",
             f.alpha,
             f.threads,
             f.ms_per_update,
             f.updates_per_s,
+            f.busy_fraction
+                .iter()
+                .map(|b| format!("{:.0}%", 100.0 * b))
+                .collect::<Vec<_>>()
+                .join("/"),
             f.gflop_per_update,
             f.gflops,
             100.0 * f.fraction_of_gemm_peak,

@@ -16,6 +16,17 @@ pub struct PythonHelper {
     output: BufReader<ChildStdout>,
 }
 
+/// Whether the project's .venv can import `module`.
+pub fn has_module(module: &str) -> bool {
+    let python = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
+    Command::new(python)
+        .args(["-c", &format!("import {module}")])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|status| status.success())
+}
+
 impl PythonHelper {
     /// Starts `tests/python/<script>` with `args` under the project's .venv and waits until it
     /// is ready.
