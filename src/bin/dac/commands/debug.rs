@@ -5,6 +5,7 @@
 //! torch.optim.Adam is the reference.
 
 use crate::bench::learner::{ACTION_SIZE, OBS_SIZE, random_batch};
+use crate::cli::{DebugCommand, TraceArgs};
 use anyhow::{Context, Result};
 use candle_core::{Device, Tensor};
 use dac::dac::matrix::Matrix;
@@ -15,15 +16,35 @@ use rand_distr::StandardNormal;
 use std::collections::HashMap;
 use std::path::Path;
 
-pub struct Options {
-    pub alpha: Alpha,
-    pub policy_q: PolicyQ,
-    pub updates: usize,
-    pub seed: u64,
-    pub backend: Backend,
+pub fn run(command: DebugCommand) -> Result<()> {
+    match command {
+        DebugCommand::Trace(args) => trace(args),
+    }
 }
 
-pub fn write(dir: &Path, options: &Options) -> Result<()> {
+/// `dac debug trace`.
+fn trace(args: TraceArgs) -> Result<()> {
+    write(
+        &args.out,
+        &Options {
+            alpha: args.alpha,
+            policy_q: args.policy_q.into(),
+            updates: args.updates,
+            seed: args.seed,
+            backend: args.backend,
+        },
+    )
+}
+
+struct Options {
+    alpha: Alpha,
+    policy_q: PolicyQ,
+    updates: usize,
+    seed: u64,
+    backend: Backend,
+}
+
+fn write(dir: &Path, options: &Options) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let config = DacConfig {
         alpha: options.alpha,

@@ -1,0 +1,16 @@
+//! What each subcommand does, one function each, grouped by area; `main.rs` dispatches to them.
+
+pub mod bag;
+pub mod bench;
+pub mod debug;
+pub mod env;
+pub mod experiment;
+pub mod nodes;
+#[cfg(feature = "security")]
+pub mod security;
+pub mod train;
+
+/// A return for the human summaries ("-" before there is one).
+fn fmt_return(value: Option<f64>) -> String {
+    value.map_or_else(|| "-".into(), |r| format!("{r:.1}"))
+}
