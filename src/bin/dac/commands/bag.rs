@@ -1,7 +1,7 @@
 //! `dac bag`: what bags hold, the transitions they rebuild into, their learning curve, training
 //! from them and exporting them; and the summaries these print.
 
-use super::fmt_return;
+use super::{fmt_return, print_summary};
 use crate::cli::{BagCommand, BagTraining, Bags, ExportArgs, ExportFormat, RebuildOutput};
 use anyhow::{Context as _, Result};
 use dac::ros::args::RosArgs;
@@ -25,12 +25,9 @@ fn info(path: &[PathBuf], json: bool) -> Result<()> {
             "warning: the bag's schema of {type_name} is not this build's (msg/): written by another version, its messages of that type may not decode as this build reads them"
         );
     }
-    if json {
-        println!("{}", serde_json::to_string(&info)?);
-    } else {
-        print!("{}", bag_info_text(&info));
-    }
-    Ok(())
+    print_summary(json, &info, |info| {
+        print!("{}", bag_info_text(info));
+    })
 }
 
 /// What of the bags to read; with `--robot`, robot mode's settings for reading a robot
@@ -100,9 +97,7 @@ fn train(bags: Bags, training: BagTraining, ros_args: &RosArgs) -> Result<()> {
         eval_episodes: training.eval_episodes,
     };
     let summary = dac::train::offline::train_offline(&options)?;
-    if training.json {
-        println!("{}", serde_json::to_string(&summary)?);
-    } else {
+    print_summary(training.json, &summary, |summary| {
         println!(
             "{}: {} transitions, {} updates ({:.0}/s); evaluation return {} before, {} after; checkpoint {}",
             summary.task,
@@ -113,8 +108,7 @@ fn train(bags: Bags, training: BagTraining, ros_args: &RosArgs) -> Result<()> {
             fmt_return(summary.eval_return_after),
             summary.checkpoint.display()
         );
-    }
-    Ok(())
+    })
 }
 
 /// `dac bag export`.

@@ -1,5 +1,6 @@
 //! `dac experiment`: a grid of `dac train` runs, run (or printed as commands) and summarised.
 
+use super::print_summary;
 use crate::cli::{ExperimentCommand, ExperimentRunArgs, SummarizeArgs};
 use anyhow::Result;
 use std::path::PathBuf;
@@ -40,9 +41,7 @@ fn run_grid(args: ExperimentRunArgs) -> Result<()> {
         quiet: json || quiet,
     };
     let outcome = dac::experiment::runner::run(&experiment, &options)?;
-    if json {
-        println!("{}", serde_json::to_string(&outcome)?);
-    } else {
+    print_summary(json, &outcome, |outcome| {
         println!(
             "{}: {} runs, {} finished earlier, {} finished now ({} of them resumed), {} failed; run folders under {}",
             experiment.name,
@@ -53,7 +52,7 @@ fn run_grid(args: ExperimentRunArgs) -> Result<()> {
             outcome.failed.len(),
             experiment.dir.display()
         );
-    }
+    })?;
     for (run, error) in &outcome.failed {
         eprintln!("{run}: {error}");
     }

@@ -1,6 +1,7 @@
 //! The ROS 2 nodes: `dac sim` and `dac learner`. Each takes its settings as parameters
 //! (`--ros-args`), its flags over the parameters of the same names.
 
+use super::print_summary;
 use crate::cli::{LearnerNodeArgs, SimArgs};
 use anyhow::Result;
 use dac::ros::args::{Param, RosArgs};
@@ -64,9 +65,7 @@ pub fn sim(args: SimArgs, ros_args: RosArgs) -> Result<()> {
         json,
     };
     let summary = dac::ros::sim::run(&options, ros_args)?;
-    if json {
-        println!("{}", serde_json::to_string(&summary)?);
-    } else {
+    print_summary(json, &summary, |summary| {
         let l = &summary.latency;
         println!(
             "{}: {} episodes, {} steps, {} re-published, {} timeouts; answered in p50 {:.0} us, p99 {:.0} us, max {:.0} us",
@@ -79,8 +78,7 @@ pub fn sim(args: SimArgs, ros_args: RosArgs) -> Result<()> {
             l.p99_us,
             l.max_us
         );
-    }
-    Ok(())
+    })
 }
 
 /// A value of a flag's value enum as the parameter of its name (`realtime`, `topics`, ...).
@@ -133,9 +131,7 @@ pub fn learner(mut args: LearnerNodeArgs, ros_args: RosArgs) -> Result<()> {
         dac::ros::learner::Options::from_parameters(file, &params)?.with_limits(steps, episodes);
     options.progress = dac::progress::Display::for_stderr(json || quiet)?;
     let summary = dac::ros::learner::run(&options, ros_args)?;
-    if json {
-        println!("{}", serde_json::to_string(&summary)?);
-    } else {
+    print_summary(json, &summary, |summary| {
         println!(
             "{} transitions, {} updates, {} episodes, {} dropped",
             summary.transitions,
@@ -150,6 +146,5 @@ pub fn learner(mut args: LearnerNodeArgs, ros_args: RosArgs) -> Result<()> {
                 bag.display()
             );
         }
-    }
-    Ok(())
+    })
 }

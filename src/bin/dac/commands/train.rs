@@ -1,6 +1,6 @@
 //! `dac train`: DAC on a task in this process.
 
-use super::fmt_return;
+use super::{fmt_return, print_summary};
 use crate::cli::{Algo, TrainArgs};
 use anyhow::Result;
 use std::path::PathBuf;
@@ -30,9 +30,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         quiet: args.json || args.quiet,
     };
     let summary = dac::train::run::train(&options)?;
-    if args.json {
-        println!("{}", serde_json::to_string(&summary)?);
-    } else {
+    print_summary(args.json, &summary, |summary| {
         println!(
             "{}: {} steps, {} episodes, {} updates ({:.0}/s); eval return {} (best {}); run folder {}",
             summary.task,
@@ -44,6 +42,5 @@ pub fn run(args: TrainArgs) -> Result<()> {
             fmt_return(summary.best_eval_return),
             summary.out.display()
         );
-    }
-    Ok(())
+    })
 }
