@@ -1,12 +1,12 @@
 //! The learning side of a run, shared by `dac train` and the learner node so that only the
 //! transport differs. [`Learner`] trains: the DAC learner, its replay buffer, and the schedule
 //! (`updates_per_step` updates per stored transition once the buffer holds `learning_starts`).
-//! [`Acting`] acts: uniform random actions during warm-up, samples of a copy of the policy
+//! [`Actor`] acts: uniform random actions during warm-up, samples of a copy of the policy
 //! after. The node runs the two on separate threads; `dac train` runs them in turn.
 
+use crate::algorithm::policy_copy::{PolicyCopy, PolicyCopyState};
+use crate::algorithm::{Batch, Dac, UpdateError, UpdateStats};
 use crate::config::Resolved;
-use crate::dac::actor::{Actor, ActorState};
-use crate::dac::{Batch, Dac, UpdateError, UpdateStats};
 use crate::replay::ReplayBuffer;
 use crate::transition::Transition;
 use anyhow::{Context, Result};
@@ -182,24 +182,27 @@ impl Learner {
     }
 }
 
-pub struct Acting {
-    pub actor: Actor,
+/// The acting side: uniform random actions during warm-up, then samples of a copy of the policy.
+pub struct Actor {
+    pub policy: PolicyCopy,
     warmup_steps: u64,
     warmup_rng: ChaCha8Rng,
 }
 
 #[derive(Serialize, Deserialize)]
-struct ActingState {
-    actor: ActorState,
+struct ActorState {
+    /// Named as checkpoints already written name it.
+    #[serde(rename = "actor")]
+    policy: PolicyCopyState,
     warmup_rng: ChaCha8Rng,
 }
 
-impl Acting {
+impl Actor {
     /// Acts with `dac`'s policy, with generators seeded from the config's seed.
     pub fn new(dac: &Dac, config: &Resolved) -> Self {
         let seed = config.train.seed;
         Self {
-            actor: Actor::new(dac, seed),
+            policy: PolicyCopy::new(dac, seed),
             warmup_steps: config.train.warmup(),
             warmup_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x7761_726d),
         }
@@ -209,11 +212,11 @@ impl Acting {
     /// during warm-up, a sample of the policy after.
     pub fn act(&mut self, obs: &[f32], env_step: u64) -> Result<Vec<f32>> {
         if env_step < self.warmup_steps {
-            Ok((0..self.actor.action_size())
+            Ok((0..self.policy.action_size())
                 .map(|_| self.warmup_rng.random_range(-1.0f32..=1.0))
                 .collect())
         } else {
-            self.actor.act(obs, false)
+            self.policy.act(obs, false)
         }
     }
 
@@ -221,20 +224,20 @@ impl Acting {
     pub fn save(&self, dir: &Path) -> Result<()> {
         write_json(
             &dir.join(ACTING_FILE),
-            &ActingState {
-                actor: self.actor.state(),
+            &ActorState {
+                policy: self.policy.state(),
                 warmup_rng: self.warmup_rng.clone(),
             },
         )
     }
 
-    /// Acting as [`Acting::save`] left it, with `dac`'s policy.
+    /// The actor as [`Actor::save`] left it, with `dac`'s policy.
     pub fn load(dir: &Path, dac: &Dac, config: &Resolved) -> Result<Self> {
-        let mut acting = Self::new(dac, config);
-        let state: ActingState = read_json(&dir.join(ACTING_FILE))?;
-        acting.actor.restore(state.actor);
-        acting.warmup_rng = state.warmup_rng;
-        Ok(acting)
+        let mut actor = Self::new(dac, config);
+        let state: ActorState = read_json(&dir.join(ACTING_FILE))?;
+        actor.policy.restore(state.policy);
+        actor.warmup_rng = state.warmup_rng;
+        Ok(actor)
     }
 }
 
@@ -311,8 +314,8 @@ fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::algorithm::DacConfig;
     use crate::config::TrainConfig;
-    use crate::dac::DacConfig;
 
     fn learner(batch_size: usize) -> Learner {
         Learner::new(&config(batch_size), 2, 1).unwrap()

@@ -1,15 +1,15 @@
 //! Diversity Actor-Critic (DAC) for ROS 2: the tasks, the learner, and the tools around them.
 //!
 //! Layers, each importing only from those below it (ARCHITECTURE.md): [`transition`], [`env`]
-//! (the tasks), [`progress`] and [`dac`] (the learner core, knowing no env, no ROS and no task id); then
+//! (the tasks), [`progress`] and [`algorithm`] (the learner core, DAC itself, knowing no env, no ROS and no task id); then
 //! [`protocol`] (the nodes' messages and their join), [`export`] (transitions out to Python's
 //! offline-RL formats), [`replay`] and [`config`] (a run's
 //! settings and every per-task default); [`learner`] and [`record`] (MCAP bags); then [`train`],
 //! [`rollout`], [`play`] and [`ros`] (the nodes); then [`experiment`] (grids of `dac train`
 //! runs). The benchmarks live in the binary.
 
+pub mod algorithm;
 pub mod config;
-pub mod dac;
 pub mod env;
 pub mod experiment;
 pub mod export;

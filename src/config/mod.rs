@@ -4,7 +4,7 @@
 
 pub mod tasks;
 
-use crate::dac::{Alpha, Backend, DacConfig};
+use crate::algorithm::{Alpha, Backend, DacConfig};
 use crate::env::{ModelTask, TASK_IDS, Task};
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};

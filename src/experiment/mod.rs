@@ -43,8 +43,8 @@ pub mod runner;
 pub mod stats;
 pub mod summary;
 
+use crate::algorithm::Alpha;
 use crate::config::{self, Overrides, Resolved};
-use crate::dac::Alpha;
 use crate::learner::previous_checkpoint;
 use crate::train::run::Summary;
 use anyhow::{Context, Result, bail};

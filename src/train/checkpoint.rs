@@ -5,10 +5,10 @@
 
 use super::metrics::MetricsRow;
 use super::{Progress, Trainer};
+use crate::algorithm::Backend;
 use crate::config::Resolved;
-use crate::dac::Backend;
 use crate::env::{CellVisits, EnvSnapshot};
-use crate::learner::{Acting, Learner, load_checkpoint, save_checkpoint};
+use crate::learner::{Actor, Learner, load_checkpoint, save_checkpoint};
 use anyhow::{Context, Result};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -56,7 +56,7 @@ impl Trainer {
     pub fn save(&self, dir: &Path) -> Result<()> {
         save_checkpoint(dir, |staging| {
             self.learner.save(staging)?;
-            self.acting.save(staging)?;
+            self.actor.save(staging)?;
             self.write_state(staging)
         })
     }
@@ -89,7 +89,7 @@ impl Trainer {
         config.dac.backend = backend.unwrap_or(config.dac.backend);
         let mut trainer = Trainer::new(config)?;
         trainer.learner = Learner::load(dir, &trainer.config)?;
-        trainer.acting = Acting::load(dir, &trainer.learner.dac, &trainer.config)?;
+        trainer.actor = Actor::load(dir, &trainer.learner.dac, &trainer.config)?;
         trainer.env.restore(&state.env)?;
         trainer.eval_env.restore(&state.eval_env)?;
         trainer.progress = state.progress;

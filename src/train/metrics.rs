@@ -1,7 +1,7 @@
 //! One metrics row per evaluation, written as CSV (metrics.csv in the run folder).
 
 use super::Progress;
-use crate::dac::UpdateStats;
+use crate::algorithm::UpdateStats;
 use crate::env::CellVisits;
 use anyhow::Result;
 use serde::{Deserialize, Serialize};

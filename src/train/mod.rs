@@ -9,10 +9,11 @@ pub mod offline;
 pub mod plots;
 pub mod run;
 
+use crate::algorithm::UpdateStats;
+use crate::algorithm::policy_copy::PolicyCopy;
 use crate::config::Resolved;
-use crate::dac::UpdateStats;
 use crate::env::{CellVisits, Env, FourRoomMaze};
-use crate::learner::{Acting, Learner};
+use crate::learner::{Actor, Learner};
 use crate::transition::Transition;
 use anyhow::Result;
 use metrics::MetricsRow;
@@ -23,7 +24,7 @@ pub struct Trainer {
     pub config: Resolved,
     /// The learning and acting sides, the same ones the learner node runs.
     pub learner: Learner,
-    pub acting: Acting,
+    pub actor: Actor,
     env: Box<dyn Env>,
     eval_env: Box<dyn Env>,
     pub progress: Progress,
@@ -53,7 +54,7 @@ impl Trainer {
         let eval_env = task.make(seed.wrapping_add(1_000_003))?;
         let spec = env.spec().clone();
         let learner = Learner::new(&config, spec.observation_size, spec.action_size)?;
-        let acting = Acting::new(&learner.dac, &config);
+        let actor = Actor::new(&learner.dac, &config);
         let obs = env.reset(None);
         let mut visits = (config.train.task == FourRoomMaze::ID).then(CellVisits::default);
         if let Some(v) = visits.as_mut() {
@@ -61,7 +62,7 @@ impl Trainer {
         }
         Ok(Self {
             learner,
-            acting,
+            actor,
             env,
             eval_env,
             progress: Progress::default(),
@@ -104,8 +105,8 @@ impl Trainer {
     /// One env step: act, step, store, learn (`run` adds the evaluations).
     pub fn env_step(&mut self) -> Result<()> {
         let obs32 = to_f32(&self.obs);
-        self.acting.actor.sync(&self.learner.dac);
-        let action = self.acting.act(&obs32, self.progress.env_steps)?;
+        self.actor.policy.sync(&self.learner.dac);
+        let action = self.actor.act(&obs32, self.progress.env_steps)?;
         let step = self.env.step(&self.env.spec().native_action(&action))?;
         let next32 = to_f32(&step.observation);
         self.learner.observe(&Transition {
@@ -145,8 +146,8 @@ impl Trainer {
 
     /// One episode with the deterministic policy on the evaluation env; its return.
     pub fn evaluate(&mut self) -> Result<f64> {
-        self.acting.actor.sync(&self.learner.dac);
-        let total = evaluation_episode(self.eval_env.as_mut(), &mut self.acting.actor)?;
+        self.actor.policy.sync(&self.learner.dac);
+        let total = evaluation_episode(self.eval_env.as_mut(), &mut self.actor.policy)?;
         self.progress.last_eval_return = Some(total);
         Ok(total)
     }
@@ -156,12 +157,12 @@ impl Trainer {
     }
 }
 
-/// The return of one episode of `env` with `actor`'s deterministic policy (tanh of the mean).
-pub fn evaluation_episode(env: &mut dyn Env, actor: &mut crate::dac::actor::Actor) -> Result<f64> {
+/// The return of one episode of `env` with `policy` acting deterministically (tanh of the mean).
+pub fn evaluation_episode(env: &mut dyn Env, policy: &mut PolicyCopy) -> Result<f64> {
     let mut obs = env.reset(None);
     let mut total = 0.0;
     loop {
-        let action = actor.act(&to_f32(&obs), true)?;
+        let action = policy.act(&to_f32(&obs), true)?;
         let step = env.step(&env.spec().native_action(&action))?;
         total += step.reward;
         if step.terminated || step.truncated {

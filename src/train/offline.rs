@@ -5,9 +5,9 @@
 //! evaluated on the task before and after, and the checkpoint goes to `out/checkpoint`.
 
 use super::evaluation_episode;
+use crate::algorithm::UpdateStats;
+use crate::algorithm::policy_copy::PolicyCopy;
 use crate::config::{self, Overrides};
-use crate::dac::UpdateStats;
-use crate::dac::actor::Actor;
 use crate::learner::{Learner, save_checkpoint};
 use crate::record::{Source, rebuild_from};
 use anyhow::{Context, Result, bail};
@@ -66,9 +66,9 @@ pub fn train_offline(options: &Options) -> Result<Summary> {
             return Ok(None);
         }
         let mut env = task.make(config.train.seed.wrapping_add(1_000_003))?;
-        let mut actor = Actor::new(&learner.dac, config.train.seed);
+        let mut policy = PolicyCopy::new(&learner.dac, config.train.seed);
         let returns = (0..options.eval_episodes)
-            .map(|_| evaluation_episode(env.as_mut(), &mut actor))
+            .map(|_| evaluation_episode(env.as_mut(), &mut policy))
             .collect::<Result<Vec<f64>>>()?;
         Ok(Some(returns.iter().sum::<f64>() / returns.len() as f64))
     };

@@ -153,7 +153,7 @@ fn fill_the_disk_under(domain: &str, mut args: Vec<String>) -> Vec<LearnerStats>
     // that reads (up to its last whole chunk) into a prefix of what that checkpoint stored.
     let checkpoint = copy.join("checkpoint");
     assert_eq!(replay_len(&checkpoint), kept);
-    dac::dac::Dac::load(&checkpoint).unwrap();
+    dac::algorithm::Dac::load(&checkpoint).unwrap();
     let replay = ReplayBuffer::load(&checkpoint.join("replay.safetensors"), 1_000_000).unwrap();
     let bag = rebuild(&[copy.join("bags").join("bag_000")], false).unwrap();
     assert!(!bag.transitions.is_empty());

@@ -93,7 +93,7 @@ fn sigterm_stops_the_learner_cleanly_and_leaves_a_checkpoint() {
     let transitions = node["transitions"].as_u64().unwrap();
     assert!(transitions > 0, "{node}");
     let checkpoint = common::checkpoint_dir(&domain);
-    let dac = dac::dac::Dac::load(&checkpoint).unwrap();
+    let dac = dac::algorithm::Dac::load(&checkpoint).unwrap();
     assert_eq!(dac.updates(), node["updates"].as_u64().unwrap());
     let replay =
         dac::replay::ReplayBuffer::load(&checkpoint.join("replay.safetensors"), 1_000_000).unwrap();

@@ -143,7 +143,7 @@ fn without_a_task_the_learner_takes_its_shapes_from_env_info() {
         ReplayBuffer::load(&checkpoint_dir(&domain).join("replay.safetensors"), 1000).unwrap();
     assert_eq!(replay.len(), 200);
     // And the task's defaults: Hopper's reward scale, not the default task's.
-    let dac = dac::dac::Dac::load(&checkpoint_dir(&domain)).unwrap();
+    let dac = dac::algorithm::Dac::load(&checkpoint_dir(&domain)).unwrap();
     assert_eq!(
         dac.config.reward_scale,
         dac::config::tasks::task_defaults("Hopper-v5")

@@ -2,10 +2,10 @@
 //! gives the same run, save/load gives the same actions, and a run resumed from a mid-episode
 //! checkpoint continues exactly like the uninterrupted one.
 
+use dac::algorithm::policy_copy::PolicyCopy;
+use dac::algorithm::{Alpha, Backend};
 use dac::config::{Overrides, Resolved, resolve};
-use dac::dac::actor::Actor;
-use dac::dac::{Alpha, Backend};
-use dac::learner::{Acting, Learner};
+use dac::learner::{Actor, Learner};
 use dac::train::Trainer;
 use dac::train::metrics::MetricsRow;
 
@@ -42,11 +42,11 @@ pub fn timeless(rows: &[MetricsRow]) -> Vec<MetricsRow> {
 
 /// The trained policy's actions at fixed observations (sampled ones draw on the actor's noise).
 pub fn probe_actions(t: &mut Trainer, deterministic: bool) -> Vec<Vec<f32>> {
-    t.acting.actor.sync(&t.learner.dac);
-    probe(&mut t.acting.actor, t.learner.dac.obs_size(), deterministic)
+    t.actor.policy.sync(&t.learner.dac);
+    probe(&mut t.actor.policy, t.learner.dac.obs_size(), deterministic)
 }
 
-fn probe(actor: &mut Actor, obs_size: usize, deterministic: bool) -> Vec<Vec<f32>> {
+fn probe(actor: &mut PolicyCopy, obs_size: usize, deterministic: bool) -> Vec<Vec<f32>> {
     (0..10)
         .map(|i| {
             actor
@@ -108,16 +108,16 @@ fn save_and_load_give_identical_actions() {
     let scratch = tempfile::tempdir().unwrap();
     let dir = scratch.path();
     t.learner.save(dir).unwrap();
-    t.acting.save(dir).unwrap();
+    t.actor.save(dir).unwrap();
     let loaded = Learner::load(dir, &t.config).unwrap();
-    let mut acting = Acting::load(dir, &loaded.dac, &t.config).unwrap();
+    let mut actor = Actor::load(dir, &loaded.dac, &t.config).unwrap();
     assert_eq!(
-        probe(&mut acting.actor, 4, true),
+        probe(&mut actor.policy, 4, true),
         probe_actions(&mut t, true)
     );
     // The noise generator is saved too: sampled actions agree as well.
     assert_eq!(
-        probe(&mut acting.actor, 4, false),
+        probe(&mut actor.policy, 4, false),
         probe_actions(&mut t, false)
     );
     assert_eq!(loaded.dac.updates(), t.learner.dac.updates());

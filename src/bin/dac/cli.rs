@@ -224,7 +224,7 @@ pub struct TraceArgs {
     pub out: PathBuf,
     /// A number in [0, 1] or "adaptive".
     #[arg(long, default_value = "0.5")]
-    pub alpha: dac::dac::Alpha,
+    pub alpha: dac::algorithm::Alpha,
     /// Which Q the policy loss reads.
     #[arg(long, value_enum, default_value_t = PolicyQArg::Min)]
     pub policy_q: PolicyQArg,
@@ -234,7 +234,7 @@ pub struct TraceArgs {
     pub seed: u64,
     /// What computes the updates, "native" or "candle".
     #[arg(long, default_value = "native")]
-    pub backend: dac::dac::Backend,
+    pub backend: dac::algorithm::Backend,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -245,7 +245,7 @@ pub enum PolicyQArg {
     Q1,
 }
 
-impl From<PolicyQArg> for dac::dac::PolicyQ {
+impl From<PolicyQArg> for dac::algorithm::PolicyQ {
     fn from(arg: PolicyQArg) -> Self {
         match arg {
             PolicyQArg::Min => Self::Min,
@@ -275,7 +275,7 @@ pub enum Algo {
 pub struct LearnerArgs {
     /// A number in [0, 1] or "adaptive".
     #[arg(long)]
-    pub alpha: Option<dac::dac::Alpha>,
+    pub alpha: Option<dac::algorithm::Alpha>,
     #[arg(long)]
     pub seed: Option<u64>,
     /// TOML file with [train] and [dac] tables.
@@ -284,7 +284,7 @@ pub struct LearnerArgs {
     /// What computes the updates, "native" or "candle" (dac.backend; with --resume, the run
     /// continues on this one).
     #[arg(long)]
-    pub backend: Option<dac::dac::Backend>,
+    pub backend: Option<dac::algorithm::Backend>,
 }
 
 /// The task: an id, or a MuJoCo model with its task file.

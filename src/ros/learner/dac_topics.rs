@@ -8,8 +8,8 @@
 //! (`--eval CHECKPOINT`): deterministic actions, no warm-up, nothing stored, no updates.
 //! Whatever cannot be joined is dropped and counted. LearnerStats go out once a second.
 
+use super::agent::{Agent, Counters, StatsTicker};
 use super::options::{Options, Pacing, Summary};
-use super::policy::{Counters, Policy, StatsTicker};
 use super::sink::Sink;
 use crate::protocol::arrival::{ArrivalOrder, Arrived};
 use crate::protocol::env_map::{EnvMap, MAX_ENVS};
@@ -75,7 +75,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     };
     let options = adopted.as_ref().unwrap_or(options);
     let plan = options.learning_plan(options.node.pacing() == Pacing::Lockstep, true, &node)?;
-    let (policy, started) = Policy::start(
+    let (agent, started) = Agent::start(
         &options.config,
         observation_size,
         action_size,
@@ -85,7 +85,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     if let Some(line) = started.describe() {
         node.info(&line);
     }
-    let sink = Sink::open(policy, options, &mut node)?;
+    let sink = Sink::open(agent, options, &mut node)?;
     if let (Some(recording), Some(info)) = (&sink.recording, &first_info) {
         recording.env_info(info);
     }
@@ -114,13 +114,13 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
             topics.warn_incompatible_qos(&node, &mut incompatible_qos);
             state
                 .sink
-                .policy
+                .agent
                 .set_paused(node.parameter("pause_learning") == Some(Param::Bool(true)));
             ticker.tick(
                 &node,
                 &topics.stats,
                 state.counters(),
-                &state.sink.policy,
+                &state.sink.agent,
                 state.sink.recording.as_ref(),
             )?;
             if !got {
@@ -429,9 +429,9 @@ impl State {
         if ready.is_empty() {
             return Ok(());
         }
-        self.sink.policy.catch_up()?;
+        self.sink.agent.catch_up()?;
         for obs in ready {
-            let Some(data) = self.sink.policy.act(&obs.data, self.summary.actions)? else {
+            let Some(data) = self.sink.agent.act(&obs.data, self.summary.actions)? else {
                 node.warn(&format!(
                     "the policy gave an action that is not finite for env {} step {}: not sent",
                     obs.env_id, obs.step

@@ -2,11 +2,11 @@
 //! node's own settings and robot-stack mode's ([`super::robot_settings`]) — and the summary it
 //! reports when it stops.
 
+use super::agent::{LearningPlan, Start, Started};
 use super::bag_writer::{Raw, Recorded, Recording, TopicNames};
-use super::policy::{LearningPlan, Start, Started};
 use super::robot_settings::{Interface, RobotCounts, RobotSettings};
+use crate::algorithm::UpdateStats;
 use crate::config::{Resolved, resolve_table, reward_scale_origin, set_keys};
-use crate::dac::UpdateStats;
 use crate::progress::Display;
 use crate::protocol::join::DropCounts;
 use crate::record::{RecorderOptions, RobotLog, RobotObservation, Source};

@@ -30,10 +30,10 @@
 //! answered twice (zero stamps are never taken for repeats). In real time training never makes
 //! a tick wait.
 
+use super::agent::{Agent, Counters, StatsTicker};
 use super::bag_writer::RobotMessage;
 use super::command::{CommandStart, Commander};
 use super::options::{Options, Pacing, Summary};
-use super::policy::{Counters, Policy, StatsTicker};
 use super::robot_settings::{ControlTrigger, Interface, RobotCounts, RobotSettings};
 use super::sink::Sink;
 use crate::protocol::join::{DropCounts, DropReason};
@@ -155,7 +155,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         ControlTrigger::Timer => node.watch_clock(&mut topics.events)?,
     }
     let plan = options.learning_plan(lockstep, settings.random_warmup, &node)?;
-    let (policy, started) = Policy::start(
+    let (agent, started) = Agent::start(
         &options.config,
         settings.observation_size(interface),
         commander.limits.size(),
@@ -165,7 +165,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     if let Some(line) = started.describe() {
         node.info(&line);
     }
-    let sink = Sink::open(policy, options, &mut node)?;
+    let sink = Sink::open(agent, options, &mut node)?;
     let mut robot = Robot {
         settings,
         commander,
@@ -380,7 +380,7 @@ fn control_loop(
         };
         robot
             .sink
-            .policy
+            .agent
             .set_paused(node.parameter("pause_learning") == Some(Param::Bool(true)));
         let enabled = node.parameter("enable_commands") != Some(Param::Bool(false));
         // Commands nobody receives yet are not sent: the robot would wait for them forever.
@@ -424,7 +424,7 @@ fn control_loop(
             node,
             &topics.stats,
             counters,
-            &robot.sink.policy,
+            &robot.sink.agent,
             robot.sink.recording.as_ref(),
         )?;
     }
@@ -564,8 +564,8 @@ impl Robot<'_> {
             return Ok(self.safe_command());
         }
         // Lockstep: the updates scheduled for what was stored come before the action.
-        self.sink.policy.catch_up()?;
-        let command = match self.sink.policy.act(&input.obs, self.summary.actions)? {
+        self.sink.agent.catch_up()?;
+        let command = match self.sink.agent.act(&input.obs, self.summary.actions)? {
             Some(action) => self.commander.act(&action),
             None => {
                 node.warn("the policy gave an action that is not finite: the safe command goes out instead");

@@ -3,9 +3,9 @@
 //! it (its reward overflows once scaled), nowhere, counted as not finite. And the end of it all:
 //! training's last checkpoint and the bag finished.
 
+use super::agent::Agent;
 use super::bag_writer::Recording;
 use super::options::{Options, Summary, finish_recording};
-use super::policy::Policy;
 use crate::protocol::join::{DropCounts, DropReason};
 use crate::protocol::msgs::{self, Header};
 use crate::ros::node::{RosNode, publish, reliable};
@@ -14,7 +14,7 @@ use anyhow::Result;
 use ros2_client::Publisher;
 
 pub(super) struct Sink {
-    pub policy: Policy,
+    pub agent: Agent,
     pub recording: Option<Recording>,
     live: Option<Publisher<msgs::Transition>>,
     /// Transitions stored in this start (what the run indices of the bag count on from).
@@ -24,14 +24,14 @@ pub(super) struct Sink {
 impl Sink {
     /// The sink of a node that acts and learns with `policy`: its bag (unless recording is off
     /// or the node evaluates) and its live topic (on request).
-    pub fn open(policy: Policy, options: &Options, node: &mut RosNode) -> Result<Self> {
+    pub fn open(agent: Agent, options: &Options, node: &mut RosNode) -> Result<Self> {
         let live = if options.node.publish_transitions {
             Some(node.publisher("transitions", "dac_msgs/Transition", reliable(100))?)
         } else {
             None
         };
         Ok(Self {
-            policy,
+            agent,
             recording: options.start_recording(node)?,
             live,
             stored: 0,
@@ -46,19 +46,19 @@ impl Sink {
         header: Header,
         drops: &mut DropCounts,
     ) -> Result<bool> {
-        if !self.policy.accepts(&transition) {
+        if !self.agent.accepts(&transition) {
             drops.count(DropReason::NotFinite);
             return Ok(false);
         }
         if let Some(recording) = &self.recording {
-            let index = self.policy.run_index(self.stored);
+            let index = self.agent.run_index(self.stored);
             recording.transition(&transition, header.clone(), index);
         }
         if let Some(live) = &self.live {
             publish(live, crate::record::transition_message(&transition, header))?;
         }
         self.stored += 1;
-        self.policy.store(transition)?;
+        self.agent.store(transition)?;
         Ok(true)
     }
 
@@ -67,15 +67,15 @@ impl Sink {
         self.stored
     }
 
-    /// Training stopped after its final checkpoint and the bag finished, into `summary` (with
+    /// LearnerThread stopped after its final checkpoint and the bag finished, into `summary` (with
     /// the transitions stored).
     pub fn finish(self, summary: &mut Summary) -> Result<()> {
         summary.transitions = self.stored;
-        let faults = self.policy.faults();
+        let faults = self.agent.faults();
         (summary.training_dropped, summary.checkpoints_failed) =
             (faults.dropped, faults.checkpoints_failed);
         let trained = self
-            .policy
+            .agent
             .finish()
             .map(|(updates, stats)| (summary.updates, summary.last_stats) = (updates, stats));
         let recorded = finish_recording(self.recording).map(|(bag, recorded)| {

@@ -3,8 +3,8 @@
 
 use super::timing::median;
 use anyhow::{Context, Result};
-use dac::dac::DacConfig;
-use dac::dac::matrix::{Matrix, matmul_into};
+use dac::algorithm::DacConfig;
+use dac::algorithm::matrix::{Matrix, matmul_into};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -130,7 +130,7 @@ fn products_rate(pool: &rayon::ThreadPool, threads: usize, size: usize, rounds: 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use dac::dac::Alpha;
+    use dac::algorithm::Alpha;
 
     /// Counted by hand for one hidden layer: obs 3, act 2, width 4, batch 1, alpha 1 (no R).
     #[test]

@@ -15,7 +15,7 @@ use super::flops::{GemmPeak, gemm_peak, update_flops};
 use super::python_helper::{PythonHelper, has_module};
 use super::timing::{Side, median, ms_per_call};
 use anyhow::{Context, Result};
-use dac::dac::{Alpha, Backend, Batch, Dac, DacConfig, take_busy_times};
+use dac::algorithm::{Alpha, Backend, Batch, Dac, DacConfig, take_busy_times};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;

@@ -8,7 +8,7 @@ use super::flops::{gemm_peak, update_flops};
 use super::learner::{ACTION_SIZE, OBS_SIZE, ms_per_update, random_batch};
 use super::timing::median;
 use anyhow::{Context, Result};
-use dac::dac::{Dac, DacConfig};
+use dac::algorithm::{Dac, DacConfig};
 use dac::train::plots::{draw_error, draw_legend, register_font};
 use plotters::prelude::*;
 use serde::Serialize;

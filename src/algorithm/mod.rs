@@ -1,4 +1,4 @@
-//! Diversity Actor-Critic (Han & Sung, ICML 2021): the networks, their losses and optimiser,
+//! Diversity PolicyCopy-Critic (Han & Sung, ICML 2021): the networks, their losses and optimiser,
 //! acting, and checkpoints. It knows nothing of envs, ROS or recording: it takes batches and
 //! observations and returns actions in [-1, 1] and statistics.
 //!
@@ -7,7 +7,6 @@
 //! candle's autograd (on a GPU where candle is built for one). Both start from the same weights
 //! for a seed and read and write the same checkpoints, so a run can switch between them.
 
-pub mod actor;
 pub(crate) mod adam;
 mod candle;
 pub mod checkpoint;
@@ -17,6 +16,7 @@ pub mod matrix;
 mod native;
 pub mod nets;
 pub mod policy;
+pub mod policy_copy;
 
 pub use config::{AdamEpsilon, Alpha, Backend, DacConfig, PolicyQ};
 pub use native::take_busy_times;
@@ -111,7 +111,7 @@ pub struct UpdateStats {
 }
 
 /// The learner: its networks and optimiser on the configured backend, and the generator of the
-/// updates' policy noise (acting is [`actor::Actor`]'s, with noise of its own).
+/// updates' policy noise (acting is [`policy_copy::PolicyCopy`]'s, with noise of its own).
 pub struct Dac {
     /// `backend` is the one the networks are on; [`Dac::set_backend`] moves them.
     pub config: DacConfig,
@@ -412,7 +412,7 @@ mod tests {
                     "{alpha:?}: {stats:?}"
                 );
             }
-            let mut actor = actor::Actor::new(&dac, 0);
+            let mut actor = policy_copy::PolicyCopy::new(&dac, 0);
             let actions: Vec<f32> = (0..10)
                 .map(|i| actor.act(&[0.2 * i as f32 - 1.0, 0.3], true).unwrap()[0])
                 .collect();

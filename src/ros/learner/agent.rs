@@ -1,14 +1,15 @@
 //! What both learner front ends (the dac_msgs step protocol and robot-stack mode) act and learn
-//! with: a [`Policy`] that either learns (acting on the training thread's newest policy, with
-//! the warm-up schedule) or evaluates a checkpoint (deterministic, nothing stored), and the
+//! with: an [`Agent`], as acme names it, that either learns (its [`Actor`] on the node's thread
+//! acting with the newest policy of its learner, which trains on a [`LearnerThread`]) or
+//! evaluates a checkpoint (a [`PolicyCopy`] acting deterministically, nothing stored), and the
 //! LearnerStats message both publish once a second.
 
 use super::bag_writer::Recording;
-use super::updates::{CheckpointPlan, Faults, Training};
+use super::learner_thread::{CheckpointPlan, Faults, LearnerThread};
+use crate::algorithm::policy_copy::PolicyCopy;
+use crate::algorithm::{Dac, UpdateStats};
 use crate::config::Resolved;
-use crate::dac::actor::Actor;
-use crate::dac::{Dac, UpdateStats};
-use crate::learner::{Acting, Health, Learner, learnable, load_checkpoint};
+use crate::learner::{Actor, Health, Learner, learnable, load_checkpoint};
 use crate::progress::{Display, Progress};
 use crate::protocol::join::DropCounts;
 use crate::protocol::msgs::{Header, LearnerStats};
@@ -23,22 +24,21 @@ use std::path::{Path, PathBuf};
     clippy::large_enum_variant,
     reason = "one per node: the size of its larger variant costs nothing"
 )]
-pub enum Policy {
-    /// `steps_before`: the env steps of the run before this start (a resumed run's warm-up is
+pub enum Agent {
+    /// Acting and learning. `steps_before`: the env steps of the run before this start (a resumed run's warm-up is
     /// over when the run's is).
     /// `reward_scale`: what the updates multiply rewards by (a transition must stay finite
     /// after it).
     Learning {
-        training: Training,
-        acting: Acting,
+        learner: LearnerThread,
+        actor: Actor,
         lockstep: bool,
         warmup: bool,
         steps_before: u64,
         reward_scale: f64,
     },
-    Evaluating {
-        actor: Actor,
-    },
+    /// Acting only, deterministically, with a checkpoint's policy.
+    Evaluating { policy: PolicyCopy },
 }
 
 /// How a node learns: where checkpoints go, the training threads, whether warm-up actions are
@@ -115,7 +115,7 @@ pub struct Pretrained {
     pub updates_per_s: f64,
 }
 
-impl Policy {
+impl Agent {
     /// Learns from scratch (or resumes, as `plan` says), or evaluates the checkpoint `eval` when
     /// given; what a resume restored.
     pub fn start(
@@ -136,8 +136,8 @@ impl Policy {
                 );
             }
             return Ok((
-                Policy::Evaluating {
-                    actor: Actor::new(&dac, config.train.seed),
+                Agent::Evaluating {
+                    policy: PolicyCopy::new(&dac, config.train.seed),
                 },
                 Started::default(),
             ));
@@ -188,18 +188,19 @@ impl Policy {
                 learner.dac.action_size()
             );
         }
-        let acting = Acting::new(&learner.dac, config);
+        let actor = Actor::new(&learner.dac, config);
         let steps_before = learner.stored_total;
         let checkpoints = CheckpointPlan {
             dir: plan.checkpoint.clone(),
             interval: config.train.checkpoint_interval,
         };
-        let training = Training::start(learner, plan.lockstep, checkpoints, plan.train_threads)?;
+        let learner =
+            LearnerThread::start(learner, plan.lockstep, checkpoints, plan.train_threads)?;
         let reward_scale = config.dac.reward_scale;
         Ok((
-            Policy::Learning {
-                training,
-                acting,
+            Agent::Learning {
+                learner,
+                actor,
                 lockstep: plan.lockstep,
                 warmup: plan.random_warmup,
                 steps_before,
@@ -214,21 +215,21 @@ impl Policy {
     /// which must not be sent.
     pub fn act(&mut self, obs: &[f32], answered: u64) -> Result<Option<Vec<f32>>> {
         let action = match self {
-            Policy::Learning {
-                training,
-                acting,
+            Agent::Learning {
+                learner,
+                actor,
                 warmup,
                 steps_before,
                 ..
             } => {
-                training.sync(&mut acting.actor);
+                learner.sync(&mut actor.policy);
                 if *warmup {
-                    acting.act(obs, *steps_before + answered)?
+                    actor.act(obs, *steps_before + answered)?
                 } else {
-                    acting.actor.act(obs, false)?
+                    actor.policy.act(obs, false)?
                 }
             }
-            Policy::Evaluating { actor } => actor.act(obs, true)?,
+            Agent::Evaluating { policy } => policy.act(obs, true)?,
         };
         Ok(action.iter().all(|a| a.is_finite()).then_some(action))
     }
@@ -237,8 +238,8 @@ impl Policy {
     /// dropped as not finite, neither stored nor recorded.
     pub fn accepts(&self, transition: &Transition) -> bool {
         match self {
-            Policy::Learning { reward_scale, .. } => learnable(transition, *reward_scale),
-            Policy::Evaluating { .. } => true,
+            Agent::Learning { reward_scale, .. } => learnable(transition, *reward_scale),
+            Agent::Evaluating { .. } => true,
         }
     }
 
@@ -246,74 +247,74 @@ impl Policy {
     /// run counts on from what it restored.
     pub fn run_index(&self, stored: u64) -> u64 {
         match self {
-            Policy::Learning { steps_before, .. } => steps_before + stored,
-            Policy::Evaluating { .. } => stored,
+            Agent::Learning { steps_before, .. } => steps_before + stored,
+            Agent::Evaluating { .. } => stored,
         }
     }
 
-    /// Hands a transition that [`Policy::accepts`] to training (evaluation stores nothing).
+    /// Hands a transition that [`Agent::accepts`] to training (evaluation stores nothing).
     pub fn store(&mut self, transition: Transition) -> Result<()> {
         match self {
-            Policy::Learning { training, .. } => training.send(transition),
-            Policy::Evaluating { .. } => Ok(()),
+            Agent::Learning { learner, .. } => learner.send(transition),
+            Agent::Evaluating { .. } => Ok(()),
         }
     }
 
     /// In lockstep, waits until every transition stored is trained on as scheduled.
     pub fn catch_up(&mut self) -> Result<()> {
         match self {
-            Policy::Learning {
-                training,
+            Agent::Learning {
+                learner,
                 lockstep: true,
                 ..
-            } => training.wait_caught_up(),
+            } => learner.wait_caught_up(),
             _ => Ok(()),
         }
     }
 
     pub fn set_paused(&self, paused: bool) {
-        if let Policy::Learning { training, .. } = self {
-            training.set_paused(paused);
+        if let Agent::Learning { learner, .. } = self {
+            learner.set_paused(paused);
         }
     }
 
     pub fn updates(&self) -> u64 {
         match self {
-            Policy::Learning { training, .. } => training.updates(),
-            Policy::Evaluating { .. } => 0,
+            Agent::Learning { learner, .. } => learner.updates(),
+            Agent::Evaluating { .. } => 0,
         }
     }
 
     pub fn last_stats(&self) -> UpdateStats {
         match self {
-            Policy::Learning { training, .. } => training.last_stats(),
-            Policy::Evaluating { .. } => UpdateStats::default(),
+            Agent::Learning { learner, .. } => learner.last_stats(),
+            Agent::Evaluating { .. } => UpdateStats::default(),
         }
     }
 
     pub fn health(&self) -> Health {
         match self {
-            Policy::Learning { training, .. } => training.health(),
-            Policy::Evaluating { .. } => Health::default(),
+            Agent::Learning { learner, .. } => learner.health(),
+            Agent::Evaluating { .. } => Health::default(),
         }
     }
 
     /// What training could not keep so far (transitions, checkpoints).
     pub fn faults(&self) -> Faults {
         match self {
-            Policy::Learning { training, .. } => training.faults(),
-            Policy::Evaluating { .. } => Faults::default(),
+            Agent::Learning { learner, .. } => learner.faults(),
+            Agent::Evaluating { .. } => Faults::default(),
         }
     }
 
     /// Stops training after its final checkpoint: the updates made and the last statistics.
     pub fn finish(self) -> Result<(u64, UpdateStats)> {
         match self {
-            Policy::Learning { training, .. } => {
-                let learner = training.finish()?;
+            Agent::Learning { learner, .. } => {
+                let learner = learner.finish()?;
                 Ok((learner.dac.updates(), learner.last_stats))
             }
-            Policy::Evaluating { .. } => Ok((0, UpdateStats::default())),
+            Agent::Evaluating { .. } => Ok((0, UpdateStats::default())),
         }
     }
 }
@@ -415,12 +416,12 @@ pub struct Counters<'a> {
 fn stats_message(
     header: Header,
     counters: Counters,
-    policy: &Policy,
+    agent: &Agent,
     (recording, faults): (Option<&Recording>, &Faults),
     updates_per_s: f64,
 ) -> LearnerStats {
-    let s = policy.last_stats();
-    let health = policy.health();
+    let s = agent.last_stats();
+    let health = agent.health();
     let d = counters.drops;
     let latency = counters
         .command_latency
@@ -429,7 +430,7 @@ fn stats_message(
     LearnerStats {
         header,
         env_steps: counters.env_steps,
-        updates: policy.updates(),
+        updates: agent.updates(),
         episodes: counters.episodes,
         last_episode_return: counters.last_episode_return.unwrap_or(f64::NAN),
         q1_loss: s.q1_loss,
@@ -493,13 +494,13 @@ impl StatsTicker {
         node: &RosNode,
         stats: &ros2_client::Publisher<LearnerStats>,
         counters: Counters,
-        policy: &Policy,
+        agent: &Agent,
         recording: Option<&Recording>,
     ) -> Result<()> {
         if std::time::Instant::now() < self.next {
             return Ok(());
         }
-        let updates = policy.updates();
+        let updates = agent.updates();
         let drops = counters.drops.total();
         if drops > self.drops_logged {
             node.warn(&format!(
@@ -508,12 +509,12 @@ impl StatsTicker {
             ));
             self.drops_logged = drops;
         }
-        let faults = policy.faults();
+        let faults = agent.faults();
         self.log_faults(node, &faults, recording);
         let message = stats_message(
             node.header(),
             counters,
-            policy,
+            agent,
             (recording, &faults),
             (updates - self.updates_at_last) as f64,
         );

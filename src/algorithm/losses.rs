@@ -60,9 +60,9 @@ pub fn ratio_loss(r_pi: &[f32], r_d: &[f32], alpha: &[f32]) -> (f64, Vec<f32>, V
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dac::adam::Adam;
-    use crate::dac::matrix::Matrix;
-    use crate::dac::nets::Mlp;
+    use crate::algorithm::adam::Adam;
+    use crate::algorithm::matrix::Matrix;
+    use crate::algorithm::nets::Mlp;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, Normal};
@@ -84,7 +84,7 @@ mod tests {
         let alpha = 0.5f64;
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let mut net = Mlp::new("ratio", &[1, 1], &[64, 64], 1, &mut rng);
-        let mut adam = Adam::new(net.params(), 1e-3, crate::dac::AdamEpsilon::Pytorch);
+        let mut adam = Adam::new(net.params(), 1e-3, crate::algorithm::AdamEpsilon::Pytorch);
         let batch = 512;
         let alpha_rows = vec![alpha as f32; batch];
         for _ in 0..3000 {

@@ -6,7 +6,7 @@
 //! norm at least that of one Adam step (lr on every element).
 
 use super::super::{AdamEpsilon, Alpha, Backend, Batch, Dac, DacConfig, PolicyQ, UpdateStats};
-use crate::dac::matrix::Matrix;
+use crate::algorithm::matrix::Matrix;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;

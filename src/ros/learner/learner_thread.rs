@@ -4,7 +4,7 @@
 //! checkpoints every `checkpoint_interval` transitions and when it stops.
 //!
 //! Lockstep: the acting side waits until every transition it sent is stored with its updates
-//! done ([`Training::wait_caught_up`]), so the schedule is exactly `dac train`'s. Real time: the
+//! done ([`LearnerThread::wait_caught_up`]), so the schedule is exactly `dac train`'s. Real time: the
 //! acting side never waits; the thread runs the updates owed as fast as it can, so the ratio is
 //! a ceiling (the figures say how close it stays).
 //!
@@ -13,12 +13,12 @@
 //! written (a full disk) is counted and training goes on: the previous checkpoint stays the
 //! run's, loadable; only the final one failing is an error. The acting side never waits on the
 //! thread in real time: past [`QUEUE`] transitions waiting, one is dropped and counted. Dropping
-//! a [`Training`] without [`Training::finish`] (an error or a panic on the acting side) still
+//! a [`LearnerThread`] without [`LearnerThread::finish`] (an error or a panic on the acting side) still
 //! stops the thread after its final checkpoint.
 
 use super::worker::Worker;
-use crate::dac::UpdateStats;
-use crate::dac::actor::{Actor, PolicySnapshot};
+use crate::algorithm::UpdateStats;
+use crate::algorithm::policy_copy::{PolicyCopy, PolicySnapshot};
 use crate::learner::{Health, Learner, save_checkpoint};
 use crate::transition::Transition;
 use anyhow::Result;
@@ -32,7 +32,7 @@ use std::time::Duration;
 /// only a thread stalled that long (a checkpoint on a slow disk) loses any.
 pub const QUEUE: usize = 1 << 16;
 
-pub struct Training {
+pub struct LearnerThread {
     worker: Worker<Transition, Learner>,
     shared: Arc<Shared>,
     lockstep: bool,
@@ -74,7 +74,7 @@ struct Shared {
     finished: AtomicBool,
 }
 
-impl Training {
+impl LearnerThread {
     /// Starts the thread; its updates run on `threads` threads (0: one per core).
     pub fn start(
         learner: Learner,
@@ -170,7 +170,7 @@ impl Training {
     }
 
     /// Gives `actor` the newest policy, if it does not act with it already.
-    pub fn sync(&self, actor: &mut Actor) {
+    pub fn sync(&self, actor: &mut PolicyCopy) {
         if self.shared.snapshot_updates.load(Ordering::Acquire) != actor.updates() {
             actor.sync_snapshot(&self.shared.snapshot.lock().expect("snapshot lock"));
         }
@@ -241,7 +241,7 @@ fn train(
                     for _ in 0..std::mem::take(&mut owed) {
                         learner.update()?;
                     }
-                    publish(&learner, &mut snapshot, shared);
+                    hand_over(&learner, &mut snapshot, shared);
                 }
                 if checkpoints.interval > 0
                     && stored.is_multiple_of(checkpoints.interval)
@@ -256,7 +256,7 @@ fn train(
             None => {
                 learner.update()?;
                 owed -= 1;
-                publish(&learner, &mut snapshot, shared);
+                hand_over(&learner, &mut snapshot, shared);
             }
         }
     }
@@ -270,7 +270,7 @@ fn train(
 }
 
 /// Hands the new policy and statistics to the acting side.
-fn publish(learner: &Learner, snapshot: &mut PolicySnapshot, shared: &Shared) {
+fn hand_over(learner: &Learner, snapshot: &mut PolicySnapshot, shared: &Shared) {
     *shared.health.lock().expect("health lock") = learner.health.clone();
     if learner.dac.updates() == snapshot.updates {
         return;

@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-pub struct Actor {
+pub struct PolicyCopy {
     policy: Mlp,
     obs_size: usize,
     action_size: usize,
@@ -32,11 +32,11 @@ pub struct PolicySnapshot {
 
 /// What a checkpoint keeps of an actor (its policy is the learner's).
 #[derive(Serialize, Deserialize)]
-pub struct ActorState {
+pub struct PolicyCopyState {
     noise_rng: ChaCha8Rng,
 }
 
-impl Actor {
+impl PolicyCopy {
     /// The learner's current policy, with noise drawn from a generator seeded from `seed`.
     pub fn new(dac: &Dac, seed: u64) -> Self {
         Self {
@@ -95,13 +95,13 @@ impl Actor {
         self.updates
     }
 
-    pub fn state(&self) -> ActorState {
-        ActorState {
+    pub fn state(&self) -> PolicyCopyState {
+        PolicyCopyState {
             noise_rng: self.noise_rng.clone(),
         }
     }
 
-    pub fn restore(&mut self, state: ActorState) {
+    pub fn restore(&mut self, state: PolicyCopyState) {
         self.noise_rng = state.noise_rng;
     }
 }
