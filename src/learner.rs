@@ -6,7 +6,7 @@
 
 use crate::algorithm::policy_copy::{PolicyCopy, PolicyCopyState};
 use crate::algorithm::{Batch, Dac, UpdateError, UpdateStats};
-use crate::config::Resolved;
+use crate::config::RunConfig;
 use crate::replay::ReplayBuffer;
 use crate::transition::Transition;
 use anyhow::{Context, Result};
@@ -79,7 +79,7 @@ struct ScheduleState {
 }
 
 impl Learner {
-    pub fn new(config: &Resolved, observation_size: usize, action_size: usize) -> Result<Self> {
+    pub fn new(config: &RunConfig, observation_size: usize, action_size: usize) -> Result<Self> {
         let seed = config.train.seed;
         Ok(Self {
             dac: Dac::new(config.dac.clone(), observation_size, action_size, seed)?,
@@ -160,7 +160,7 @@ impl Learner {
     }
 
     /// Restores what [`Learner::save`] wrote, under the schedule of `config`, on its backend.
-    pub fn load(dir: &Path, config: &Resolved) -> Result<Self> {
+    pub fn load(dir: &Path, config: &RunConfig) -> Result<Self> {
         let mut dac = Dac::load(dir)?;
         dac.set_backend(config.dac.backend)?;
         let mut learner = Self::new(config, dac.obs_size(), dac.action_size())?;
@@ -199,7 +199,7 @@ struct ActorState {
 
 impl Actor {
     /// Acts with `dac`'s policy, with generators seeded from the config's seed.
-    pub fn new(dac: &Dac, config: &Resolved) -> Self {
+    pub fn new(dac: &Dac, config: &RunConfig) -> Self {
         let seed = config.train.seed;
         Self {
             policy: PolicyCopy::new(dac, seed),
@@ -232,7 +232,7 @@ impl Actor {
     }
 
     /// The actor as [`Actor::save`] left it, with `dac`'s policy.
-    pub fn load(dir: &Path, dac: &Dac, config: &Resolved) -> Result<Self> {
+    pub fn load(dir: &Path, dac: &Dac, config: &RunConfig) -> Result<Self> {
         let mut actor = Self::new(dac, config);
         let state: ActorState = read_json(&dir.join(ACTING_FILE))?;
         actor.policy.restore(state.policy);
@@ -321,8 +321,8 @@ mod tests {
         Learner::new(&config(batch_size), 2, 1).unwrap()
     }
 
-    fn config(batch_size: usize) -> Resolved {
-        Resolved {
+    fn config(batch_size: usize) -> RunConfig {
+        RunConfig {
             train: TrainConfig {
                 replay_capacity: 1000,
                 learning_starts: 1,
@@ -353,7 +353,7 @@ mod tests {
 
     /// A checkpoint of a learner that stored `n` transitions, in a fresh scratch folder (removed
     /// with the returned guard).
-    fn saved(n: u32) -> (tempfile::TempDir, PathBuf, Resolved) {
+    fn saved(n: u32) -> (tempfile::TempDir, PathBuf, RunConfig) {
         let root = tempfile::tempdir().unwrap();
         let mut l = learner(4);
         for k in 0..n {
@@ -364,7 +364,7 @@ mod tests {
         (root, dir, config(4))
     }
 
-    fn stored(dir: &Path, config: &Resolved) -> Result<u64> {
+    fn stored(dir: &Path, config: &RunConfig) -> Result<u64> {
         load_checkpoint(dir, |d| Learner::load(d, config)).map(|l| l.stored_total)
     }
 

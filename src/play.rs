@@ -6,7 +6,7 @@
 
 use crate::env;
 use crate::protocol::join::{Joined, Joiner};
-use crate::protocol::msgs::{Action, EnvInfo, Header, Observation, Reward, Time, Transition};
+use crate::protocol::msgs::{Action, EnvInfo, Header, Observation, Reward, Time, TransitionMsg};
 use crate::record::{Qos, Recorder, RecorderOptions, Topic, now_ns, transition_message};
 use anyhow::Result;
 use rand::{Rng, SeedableRng};
@@ -104,7 +104,7 @@ struct Recording {
     observation: Topic<Observation>,
     reward: Topic<Reward>,
     action: Topic<Action>,
-    transitions: Topic<Transition>,
+    transitions: Topic<TransitionMsg>,
     joiner: Joiner,
 }
 

@@ -26,7 +26,7 @@ pub struct ReplayBuffer {
 
 /// A sampled minibatch, row-major.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Sample {
+pub struct Minibatch {
     pub obs: Vec<f32>,
     pub actions: Vec<f32>,
     pub rewards: Vec<f32>,
@@ -145,9 +145,9 @@ impl ReplayBuffer {
     }
 
     /// `batch` transitions drawn uniformly with replacement.
-    pub fn sample(&self, batch: usize, rng: &mut ChaCha8Rng) -> Sample {
+    pub fn sample(&self, batch: usize, rng: &mut ChaCha8Rng) -> Minibatch {
         let (o, a) = (self.obs_size, self.action_size);
-        let mut out = Sample {
+        let mut out = Minibatch {
             obs: Vec::with_capacity(batch * o),
             actions: Vec::with_capacity(batch * a),
             rewards: Vec::with_capacity(batch),

@@ -4,7 +4,7 @@
 //! threshold measures learning rather than an easy task.
 
 use dac::config::{Overrides, resolve};
-use dac::train::Trainer;
+use dac::train::EnvironmentLoop;
 
 const STEPS: u64 = 20_000;
 const THRESHOLD: f64 = 950.0;
@@ -26,8 +26,8 @@ fn best_eval_return(updates_per_step: u32) -> f64 {
         "the default networks"
     );
     config.train.updates_per_step = updates_per_step;
-    let mut trainer = Trainer::new(config).unwrap();
-    let best = |t: &Trainer| {
+    let mut trainer = EnvironmentLoop::new(config).unwrap();
+    let best = |t: &EnvironmentLoop| {
         t.metrics
             .iter()
             .map(|m| m.eval_return)

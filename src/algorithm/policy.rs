@@ -24,7 +24,7 @@ pub struct Gaussian {
 }
 
 /// One reparameterised sample a = tanh(mu + sigma * eps) per row, with log pi(a|s).
-pub struct Sample {
+pub struct ActionSample {
     pub action: Matrix,
     /// (B, 1)
     pub log_prob: Vec<f32>,
@@ -61,7 +61,7 @@ impl Gaussian {
 
     /// a = tanh(mu + sigma eps) for standard-normal `eps`, and log pi(a|s). The Gaussian term
     /// uses (u - mu) / sigma = eps, which is what it equals along the reparameterised path.
-    pub fn sample(&self, eps: &Matrix) -> Sample {
+    pub fn sample(&self, eps: &Matrix) -> ActionSample {
         let cols = self.mu.cols();
         let action: Vec<f32> = self
             .mu
@@ -86,7 +86,7 @@ impl Gaussian {
                 gaussian - squash
             })
             .collect();
-        Sample {
+        ActionSample {
             action: Matrix::from_vec(self.mu.rows(), cols, action),
             log_prob,
         }
@@ -114,7 +114,7 @@ impl Gaussian {
     pub fn head_gradient(
         &self,
         eps: &Matrix,
-        sample: &Sample,
+        sample: &ActionSample,
         grad_action: &Matrix,
         grad_log_prob: &[f32],
     ) -> Matrix {

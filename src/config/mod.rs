@@ -100,14 +100,14 @@ pub struct Overrides {
     pub backend: Option<Backend>,
 }
 
-/// The resolved run: file, then flags, then task defaults.
+/// A run's whole configuration, resolved: flags over the file over the task's defaults.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Resolved {
+pub struct RunConfig {
     pub train: TrainConfig,
     pub dac: DacConfig,
 }
 
-pub fn resolve(file: Option<&Path>, overrides: &Overrides) -> Result<Resolved> {
+pub fn resolve(file: Option<&Path>, overrides: &Overrides) -> Result<RunConfig> {
     let table = read(file)?;
     let origin = file
         .map(|p| format!("config {}", p.display()))
@@ -171,7 +171,7 @@ const DAC_KEYS: [&str; 12] = [
 ];
 
 /// Resolves a config tree (from a file, ROS parameters, or both); `origin` names it in errors.
-pub fn resolve_table(table: toml::Table, origin: &str, overrides: &Overrides) -> Result<Resolved> {
+pub fn resolve_table(table: toml::Table, origin: &str, overrides: &Overrides) -> Result<RunConfig> {
     let config: Config = table.try_into().with_context(|| origin.to_string())?;
     let mut train = config.train;
     if let Some(task) = &overrides.task {
@@ -226,12 +226,12 @@ pub fn resolve_table(table: toml::Table, origin: &str, overrides: &Overrides) ->
     }
     dac.backend = overrides.backend.unwrap_or(dac.backend);
     dac.validate().map_err(anyhow::Error::msg)?;
-    Ok(Resolved { train, dac })
+    Ok(RunConfig { train, dac })
 }
 
 /// Where the reward scale of `resolved` (resolved from `table`) came from, for the log: it
 /// changes what is learned, and robots seldom have a task id.
-pub fn reward_scale_origin(table: &toml::Table, resolved: &Resolved) -> String {
+pub fn reward_scale_origin(table: &toml::Table, resolved: &RunConfig) -> String {
     let set = table
         .get("dac")
         .and_then(|dac| dac.get("reward_scale"))
@@ -250,7 +250,7 @@ pub fn reward_scale_origin(table: &toml::Table, resolved: &Resolved) -> String {
     }
 }
 
-impl Resolved {
+impl RunConfig {
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("the config serialises")
     }
@@ -260,7 +260,7 @@ impl Resolved {
 mod tests {
     use super::*;
 
-    fn from_text(text: &str, overrides: &Overrides) -> Result<Resolved> {
+    fn from_text(text: &str, overrides: &Overrides) -> Result<RunConfig> {
         let dir = tempfile::tempdir()?;
         let path = dir.path().join("config.toml");
         std::fs::write(&path, text)?;
@@ -309,7 +309,7 @@ mod tests {
         assert_eq!(r.train.env_task().unwrap().name(), "CartPoleBalance-v0");
         let explicit = from_text("[dac]\nreward_scale = 3.0\n", &overrides).unwrap();
         assert_eq!(explicit.dac.reward_scale, 3.0, "[dac] over the task file");
-        let back: Resolved = toml::from_str(&r.to_toml()).unwrap();
+        let back: RunConfig = toml::from_str(&r.to_toml()).unwrap();
         assert_eq!(back, r, "the task file travels with the config");
         let model_alone = Overrides {
             model: Some(task_file.with_file_name("cartpole.xml")),
@@ -395,7 +395,7 @@ mod tests {
             },
         )
         .unwrap();
-        let back: Resolved = toml::from_str(&r.to_toml()).unwrap();
+        let back: RunConfig = toml::from_str(&r.to_toml()).unwrap();
         assert_eq!(back, r);
     }
 

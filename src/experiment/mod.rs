@@ -44,9 +44,9 @@ pub mod stats;
 pub mod summary;
 
 use crate::algorithm::Alpha;
-use crate::config::{self, Overrides, Resolved};
+use crate::config::{self, Overrides, RunConfig};
 use crate::learner::previous_checkpoint;
-use crate::train::run::Summary;
+use crate::train::run::TrainSummary;
 use anyhow::{Context, Result, bail};
 use preregistered::Preregistered;
 use serde::Deserialize;
@@ -123,7 +123,7 @@ pub struct Run {
     pub task: String,
     pub variant: String,
     pub seed: u64,
-    pub config: Resolved,
+    pub config: RunConfig,
     /// Its `dac train` run folder.
     pub dir: PathBuf,
 }
@@ -320,7 +320,7 @@ fn cell(task: &str, variant: &str, seed: u64) -> String {
 fn state_of(dir: &Path, steps: u64) -> State {
     let summary = std::fs::read_to_string(dir.join(SUMMARY_FILE))
         .ok()
-        .and_then(|text| serde_json::from_str::<Summary>(&text).ok());
+        .and_then(|text| serde_json::from_str::<TrainSummary>(&text).ok());
     let checkpoint = checkpoint_in(dir);
     if summary.is_some_and(|s| s.env_steps >= steps) {
         State::Finished

@@ -4,8 +4,8 @@
 
 use super::{Experiment, Run, SUMMARY_FILE, State};
 use crate::progress::{Display, Progress};
-use crate::train::Trainer;
-use crate::train::run::{Summary, train_to_end};
+use crate::train::EnvironmentLoop;
+use crate::train::run::{TrainSummary, train_to_end};
 use anyhow::{Context, Result, bail};
 use std::collections::VecDeque;
 use std::path::Path;
@@ -13,7 +13,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
-pub struct Options {
+pub struct GridOptions {
     /// Runs at once.
     pub parallel: usize,
     /// Show no progress (--quiet, --json).
@@ -33,7 +33,7 @@ pub struct Outcome {
     pub failed: Vec<(String, String)>,
 }
 
-pub fn run(experiment: &Experiment, options: &Options) -> Result<Outcome> {
+pub fn run(experiment: &Experiment, options: &GridOptions) -> Result<Outcome> {
     let (earlier, pending): (Vec<_>, Vec<_>) = experiment
         .runs
         .iter()
@@ -45,7 +45,7 @@ pub fn run(experiment: &Experiment, options: &Options) -> Result<Outcome> {
     let skipped = earlier.len();
     let progress: Vec<AtomicU64> = pending.iter().map(|_| AtomicU64::new(0)).collect();
     let queue = Mutex::new((0..pending.len()).collect::<VecDeque<_>>());
-    let results: Mutex<Vec<(usize, Result<Summary>)>> = Mutex::new(Vec::new());
+    let results: Mutex<Vec<(usize, Result<TrainSummary>)>> = Mutex::new(Vec::new());
     let mut bar = Progress::new(Some(total), "steps", Display::for_stderr(options.quiet)?);
     std::thread::scope(|scope| {
         let workers: Vec<_> = (0..options.parallel.clamp(1, pending.len().max(1)))
@@ -137,14 +137,15 @@ pub fn commands(experiment: &Experiment, file: &Path, runs: &Path) -> Result<Vec
 
 /// Trains one run to its end (resuming it from its checkpoint when interrupted) and leaves its
 /// summary in its folder.
-fn run_one(run: &Run, state: State, threads: usize, progress: &AtomicU64) -> Result<Summary> {
+fn run_one(run: &Run, state: State, threads: usize, progress: &AtomicU64) -> Result<TrainSummary> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .context("cannot start the thread pool")?;
     let trainer = match state {
         State::Interrupted => {
-            let trainer = Trainer::resume(&run.checkpoint(), Some(run.config.train.steps), None)?;
+            let trainer =
+                EnvironmentLoop::resume(&run.checkpoint(), Some(run.config.train.steps), None)?;
             if trainer.config != run.config {
                 bail!(
                     "its checkpoint in {} was trained with another config than the experiment's \
@@ -154,7 +155,7 @@ fn run_one(run: &Run, state: State, threads: usize, progress: &AtomicU64) -> Res
             }
             trainer
         }
-        _ => Trainer::new(run.config.clone())?,
+        _ => EnvironmentLoop::new(run.config.clone())?,
     };
     let summary =
         pool.install(|| train_to_end(trainer, &run.dir, Display::Quiet, Some(progress)))?;

@@ -78,10 +78,10 @@ pub struct Results {
 }
 
 /// Each started seed's evaluations, by (task, variant).
-type SeedsOf = BTreeMap<(String, String), Vec<(u64, Vec<Sample>)>>;
+type SeedsOf = BTreeMap<(String, String), Vec<(u64, Vec<EvalRow>)>>;
 
 /// One evaluation of one seed.
-struct Sample {
+struct EvalRow {
     env_steps: u64,
     eval_return: f64,
     visited_cells: Option<usize>,
@@ -158,12 +158,12 @@ pub fn summarize(experiment: &Experiment, out: &Path) -> Result<Results> {
             let title = format!("{task}, {variant}, {} seeds", histories.len());
             plots::maze_heatmap(&out.join(format!("maze_{variant}.png")), &title, &visits)?;
         }
-        let seeds: Vec<(u64, Vec<Sample>)> = started
+        let seeds: Vec<(u64, Vec<EvalRow>)> = started
             .iter()
             .zip(&histories)
             .map(|(r, h)| {
                 let adapted = r.config.dac.alpha.is_learned();
-                let samples = h.metrics.iter().map(|row| Sample {
+                let samples = h.metrics.iter().map(|row| EvalRow {
                     env_steps: row.env_steps,
                     eval_return: row.eval_return,
                     visited_cells: row.visited_cells,
@@ -253,7 +253,7 @@ fn compare(experiment: &Experiment, seeds_of: &SeedsOf) -> Vec<Outcome> {
     outcomes
 }
 
-fn metric(sample: &Sample, metric: Metric) -> Option<f64> {
+fn metric(sample: &EvalRow, metric: Metric) -> Option<f64> {
     match metric {
         Metric::EvalReturn => Some(sample.eval_return),
         Metric::VisitedCells => sample.visited_cells.map(|c| c as f64),
@@ -272,7 +272,7 @@ fn merged_visits(histories: &[History]) -> Option<CellVisits> {
 }
 
 /// Mean and spread at every evaluation step some seed reached.
-fn points<'a>(seeds: impl Iterator<Item = &'a [Sample]>) -> Vec<Point> {
+fn points<'a>(seeds: impl Iterator<Item = &'a [EvalRow]>) -> Vec<Point> {
     let mut at: BTreeMap<u64, [Vec<f64>; 3]> = BTreeMap::new();
     for seed in seeds {
         for sample in seed {
@@ -314,7 +314,7 @@ fn reference_curve(reference: &Reference) -> Result<Curve> {
     })
 }
 
-fn read_evaluations(path: &Path) -> Result<Vec<Sample>> {
+fn read_evaluations(path: &Path) -> Result<Vec<EvalRow>> {
     let text = std::fs::read_to_string(path).context("cannot read it")?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
@@ -339,7 +339,7 @@ fn read_evaluations(path: &Path) -> Result<Vec<Sample>> {
                 i + 2
             );
         };
-        samples.push(Sample {
+        samples.push(EvalRow {
             env_steps,
             eval_return,
             visited_cells: None,

@@ -4,8 +4,8 @@ use crate::protocol::msgs::{self, Header};
 use crate::transition::Transition;
 
 /// The message of a transition, with the header the owner stamps it with.
-pub fn transition_message(t: &Transition, header: Header) -> msgs::Transition {
-    msgs::Transition {
+pub fn transition_message(t: &Transition, header: Header) -> msgs::TransitionMsg {
+    msgs::TransitionMsg {
         header,
         env_id: t.env_id,
         episode: t.episode,
@@ -19,8 +19,8 @@ pub fn transition_message(t: &Transition, header: Header) -> msgs::Transition {
     }
 }
 
-impl From<msgs::Transition> for Transition {
-    fn from(m: msgs::Transition) -> Self {
+impl From<msgs::TransitionMsg> for Transition {
+    fn from(m: msgs::TransitionMsg) -> Self {
         Self {
             env_id: m.env_id,
             episode: m.episode,

@@ -162,8 +162,9 @@ ros_message!(
 );
 
 ros_message!(
-    /// One transition the learner stored; `step` is that of `observation`.
-    Transition = "dac_msgs/msg/Transition" {
+    /// One transition the learner stored, as dac_msgs/Transition carries it (the learner's own
+    /// form is [`crate::transition::Transition`]); `step` is that of `observation`.
+    TransitionMsg = "dac_msgs/msg/Transition" {
         header: Header,
         env_id: u32,
         episode: u64,
@@ -246,20 +247,20 @@ mod tests {
                     .map(|i| i as f32 * 0.5 - offset)
                     .collect::<Vec<f32>>()
             };
-            let t = Transition {
+            let t = TransitionMsg {
                 observation: values(n, 1.0),
                 action: values(m, 2.0),
                 next_observation: values(n, 3.0),
                 reward: 0.25,
-                ..Transition::default()
+                ..TransitionMsg::default()
             };
             let bytes = cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&t).unwrap();
             assert_eq!(
-                cdr_encoding::from_bytes::<Transition, byteorder::LittleEndian>(&bytes).unwrap(),
+                cdr_encoding::from_bytes::<TransitionMsg, byteorder::LittleEndian>(&bytes).unwrap(),
                 (t.clone(), bytes.len())
             );
             let json = serde_json::to_string(&t).unwrap();
-            assert_eq!(serde_json::from_str::<Transition>(&json).unwrap(), t);
+            assert_eq!(serde_json::from_str::<TransitionMsg>(&json).unwrap(), t);
         }
     }
 
@@ -309,7 +310,7 @@ mod tests {
         check::<Observation>();
         check::<Reward>();
         check::<Action>();
-        check::<Transition>();
+        check::<TransitionMsg>();
         check::<EnvInfo>();
         check::<LearnerStats>();
     }
@@ -326,7 +327,7 @@ mod tests {
             Observation::NAME,
             Reward::NAME,
             Action::NAME,
-            Transition::NAME,
+            TransitionMsg::NAME,
             EnvInfo::NAME,
             LearnerStats::NAME,
         ]

@@ -2,7 +2,7 @@
 //! plain CDR. Serialised with cdr-encoding, the crate ros2-client itself uses, so that a bag
 //! holds exactly the bytes that go on the wire.
 
-use crate::protocol::msgs::{Header, Time, Transition};
+use crate::protocol::msgs::{Header, Time, TransitionMsg};
 use anyhow::{Context, Result, bail};
 use byteorder::{BigEndian, LittleEndian};
 use serde::{Serialize, de::DeserializeOwned};
@@ -50,7 +50,7 @@ pub fn decode<M: DeserializeOwned>(data: &[u8]) -> Result<M> {
 /// by value was a third of the time. The fast path takes only what it can read in full (little
 /// endian, NUL-terminated UTF-8 frame_id, bools 0 or 1); anything else, error or not, goes to
 /// [`decode`], so the two accept exactly the same bytes (tested).
-pub fn decode_transition(data: &[u8]) -> Result<Transition> {
+pub fn decode_transition(data: &[u8]) -> Result<TransitionMsg> {
     match data.split_first_chunk::<4>() {
         Some((&[0x00, 0x01, _, _], body)) => {
             read_transition(&mut Body { bytes: body, at: 0 }).map_or_else(|| decode(data), Ok)
@@ -59,7 +59,7 @@ pub fn decode_transition(data: &[u8]) -> Result<Transition> {
     }
 }
 
-fn read_transition(b: &mut Body) -> Option<Transition> {
+fn read_transition(b: &mut Body) -> Option<TransitionMsg> {
     let header = Header {
         stamp: Time {
             sec: i32::from_le_bytes(b.take::<4>()?),
@@ -67,7 +67,7 @@ fn read_transition(b: &mut Body) -> Option<Transition> {
         },
         frame_id: b.string()?,
     };
-    let t = Transition {
+    let t = TransitionMsg {
         header,
         env_id: u32::from_le_bytes(b.take::<4>()?),
         episode: u64::from_le_bytes(b.take::<8>()?),
@@ -132,7 +132,7 @@ impl Body<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::protocol::msgs::{Header, Reward, Time, Transition};
+    use crate::protocol::msgs::{Header, Reward, Time, TransitionMsg};
 
     #[test]
     fn padding_of_any_value_is_read_past_and_more_than_padding_is_refused() {
@@ -183,7 +183,7 @@ mod tests {
         );
         assert!(decode::<Reward>(&bytes[..bytes.len() - 1]).is_err());
         assert!(
-            decode::<Transition>(&bytes).is_err(),
+            decode::<TransitionMsg>(&bytes).is_err(),
             "a Reward is not a Transition"
         );
         let mut padded = bytes.clone();
@@ -194,7 +194,7 @@ mod tests {
     }
 
     /// Transitions with every field set, odd sizes and awkward values, little endian.
-    fn transitions() -> Vec<Transition> {
+    fn transitions() -> Vec<TransitionMsg> {
         let special = [
             0.0,
             -0.0,
@@ -207,7 +207,7 @@ mod tests {
         [(0, 0, ""), (1, 1, "base_link"), (17, 6, "é"), (4, 3, "xy")]
             .iter()
             .enumerate()
-            .map(|(k, &(n, m, frame))| Transition {
+            .map(|(k, &(n, m, frame))| TransitionMsg {
                 header: Header {
                     stamp: Time {
                         sec: -(k as i32),
@@ -229,7 +229,7 @@ mod tests {
     }
 
     /// What a decoder made of `data`, as bytes (NaN compares equal to itself there).
-    fn read_as(decoded: Result<Transition>) -> Option<Vec<u8>> {
+    fn read_as(decoded: Result<TransitionMsg>) -> Option<Vec<u8>> {
         decoded.ok().map(|t| encode(&t).unwrap())
     }
 
@@ -282,7 +282,7 @@ mod tests {
             for v in &variants {
                 assert_eq!(
                     read_as(decode_transition(v)),
-                    read_as(decode::<Transition>(v)),
+                    read_as(decode::<TransitionMsg>(v)),
                     "{v:02x?}"
                 );
             }

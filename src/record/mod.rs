@@ -33,7 +33,8 @@ pub use info::{BagInfo, TopicInfo, info};
 pub use metadata::{BagMetadata, FileEntry, TopicEntry};
 pub use qos::Qos;
 pub use rebuild::{
-    EndedEpisode, Rebuilt, Source, Summary, ended_episodes, rebuild, rebuild_from, rebuild_robot,
+    EndedEpisode, RebuildSummary, Rebuilt, Source, ended_episodes, rebuild, rebuild_from,
+    rebuild_robot,
 };
 pub use recorder::{Compression, Recorder, RecorderOptions, Stamped, Topic};
 pub use robot_rebuild::{RobotLog, RobotObservation};

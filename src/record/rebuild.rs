@@ -33,11 +33,11 @@ pub struct Rebuilt {
     /// ([`super::recorder::RUN_INDEX`]); None where some bag does not (bags written before it
     /// did, or a rebuild from the raw topics).
     pub run_indices: Option<Vec<u64>>,
-    pub summary: Summary,
+    pub summary: RebuildSummary,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Summary {
+pub struct RebuildSummary {
     pub transitions: u64,
     /// Episodes whose start (step 0) and end are both in the bag.
     pub episodes: u64,
@@ -52,7 +52,7 @@ pub struct Summary {
     pub files: Vec<FileRead>,
 }
 
-impl Summary {
+impl RebuildSummary {
     /// The files that could not be read to their end.
     pub fn truncated_files(&self) -> impl Iterator<Item = &FileRead> {
         self.files.iter().filter(|f| f.truncation.is_some())
@@ -181,8 +181,8 @@ fn from_transitions_topic(paths: &[PathBuf]) -> Result<(Parts, Option<Vec<u64>>)
     let mut shape = None;
     let files = bag::read(paths, |message| {
         times.add(message.log_time);
-        if message.channel.schema_name == msgs::Transition::NAME {
-            match cdr_payload::<msgs::Transition>(&message)
+        if message.channel.schema_name == msgs::TransitionMsg::NAME {
+            match cdr_payload::<msgs::TransitionMsg>(&message)
                 .and_then(cdr::decode_transition)
                 .map(Transition::from)
             {
@@ -315,7 +315,7 @@ fn summarise(
     drops: DropCounts,
     time_range: TimeRange,
     files: Vec<FileRead>,
-) -> Summary {
+) -> RebuildSummary {
     let ended = ended_episodes(transitions);
     let mut episode_returns: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
     for e in &ended {
@@ -326,7 +326,7 @@ fn summarise(
     }
     let return_mean = (!ended.is_empty())
         .then(|| ended.iter().map(|e| e.episode_return).sum::<f64>() / ended.len() as f64);
-    Summary {
+    RebuildSummary {
         transitions: transitions.len() as u64,
         episodes: ended.len() as u64,
         episode_returns,

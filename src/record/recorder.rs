@@ -88,7 +88,7 @@ stamped!(
     Observation,
     Reward,
     Action,
-    Transition,
+    TransitionMsg,
     EnvInfo,
     LearnerStats,
     JointState

@@ -372,7 +372,7 @@ impl Registry {
             Observation,
             Reward,
             Action,
-            Transition,
+            TransitionMsg,
             EnvInfo,
             LearnerStats,
         );

@@ -4,9 +4,9 @@
 //! uninterrupted run.
 
 use super::metrics::MetricsRow;
-use super::{Progress, Trainer};
+use super::{EnvironmentLoop, Progress};
 use crate::algorithm::Backend;
-use crate::config::Resolved;
+use crate::config::RunConfig;
 use crate::env::{CellVisits, EnvSnapshot};
 use crate::learner::{Actor, Learner, load_checkpoint, save_checkpoint};
 use anyhow::{Context, Result};
@@ -17,8 +17,8 @@ use std::path::Path;
 const TRAINER_FILE: &str = "trainer.json";
 
 #[derive(Serialize, Deserialize)]
-struct TrainerState {
-    config: Resolved,
+struct LoopState {
+    config: RunConfig,
     progress: Progress,
     obs: Vec<f64>,
     env: EnvSnapshot,
@@ -51,7 +51,7 @@ fn read_state<T: DeserializeOwned>(dir: &Path) -> Result<T> {
         .with_context(|| format!("{} is not a trainer state", path.display()))
 }
 
-impl Trainer {
+impl EnvironmentLoop {
     /// Writes a checkpoint into `dir`, replacing the one there.
     pub fn save(&self, dir: &Path) -> Result<()> {
         save_checkpoint(dir, |staging| {
@@ -62,7 +62,7 @@ impl Trainer {
     }
 
     fn write_state(&self, dir: &Path) -> Result<()> {
-        let state = TrainerState {
+        let state = LoopState {
             config: self.config.clone(),
             progress: self.progress.clone(),
             obs: self.obs.clone(),
@@ -75,7 +75,7 @@ impl Trainer {
         Ok(())
     }
 
-    /// Restores a run from a checkpoint written by [`Trainer::save`] (or the one before it,
+    /// Restores a run from a checkpoint written by [`EnvironmentLoop::save`] (or the one before it,
     /// where a crash mid-swap left that one: [`load_checkpoint`]). `steps` (if given) replaces
     /// the run's target step count, `backend` (if given) the one that computes its updates.
     pub fn resume(dir: &Path, steps: Option<u64>, backend: Option<Backend>) -> Result<Self> {
@@ -83,11 +83,11 @@ impl Trainer {
     }
 
     fn load(dir: &Path, steps: Option<u64>, backend: Option<Backend>) -> Result<Self> {
-        let state: TrainerState = read_state(dir)?;
+        let state: LoopState = read_state(dir)?;
         let mut config = state.config;
         config.train.steps = steps.unwrap_or(config.train.steps);
         config.dac.backend = backend.unwrap_or(config.dac.backend);
-        let mut trainer = Trainer::new(config)?;
+        let mut trainer = EnvironmentLoop::new(config)?;
         trainer.learner = Learner::load(dir, &trainer.config)?;
         trainer.actor = Actor::load(dir, &trainer.learner.dac, &trainer.config)?;
         trainer.env.restore(&state.env)?;

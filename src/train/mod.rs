@@ -11,7 +11,7 @@ pub mod run;
 
 use crate::algorithm::UpdateStats;
 use crate::algorithm::policy_copy::PolicyCopy;
-use crate::config::Resolved;
+use crate::config::RunConfig;
 use crate::env::{CellVisits, Env, FourRoomMaze};
 use crate::learner::{Actor, Learner};
 use crate::transition::Transition;
@@ -20,8 +20,8 @@ use metrics::MetricsRow;
 use std::time::Instant;
 
 /// Everything a run holds; a checkpoint saves all of it, so a resumed run continues exactly.
-pub struct Trainer {
-    pub config: Resolved,
+pub struct EnvironmentLoop {
+    pub config: RunConfig,
     /// The learning and acting sides, the same ones the learner node runs.
     pub learner: Learner,
     pub actor: Actor,
@@ -46,8 +46,8 @@ pub struct Progress {
     pub last_eval_return: Option<f64>,
 }
 
-impl Trainer {
-    pub fn new(config: Resolved) -> Result<Self> {
+impl EnvironmentLoop {
+    pub fn new(config: RunConfig) -> Result<Self> {
         let seed = config.train.seed;
         let task = config.train.env_task()?;
         let mut env = task.make(seed)?;

@@ -14,7 +14,7 @@ use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use std::path::PathBuf;
 
-pub struct Options {
+pub struct BagTrainOptions {
     pub bags: Vec<PathBuf>,
     /// What of the bags to read.
     pub source: Source,
@@ -27,7 +27,7 @@ pub struct Options {
 }
 
 #[derive(Debug, Serialize)]
-pub struct Summary {
+pub struct BagTrainSummary {
     pub task: String,
     pub transitions: u64,
     pub updates: u64,
@@ -39,7 +39,7 @@ pub struct Summary {
     pub checkpoint: PathBuf,
 }
 
-pub fn train_offline(options: &Options) -> Result<Summary> {
+pub fn train_offline(options: &BagTrainOptions) -> Result<BagTrainSummary> {
     let config = config::resolve(options.config_file.as_deref(), &options.overrides)?;
     let rebuilt = rebuild_from(&options.bags, &options.source)?;
     let Some(first) = rebuilt.transitions.first() else {
@@ -81,7 +81,7 @@ pub fn train_offline(options: &Options) -> Result<Summary> {
     let eval_return_after = evaluate(&learner)?;
     let checkpoint = options.out.join("checkpoint");
     save_checkpoint(&checkpoint, |dir| learner.save(dir))?;
-    Ok(Summary {
+    Ok(BagTrainSummary {
         task: config.train.task.clone(),
         transitions: rebuilt.transitions.len() as u64,
         updates: learner.dac.updates(),

@@ -2,7 +2,7 @@
 //! folder (config.toml, metrics.csv, learning_curve.png, maze_visits.png on the maze,
 //! checkpoint/) behind.
 
-use super::{Trainer, metrics, plots};
+use super::{EnvironmentLoop, metrics, plots};
 use crate::config::{self, Overrides};
 use crate::progress::{Display, Progress};
 use anyhow::{Context, Result};
@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-pub struct Options {
+pub struct TrainOptions {
     pub config_file: Option<PathBuf>,
     pub overrides: Overrides,
     pub out: PathBuf,
@@ -21,7 +21,7 @@ pub struct Options {
 
 /// The final figures of a run (`--json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Summary {
+pub struct TrainSummary {
     pub task: String,
     pub env_steps: u64,
     pub episodes: u64,
@@ -40,7 +40,7 @@ pub struct Summary {
     pub out: PathBuf,
 }
 
-pub fn train(options: &Options) -> Result<Summary> {
+pub fn train(options: &TrainOptions) -> Result<TrainSummary> {
     let o = &options.overrides;
     if options.resume.is_some()
         && (options.config_file.is_some()
@@ -55,9 +55,9 @@ pub fn train(options: &Options) -> Result<Summary> {
         );
     }
     let trainer = match &options.resume {
-        Some(dir) => Trainer::resume(&dir.join("checkpoint"), o.steps, o.backend)
+        Some(dir) => EnvironmentLoop::resume(&dir.join("checkpoint"), o.steps, o.backend)
             .with_context(|| format!("cannot resume from {}", dir.display()))?,
-        None => Trainer::new(config::resolve(
+        None => EnvironmentLoop::new(config::resolve(
             options.config_file.as_deref(),
             &options.overrides,
         )?)?,
@@ -74,11 +74,11 @@ pub fn train(options: &Options) -> Result<Summary> {
 /// at every evaluation, checkpoints every `checkpoint_interval` steps and at the end), with a
 /// its progress shown as `display` says; `progress`, when given, follows the env steps.
 pub fn train_to_end(
-    mut trainer: Trainer,
+    mut trainer: EnvironmentLoop,
     out: &Path,
     display: Display,
     progress: Option<&AtomicU64>,
-) -> Result<Summary> {
+) -> Result<TrainSummary> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     std::fs::write(out.join("config.toml"), trainer.config.to_toml())?;
 
@@ -127,13 +127,13 @@ pub fn train_to_end(
     Ok(summary(&trainer, out, updates_per_s))
 }
 
-fn write_outputs(trainer: &Trainer, out: &Path, checkpoint_dir: &Path) -> Result<()> {
+fn write_outputs(trainer: &EnvironmentLoop, out: &Path, checkpoint_dir: &Path) -> Result<()> {
     write_reports(trainer, out)?;
     trainer.save(checkpoint_dir)
 }
 
 /// metrics.csv, learning_curve.png and, on the maze, maze_visits.png.
-fn write_reports(trainer: &Trainer, out: &Path) -> Result<()> {
+fn write_reports(trainer: &EnvironmentLoop, out: &Path) -> Result<()> {
     metrics::write_csv(&out.join("metrics.csv"), &trainer.metrics)?;
     let task = &trainer.config.train.task;
     plots::learning_curve(&out.join("learning_curve.png"), task, &trainer.metrics)?;
@@ -147,7 +147,7 @@ fn write_reports(trainer: &Trainer, out: &Path) -> Result<()> {
     Ok(())
 }
 
-fn status(t: &Trainer) -> String {
+fn status(t: &EnvironmentLoop) -> String {
     let fmt = |v: Option<f64>| v.map(|r| format!("{r:.1}")).unwrap_or_else(|| "-".into());
     let mut text = format!(
         "return {}  eval {}  alpha {:.3}",
@@ -161,9 +161,9 @@ fn status(t: &Trainer) -> String {
     text
 }
 
-fn summary(t: &Trainer, out: &Path, updates_per_s: f64) -> Summary {
+fn summary(t: &EnvironmentLoop, out: &Path, updates_per_s: f64) -> TrainSummary {
     let evals = t.metrics.iter().map(|m| m.eval_return);
-    Summary {
+    TrainSummary {
         task: t.config.train.task.clone(),
         env_steps: t.progress.env_steps,
         episodes: t.progress.episodes,

@@ -3,9 +3,9 @@
 //! checkpoint no longer matches the experiment refused.
 
 use crate::trainer::{probe_actions, timeless};
-use dac::experiment::runner::{self, Options};
+use dac::experiment::runner::{self, GridOptions};
 use dac::experiment::{Experiment, State, summary};
-use dac::train::Trainer;
+use dac::train::EnvironmentLoop;
 use std::path::Path;
 
 const GRID: &str = r#"
@@ -35,13 +35,13 @@ batch_size = 16
 
 // Two workers, whose runs must come out as one worker's would. When each run happens is not
 // asserted: on a loaded machine one worker can finish a run before the other starts one.
-const OPTIONS: Options = Options {
+const OPTIONS: GridOptions = GridOptions {
     parallel: 2,
     quiet: true,
 };
 
-fn final_state(dir: &Path) -> Trainer {
-    Trainer::resume(&dir.join("checkpoint"), None, None).unwrap()
+fn final_state(dir: &Path) -> EnvironmentLoop {
+    EnvironmentLoop::resume(&dir.join("checkpoint"), None, None).unwrap()
 }
 
 #[test]
@@ -76,7 +76,7 @@ fn every_run_trains_once_and_an_interrupted_one_resumes_exactly() {
     let cut = &resumed.runs[3];
     let mut first_half = cut.config.clone();
     first_half.train.steps = 200;
-    let mut trainer = Trainer::new(first_half).unwrap();
+    let mut trainer = EnvironmentLoop::new(first_half).unwrap();
     trainer.run(|_| Ok(())).unwrap();
     trainer.save(&cut.checkpoint()).unwrap();
     assert_eq!(cut.state(), State::Interrupted);
@@ -339,7 +339,7 @@ fn summary_agrees_with_the_runs(experiment: &Experiment) {
     let csv = std::fs::read_to_string(out.path().join("curves.csv")).unwrap();
     let table = std::fs::read_to_string(out.path().join("table.md")).unwrap();
     for curve in &curves {
-        let seeds: Vec<Trainer> = experiment
+        let seeds: Vec<EnvironmentLoop> = experiment
             .runs
             .iter()
             .filter(|r| r.variant == curve.variant)

@@ -59,7 +59,7 @@ fn log_time(i: usize) -> u64 {
 fn record(dir: &Path, options: RecorderOptions, ts: &[Transition]) -> record::BagMetadata {
     let mut recorder = Recorder::create(dir, options).unwrap();
     let topic = recorder
-        .add_topic::<msgs::Transition>("/dac/transitions", Qos::default())
+        .add_topic::<msgs::TransitionMsg>("/dac/transitions", Qos::default())
         .unwrap();
     for (i, t) in ts.iter().enumerate() {
         recorder
@@ -194,7 +194,7 @@ fn the_file_is_ros2_mcap_as_an_independent_mcap_reader_sees_it() {
             (log_time(i), (1000 + i as u64) * 1_000_000_000 + 7),
             "log time as given, publish time the stamp"
         );
-        let decoded: msgs::Transition =
+        let decoded: msgs::TransitionMsg =
             cdr_encoding::from_bytes::<_, byteorder::LittleEndian>(&m.data[4..])
                 .unwrap()
                 .0;
@@ -368,7 +368,7 @@ fn a_recorder_killed_mid_file_leaves_what_it_flushed_and_metadata_for_its_finish
         ..RecorderOptions::default()
     };
     let mut recorder = Recorder::create(&dir, options).unwrap();
-    let topic: Topic<msgs::Transition> = recorder
+    let topic: Topic<msgs::TransitionMsg> = recorder
         .add_topic("/dac/transitions", Qos::default())
         .unwrap();
     // 50 messages: files 0 and 1 finish (20 ms each); file 2 holds 10.
@@ -586,11 +586,11 @@ fn malformed_input_is_an_error_or_a_counted_drop() {
         vec![0, 1, 0],
         [&[0x00, 0x07, 0, 0][..], &dac_cdr(&good)[4..]].concat(),
         dac_cdr(&good),
-        dac_cdr(&msgs::Transition {
+        dac_cdr(&msgs::TransitionMsg {
             observation: vec![1.0],
             ..good.clone()
         }),
-        dac_cdr(&msgs::Transition {
+        dac_cdr(&msgs::TransitionMsg {
             reward: f64::INFINITY,
             ..good.clone()
         }),
@@ -815,7 +815,7 @@ fn the_commands_read_a_cut_bag_and_refuse_what_is_not_one() {
 fn record_indexed(dir: &Path, ts: &[Transition], indices: impl Iterator<Item = u64>) {
     let mut recorder = Recorder::create(dir, RecorderOptions::default()).unwrap();
     let topic = recorder
-        .add_indexed_topic::<msgs::Transition>("/dac/transitions", Qos::default())
+        .add_indexed_topic::<msgs::TransitionMsg>("/dac/transitions", Qos::default())
         .unwrap();
     for ((i, t), index) in ts.iter().enumerate().zip(indices) {
         recorder

@@ -4,12 +4,12 @@
 
 use dac::algorithm::policy_copy::PolicyCopy;
 use dac::algorithm::{Alpha, Backend};
-use dac::config::{Overrides, Resolved, resolve};
+use dac::config::{Overrides, RunConfig, resolve};
 use dac::learner::{Actor, Learner};
-use dac::train::Trainer;
+use dac::train::EnvironmentLoop;
 use dac::train::metrics::MetricsRow;
 
-fn small(task: &str, steps: u64, alpha: Alpha) -> Resolved {
+fn small(task: &str, steps: u64, alpha: Alpha) -> RunConfig {
     let mut config = resolve(
         None,
         &Overrides {
@@ -41,7 +41,7 @@ pub fn timeless(rows: &[MetricsRow]) -> Vec<MetricsRow> {
 }
 
 /// The trained policy's actions at fixed observations (sampled ones draw on the actor's noise).
-pub fn probe_actions(t: &mut Trainer, deterministic: bool) -> Vec<Vec<f32>> {
+pub fn probe_actions(t: &mut EnvironmentLoop, deterministic: bool) -> Vec<Vec<f32>> {
     t.actor.policy.sync(&t.learner.dac);
     probe(&mut t.actor.policy, t.learner.dac.obs_size(), deterministic)
 }
@@ -70,7 +70,7 @@ fn the_same_seed_gives_the_same_run() {
         Alpha::Fixed(0.0),
     ] {
         let run = || {
-            let mut t = Trainer::new(small("InvertedPendulum-v5", 800, alpha)).unwrap();
+            let mut t = EnvironmentLoop::new(small("InvertedPendulum-v5", 800, alpha)).unwrap();
             t.run(|_| Ok(())).unwrap();
             t
         };
@@ -84,7 +84,7 @@ fn the_same_seed_gives_the_same_run() {
             a.metrics
         );
         assert_eq!(probe_actions(&mut a, false), probe_actions(&mut b, false));
-        let mut other = Trainer::new(Resolved {
+        let mut other = EnvironmentLoop::new(RunConfig {
             train: dac::config::TrainConfig {
                 seed: 4,
                 ..small("InvertedPendulum-v5", 800, alpha).train
@@ -103,7 +103,7 @@ fn the_same_seed_gives_the_same_run() {
 
 #[test]
 fn save_and_load_give_identical_actions() {
-    let mut t = Trainer::new(small("InvertedPendulum-v5", 600, Alpha::Adaptive)).unwrap();
+    let mut t = EnvironmentLoop::new(small("InvertedPendulum-v5", 600, Alpha::Adaptive)).unwrap();
     t.run(|_| Ok(())).unwrap();
     let scratch = tempfile::tempdir().unwrap();
     let dir = scratch.path();
@@ -130,12 +130,12 @@ fn a_resumed_run_continues_exactly() {
         ("DelayedHopper-v5", Alpha::Adaptive),
         ("FourRoomMaze-v0", Alpha::Fixed(0.5)),
     ] {
-        let mut straight = Trainer::new(small(task, 900, alpha)).unwrap();
+        let mut straight = EnvironmentLoop::new(small(task, 900, alpha)).unwrap();
         straight.run(|_| Ok(())).unwrap();
 
         let scratch = tempfile::tempdir().unwrap();
         let dir = scratch.path();
-        let mut first = Trainer::new(small(task, 613, alpha)).unwrap();
+        let mut first = EnvironmentLoop::new(small(task, 613, alpha)).unwrap();
         first.run(|_| Ok(())).unwrap();
         assert!(
             first.progress.episode_step > 0,
@@ -148,7 +148,7 @@ fn a_resumed_run_continues_exactly() {
         first.save(dir).unwrap();
         drop(first);
 
-        let mut resumed = Trainer::resume(dir, Some(900), None).unwrap();
+        let mut resumed = EnvironmentLoop::resume(dir, Some(900), None).unwrap();
         resumed.run(|_| Ok(())).unwrap();
         assert_eq!(
             timeless(&resumed.metrics),
@@ -170,20 +170,22 @@ fn a_resumed_run_continues_exactly() {
 #[test]
 fn a_run_resumes_on_the_other_backend() {
     let dir = tempfile::tempdir().unwrap();
-    let mut first = Trainer::new(small("InvertedPendulum-v5", 613, Alpha::Fixed(0.5))).unwrap();
+    let mut first =
+        EnvironmentLoop::new(small("InvertedPendulum-v5", 613, Alpha::Fixed(0.5))).unwrap();
     first.run(|_| Ok(())).unwrap();
     first.save(dir.path()).unwrap();
     let updates_before = first.learner.dac.updates();
     drop(first);
 
-    let mut resumed = Trainer::resume(dir.path(), Some(900), Some(Backend::Candle)).unwrap();
+    let mut resumed =
+        EnvironmentLoop::resume(dir.path(), Some(900), Some(Backend::Candle)).unwrap();
     assert_eq!(resumed.learner.dac.config.backend, Backend::Candle);
     assert_eq!(resumed.learner.dac.updates(), updates_before);
     resumed.run(|_| Ok(())).unwrap();
     assert_eq!(resumed.progress.env_steps, 900);
     assert_eq!(resumed.learner.dac.updates(), updates_before + 900 - 613);
     resumed.save(dir.path()).unwrap();
-    let again = Trainer::resume(dir.path(), None, None).unwrap();
+    let again = EnvironmentLoop::resume(dir.path(), None, None).unwrap();
     assert_eq!(again.learner.dac.config.backend, Backend::Candle);
     assert_eq!(
         again.learner.dac.named_params().unwrap(),

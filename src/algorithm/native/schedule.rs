@@ -8,7 +8,7 @@
 
 use super::super::matrix::Matrix;
 use super::super::nets::{Mlp, Trace};
-use super::super::policy::{Gaussian, Sample};
+use super::super::policy::{ActionSample, Gaussian};
 use super::super::{Batch, DacConfig};
 use super::NativeNets;
 use super::objectives::OutputGradients;
@@ -25,7 +25,7 @@ pub(super) struct Passes {
 pub(super) struct ActorPasses {
     policy: Trace,
     pi: Gaussian,
-    pub(super) sample: Sample,
+    pub(super) sample: ActionSample,
     /// log pi(a_D|s), with pi held fixed.
     pub(super) log_pi_d: Vec<f32>,
     pub(super) q1: Trace,

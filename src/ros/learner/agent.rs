@@ -8,7 +8,7 @@ use super::bag_writer::Recording;
 use super::learner_thread::{CheckpointPlan, Faults, LearnerThread};
 use crate::algorithm::policy_copy::PolicyCopy;
 use crate::algorithm::{Dac, UpdateStats};
-use crate::config::Resolved;
+use crate::config::RunConfig;
 use crate::learner::{Actor, Health, Learner, learnable, load_checkpoint};
 use crate::progress::{Display, Progress};
 use crate::protocol::join::DropCounts;
@@ -119,7 +119,7 @@ impl Agent {
     /// Learns from scratch (or resumes, as `plan` says), or evaluates the checkpoint `eval` when
     /// given; what a resume restored.
     pub fn start(
-        config: &Resolved,
+        config: &RunConfig,
         observation_size: usize,
         action_size: usize,
         eval: Option<&Path>,
@@ -324,7 +324,7 @@ impl Agent {
 /// updates those transitions would have scheduled are not run, what the crash lost (at most the
 /// last flush interval of the recording, and the observation in flight) is gone, and the acting
 /// noise starts afresh.
-fn resume(config: &Resolved, checkpoint: &Path, bags: &Path) -> Result<(Learner, Resumed)> {
+fn resume(config: &RunConfig, checkpoint: &Path, bags: &Path) -> Result<(Learner, Resumed)> {
     let mut learner = load_checkpoint(checkpoint, |dir| Learner::load(dir, config))?;
     let mut folders: Vec<PathBuf> = match std::fs::read_dir(bags) {
         Ok(entries) => entries

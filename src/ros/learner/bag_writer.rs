@@ -42,7 +42,7 @@ pub const QUEUE: usize = 1 << 17;
 /// What the node hands over, with the time it received or made it.
 enum Item {
     /// With its index in the run.
-    Transition(msgs::Transition, u64),
+    Transition(msgs::TransitionMsg, u64),
     Stats(LearnerStats),
     EnvInfo(EnvInfo),
     Observation(Observation),
@@ -290,7 +290,7 @@ impl Recording {
 }
 
 struct BagTopics {
-    transitions: Topic<msgs::Transition>,
+    transitions: Topic<msgs::TransitionMsg>,
     stats: Topic<LearnerStats>,
     env_info: Topic<EnvInfo>,
     dac: Option<(Topic<Observation>, Topic<Reward>, Topic<Action>)>,

@@ -9,7 +9,7 @@
 //! Whatever cannot be joined is dropped and counted. LearnerStats go out once a second.
 
 use super::agent::{Agent, Counters, StatsTicker};
-use super::options::{Options, Pacing, Summary};
+use super::options::{LearnerOptions, LearnerSummary, Pacing};
 use super::sink::Sink;
 use crate::protocol::arrival::{ArrivalOrder, Arrived};
 use crate::protocol::env_map::{EnvMap, MAX_ENVS};
@@ -33,7 +33,7 @@ struct State {
     /// The policy acting and learning, the bag and the live transitions.
     sink: Sink,
     joiner: Joiner,
-    summary: Summary,
+    summary: LearnerSummary,
     /// Observations still to answer, in arrival order (lockstep): each env's newest, of at
     /// most MAX_ENVS envs.
     pending: Vec<Observation>,
@@ -44,7 +44,7 @@ struct State {
     pacing: Pacing,
 }
 
-pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
+pub fn run(options: &LearnerOptions, args: RosArgs) -> Result<LearnerSummary> {
     let mut node = RosNode::open("dac_learner", args, &options.declared()?)?;
     let mut topics = Topics {
         observations: node.subscription(
@@ -71,7 +71,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         refused,
     }) = shapes(options, &topics, &node, &mut events, &mut incompatible_qos)?
     else {
-        return Ok(Summary::default());
+        return Ok(LearnerSummary::default());
     };
     let options = adopted.as_ref().unwrap_or(options);
     let plan = options.learning_plan(options.node.pacing() == Pacing::Lockstep, true, &node)?;
@@ -92,7 +92,7 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
     let mut state = State {
         sink,
         joiner: Joiner::new(observation_size, action_size),
-        summary: Summary::default(),
+        summary: LearnerSummary::default(),
         pending: Vec::new(),
         returns: EnvMap::default(),
         last_action: EnvMap::default(),
@@ -175,7 +175,7 @@ struct Shapes {
     /// (observation size, action size).
     sizes: (usize, usize),
     /// The settings for EnvInfo's task, when it names one.
-    adopted: Option<Options>,
+    adopted: Option<LearnerOptions>,
     first_info: Option<EnvInfo>,
     /// EnvInfos refused before it: undecodable, or sizes past the limits.
     refused: u64,
@@ -203,7 +203,7 @@ fn env_info_sizes(info: &EnvInfo) -> Result<(usize, usize)> {
 /// (declared anew) when that is a task id; None when stopped before one came. EnvInfos that do
 /// not decode or announce sizes past the limits are refused, logged, and waited past.
 fn shapes(
-    options: &Options,
+    options: &LearnerOptions,
     topics: &Topics,
     node: &RosNode,
     events: &mut ReaderEvents,

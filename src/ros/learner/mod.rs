@@ -17,14 +17,14 @@ pub mod robot_settings;
 mod sink;
 mod worker;
 
-pub use options::{Options, Pacing, PretrainFrom, Summary};
+pub use options::{LearnerOptions, LearnerSummary, Pacing, PretrainFrom};
 
 use crate::ros::args::RosArgs;
 use anyhow::Result;
 use robot_settings::Interface;
 
 /// Runs the node until its limits, a signal or an error; its summary.
-pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
+pub fn run(options: &LearnerOptions, args: RosArgs) -> Result<LearnerSummary> {
     match options.node.interface {
         Interface::Dac => dac_topics::run(options, args),
         Interface::JointState | Interface::Array => robot::run(options, args),

@@ -6,7 +6,7 @@ use super::agent::{LearningPlan, Start, Started};
 use super::bag_writer::{Raw, Recorded, Recording, TopicNames};
 use super::robot_settings::{Interface, RobotCounts, RobotSettings};
 use crate::algorithm::UpdateStats;
-use crate::config::{Resolved, resolve_table, reward_scale_origin, set_keys};
+use crate::config::{RunConfig, resolve_table, reward_scale_origin, set_keys};
 use crate::progress::Display;
 use crate::protocol::join::DropCounts;
 use crate::record::{RecorderOptions, RobotLog, RobotObservation, Source};
@@ -115,8 +115,8 @@ impl Default for NodeSettings {
     }
 }
 
-pub struct Options {
-    pub config: Resolved,
+pub struct LearnerOptions {
+    pub config: RunConfig,
     pub node: NodeSettings,
     pub robot: RobotSettings,
     /// `qos_overrides.*` parameters, declared as given (the node reads them back per topic).
@@ -135,7 +135,7 @@ pub struct Options {
     pub progress: Display,
 }
 
-impl Options {
+impl LearnerOptions {
     /// The node's settings and the config from a config file's tree and the node's parameters
     /// (which override it); unknown names and wrong types are errors.
     pub fn from_parameters(file: toml::Table, params: &[(String, Param)]) -> Result<Self> {
@@ -339,7 +339,7 @@ fn settings_from<T: Default + Serialize + DeserializeOwned>(
 }
 
 #[derive(Debug, Default, Clone, Serialize)]
-pub struct Summary {
+pub struct LearnerSummary {
     /// Transitions joined (and, unless evaluating, stored).
     pub transitions: u64,
     pub updates: u64,

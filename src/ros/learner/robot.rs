@@ -33,7 +33,7 @@
 use super::agent::{Agent, Counters, StatsTicker};
 use super::bag_writer::RobotMessage;
 use super::command::{CommandStart, Commander};
-use super::options::{Options, Pacing, Summary};
+use super::options::{LearnerOptions, LearnerSummary, Pacing};
 use super::robot_settings::{ControlTrigger, Interface, RobotCounts, RobotSettings};
 use super::sink::Sink;
 use crate::protocol::join::{DropCounts, DropReason};
@@ -64,7 +64,7 @@ struct Robot<'a> {
     commander: Commander,
     /// The policy acting and learning, the bag and the live transitions.
     sink: Sink,
-    summary: Summary,
+    summary: LearnerSummary,
     counts: RobotCounts,
     drops: DropCounts,
     /// Which observation, action, rewards and done flag make each step.
@@ -110,7 +110,7 @@ impl Topics {
     }
 }
 
-pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
+pub fn run(options: &LearnerOptions, args: RosArgs) -> Result<LearnerSummary> {
     let settings = &options.robot;
     let interface = options.node.interface;
     let commander = settings.commander(interface)?;
@@ -170,9 +170,9 @@ pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
         settings,
         commander,
         sink,
-        summary: Summary {
+        summary: LearnerSummary {
             started,
-            ..Summary::default()
+            ..LearnerSummary::default()
         },
         counts: RobotCounts::default(),
         drops: DropCounts::default(),
@@ -246,7 +246,7 @@ fn control_loop(
     robot: &mut Robot,
     topics: &mut Topics,
     node: &RosNode,
-    options: &Options,
+    options: &LearnerOptions,
     interface: Interface,
     measured_joints: Option<&[usize]>,
 ) -> Result<()> {
@@ -629,7 +629,7 @@ impl Robot<'_> {
 
     /// Stores what is held (the run stops mid-episode: cut), stops training after its final
     /// checkpoint and finishes the bag.
-    fn finish(mut self) -> Result<Summary> {
+    fn finish(mut self) -> Result<LearnerSummary> {
         let cut = self.cut();
         let Robot {
             sink,

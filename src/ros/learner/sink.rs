@@ -5,7 +5,7 @@
 
 use super::agent::Agent;
 use super::bag_writer::Recording;
-use super::options::{Options, Summary, finish_recording};
+use super::options::{LearnerOptions, LearnerSummary, finish_recording};
 use crate::protocol::join::{DropCounts, DropReason};
 use crate::protocol::msgs::{self, Header};
 use crate::ros::node::{RosNode, publish, reliable};
@@ -16,7 +16,7 @@ use ros2_client::Publisher;
 pub(super) struct Sink {
     pub agent: Agent,
     pub recording: Option<Recording>,
-    live: Option<Publisher<msgs::Transition>>,
+    live: Option<Publisher<msgs::TransitionMsg>>,
     /// Transitions stored in this start (what the run indices of the bag count on from).
     stored: u64,
 }
@@ -24,7 +24,7 @@ pub(super) struct Sink {
 impl Sink {
     /// The sink of a node that acts and learns with `policy`: its bag (unless recording is off
     /// or the node evaluates) and its live topic (on request).
-    pub fn open(agent: Agent, options: &Options, node: &mut RosNode) -> Result<Self> {
+    pub fn open(agent: Agent, options: &LearnerOptions, node: &mut RosNode) -> Result<Self> {
         let live = if options.node.publish_transitions {
             Some(node.publisher("transitions", "dac_msgs/Transition", reliable(100))?)
         } else {
@@ -69,7 +69,7 @@ impl Sink {
 
     /// LearnerThread stopped after its final checkpoint and the bag finished, into `summary` (with
     /// the transitions stored).
-    pub fn finish(self, summary: &mut Summary) -> Result<()> {
+    pub fn finish(self, summary: &mut LearnerSummary) -> Result<()> {
         summary.transitions = self.stored;
         let faults = self.agent.faults();
         (summary.training_dropped, summary.checkpoints_failed) =

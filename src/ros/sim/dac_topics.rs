@@ -10,7 +10,7 @@
 //! action it invented. Either way it measures how long each observation took to be answered.
 
 use super::reports::Reports;
-use super::{Options, Settings, SimClock, Summary, TICK_WAKE, node_name, to_f32};
+use super::{Settings, SimClock, SimOptions, SimSummary, TICK_WAKE, node_name, to_f32};
 use crate::env::{Env, EnvSpec};
 use crate::protocol::msgs::{Action, EnvInfo, Observation, Reward};
 use crate::ros::args::{RosArgs, declared};
@@ -32,7 +32,7 @@ struct Sim {
     reward: Publisher<Reward>,
     action: Subscription<Action>,
     clock: SimClock,
-    summary: Summary,
+    summary: SimSummary,
     /// When the observation awaiting its first answer was published.
     awaiting: Option<(u64, u32, Instant)>,
     latencies: Latencies,
@@ -41,7 +41,7 @@ struct Sim {
     events: ReaderEvents,
 }
 
-pub(super) fn run(options: &Options, env: Box<dyn Env>, args: RosArgs) -> Result<Summary> {
+pub(super) fn run(options: &SimOptions, env: Box<dyn Env>, args: RosArgs) -> Result<SimSummary> {
     let settings = options.settings.clone();
     let spec = env.spec().clone();
     let mut node = RosNode::open(&node_name(settings.env_id), args, &declared(&settings)?)?;
@@ -56,9 +56,9 @@ pub(super) fn run(options: &Options, env: Box<dyn Env>, args: RosArgs) -> Result
         env,
         spec: spec.clone(),
         settings,
-        summary: Summary {
+        summary: SimSummary {
             task: spec.task.clone(),
-            ..Summary::default()
+            ..SimSummary::default()
         },
         awaiting: None,
         latencies: Latencies::default(),
@@ -108,7 +108,7 @@ pub(super) fn run(options: &Options, env: Box<dyn Env>, args: RosArgs) -> Result
         }
     ));
 
-    let more = |s: &Summary| {
+    let more = |s: &SimSummary| {
         options.episodes.is_none_or(|n| s.episodes < n)
             && options.steps.is_none_or(|n| s.steps < n)
             && !shutdown::requested()

@@ -110,7 +110,7 @@ impl Settings {
     }
 }
 
-pub struct Options {
+pub struct SimOptions {
     pub settings: Settings,
     /// Stop after this many episodes (None: no limit).
     pub episodes: Option<u64>,
@@ -122,7 +122,7 @@ pub struct Options {
 
 /// What a sim did. On the robot-stack interface an action is a command.
 #[derive(Debug, Default, Clone, Serialize)]
-pub struct Summary {
+pub struct SimSummary {
     /// The task id, or the task file's name.
     pub task: String,
     pub episodes: u64,
@@ -148,7 +148,7 @@ pub fn node_name(env_id: u32) -> String {
     }
 }
 
-pub fn run(options: &Options, args: RosArgs) -> Result<Summary> {
+pub fn run(options: &SimOptions, args: RosArgs) -> Result<SimSummary> {
     let settings = &options.settings;
     let env = env::Task::resolve(
         &settings.task,

@@ -3,7 +3,7 @@
 //! INFO line each period, or with `--json` one JSON line on stdout (`{"window": ...}`; the final
 //! summary stays the last line).
 
-use super::Summary;
+use super::SimSummary;
 use crate::ros::latency::{Latencies, Latency};
 use crate::ros::node::RosNode;
 use serde::Serialize;
@@ -18,7 +18,7 @@ pub(super) struct Reports {
     /// The answers of this window only.
     latencies: Latencies,
     /// The totals when this window began.
-    before: Summary,
+    before: SimSummary,
 }
 
 /// One report period's figures.
@@ -49,7 +49,7 @@ impl Reports {
             window_start: now,
             due: now + period.unwrap_or_default(),
             latencies: Latencies::default(),
-            before: Summary::default(),
+            before: SimSummary::default(),
         }
     }
 
@@ -60,7 +60,7 @@ impl Reports {
     }
 
     /// Reports the window that ends now if its period is over.
-    pub(super) fn report_if_due(&mut self, node: &RosNode, totals: &Summary) {
+    pub(super) fn report_if_due(&mut self, node: &RosNode, totals: &SimSummary) {
         let Some(period) = self.period else { return };
         let now = Instant::now();
         if now < self.due {

@@ -23,7 +23,7 @@
 //! (so that the last state is seen before the first of the next).
 
 use super::reports::Reports;
-use super::{Options, SimClock, Summary, TICK_WAKE, node_name};
+use super::{SimClock, SimOptions, SimSummary, TICK_WAKE, node_name};
 use crate::env::{CommandInterface, Env, EnvSpec};
 use crate::protocol::msgs::{Bool, Float64, Float64MultiArray, JointState};
 use crate::ros::args::{RosArgs, declared};
@@ -46,7 +46,7 @@ struct Robot {
     /// The command topic's name, for logs.
     command_topic: String,
     clock: SimClock,
-    summary: Summary,
+    summary: SimSummary,
     /// When the state awaiting its first command went out.
     awaiting: Option<Instant>,
     /// The state published last, for publishing it again.
@@ -56,7 +56,7 @@ struct Robot {
     events: ReaderEvents,
 }
 
-pub(super) fn run(options: &Options, env: Box<dyn Env>, args: RosArgs) -> Result<Summary> {
+pub(super) fn run(options: &SimOptions, env: Box<dyn Env>, args: RosArgs) -> Result<SimSummary> {
     let settings = &options.settings;
     let interface = command_interface(env.as_ref(), settings.command_interface)?;
     let controller = if settings.controller.is_empty() {
@@ -76,7 +76,7 @@ pub(super) fn run(options: &Options, env: Box<dyn Env>, args: RosArgs) -> Result
         clock: SimClock::new(&mut node, settings)?,
         env,
         spec,
-        summary: Summary::default(),
+        summary: SimSummary::default(),
         awaiting: None,
         last_state: None,
         latencies: Latencies::default(),
@@ -258,7 +258,7 @@ impl Robot {
     /// At the step limit, waits (up to `action_timeout`) for a command answering the last
     /// state, not applied: it proves the learner has that state and its reward, which then need
     /// not outlive this process (acknowledgements alone came too early to prove it).
-    fn wait_for_answer(&mut self, options: &Options) -> Result<()> {
+    fn wait_for_answer(&mut self, options: &SimOptions) -> Result<()> {
         if options.steps.is_none_or(|n| self.summary.steps < n) {
             return Ok(());
         }
@@ -272,7 +272,7 @@ impl Robot {
         Ok(())
     }
 
-    fn more(&self, options: &Options) -> bool {
+    fn more(&self, options: &SimOptions) -> bool {
         options.episodes.is_none_or(|n| self.summary.episodes < n)
             && options.steps.is_none_or(|n| self.summary.steps < n)
             && !shutdown::requested()
@@ -280,7 +280,7 @@ impl Robot {
 
     fn run_stepped(
         &mut self,
-        options: &Options,
+        options: &SimOptions,
         node: &RosNode,
         log: &mut IncompatibleQos,
     ) -> Result<()> {
@@ -307,7 +307,7 @@ impl Robot {
 
     fn run_realtime(
         &mut self,
-        options: &Options,
+        options: &SimOptions,
         node: &RosNode,
         log: &mut IncompatibleQos,
     ) -> Result<()> {

@@ -15,8 +15,8 @@ use super::flops::gemm_peak;
 use super::python_helper::PythonHelper;
 use super::timing::{Side, median, ms_per_call};
 use anyhow::{Context, Result};
-use dac::config::{self, Overrides, Resolved};
-use dac::train::Trainer;
+use dac::config::{self, Overrides, RunConfig};
+use dac::train::EnvironmentLoop;
 use serde::{Deserialize, Serialize};
 
 pub const TASK: &str = "HalfCheetah-v5";
@@ -96,7 +96,7 @@ struct PeerTimes {
 struct Contestants {
     threads: usize,
     pool: rayon::ThreadPool,
-    trainer: Trainer,
+    trainer: EnvironmentLoop,
     step_ms: Vec<f64>,
     update_ms: Vec<f64>,
     /// The first thread count's time per step against this one's.
@@ -150,7 +150,7 @@ pub fn run(options: &Options) -> Result<Report> {
 }
 
 /// `dac train --algo sac --task HalfCheetah-v5` with warm-up and updates from LEARNING_STARTS.
-fn sac_config() -> Result<Resolved> {
+fn sac_config() -> Result<RunConfig> {
     let mut config = config::resolve(
         None,
         &Overrides {
@@ -166,12 +166,12 @@ fn sac_config() -> Result<Resolved> {
 
 impl Contestants {
     /// Trains our side and starts the peers (each training to `start_at` before it answers).
-    fn start(config: &Resolved, threads: usize, options: &Options) -> Result<Self> {
+    fn start(config: &RunConfig, threads: usize, options: &Options) -> Result<Self> {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .context("cannot start the thread pool")?;
-        let mut trainer = Trainer::new(config.clone())?;
+        let mut trainer = EnvironmentLoop::new(config.clone())?;
         pool.install(|| (0..options.start_at).try_for_each(|_| trainer.env_step()))?;
         let peers = if options.skip_peers {
             Vec::new()
@@ -237,7 +237,7 @@ impl Contestants {
 }
 
 /// sac_peers.py's command line: our config's settings, so that every side trains alike.
-fn peer_args(config: &Resolved, library: &str, threads: usize, options: &Options) -> Vec<String> {
+fn peer_args(config: &RunConfig, library: &str, threads: usize, options: &Options) -> Vec<String> {
     let d = &config.dac;
     let mut args = vec![
         format!("--library={library}"),

@@ -45,7 +45,7 @@ fn source(bags: &Bags, ros_args: &RosArgs) -> Result<dac::record::Source> {
     let (node, namespace) =
         ros_args.node_identity("dac_learner", dac::ros::node::DEFAULT_NAMESPACE);
     let params = ros_args.parameters(&node, &namespace)?;
-    let options = dac::ros::learner::Options::from_parameters(toml::Table::new(), &params)?;
+    let options = dac::ros::learner::LearnerOptions::from_parameters(toml::Table::new(), &params)?;
     options
         .robot_log(|topic| ros_args.remap_topic(&node, &namespace, topic))
         .map(|log| Source::Robot(Box::new(log)))
@@ -87,7 +87,7 @@ fn plot(bags: &Bags, out: &Path, ros_args: &RosArgs) -> Result<()> {
 fn train(bags: Bags, training: BagTraining, ros_args: &RosArgs) -> Result<()> {
     let overrides = training.learner.overrides(training.task, None, false);
     let source = source(&bags, ros_args)?;
-    let options = dac::train::offline::Options {
+    let options = dac::train::offline::BagTrainOptions {
         bags: bags.bags,
         source,
         updates: training.updates,
@@ -141,7 +141,7 @@ fn export(args: ExportArgs, ros_args: &RosArgs) -> Result<()> {
 }
 
 /// `dac bag rebuild`'s summary.
-fn rebuild_text(s: &dac::record::Summary) -> String {
+fn rebuild_text(s: &dac::record::RebuildSummary) -> String {
     let fmt = |v: Option<f64>| v.map_or("-".to_string(), |r| format!("{r:.3}"));
     let d = &s.drops;
     let mut text = format!(

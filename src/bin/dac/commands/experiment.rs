@@ -36,7 +36,7 @@ fn run_grid(args: ExperimentRunArgs) -> Result<()> {
     let parallel = parallel.unwrap_or_else(|| {
         std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
     });
-    let options = dac::experiment::runner::Options {
+    let options = dac::experiment::runner::GridOptions {
         parallel,
         quiet: json || quiet,
     };

@@ -58,7 +58,7 @@ pub fn sim(args: SimArgs, ros_args: RosArgs) -> Result<()> {
     ]);
     let node = identify(&ros_args, &dac::ros::sim::node_name(env_id.unwrap_or(0)));
     let params = parameters(&ros_args, &node, flags)?;
-    let options = dac::ros::sim::Options {
+    let options = dac::ros::sim::SimOptions {
         settings: dac::ros::sim::Settings::from_parameters(&params)?,
         episodes,
         steps,
@@ -127,8 +127,8 @@ pub fn learner(mut args: LearnerNodeArgs, ros_args: RosArgs) -> Result<()> {
     // resolve it again for the first sim's task and to say where reward_scale came from.
     let file = dac::config::read(config.as_deref())?;
     let params = parameters(&ros_args, &node, learner_flags(args))?;
-    let mut options =
-        dac::ros::learner::Options::from_parameters(file, &params)?.with_limits(steps, episodes);
+    let mut options = dac::ros::learner::LearnerOptions::from_parameters(file, &params)?
+        .with_limits(steps, episodes);
     options.progress = dac::progress::Display::for_stderr(json || quiet)?;
     let summary = dac::ros::learner::run(&options, ros_args)?;
     print_summary(json, &summary, |summary| {

@@ -22,7 +22,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         .out
         .or_else(|| args.resume.clone())
         .unwrap_or_else(|| PathBuf::from("runs/train"));
-    let options = dac::train::run::Options {
+    let options = dac::train::run::TrainOptions {
         config_file: config,
         overrides,
         out,
