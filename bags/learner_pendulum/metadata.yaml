@@ -3,9 +3,9 @@ rosbag2_bagfile_information:
   version: 8
   storage_identifier: mcap
   duration:
-    nanoseconds: 201360327
+    nanoseconds: 298239772
   starting_time:
-    nanoseconds_since_epoch: 1798065539538044056
+    nanoseconds_since_epoch: 1798128558130755958
   message_count: 1254
   topics_with_message_count:
     - topic_metadata:
@@ -57,9 +57,9 @@ rosbag2_bagfile_information:
   files:
     - path: bag_000_0.mcap
       starting_time:
-        nanoseconds_since_epoch: 1798065539538044056
+        nanoseconds_since_epoch: 1798128558130755958
       duration:
-        nanoseconds: 201360327
+        nanoseconds: 298239772
       message_count: 1254
   custom_data: ~
   ros_distro: ""

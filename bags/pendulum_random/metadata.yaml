@@ -3,9 +3,9 @@ rosbag2_bagfile_information:
   version: 8
   storage_identifier: mcap
   duration:
-    nanoseconds: 739426
+    nanoseconds: 639204
   starting_time:
-    nanoseconds_since_epoch: 1798065539369546070
+    nanoseconds_since_epoch: 1798128557947871297
   message_count: 94
   topics_with_message_count:
     - topic_metadata:
@@ -50,9 +50,9 @@ rosbag2_bagfile_information:
   files:
     - path: pendulum_random_0.mcap
       starting_time:
-        nanoseconds_since_epoch: 1798065539369546070
+        nanoseconds_since_epoch: 1798128557947871297
       duration:
-        nanoseconds: 739426
+        nanoseconds: 639204
       message_count: 94
   custom_data: ~
   ros_distro: ""

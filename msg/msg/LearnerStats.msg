@@ -40,3 +40,7 @@ uint64 recording_dropped
 bool recording_stopped
 uint64 training_dropped
 uint64 checkpoints_failed
+# Messages that did not decode as their type (or EnvInfos the learner refused), not stored:
+# counted apart from dropped_wrong_size since this field came, last, so that a reader built from
+# the earlier definition still reads every field before it.
+uint64 dropped_malformed

@@ -24,10 +24,12 @@ pub enum DropReason {
     Duplicate,
     /// A message from an episode or step older than the env's current one.
     Stale,
-    /// Data of the wrong length for the env's shapes, or a message that does not decode.
+    /// Data of the wrong length for the env's shapes.
     WrongSize,
     /// NaN or infinite data, or data that overflows float32 (or the learner's reward scale).
     NotFinite,
+    /// A message that does not decode as its type, or an EnvInfo the learner refuses.
+    Malformed,
 }
 
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -38,6 +40,9 @@ pub struct DropCounts {
     pub stale: u64,
     pub wrong_size: u64,
     pub not_finite: u64,
+    /// Absent from summaries written before it was counted apart from `wrong_size`.
+    #[serde(default)]
+    pub malformed: u64,
 }
 
 impl DropCounts {
@@ -49,12 +54,19 @@ impl DropCounts {
             DropReason::Stale => &mut self.stale,
             DropReason::WrongSize => &mut self.wrong_size,
             DropReason::NotFinite => &mut self.not_finite,
+            DropReason::Malformed => &mut self.malformed,
         };
         *counter += 1;
     }
 
     pub fn total(&self) -> u64 {
-        self.lost + self.late + self.duplicate + self.stale + self.wrong_size + self.not_finite
+        self.lost
+            + self.late
+            + self.duplicate
+            + self.stale
+            + self.wrong_size
+            + self.not_finite
+            + self.malformed
     }
 }
 

@@ -231,6 +231,7 @@ ros_message!(
         recording_stopped: bool,
         training_dropped: u64,
         checkpoints_failed: u64,
+        dropped_malformed: u64,
     }
 );
 

@@ -7,7 +7,7 @@
 //!   that a bag yields exactly the transitions the live node would have stored, drops counted by
 //!   the same reasons. The shapes come from the bag's EnvInfo, else from the observations.
 //!
-//! A message that does not decode as its type counts as a `wrong_size` drop (as the node counts
+//! A message that does not decode as its type counts as a `malformed` drop (as the node counts
 //! it), never as an error; a recorded transition is checked as the join checks observations.
 
 use super::bag::{self, FileRead};
@@ -204,7 +204,7 @@ fn from_transitions_topic(paths: &[PathBuf]) -> Result<(Parts, Option<Vec<u64>>)
                     }
                     Err(reason) => drops.count(reason),
                 },
-                Err(_) => drops.count(DropReason::WrongSize),
+                Err(_) => drops.count(DropReason::Malformed),
             }
         }
         Ok(())
@@ -284,7 +284,7 @@ fn from_raw_topics(paths: &[PathBuf]) -> Result<Parts> {
         transitions.extend(joined.transition());
     }
     let mut drops = joiner.drops;
-    drops.wrong_size += undecodable;
+    drops.malformed += undecodable;
     Ok((transitions, drops, times, files))
 }
 

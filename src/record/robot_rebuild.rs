@@ -114,7 +114,7 @@ pub(super) fn from_robot_topics(
         };
         match decoded {
             Some(logged_message) => logged.push((message.log_time, logged_message)),
-            None => drops.count(DropReason::WrongSize),
+            None => drops.count(DropReason::Malformed),
         }
         Ok(())
     })?;

@@ -564,7 +564,7 @@ mod tests {
         ),
         (
             "dac_msgs/msg/LearnerStats",
-            "RIHS01_a128b5698e4bab43b5cc755646a923a2d211a3167826dedc88760384233d3160",
+            "RIHS01_f8044a20fe1d208bcdddf41cf0ea60897bf588d80d5936afe5c307f2e62d81f4",
         ),
         (
             "dac_msgs/msg/Observation",

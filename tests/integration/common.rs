@@ -183,7 +183,7 @@ pub fn json(output: &[u8]) -> serde_json::Value {
 }
 
 pub fn no_drops() -> serde_json::Value {
-    serde_json::json!({"lost": 0, "late": 0, "duplicate": 0, "stale": 0, "wrong_size": 0, "not_finite": 0})
+    serde_json::json!({"lost": 0, "late": 0, "duplicate": 0, "stale": 0, "wrong_size": 0, "not_finite": 0, "malformed": 0})
 }
 
 /// Steps of the lockstep runs that are compared with `dac train`.

@@ -601,10 +601,11 @@ fn malformed_input_is_an_error_or_a_counted_drop() {
     assert_eq!(bits(&rebuilt.transitions), bits(&transitions(1)));
     assert_eq!(
         (
+            rebuilt.summary.drops.malformed,
             rebuilt.summary.drops.wrong_size,
             rebuilt.summary.drops.not_finite
         ),
-        (4, 1)
+        (3, 1, 1)
     );
 
     // Another type under the transitions' name is not read as transitions.

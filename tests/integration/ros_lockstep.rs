@@ -75,7 +75,14 @@ fn a_sim_restarted_mid_run_is_picked_up() {
     // episode is cut short, and the restarted sim's episodes join from their start.
     let drops = &node["drops"];
     assert!(drops["lost"].as_u64().unwrap() <= 1, "{node}");
-    for reason in ["late", "duplicate", "stale", "wrong_size", "not_finite"] {
+    for reason in [
+        "late",
+        "duplicate",
+        "stale",
+        "wrong_size",
+        "not_finite",
+        "malformed",
+    ] {
         assert_eq!(drops[reason], 0, "{reason}: {node}");
     }
 }

@@ -125,7 +125,7 @@ fn malformed_steps(domain: &str) {
     assert_eq!(summary["transitions"], 3, "{summary}");
     assert_eq!(
         summary["drops"],
-        serde_json::json!({"lost": 0, "late": 0, "duplicate": 1, "stale": 0, "wrong_size": 1, "not_finite": 2})
+        serde_json::json!({"lost": 0, "late": 0, "duplicate": 1, "stale": 0, "wrong_size": 1, "not_finite": 2, "malformed": 0})
     );
 }
 
@@ -184,5 +184,7 @@ fn malformed_env_infos(domain: &str) {
     assert!(output.status.success());
     let summary: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
     assert_eq!(summary["transitions"], 1, "{summary}");
-    assert_eq!(summary["drops"]["wrong_size"], 3, "{summary}");
+    // The undecodable one, and the two refused.
+    assert_eq!(summary["drops"]["malformed"], 3, "{summary}");
+    assert_eq!(summary["drops"]["wrong_size"], 0, "{summary}");
 }

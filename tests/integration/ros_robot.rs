@@ -279,7 +279,7 @@ fn a_policy_trained_on_the_stepped_robot_runs_unchanged_on_the_real_time_one() {
         "{node}"
     );
     assert_eq!(node["bag"], serde_json::Value::Null, "{node}");
-    for reason in ["wrong_size", "not_finite", "lost"] {
+    for reason in ["wrong_size", "not_finite", "malformed", "lost"] {
         assert_eq!(node["drops"][reason], 0, "{node}");
     }
     // The robot stepped with the commands the policy sent, none refused (in real time a few

@@ -259,7 +259,8 @@ def scenario_listen(node, args):
     node.create_subscription(LearnerStats, "/dac/stats", lambda m: stats.append(dict(
         stamp_ns=_stamp_ns(m.header), env_steps=m.env_steps, updates=m.updates, episodes=m.episodes,
         last_episode_return=m.last_episode_return, alpha=m.alpha, updates_per_s=m.updates_per_s,
-        dropped=[m.dropped_lost, m.dropped_late, m.dropped_duplicate, m.dropped_stale, m.dropped_wrong_size, m.dropped_not_finite],
+        dropped=[m.dropped_lost, m.dropped_late, m.dropped_duplicate, m.dropped_stale, m.dropped_wrong_size, m.dropped_not_finite,
+                 m.dropped_malformed],
         updates_discarded=m.updates_discarded, transitions_removed=m.transitions_removed, learning_halted=m.learning_halted)), _qos(depth=100))
     # /rosout as rcl's own subscribers take it: reliable, transient-local, deep.
     node.create_subscription(Log, "/rosout", lambda m: logs.append(dict(

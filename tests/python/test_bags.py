@@ -190,7 +190,7 @@ def test_a_bag_written_by_rosbags_rebuilds_into_the_transitions_computed_here(tm
     ]
     want = [(env, e, s, floats(o), floats(a), r, floats(n), term, trunc) for env, e, s, o, a, r, n, term, trunc in expected]
     assert got == want
-    assert out["drops"] == {"lost": 1, "late": 0, "duplicate": 1, "stale": 0, "wrong_size": 0, "not_finite": 0}
+    assert out["drops"] == {"lost": 1, "late": 0, "duplicate": 1, "stale": 0, "wrong_size": 0, "not_finite": 0, "malformed": 0}
     # Episode 0 lost a step but started and ended in the bag; its return sums what was stored.
     assert out["episodes"] == 2
     assert out["time_range"] == [min(m[0] for m in messages), max(m[0] for m in messages)]

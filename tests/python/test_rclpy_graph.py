@@ -146,7 +146,7 @@ def test_rclpy_decodes_learner_stats(heard):
     assert steps == sorted(steps) and steps[-1] > steps[0] > 0, steps
     assert stats[-1]["updates"] > 0 and stats[-1]["episodes"] > 0, stats[-1]
     assert all(s["alpha"] == 0.5 for s in stats), [s["alpha"] for s in stats]
-    assert all(s["dropped"] == [0] * 6 for s in stats), [s["dropped"] for s in stats]
+    assert all(s["dropped"] == [0] * 7 for s in stats), [s["dropped"] for s in stats]
     assert all((s["updates_discarded"], s["transitions_removed"], s["learning_halted"]) == (0, 0, False) for s in stats), stats
     # Stamped with wall time by the learner (no use_sim_time): within the run, in order.
     stamps = [s["stamp_ns"] for s in stats]

@@ -458,6 +458,7 @@ fn stats_message(
         recording_stopped: recording.is_some_and(|r| r.failure().is_some()),
         training_dropped: faults.dropped,
         checkpoints_failed: faults.checkpoints_failed,
+        dropped_malformed: d.malformed,
     }
 }
 

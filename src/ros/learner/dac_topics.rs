@@ -100,7 +100,7 @@ pub fn run(options: &LearnerOptions, args: RosArgs) -> Result<LearnerSummary> {
     };
     state.summary.started = started;
     // EnvInfos refused while waiting for a good one are malformed messages like any other.
-    state.joiner.drops.wrong_size += refused;
+    state.joiner.drops.malformed += refused;
     let mut ticker = StatsTicker::new(options.steps, options.progress);
     let done = |s: &State| {
         options.steps.is_some_and(|n| s.sink.stored() >= n)
@@ -290,7 +290,7 @@ fn drain_in_arrival_order(
         any = true;
     }
     for _ in 0..undecodable.get() {
-        state.joiner.drops.count(DropReason::WrongSize);
+        state.joiner.drops.count(DropReason::Malformed);
     }
     Ok(any || undecodable.get() > 0)
 }
@@ -370,7 +370,7 @@ impl State {
                 Ok(Some((info, _))) => info,
                 Ok(None) => return Ok(()),
                 Err(_) => {
-                    self.joiner.drops.count(DropReason::WrongSize);
+                    self.joiner.drops.count(DropReason::Malformed);
                     continue;
                 }
             };

@@ -477,7 +477,7 @@ fn take_all<M: DeserializeOwned + 'static>(
         match subscription.take() {
             Ok(Some((message, _))) => out.push(message),
             Ok(None) => return out,
-            Err(_) => drops.count(DropReason::WrongSize),
+            Err(_) => drops.count(DropReason::Malformed),
         }
     }
 }

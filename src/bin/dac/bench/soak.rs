@@ -330,6 +330,7 @@ fn join_drops(s: &LearnerStats) -> u64 {
         + s.dropped_stale
         + s.dropped_wrong_size
         + s.dropped_not_finite
+        + s.dropped_malformed
 }
 
 /// A sim's next report: its minutes start with its process, a moment after the bench's, and

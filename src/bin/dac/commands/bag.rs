@@ -145,7 +145,7 @@ fn rebuild_text(s: &dac::record::RebuildSummary) -> String {
     let fmt = |v: Option<f64>| v.map_or("-".to_string(), |r| format!("{r:.3}"));
     let d = &s.drops;
     let mut text = format!(
-        "{} transitions, {} episodes; return mean {}, last {}\ndropped {}: lost {}, late {}, duplicate {}, stale {}, wrong size {}, not finite {}\n{}",
+        "{} transitions, {} episodes; return mean {}, last {}\ndropped {}: lost {}, late {}, duplicate {}, stale {}, wrong size {}, not finite {}, malformed {}\n{}",
         s.transitions,
         s.episodes,
         fmt(s.return_mean),
@@ -157,6 +157,7 @@ fn rebuild_text(s: &dac::record::RebuildSummary) -> String {
         d.stale,
         d.wrong_size,
         d.not_finite,
+        d.malformed,
         time_text(&s.time_range)
     );
     text.push_str(&files_text(&s.files));
