@@ -115,7 +115,7 @@ def by_rule(log, settings=SETTINGS):
     """The transitions and drops docs/recording.md's pairing rule makes of the log: (log time, kind,
     payload), a state's payload (stamp ns, names, positions, velocities), a command's its values."""
     joints, low, high = settings["joints"], settings["low"], settings["high"]
-    drops = dict(lost=0, late=0, duplicate=0, stale=0, wrong_size=0, not_finite=0)
+    drops = dict(lost=0, late=0, duplicate=0, stale=0, wrong_size=0, not_finite=0, malformed=0)
     transitions = []
     pending = []
     previous = None  # (observation, action) the next step starts from
@@ -305,7 +305,7 @@ def test_an_rclpy_controllers_log_of_the_robot_sim_rebuilds_by_the_rule(tmp_path
     assert_rebuilds_into(bag, ["--ros-args", "-p", "interface:=joint_state", "-p", "joint_names:=[slider, hinge]", "-p", "action_low:=[-3.0]",
                                "-p", "action_high:=[3.0]", "-r", "robot_command:=forward_effort_controller/commands"], expected, drops)
     # Stepped: every state answered once, each step's reward and done flag before its state.
-    assert drops == dict(lost=0, late=0, duplicate=0, stale=0, wrong_size=0, not_finite=0), drops
+    assert drops == dict(lost=0, late=0, duplicate=0, stale=0, wrong_size=0, not_finite=0, malformed=0), drops
     # Each state answered ends a step but the first and those that start an episode anew.
     ended = sum(t["terminated"] or t["truncated"] for t in expected[:-1])
     assert len(expected) == 1500 - 1 - ended, (len(expected), ended)
