@@ -412,9 +412,9 @@ mod tests {
                     "{alpha:?}: {stats:?}"
                 );
             }
-            let mut actor = policy_copy::PolicyCopy::new(&dac, 0);
+            let mut policy = policy_copy::PolicyCopy::new(&dac, 0);
             let actions: Vec<f32> = (0..10)
-                .map(|i| actor.act(&[0.2 * i as f32 - 1.0, 0.3], true).unwrap()[0])
+                .map(|i| policy.act(&[0.2 * i as f32 - 1.0, 0.3], true).unwrap()[0])
                 .collect();
             // An untrained policy acts near 0 (0.6 away); the learned one must be 6x closer.
             assert!(

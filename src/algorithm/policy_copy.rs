@@ -1,6 +1,6 @@
 //! Acting, apart from training: a copy of the policy network with a noise generator of its own.
 //! The learner node acts on one thread while the DAC trains on another; the acting side takes a
-//! fresh copy of the policy whenever the trainer has stepped it ([`PolicySnapshot`]), so acting
+//! fresh copy of the policy whenever the learner has stepped it ([`PolicySnapshot`]), so acting
 //! never waits for an update.
 
 use super::Dac;
@@ -30,7 +30,7 @@ pub struct PolicySnapshot {
     pub updates: u64,
 }
 
-/// What a checkpoint keeps of an actor (its policy is the learner's).
+/// What a checkpoint keeps of a policy copy (its policy is the learner's).
 #[derive(Serialize, Deserialize)]
 pub struct PolicyCopyState {
     noise_rng: ChaCha8Rng,

@@ -25,8 +25,8 @@ use std::path::{Path, PathBuf};
     reason = "one per node: the size of its larger variant costs nothing"
 )]
 pub enum Agent {
-    /// Acting and learning. `steps_before`: the env steps of the run before this start (a resumed run's warm-up is
-    /// over when the run's is).
+    /// Acting and learning. `steps_before`: the env steps of the run before this start (a
+    /// resumed run's warm-up is over when the run's is).
     /// `reward_scale`: what the updates multiply rewards by (a transition must stay finite
     /// after it).
     Learning {
