@@ -198,7 +198,7 @@ pub(super) fn backward(
             });
         },
         || {
-            // Longest chains first, so that a thread done with the policy's steals the rest.
+            // One task a pass, so that a thread done with the policy's chain steals what is left.
             rayon::join(
                 || {
                     rayon::join(
