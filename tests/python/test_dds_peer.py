@@ -84,6 +84,8 @@ def test_an_independent_peer_steps_our_sim_as_the_learner(tmp_path):
                              check=True, capture_output=True, text=True).stdout.splitlines()
     expected = [json.loads(line) for line in rollout]
     assert len(expected) == len(first)
+    missing = [o.step for o in first[1:] if (0, o.step) not in reward_of]
+    assert not missing, f"no reward came for steps {missing} of episode 0 ({len(reward_of)} rewards in all)"
     for ours, theirs in zip(first, expected):
         assert list(ours.data) == list(np.float32(theirs["obs"])), f"step {ours.step}"
         if ours.step > 0:
