@@ -8,7 +8,8 @@ Run by test_secured_cyclone.py in a private network namespace, under that venv's
 `sim`: the peer steps InvertedPendulum-v5 against a secured `dac learner` (enclave NODE_ENCLAVE)
 and checks that the learner stored exactly the transitions it stepped. `learner`: the peer
 answers a secured `dac sim`'s observations and checks that the sim stepped every step. Exits 0
-on success and prints a JSON line of what happened.
+on success and prints a JSON line of what happened; exits PEER_BROKE when its own Cyclone DDS
+broke (see `fsm_spin_share`), as the case then checked nothing of the nodes.
 """
 
 import ctypes
@@ -22,6 +23,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import traceback
 
 import conftest
 
@@ -31,6 +33,11 @@ faulthandler.enable()
 
 TASK, SEED, STEPS = "InvertedPendulum-v5", 4, 200
 PLUGINS = "/usr/lib/x86_64-linux-gnu/libddsc0debian"
+# The exit status of a peer whose own Cyclone DDS froze (EX_TEMPFAIL).
+PEER_BROKE = 75
+# The nodes log their side of the handshake and key exchange (RustDDS is silent by default),
+# which the test shows should a case fail.
+HANDSHAKE_LOGS = ["--log-level", "rustdds::discovery::secure_discovery:=info", "--log-level", "rustdds::security:=warn"]
 
 
 def security_config(enclave):
@@ -110,7 +117,7 @@ def play_sim(participant, keystore, node_enclave):
 
     peer = SecuredPeerSim(participant, TASK, SEED, max_episode_steps=50)
     with tempfile.TemporaryDirectory() as run:
-        command = [conftest.dac_binary(), "learner", "--out", run, "--json", "--steps", str(STEPS), "--ros-args", *peer_sim.SMALL_LEARNER]
+        command = [conftest.dac_binary(), "learner", "--out", run, "--json", "--steps", str(STEPS), "--ros-args", *peer_sim.SMALL_LEARNER, *HANDSHAKE_LOGS]
         learner = start_node(command, keystore, node_enclave)
         try:
             started = time.monotonic()
@@ -140,7 +147,7 @@ def play_learner(participant, keystore, node_enclave):
     observations = DataReader(participant, Topic(participant, "rt/dac/observation", types["Observation"]), qos=reliable)
     rewards = DataReader(participant, Topic(participant, "rt/dac/reward", types["Reward"]), qos=reliable)
     actions = DataWriter(participant, Topic(participant, "rt/dac/action", types["Action"]), qos=reliable)
-    command = [conftest.dac_binary(), "sim", "--task", TASK, "--seed", str(SEED), "--steps", str(STEPS), "--json"]
+    command = [conftest.dac_binary(), "sim", "--task", TASK, "--seed", str(SEED), "--steps", str(STEPS), "--json", "--ros-args", *HANDSHAKE_LOGS]
     sim = start_node(command, keystore, node_enclave)
     started, answered = time.monotonic(), set()
     try:
@@ -162,6 +169,30 @@ def play_learner(participant, keystore, node_enclave):
     return {"steps": summary["steps"], "seconds": round(time.monotonic() - started, 2)}
 
 
+def fsm_spin_share(seconds=2.0):
+    """The share of `seconds` that Cyclone's security state machine thread ("fsm") spent on a
+    CPU, None if there is no such thread. It sleeps between handshake events, so while the peer
+    waits it stays near 0; over 0.1, the peer calls itself broken. Debian's 0.10.2 now and then
+    corrupts that thread's timer heap when a handshake completes under load (about one case in
+    80 with the CPU saturated, none in 86 on a quiet one): the thread then loops for good in
+    ddsrt_fibheap_extract_min holding its lock (gdb), the key exchange stops halfway and the
+    peer sends nothing more, not even its lease. (Upstream fixed one race of that heap in 11.0,
+    eclipse-cyclonedds #1548; 0.10.x has no such fix.)"""
+
+    def cpu_seconds():
+        for task in pathlib.Path("/proc/self/task").iterdir():
+            if (task / "comm").read_text().strip() == "fsm":
+                # utime and stime, fields 14 and 15 of stat (counted from the state, field 3).
+                fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+                return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        return None
+
+    before = cpu_seconds()
+    time.sleep(seconds)
+    after = cpu_seconds()
+    return None if before is None or after is None else (after - before) / seconds
+
+
 def main():
     role, keystore, peer_enclave, node_enclave = sys.argv[1], pathlib.Path(sys.argv[2]), sys.argv[3], sys.argv[4]
     enclave_dir = keystore / "enclaves" / peer_enclave.lstrip("/")
@@ -169,7 +200,17 @@ def main():
     from cyclonedds.domain import DomainParticipant
 
     participant = DomainParticipant(0)
-    played = (play_sim if role == "sim" else play_learner)(participant, keystore, node_enclave)
+    try:
+        played = (play_sim if role == "sim" else play_learner)(participant, keystore, node_enclave)
+    except AssertionError:
+        traceback.print_exc()
+        spin = fsm_spin_share()
+        state = "none" if spin is None else f"{spin:.0%} of a CPU while the peer waits"
+        if spin is not None and spin > 0.1:
+            print(json.dumps({"peer_broke": f"Cyclone's security state machine thread spins ({state})"}), flush=True)
+            os._exit(PEER_BROKE)
+        print(f"Cyclone's security state machine thread: {state}", file=sys.stderr, flush=True)
+        os._exit(1)
     print(json.dumps(played), flush=True)
     # Deleting a secured participant can crash Debian's Cyclone 0.10.2 (SIGSEGV in its teardown,
     # a timer thread clearing memory the interpreter still used: seen in a core dump, in about

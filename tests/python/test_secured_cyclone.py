@@ -12,10 +12,12 @@ import os
 import signal
 import subprocess
 import sys
+import warnings
 
 import pytest
 
 from conftest import ROOT, dac_binary
+from secured_cyclone_peer import PEER_BROKE
 
 PYTHON = ROOT / ".deps" / "secure-cyclone" / "bin" / "python"
 PEER = ROOT / "tests" / "python" / "secured_cyclone_peer.py"
@@ -50,9 +52,6 @@ def peer_python():
     return PYTHON
 
 
-# What the peer says when the secured sim and it never exchanged a sample in its 60 s.
-NEVER_MATCHED = "the sim did not finish: 0 steps answered"
-
 # How the keystore is made: `dac security` under its governances, or sros2_keystore.sh.
 KEYSTORES = ["dac", "dac-sros2", "openssl-sros2"]
 
@@ -76,18 +75,34 @@ def test_the_cases_cover_both_handshake_roles_against_each_node(tmp_path, made_b
     assert begins == [True, False, True, False], begins
 
 
+def peer_broke(done):
+    """Why the Cyclone peer itself broke in a finished run, None if it did not. Debian's Cyclone
+    0.10.2 does now and then, more often on a loaded CPU: its security state machine's timer
+    heap gets corrupted, and the thread that runs it crashes (SIGSEGV in
+    ddsrt_fibheap_extract_min, from a core dump) or loops for good there (the peer finds that
+    itself: secured_cyclone_peer.fsm_spin_share). Such a run checked nothing of the nodes."""
+    if done.returncode == -signal.SIGSEGV:
+        return "crashed (SIGSEGV)"
+    if done.returncode == PEER_BROKE:
+        return "froze: " + done.stdout.strip().splitlines()[-1]
+    return None
+
+
 @pytest.mark.parametrize("made_by", KEYSTORES)
 @pytest.mark.parametrize("role,peer_enclave,node_enclave", CASES)
 def test_a_secured_cyclone_peer_steps_with_the_secured_nodes(tmp_path, peer_python, made_by, role, peer_enclave, node_enclave):
     keys = keystore(tmp_path / "keystore", made_by)
     script = f'ip link set lo up && exec "{peer_python}" "{PEER}" {role} "{keys}" {peer_enclave} {node_enclave}'
 
-    done = subprocess.run(["unshare", "-n", "sh", "-c", script], cwd=PEER.parent, capture_output=True, text=True, timeout=120)
-    if done.returncode == -signal.SIGSEGV:
-        # Debian's Cyclone 0.10.2 binding corrupts the peer's memory now and then (about one
-        # case in 250 here: the main thread crashing in plain Python while Cyclone's threads
-        # run, shown by faulthandler and a core dump). The peer, not a node of ours, died: this
-        # case checked nothing, and says so rather than failing or passing.
-        pytest.skip("the Cyclone peer crashed (SIGSEGV): " + (done.stdout + done.stderr)[-2000:])
+    # A run in which the peer broke is run once more with a fresh peer (and nodes): the case is
+    # skipped, with what the peer printed, only if that one breaks too.
+    for attempt in (1, 2):
+        done = subprocess.run(["unshare", "-n", "sh", "-c", script], cwd=PEER.parent, capture_output=True, text=True, timeout=120)
+        broke = peer_broke(done)
+        if broke is None:
+            break
+        warnings.warn(f"run {attempt}: the Cyclone peer {broke}; it checked nothing of the nodes")
+    else:
+        pytest.skip(f"the Cyclone peer {broke} in both runs: " + (done.stdout + done.stderr)[-2000:])
     assert done.returncode == 0, done.stdout + done.stderr
     print(done.stdout, file=sys.stderr)
