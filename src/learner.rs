@@ -16,7 +16,8 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-const REPLAY_FILE: &str = "replay.safetensors";
+/// The replay buffer's file in a checkpoint folder.
+pub const REPLAY_FILE: &str = "replay.safetensors";
 const SCHEDULE_FILE: &str = "schedule.json";
 const ACTING_FILE: &str = "acting.json";
 

@@ -278,8 +278,18 @@ impl ReplayBuffer {
 
     /// Reads a file written by [`ReplayBuffer::save`] into a buffer of `capacity`.
     pub fn load(path: &std::path::Path, capacity: usize) -> anyhow::Result<Self> {
+        Self::read(path, Some(capacity))
+    }
+
+    /// Reads a file written by [`ReplayBuffer::save`] into a buffer just large enough for it.
+    pub fn load_whole(path: &std::path::Path) -> anyhow::Result<Self> {
+        Self::read(path, None)
+    }
+
+    fn read(path: &std::path::Path, capacity: Option<usize>) -> anyhow::Result<Self> {
         use anyhow::Context;
-        let tensors = candle_core::safetensors::load(path, &candle_core::Device::Cpu)?;
+        let tensors = candle_core::safetensors::load(path, &candle_core::Device::Cpu)
+            .with_context(|| format!("cannot read {}", path.display()))?;
         let get = |name: &str| {
             tensors
                 .get(name)
@@ -296,7 +306,7 @@ impl ReplayBuffer {
         let env_ids = get("env_id")?.to_vec1::<u32>()?;
         let episodes = get("episode")?.to_vec1::<i64>()?;
         let steps = get("step")?.to_vec1::<u32>()?;
-        let mut buffer = Self::new(capacity, obs_size, action_size);
+        let mut buffer = Self::new(capacity.unwrap_or(n), obs_size, action_size);
         for i in 0..n {
             buffer.push(&Transition {
                 env_id: env_ids[i],

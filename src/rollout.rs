@@ -29,22 +29,23 @@ struct Line<'a> {
     truncated: Option<bool>,
 }
 
-/// Reads one action per row: comma-separated numbers, parsed as f64 and rounded to f32 (the
-/// dtype of Gymnasium's action space), never clipped. Blank lines are skipped.
-pub fn read_actions(path: &Path, action_size: usize) -> Result<Vec<Vec<f32>>> {
+/// Reads one vector per row (an action for `dac env rollout`, a state for `dac debug probe`):
+/// comma-separated numbers, parsed as f64 and rounded to f32 (the dtype of Gymnasium's spaces),
+/// never clipped. Blank lines are skipped. `what` names the file in errors.
+pub fn read_rows(path: &Path, width: usize, what: &str) -> Result<Vec<Vec<f32>>> {
     let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read actions file {}", path.display()))?;
-    parse_actions(&text, action_size).with_context(|| format!("in actions file {}", path.display()))
+        .with_context(|| format!("cannot read {what} file {}", path.display()))?;
+    parse_rows(&text, width).with_context(|| format!("in {what} file {}", path.display()))
 }
 
-pub fn parse_actions(text: &str, action_size: usize) -> Result<Vec<Vec<f32>>> {
-    let mut actions = Vec::new();
+pub fn parse_rows(text: &str, width: usize) -> Result<Vec<Vec<f32>>> {
+    let mut rows = Vec::new();
     for (index, row) in text.lines().enumerate() {
         let line = index + 1;
         if row.trim().is_empty() {
             continue;
         }
-        let action = row
+        let values = row
             .split(',')
             .map(|field| {
                 let field = field.trim();
@@ -54,15 +55,15 @@ pub fn parse_actions(text: &str, action_size: usize) -> Result<Vec<Vec<f32>>> {
                     .map_err(|_| anyhow::anyhow!("line {line}: '{field}' is not a number"))
             })
             .collect::<Result<Vec<f32>>>()?;
-        if action.len() != action_size {
+        if values.len() != width {
             bail!(
-                "line {line}: {} values, but the task's action has {action_size}",
-                action.len()
+                "line {line}: {} values, where {width} are expected",
+                values.len()
             );
         }
-        actions.push(action);
+        rows.push(values);
     }
-    Ok(actions)
+    Ok(rows)
 }
 
 pub fn read_init_state(path: &Path) -> Result<InitState> {
@@ -142,7 +143,7 @@ pub fn rollout_command(
     out: &mut impl Write,
 ) -> Result<()> {
     let mut env = env::make(task, seed)?;
-    let actions = read_actions(actions, env.spec().action_size)?;
+    let actions = read_rows(actions, env.spec().action_size, "actions")?;
     let init = init_state.map(read_init_state).transpose()?;
     run(env.as_mut(), seed, init.as_ref(), &actions, out)
 }
@@ -153,15 +154,15 @@ mod tests {
 
     #[test]
     fn actions_round_to_f32_without_clipping() {
-        let actions = parse_actions("0.1,-1.5\n\n3e0, 0.30000001192092896\n", 2).unwrap();
+        let actions = parse_rows("0.1,-1.5\n\n3e0, 0.30000001192092896\n", 2).unwrap();
         assert_eq!(actions, vec![vec![0.1_f32, -1.5], vec![3.0, 0.3]]);
     }
 
     #[test]
     fn bad_rows_name_their_line() {
-        let err = parse_actions("0,0\n0,zero\n", 2).unwrap_err().to_string();
+        let err = parse_rows("0,0\n0,zero\n", 2).unwrap_err().to_string();
         assert!(err.contains("line 2") && err.contains("'zero'"), "{err}");
-        let err = parse_actions("0,0\n\n0,0,0\n", 2).unwrap_err().to_string();
+        let err = parse_rows("0,0\n\n0,0,0\n", 2).unwrap_err().to_string();
         assert!(err.contains("line 3") && err.contains("3 values"), "{err}");
     }
 }

@@ -1,4 +1,4 @@
-//! Diversity PolicyCopy-Critic (Han & Sung, ICML 2021): the networks, their losses and optimiser,
+//! Diversity Actor-Critic (Han & Sung, ICML 2021): the networks, their losses and optimiser,
 //! acting, and checkpoints. It knows nothing of envs, ROS or recording: it takes batches and
 //! observations and returns actions in [-1, 1] and statistics.
 //!
@@ -17,6 +17,7 @@ mod native;
 pub mod nets;
 pub mod policy;
 pub mod policy_copy;
+pub mod probe;
 
 pub use config::{AdamEpsilon, Alpha, Backend, DacConfig, PolicyQ};
 pub use native::take_busy_times;

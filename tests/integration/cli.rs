@@ -249,3 +249,34 @@ fn away_from_a_terminal_train_prints_progress_lines_unless_quiet() {
         stderr(&bad)
     );
 }
+
+/// A reader that goes away (`dac ... | head`) ends a command as it ends Unix tools, by
+/// SIGPIPE, not with a panic. 1000 steps of JSON lines outgrow the pipe's buffer, so the
+/// write that fails comes whenever the read end is closed.
+#[test]
+fn a_closed_pipe_ends_a_command_without_a_panic() {
+    use std::os::unix::process::ExitStatusExt;
+    let actions = scratch(&"0,0,0\n".repeat(1000));
+    let mut child = Command::new(crate::common::BIN)
+        .args(["env", "rollout", "--task", "Hopper-v5", "--actions"])
+        .arg(actions.to_str().unwrap())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{}", stderr(&out));
+    assert!(!stderr(&out).contains("panicked"), "{}", stderr(&out));
+}
+
+#[test]
+fn probe_names_what_it_cannot_read() {
+    let out = dac(&["debug", "probe", "/nonexistent/run", "--out", "/tmp/x.csv"]);
+    assert!(!out.status.success());
+    assert!(
+        stderr(&out).contains("/nonexistent/run"),
+        "{}",
+        stderr(&out)
+    );
+}

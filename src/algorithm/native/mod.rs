@@ -11,11 +11,14 @@
 mod objectives;
 mod schedule;
 
+pub(super) use objectives::RowTerms;
+
 pub use schedule::take_busy_times;
 
 use super::adam::Adam;
 use super::matrix::Matrix;
 use super::nets::{Mlp, ema_update};
+use super::policy::ActionSample;
 use super::{Batch, DacConfig, MAX_GRADIENT, UpdateStats};
 use rand_chacha::ChaCha8Rng;
 
@@ -132,6 +135,17 @@ impl NativeNets {
         ema_update(&mut self.v_target, &self.v, tau);
     }
 
+    /// The update's forward passes and objectives on `batch`, without a backward pass.
+    pub(super) fn probe(&self, cfg: &DacConfig, batch: &Batch, eps: &Matrix) -> Probed {
+        let passes = schedule::forward(self, batch, eps);
+        let terms = objectives::evaluate(cfg, self, batch, &passes).terms;
+        Probed {
+            terms,
+            v: passes.buffer.v.output.into_data(),
+            sample: passes.actor.sample,
+        }
+    }
+
     /// Every loss of one update and every trained network's gradient of its own loss.
     pub(super) fn gradients(&self, cfg: &DacConfig, batch: &Batch, eps: &Matrix) -> Gradients {
         let passes = schedule::forward(self, batch, eps);
@@ -145,6 +159,13 @@ impl NativeNets {
             bad_rows: objectives.bad_rows,
         }
     }
+}
+
+/// What a probe reads of one batch: the V target's terms, V(s), and the policy's sample.
+pub(super) struct Probed {
+    pub(super) terms: RowTerms,
+    pub(super) v: Vec<f32>,
+    pub(super) sample: ActionSample,
 }
 
 /// One update's losses and every trained network's gradients, in [`NativeNets::trained_nets`] order,

@@ -17,6 +17,21 @@ pub(super) struct Objectives {
     /// The batch rows whose per-row values were not finite.
     pub(super) bad_rows: Vec<usize>,
     pub(super) output_grads: OutputGradients,
+    pub(super) terms: RowTerms,
+}
+
+/// Per row, what the V target (eq. 12) adds to min Q(s, a_pi):
+/// alpha pi_term + (1 - alpha) buffer_term, and its parts, for a probe to report.
+pub(in crate::algorithm) struct RowTerms {
+    /// min(Q1, Q2)(s, a_pi).
+    pub(in crate::algorithm) q_pi: Vec<f32>,
+    pub(in crate::algorithm) alpha: Vec<f32>,
+    /// log R(s, a_pi) - log alpha: 0 where pi and the buffer agree; 0 without a ratio network.
+    pub(in crate::algorithm) log_ratio: Vec<f32>,
+    /// log R(s, a_pi) - log alpha - log pi(a_pi|s) (SAC: -log pi; alpha 0: 0).
+    pub(in crate::algorithm) pi_term: Vec<f32>,
+    /// clip(log R(s, a_D) - log alpha - log pi(a_D|s), +-|A|); 0 without a ratio network.
+    pub(in crate::algorithm) buffer_term: Vec<f32>,
 }
 
 /// Each loss's gradient in the outputs of the passes it reads, (B, 1) columns unless said.
@@ -69,18 +84,21 @@ pub(super) fn evaluate(
 
     let mut policy_log_pi = vec![0.0f32; rows];
     let (mut policy_ratio, mut ratio_grads, mut alpha_grad) = (None, None, None);
-    let (v_target, policy_rows): (Vec<f32>, Vec<f32>) = match cfg.alpha.regime() {
+    let zeros = || vec![0.0f32; rows];
+    // (alpha, log_ratio, pi_term, buffer_term) per row, and the policy loss's rows before -Q.
+    let ((alpha, log_ratio, pi_term, buffer_term), policy_rows) = match cfg.alpha.regime() {
         // alpha = 1 (SAC with a V network): no ratio network, log R = 0.
         Regime::Sac => {
             policy_log_pi.fill(per_row);
             stats.alpha = 1.0;
+            let minus_log_pi = log_pi.iter().map(|l| -l).collect();
             (
-                (0..rows).map(|i| q_pi_min[i] - log_pi[i]).collect(),
+                (vec![1.0; rows], zeros(), minus_log_pi, zeros()),
                 log_pi.clone(),
             )
         }
         // alpha = 0: no entropy terms.
-        Regime::NoEntropy => (q_pi_min.clone(), vec![0.0; rows]),
+        Regime::NoEntropy => ((zeros(), zeros(), zeros(), zeros()), zeros()),
         Regime::Diverse(weighting) => {
             let alpha = alpha_rows(weighting, buffer.alpha.as_ref(), rows);
             let sigmoid_of = |pass: &Option<Trace>| -> Vec<f32> {
@@ -96,16 +114,12 @@ pub(super) fn evaluate(
             let log_r_pi: Vec<f32> = r_pi.iter().map(|&r| (r + RATIO_EPS).ln()).collect();
             let log_r_d: Vec<f32> = r_d.iter().map(|&r| (r + RATIO_EPS).ln()).collect();
 
-            // V target (eq. 12): Q + alpha (log R - log alpha - log pi) on a_pi, plus
-            // (1 - alpha) (log R - log alpha - log pi) on a_D, the latter clipped to +-|A|.
-            let pi_term: Vec<f32> = (0..rows)
-                .map(|i| log_r_pi[i] - alpha[i].ln() - log_pi[i])
-                .collect();
+            // The V target's terms (eq. 12): log R - log alpha - log pi on a_pi, and the same
+            // on a_D clipped to +-|A|.
+            let log_ratio: Vec<f32> = (0..rows).map(|i| log_r_pi[i] - alpha[i].ln()).collect();
+            let pi_term: Vec<f32> = (0..rows).map(|i| log_ratio[i] - log_pi[i]).collect();
             let buffer_term: Vec<f32> = (0..rows)
                 .map(|i| (log_r_d[i] - alpha[i].ln() - log_pi_d[i]).clamp(-action_dim, action_dim))
-                .collect();
-            let v_target = (0..rows)
-                .map(|i| q_pi_min[i] + alpha[i] * pi_term[i] + (1.0 - alpha[i]) * buffer_term[i])
                 .collect();
 
             // Policy (eq. 17, minimised): -Q + alpha (log pi - log R) on a_pi.
@@ -144,9 +158,13 @@ pub(super) fn evaluate(
                 alpha_grad = Some(column(grad));
             }
             stats.alpha = mean(&alpha);
-            (v_target, policy_rows)
+            ((alpha, log_ratio, pi_term, buffer_term), policy_rows)
         }
     };
+    // V target (eq. 12): Q + alpha pi_term + (1 - alpha) buffer_term.
+    let v_target: Vec<f32> = (0..rows)
+        .map(|i| q_pi_min[i] + alpha[i] * pi_term[i] + (1.0 - alpha[i]) * buffer_term[i])
+        .collect();
 
     // The policy loss reads Q on a_pi: the smaller of the two per row, or Q1 (`policy_q`).
     let (q_for_policy, reads_q1): (&[f32], Vec<bool>) = match cfg.policy_q {
@@ -193,6 +211,13 @@ pub(super) fn evaluate(
             policy_ratio,
             ratio: ratio_grads,
             alpha: alpha_grad,
+        },
+        terms: RowTerms {
+            q_pi: q_pi_min,
+            alpha,
+            log_ratio,
+            pi_term,
+            buffer_term,
         },
     }
 }

@@ -18,13 +18,25 @@ fn main() -> ExitCode {
     unsafe { mujoco_rs::prelude::install_logging_hook() };
     // The ROS 2 section (--ros-args ... [--]) is the nodes' business, not clap's.
     let (own, ros) = dac::ros::args::split(&std::env::args().collect::<Vec<_>>());
-    match run(Cli::parse_from(own), ros) {
+    let cli = Cli::parse_from(own);
+    if !matches!(cli.command, Command::Sim(_) | Command::Learner(_)) {
+        end_quietly_on_a_closed_pipe();
+    }
+    match run(cli, ros) {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
             eprintln!("error: {error:#}");
             ExitCode::FAILURE
         }
     }
+}
+
+/// Piped into `head` or the like, a command ends as Unix tools do when the reader goes,
+/// instead of panicking in `println!` (Rust ignores SIGPIPE). Not the nodes: whatever becomes
+/// of their stdout, they must get to their safe command.
+fn end_quietly_on_a_closed_pipe() {
+    // SAFETY: no other thread exists yet; restoring a signal's default handler.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
 }
 
 /// Hands the subcommand to its function (`commands/`).

@@ -23,6 +23,25 @@ pub struct TraceArgs {
     pub backend: dac::algorithm::Backend,
 }
 
+/// `dac debug probe`'s settings.
+#[derive(clap::Args)]
+pub struct ProbeArgs {
+    /// A run folder (`dac train --out`, a learner's out folder) or a checkpoint folder.
+    pub run: PathBuf,
+    /// The CSV to write, one row per state.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// States to probe instead of the replay buffer's: one observation per line,
+    /// comma-separated, no header. Their buffer columns are left empty.
+    #[arg(long)]
+    pub states: Option<PathBuf>,
+    /// Samples of the policy each state's figures average over.
+    #[arg(long, default_value_t = 16)]
+    pub samples: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
 #[derive(Clone, Copy, clap::ValueEnum)]
 pub enum PolicyQArg {
     /// The smaller of the two Qs.
@@ -45,4 +64,8 @@ pub enum DebugCommand {
     /// Write a few updates' weights, batches, noise, losses, gradients and parameters, for
     /// cross-checking against another implementation (tests/python/test_dac_crosscheck.py).
     Trace(TraceArgs),
+    /// Write what a checkpoint's networks say at each state of its replay buffer (or of a
+    /// file): V, the policy's entropy and mean action, and the intrinsic terms of DAC's V
+    /// target, as the update computes them.
+    Probe(ProbeArgs),
 }

@@ -19,7 +19,7 @@ pub use bench::{
     BenchCommand, BenchEnvArgs, BenchLearnerArgs, BenchRecordArgs, BenchRobotArgs, BenchTrainArgs,
     LoopArgs, ScalingArgs, SoakArgs,
 };
-pub use debug::{DebugCommand, TraceArgs};
+pub use debug::{DebugCommand, ProbeArgs, TraceArgs};
 pub use env::{EnvCommand, PlayArgs, RolloutArgs};
 pub use experiment::{ExperimentCommand, ExperimentRunArgs, SummarizeArgs};
 pub use nodes::{LearnerNodeArgs, SimArgs};

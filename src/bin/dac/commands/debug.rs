@@ -19,6 +19,7 @@ use std::path::Path;
 pub fn run(command: DebugCommand) -> Result<()> {
     match command {
         DebugCommand::Trace(args) => trace(args),
+        DebugCommand::Probe(args) => super::probe::probe(args),
     }
 }
 

@@ -6,6 +6,7 @@ pub mod debug;
 pub mod env;
 pub mod experiment;
 pub mod nodes;
+pub mod probe;
 #[cfg(feature = "security")]
 pub mod security;
 pub mod train;
