@@ -94,6 +94,8 @@ struct Figure {
     name: &'static str,
     plot: &'static str,
     axis: &'static str,
+    /// Decimals in the table: alpha lives in (0.5, 0.99), where one decimal says nothing.
+    decimals: usize,
     value: fn(&Point) -> Option<Spread>,
 }
 
@@ -104,18 +106,21 @@ const FIGURES: [Figure; 3] = [
         name: "return",
         plot: "curves.png",
         axis: "evaluation return",
+        decimals: 1,
         value: |p| p.visited_cells.is_none().then_some(p.eval_return),
     },
     Figure {
         name: "cells",
         plot: "cells.png",
         axis: "distinct cells visited",
+        decimals: 1,
         value: |p| p.visited_cells,
     },
     Figure {
         name: "adapted alpha",
         plot: "alpha.png",
         axis: "adapted alpha (batch mean)",
+        decimals: 3,
         value: |p| p.adapted_alpha,
     },
 ];
@@ -438,7 +443,10 @@ fn table(curves: &[Curve], figures: &[&Figure], report_steps: &[u64]) -> String 
             for &step in report_steps {
                 let point = c.points.iter().find(|p| p.env_steps == step);
                 text += &match point.and_then(|p| (figure.value)(p).map(|s| (s, p.seeds))) {
-                    Some((s, seeds)) => format!(" {:.1} ± {:.1} ({seeds}) |", s.mean, s.std),
+                    Some((s, seeds)) => {
+                        let d = figure.decimals;
+                        format!(" {:.d$} ± {:.d$} ({seeds}) |", s.mean, s.std)
+                    }
                     None => " - |".into(),
                 };
             }

@@ -383,6 +383,10 @@ fn summary_agrees_with_the_runs(experiment: &Experiment) {
             curve.variant, last.mean, last.std
         );
         assert!(table.contains(&row), "{row} not in\n{table}");
+        if let Some(alpha) = curve.points.last().unwrap().adapted_alpha {
+            let cell = format!(" {:.3} ± {:.3} (2) |\n", alpha.mean, alpha.std);
+            assert!(table.contains(&cell), "{cell} not in\n{table}");
+        }
     }
     for plot in ["curves.png", "alpha.png"] {
         let png = std::fs::read(out.path().join(plot)).unwrap();

@@ -10,7 +10,7 @@
 
 use super::agent::{Agent, Counters, StatsTicker};
 use super::options::{LearnerOptions, LearnerSummary, Pacing};
-use super::sink::Sink;
+use super::sink::{Sink, both};
 use crate::protocol::arrival::{ArrivalOrder, Arrived};
 use crate::protocol::env_map::{EnvMap, MAX_ENVS};
 use crate::protocol::join::{DropReason, Joined, Joiner};
@@ -143,8 +143,7 @@ pub fn run(options: &LearnerOptions, args: RosArgs) -> Result<LearnerSummary> {
         ..
     } = state;
     summary.drops = joiner.drops;
-    let finished = sink.finish(&mut summary);
-    served.and(finished)?;
+    both(served, sink.finish(&mut summary))?;
     Ok(summary)
 }
 
@@ -289,9 +288,7 @@ fn drain_in_arrival_order(
         }
         any = true;
     }
-    for _ in 0..undecodable.get() {
-        state.joiner.drops.count(DropReason::Malformed);
-    }
+    state.joiner.drops.malformed += undecodable.get();
     Ok(any || undecodable.get() > 0)
 }
 

@@ -35,7 +35,7 @@ use super::bag_writer::RobotMessage;
 use super::command::{CommandStart, Commander};
 use super::options::{LearnerOptions, LearnerSummary, Pacing};
 use super::robot_settings::{ControlTrigger, Interface, RobotCounts, RobotSettings};
-use super::sink::Sink;
+use super::sink::{Sink, both};
 use crate::protocol::join::{DropCounts, DropReason};
 use crate::protocol::msgs::{
     Action, Bool, Float64, Float64MultiArray, Header, JointState, LearnerStats,
@@ -232,8 +232,7 @@ pub fn run(options: &LearnerOptions, args: RosArgs) -> Result<LearnerSummary> {
     if let Err(e) = &control {
         node.error(&format!("stopping: {e:#}"));
     }
-    let finished = robot.finish();
-    control.and(finished)
+    both(control, robot.finish())
 }
 
 fn commander_start(settings: &RobotSettings) -> Option<CommandStart> {
@@ -647,8 +646,7 @@ impl Robot<'_> {
             latency: latencies.summary(),
             ..counts
         });
-        let finished = sink.finish(&mut summary);
-        cut.and(finished)?;
+        both(cut, sink.finish(&mut summary))?;
         Ok(summary)
     }
 }

@@ -10,8 +10,18 @@ use crate::protocol::join::{DropCounts, DropReason};
 use crate::protocol::msgs::{self, Header};
 use crate::ros::node::{RosNode, publish, reliable};
 use crate::transition::Transition;
-use anyhow::Result;
+use anyhow::{Result, anyhow};
 use ros2_client::Publisher;
+
+/// `first`, then `then`: two steps of a stopping node that both ran, `first`'s error if it
+/// failed. Should both fail, the error says both: a writer blocked at the end must not hide a
+/// final checkpoint that was not written.
+pub(super) fn both<U, T>(first: Result<U>, then: Result<T>) -> Result<T> {
+    match (first, then) {
+        (Err(a), Err(b)) => Err(anyhow!("{a:#}; and then: {b:#}")),
+        (first, then) => first.and(then),
+    }
+}
 
 pub(super) struct Sink {
     pub agent: Agent,
@@ -84,6 +94,31 @@ impl Sink {
             summary.recording_dropped = recorded.dropped;
             summary.recording_failure = recorded.failure;
         });
-        trained.and(recorded)
+        both(trained, recorded)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn both_keeps_the_first_error_and_says_the_second() {
+        let failed = |what: &str| -> Result<()> { Err(anyhow!("{what}")) };
+        assert_eq!(both(Ok(1), Ok(2)).unwrap(), 2);
+        assert_eq!(
+            both(failed("blocked"), Ok(2)).unwrap_err().to_string(),
+            "blocked"
+        );
+        assert_eq!(
+            both(Ok(1), failed("disk full")).unwrap_err().to_string(),
+            "disk full"
+        );
+        assert_eq!(
+            both(failed("blocked"), failed("disk full"))
+                .unwrap_err()
+                .to_string(),
+            "blocked; and then: disk full"
+        );
     }
 }
