@@ -280,3 +280,30 @@ fn probe_names_what_it_cannot_read() {
         stderr(&out)
     );
 }
+
+/// `dac --version` names the commit the binary was built from, so that a run or a bag can be
+/// traced to its code (a seed retrains a run bit for bit only on the same build).
+#[test]
+fn the_version_names_the_commit_checked_out() {
+    let out = dac(&["--version"]);
+    let version = String::from_utf8_lossy(&out.stdout).trim().to_string();
+    let head = Command::new("git")
+        .args(["rev-parse", "--short=12", "HEAD"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output();
+    let build = match head {
+        Ok(head) if head.status.success() => {
+            String::from_utf8_lossy(&head.stdout).trim().to_string()
+        }
+        _ => "unknown".into(), // no git here: a source archive's build
+    };
+    let expected = format!("dac {} (build {build}", env!("CARGO_PKG_VERSION"));
+    assert!(
+        version.starts_with(&expected),
+        "{version} against {expected}"
+    );
+    assert!(
+        version.ends_with(&format!("{build})")) || version.ends_with(&format!("{build}-modified)")),
+        "{version}"
+    );
+}
