@@ -182,6 +182,13 @@ pub fn json(output: &[u8]) -> serde_json::Value {
         .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(output)))
 }
 
+/// The summary a node printed, once it exited successfully (else how it exited, e.g. killed
+/// by a signal, before a summary it never printed).
+pub fn summary(who: &str, output: &Output) -> serde_json::Value {
+    assert!(output.status.success(), "{who}: {}", output.status);
+    json(&output.stdout)
+}
+
 pub fn no_drops() -> serde_json::Value {
     serde_json::json!({"lost": 0, "late": 0, "duplicate": 0, "stale": 0, "wrong_size": 0, "not_finite": 0, "malformed": 0})
 }

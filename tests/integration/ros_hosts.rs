@@ -42,8 +42,8 @@ pub fn lockstep_across_hosts_equals_dac_train(
         domain,
         &sim_args(TASK, &["--steps", &limit]),
     );
-    let node = json(&learner.finish_by(Duration::from_secs(180)).stdout);
-    let sim = json(&sim.finish_by(Duration::from_secs(30)).stdout);
+    let node = common::summary("learner", &learner.finish_by(Duration::from_secs(180)));
+    let sim = common::summary("sim", &sim.finish_by(Duration::from_secs(30)));
     assert_eq!(node["transitions"], steps, "{node}");
     // Lost samples are sent again (reliable QoS). Only an observation the sim published again
     // (no action within its timeout) reaches the learner twice: it drops it as a duplicate

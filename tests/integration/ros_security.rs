@@ -4,7 +4,7 @@
 //! with permissions its CA did not sign, gets nothing into the learner, and the learner nothing
 //! into it; the link carries no plaintext observation.
 
-use crate::common::{BIN, Guard, domain, json, sim_args, spawn_on};
+use crate::common::{BIN, Guard, domain, json, sim_args, spawn_on, summary};
 use crate::ros_hosts::{RANGE, TASK, hosts, lockstep_across_hosts_equals_dac_train};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -94,9 +94,10 @@ fn secured_nodes_train_exactly_as_unsecured_ones_and_shut_out_every_intruder() {
         crate::common::LOCKSTEP_STEPS,
     );
     for (k, intruder) in intruders.into_iter().enumerate() {
-        let output = intruder.finish_by(Duration::ZERO);
-        assert!(output.status.success(), "intruder {k}: {}", output.status);
-        let summary = json(&output.stdout);
+        let summary = summary(
+            &format!("intruder {k}"),
+            &intruder.finish_by(Duration::ZERO),
+        );
         assert_eq!(summary["steps"], 0, "intruder {k} got an action: {summary}");
     }
 }
@@ -250,4 +251,64 @@ fn under_sros2_s_governance_payloads_are_encrypted_and_secured_nodes_train() {
         !holds(&secret, b"dac_msgs::msg::dds_::Observation_"),
         "types in plaintext"
     );
+}
+
+/// A secured participant creating topics on some threads and readers and writers on others, as a
+/// node does when its spinner starts (ros2-client's graph reader) while the node makes its
+/// topics: all finish. RustDDS took the participant's lock inside the security plugins' lock to
+/// create an endpoint, and the plugins' lock inside the participant's to create a topic, and
+/// two such threads deadlocked for good (vendor/patches/rustdds-security-lock-order.patch): a
+/// node stuck in its start, seen as a secured lockstep run that never began. Without the patch
+/// this test deadlocks in most runs.
+#[test]
+fn a_secured_participant_creates_topics_and_endpoints_on_several_threads_at_once() {
+    const THREADS_OF_EACH: usize = 2;
+    const ROUNDS: usize = 1000;
+    let scratch = tempfile::tempdir().unwrap();
+    let keystore = keystore(scratch.path(), &["/dac/sim"]);
+    let files = rustdds::DomainParticipantSecurityConfigFiles::with_ros_default_names(
+        keystore.join("enclaves/dac/sim"),
+        String::new(),
+    );
+    let participant = rustdds::DomainParticipantBuilder::new(domain(19).parse().unwrap())
+        .builtin_security(files)
+        .build()
+        .unwrap();
+    let qos = rustdds::QosPolicyBuilder::new().build();
+    let topic = move |participant: &rustdds::DomainParticipant, name: String| {
+        let type_name = "std_msgs::msg::dds_::String_".to_string();
+        participant
+            .create_topic(name, type_name, &qos, rustdds::TopicKind::NoKey)
+            .unwrap()
+    };
+    let shared = topic(&participant, "rt/shared".into());
+    let (done, finished) = std::sync::mpsc::channel();
+    // Not scoped: deadlocked threads would never end, and the test must still fail.
+    for t in 0..THREADS_OF_EACH {
+        let (done_topics, of_topics, topic) = (done.clone(), participant.clone(), topic.clone());
+        std::thread::spawn(move || {
+            for k in 0..ROUNDS {
+                topic(&of_topics, format!("rt/topic_{t}_{k}"));
+            }
+            let _ = done_topics.send(());
+        });
+        let (done, participant, shared) = (done.clone(), participant.clone(), shared.clone());
+        std::thread::spawn(move || {
+            let qos = rustdds::QosPolicyBuilder::new().build();
+            let subscriber = participant.create_subscriber(&qos).unwrap();
+            let publisher = participant.create_publisher(&qos).unwrap();
+            for _ in 0..ROUNDS {
+                let reader = subscriber.create_datareader_no_key_cdr::<String>(&shared, None);
+                let writer = publisher.create_datawriter_no_key_cdr::<String>(&shared, None);
+                reader.unwrap();
+                writer.unwrap();
+            }
+            let _ = done.send(());
+        });
+    }
+    for _ in 0..2 * THREADS_OF_EACH {
+        finished
+            .recv_timeout(Duration::from_secs(60))
+            .expect("secured topic and endpoint creation deadlocked");
+    }
 }
