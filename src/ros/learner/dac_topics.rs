@@ -62,7 +62,6 @@ pub fn run(options: &LearnerOptions, args: RosArgs) -> Result<LearnerSummary> {
     events.watch(&mut topics.observations)?;
     events.watch(&mut topics.rewards)?;
     events.watch(&mut topics.env_info)?;
-    crate::ros::shutdown::install();
     let mut incompatible_qos = IncompatibleQos::default();
     let Some(Shapes {
         sizes: (observation_size, action_size),

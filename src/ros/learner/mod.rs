@@ -25,6 +25,9 @@ use robot_settings::Interface;
 
 /// Runs the node until its limits, a signal or an error; its summary.
 pub fn run(options: &LearnerOptions, args: RosArgs) -> Result<LearnerSummary> {
+    // A signal from here on is a request to stop, also while the node starts (a secured one
+    // can take seconds) and waits for its sims.
+    crate::ros::shutdown::install();
     match options.node.interface {
         Interface::Dac => dac_topics::run(options, args),
         Interface::JointState | Interface::Array => robot::run(options, args),

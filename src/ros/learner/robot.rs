@@ -206,7 +206,6 @@ pub fn run(options: &LearnerOptions, args: RosArgs) -> Result<LearnerSummary> {
         options.config.dac.reward_scale,
         options.reward_scale_origin
     ));
-    crate::ros::shutdown::install();
     crate::ros::shutdown::hold_for_safe_command();
     let control = std::panic::catch_unwind(AssertUnwindSafe(|| {
         control_loop(

@@ -67,9 +67,6 @@ pub(super) fn run(options: &SimOptions, env: Box<dyn Env>, args: RosArgs) -> Res
         node,
     };
     sim.events.watch(&mut sim.action)?;
-    // SIGTERM from here on is a request to stop, also while waiting for a learner (else it
-    // killed the process, and peers kept the sim's endpoints until its lease ran out).
-    shutdown::install();
     // Wait for the learner's endpoints, so that neither the first observation nor its reward is
     // published into the void (saying why, where a peer's QoS keeps it from matching).
     let mut incompatible_qos = IncompatibleQos::default();

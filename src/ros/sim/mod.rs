@@ -149,6 +149,10 @@ pub fn node_name(env_id: u32) -> String {
 }
 
 pub fn run(options: &SimOptions, args: RosArgs) -> Result<SimSummary> {
+    // SIGTERM from here on is a request to stop, also while the model loads, the node starts or
+    // it waits for a learner: else it killed the process, and peers kept the sim's endpoints
+    // until its lease ran out.
+    super::shutdown::install();
     let settings = &options.settings;
     let env = env::Task::resolve(
         &settings.task,

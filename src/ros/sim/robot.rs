@@ -85,7 +85,6 @@ pub(super) fn run(options: &SimOptions, env: Box<dyn Env>, args: RosArgs) -> Res
     };
     robot.summary.task = robot.spec.task.clone();
     robot.events.watch(&mut robot.commands)?;
-    shutdown::install();
     let mut incompatible_qos = IncompatibleQos::default();
     while (robot.commands.get_publisher_count(&node.node) == 0
         || robot.joint_states.get_subscription_count(&node.node) == 0)
