@@ -20,6 +20,8 @@ use std::path::{Path, PathBuf};
 pub const REPLAY_FILE: &str = "replay.safetensors";
 const SCHEDULE_FILE: &str = "schedule.json";
 const ACTING_FILE: &str = "acting.json";
+/// A run folder's record of the builds that ran it, a row per start or resume.
+pub const BUILDS_FILE: &str = "builds.csv";
 
 pub struct Learner {
     pub dac: Dac,
@@ -310,6 +312,32 @@ fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     serde_json::from_str(&text)
         .with_context(|| format!("{} is not what a checkpoint writes there", path.display()))
+}
+
+/// Adds this start's row to the run folder `out`'s builds.csv (making the folder): the env step
+/// it starts from and the build that runs it. A seed retrains a run bit for bit only on the same
+/// build, and a resumed run may have been continued by another.
+pub fn record_build(out: &Path, from_env_steps: u64) -> Result<()> {
+    use std::io::Write;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let path = out.join(BUILDS_FILE);
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&path)
+        .with_context(|| format!("cannot open {}", path.display()))?;
+    let header = file.metadata()?.len() == 0;
+    let mut row = String::new();
+    if header {
+        row += "from_env_steps,version,build\n";
+    }
+    row += &format!(
+        "{from_env_steps},{},{}\n",
+        env!("CARGO_PKG_VERSION"),
+        crate::BUILD
+    );
+    file.write_all(row.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 #[cfg(test)]

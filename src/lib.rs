@@ -8,6 +8,17 @@
 //! [`rollout`], [`play`] and [`ros`] (the nodes); then [`experiment`] (grids of `dac train`
 //! runs). The benchmarks live in the binary.
 
+/// The build's name (build.rs): the commit checked out, `-modified` where the sources differ
+/// from it, `unknown` away from git.
+pub const BUILD: &str = env!("DAC_BUILD");
+/// The version with the build's name, as `dac --version` and a bag's header say it.
+pub const VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    " (build ",
+    env!("DAC_BUILD"),
+    ")"
+);
+
 pub mod algorithm;
 pub mod config;
 pub mod env;

@@ -361,13 +361,7 @@ impl Recorder {
         };
         let mut writer = mcap::WriteOptions::new()
             .profile("ros2")
-            .library(concat!(
-                "dac ",
-                env!("CARGO_PKG_VERSION"),
-                " (build ",
-                env!("DAC_BUILD"),
-                ")"
-            ))
+            .library(format!("dac {}", crate::VERSION))
             .compression(compression)
             .chunk_size(Some(self.options.chunk_size))
             // Compress on the writing thread: no worker threads beside the learner's.

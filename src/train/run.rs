@@ -10,9 +10,6 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// A run folder's record of the builds that ran it, a row per start or resume.
-pub const BUILDS_FILE: &str = "builds.csv";
-
 pub struct TrainOptions {
     pub config_file: Option<PathBuf>,
     pub overrides: Overrides,
@@ -84,7 +81,7 @@ pub fn train_to_end(
 ) -> Result<TrainSummary> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     std::fs::write(out.join("config.toml"), trainer.config.to_toml())?;
-    record_build(out, trainer.progress.env_steps)?;
+    crate::learner::record_build(out, trainer.progress.env_steps)?;
 
     let mut bar = Progress::new(Some(trainer.config.train.steps), "steps", display);
     bar.set_position(trainer.progress.env_steps);
@@ -129,31 +126,6 @@ pub fn train_to_end(
         / started.elapsed().as_secs_f64().max(1e-9);
     write_outputs(&trainer, out, &checkpoint_dir)?;
     Ok(summary(&trainer, out, updates_per_s))
-}
-
-/// Adds this invocation's row to the run folder's builds.csv: the env step it starts from and
-/// the build that runs it. A seed retrains a run bit for bit only on the same build, and a
-/// resumed run may have been continued by another.
-fn record_build(out: &Path, from_env_steps: u64) -> Result<()> {
-    use std::io::Write;
-    let path = out.join(BUILDS_FILE);
-    let mut file = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&path)
-        .with_context(|| format!("cannot open {}", path.display()))?;
-    let header = file.metadata()?.len() == 0;
-    let mut row = String::new();
-    if header {
-        row += "from_env_steps,version,build\n";
-    }
-    row += &format!(
-        "{from_env_steps},{},{}\n",
-        env!("CARGO_PKG_VERSION"),
-        env!("DAC_BUILD")
-    );
-    file.write_all(row.as_bytes())
-        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 fn write_outputs(trainer: &EnvironmentLoop, out: &Path, checkpoint_dir: &Path) -> Result<()> {

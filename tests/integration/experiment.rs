@@ -119,8 +119,8 @@ fn more_steps_resume_finished_runs_and_a_changed_config_is_refused() {
     let outcome = runner::run(&longer, &OPTIONS).unwrap();
     assert_eq!((outcome.finished, outcome.resumed), (2, 2));
     assert_eq!(final_state(&longer.runs[0].dir).progress.env_steps, 500);
-    let builds = std::fs::read_to_string(longer.runs[0].dir.join(dac::train::run::BUILDS_FILE));
-    let this_build = format!("{},{}", env!("CARGO_PKG_VERSION"), env!("DAC_BUILD"));
+    let builds = std::fs::read_to_string(longer.runs[0].dir.join(dac::learner::BUILDS_FILE));
+    let this_build = format!("{},{}", env!("CARGO_PKG_VERSION"), dac::BUILD);
     assert_eq!(
         builds.unwrap(),
         format!("from_env_steps,version,build\n0,{this_build}\n400,{this_build}\n"),

@@ -103,6 +103,13 @@ fn after_a_sigkill_the_bag_and_resume_recover_every_flushed_transition() {
         rebuilt.transitions[..],
         "the run so far, then the new steps"
     );
+    // A row per start: the fresh one at 0, the resume at the 450 transitions it restored.
+    let builds = std::fs::read_to_string(run_dir(&domain).join(dac::learner::BUILDS_FILE));
+    let build = format!("{},{}", env!("CARGO_PKG_VERSION"), dac::BUILD);
+    assert_eq!(
+        builds.unwrap(),
+        format!("from_env_steps,version,build\n0,{build}\n450,{build}\n")
+    );
 }
 
 #[test]

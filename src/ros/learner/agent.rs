@@ -44,6 +44,8 @@ pub enum Agent {
 /// How a node learns: where checkpoints go, the training threads, whether warm-up actions are
 /// uniform random (robots may refuse them), and what it starts from.
 pub struct LearningPlan {
+    /// The run folder: its builds.csv gets a row per start.
+    pub run_folder: PathBuf,
     pub checkpoint: PathBuf,
     pub train_threads: usize,
     pub lockstep: bool,
@@ -188,6 +190,7 @@ impl Agent {
                 learner.dac.action_size()
             );
         }
+        crate::learner::record_build(&plan.run_folder, learner.stored_total)?;
         let actor = Actor::new(&learner.dac, config);
         let steps_before = learner.stored_total;
         let checkpoints = CheckpointPlan {

@@ -286,6 +286,7 @@ impl LearnerOptions {
             },
         };
         Ok(LearningPlan {
+            run_folder: PathBuf::from(&self.node.out),
             checkpoint: self.checkpoint_dir(),
             train_threads: self.node.train_threads as usize,
             lockstep,

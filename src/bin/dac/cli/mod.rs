@@ -33,7 +33,7 @@ use std::path::PathBuf;
 #[derive(Parser)]
 #[command(
     name = "dac",
-    version = concat!(env!("CARGO_PKG_VERSION"), " (build ", env!("DAC_BUILD"), ")"),
+    version = dac::VERSION,
     about = "Diversity Actor-Critic for ROS 2: tasks, learner, tools"
 )]
 pub struct Cli {
