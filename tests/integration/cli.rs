@@ -16,6 +16,15 @@ fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
+/// That `out` is a failure whose error output says each of `texts`.
+fn fails_saying(out: &Output, texts: &[&str]) {
+    let err = stderr(out);
+    assert!(!out.status.success(), "{err}");
+    for text in texts {
+        assert!(err.contains(text), "no {text:?} in: {err}");
+    }
+}
+
 /// A file holding `contents`, removed when the returned guard drops.
 fn scratch(contents: &str) -> tempfile::TempPath {
     let mut file = tempfile::NamedTempFile::new().unwrap();
@@ -122,14 +131,13 @@ fn init_state_replaces_the_reset_noise() {
 #[test]
 fn an_unknown_task_lists_the_valid_ids() {
     let actions = scratch("0\n");
-    let out = rollout("Hopper-v4", &actions, &[]);
-    assert!(!out.status.success());
-    let err = stderr(&out);
-    assert!(
-        err.contains("unknown task id 'Hopper-v4'")
-            && err.contains("Hopper-v5")
-            && err.contains("FourRoomMaze-v0"),
-        "{err}"
+    fails_saying(
+        &rollout("Hopper-v4", &actions, &[]),
+        &[
+            "unknown task id 'Hopper-v4'",
+            "Hopper-v5",
+            "FourRoomMaze-v0",
+        ],
     );
 }
 
@@ -153,16 +161,13 @@ fn a_bad_action_row_names_its_line() {
 fn an_init_state_of_the_wrong_size_is_refused() {
     let actions = scratch("0,0,0\n");
     let init = scratch(r#"{"qpos":[0,1.25,0,0,0,0],"qvel":[0,0,0]}"#);
-    let out = rollout(
-        "Hopper-v5",
-        &actions,
-        &["--init-state", init.to_str().unwrap()],
-    );
-    assert!(!out.status.success());
-    let err = stderr(&out);
-    assert!(
-        err.contains("qvel has 3 values but Hopper-v5 expects 6"),
-        "{err}"
+    fails_saying(
+        &rollout(
+            "Hopper-v5",
+            &actions,
+            &["--init-state", init.to_str().unwrap()],
+        ),
+        &["qvel has 3 values but Hopper-v5 expects 6"],
     );
     let malformed = scratch(r#"{"qpos":[0]}"#);
     let err = stderr(&rollout(
@@ -183,12 +188,7 @@ fn missing_files_are_named() {
         "--actions",
         "/nonexistent/actions.csv",
     ]);
-    assert!(!out.status.success());
-    let err = stderr(&out);
-    assert!(
-        err.contains("/nonexistent/actions.csv") && err.contains("No such file"),
-        "{err}"
-    );
+    fails_saying(&out, &["/nonexistent/actions.csv", "No such file"]);
     let actions = scratch("0,0,0\n");
     let err = stderr(&rollout(
         "Hopper-v5",
@@ -241,12 +241,9 @@ fn away_from_a_terminal_train_prints_progress_lines_unless_quiet() {
             stderr(&quiet)
         );
     }
-    let bad = train(&[], &[("DAC_PROGRESS_SECONDS", "soon")]);
-    assert!(!bad.status.success());
-    assert!(
-        stderr(&bad).contains("DAC_PROGRESS_SECONDS=soon: not a number of seconds"),
-        "{}",
-        stderr(&bad)
+    fails_saying(
+        &train(&[], &[("DAC_PROGRESS_SECONDS", "soon")]),
+        &["DAC_PROGRESS_SECONDS=soon: not a number of seconds"],
     );
 }
 
@@ -273,12 +270,7 @@ fn a_closed_pipe_ends_a_command_without_a_panic() {
 #[test]
 fn probe_names_what_it_cannot_read() {
     let out = dac(&["debug", "probe", "/nonexistent/run", "--out", "/tmp/x.csv"]);
-    assert!(!out.status.success());
-    assert!(
-        stderr(&out).contains("/nonexistent/run"),
-        "{}",
-        stderr(&out)
-    );
+    fails_saying(&out, &["/nonexistent/run"]);
 }
 
 /// `dac --version` names the commit the binary was built from, so that a run or a bag can be

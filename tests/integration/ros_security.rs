@@ -253,27 +253,39 @@ fn under_sros2_s_governance_payloads_are_encrypted_and_secured_nodes_train() {
     );
 }
 
-/// A secured participant creating topics on some threads and readers and writers on others, as a
-/// node does when its spinner starts (ros2-client's graph reader) while the node makes its
-/// topics: all finish. RustDDS took the participant's lock inside the security plugins' lock to
-/// create an endpoint, and the plugins' lock inside the participant's to create a topic, and
-/// two such threads deadlocked for good (vendor/patches/rustdds-security-lock-order.patch): a
-/// node stuck in its start, seen as a secured lockstep run that never began. Without the patch
-/// this test deadlocks in most runs.
+/// Fresh secured participants, each creating topics on some threads and readers and writers on
+/// others, as a node does when its spinner starts (ros2-client's graph reader) while the node
+/// makes its topics: all finish. RustDDS took the participant's lock inside the security
+/// plugins' lock to create an endpoint, and the plugins' lock inside the participant's to create
+/// a topic, and two such threads deadlocked for good
+/// (vendor/patches/rustdds-security-lock-order.patch): a node stuck in its start, seen as a
+/// secured lockstep run that never began.
 #[test]
-fn a_secured_participant_creates_topics_and_endpoints_on_several_threads_at_once() {
-    const THREADS_OF_EACH: usize = 2;
-    const ROUNDS: usize = 1000;
+fn secured_participants_create_topics_and_endpoints_on_several_threads_at_once() {
+    const PARTICIPANTS: usize = 8;
     let scratch = tempfile::tempdir().unwrap();
     let keystore = keystore(scratch.path(), &["/dac/sim"]);
-    let files = rustdds::DomainParticipantSecurityConfigFiles::with_ros_default_names(
-        keystore.join("enclaves/dac/sim"),
-        String::new(),
-    );
-    let participant = rustdds::DomainParticipantBuilder::new(domain(19).parse().unwrap())
-        .builtin_security(files)
-        .build()
-        .unwrap();
+    for k in 0..PARTICIPANTS {
+        let files = rustdds::DomainParticipantSecurityConfigFiles::with_ros_default_names(
+            keystore.join("enclaves/dac/sim"),
+            String::new(),
+        );
+        let participant = rustdds::DomainParticipantBuilder::new(domain(19).parse().unwrap())
+            .builtin_security(files)
+            .build()
+            .unwrap();
+        assert!(
+            creates_at_once(&participant),
+            "participant {k}: secured topic and endpoint creation deadlocked"
+        );
+    }
+}
+
+/// Whether two threads creating topics and two creating endpoints of `participant` all finish
+/// (within 60 s: a deadlock never does).
+fn creates_at_once(participant: &rustdds::DomainParticipant) -> bool {
+    const THREADS_OF_EACH: usize = 2;
+    const ROUNDS: usize = 200;
     let qos = rustdds::QosPolicyBuilder::new().build();
     let topic = move |participant: &rustdds::DomainParticipant, name: String| {
         let type_name = "std_msgs::msg::dds_::String_".to_string();
@@ -281,7 +293,13 @@ fn a_secured_participant_creates_topics_and_endpoints_on_several_threads_at_once
             .create_topic(name, type_name, &qos, rustdds::TopicKind::NoKey)
             .unwrap()
     };
-    let shared = topic(&participant, "rt/shared".into());
+    // Readers of one topic, writers of another: no two of them match, and each stays until the
+    // end (fewer than the 1024 commands discovery's queue holds; a flood of endpoints created
+    // and dropped can fill it, and RustDDS's event loop and discovery then wait on each other).
+    let (readers_topic, writers_topic) = (
+        topic(participant, "rt/readers".into()),
+        topic(participant, "rt/writers".into()),
+    );
     let (done, finished) = std::sync::mpsc::channel();
     // Not scoped: deadlocked threads would never end, and the test must still fail.
     for t in 0..THREADS_OF_EACH {
@@ -292,23 +310,21 @@ fn a_secured_participant_creates_topics_and_endpoints_on_several_threads_at_once
             }
             let _ = done_topics.send(());
         });
-        let (done, participant, shared) = (done.clone(), participant.clone(), shared.clone());
+        let (done, participant) = (done.clone(), participant.clone());
+        let (readers_topic, writers_topic) = (readers_topic.clone(), writers_topic.clone());
         std::thread::spawn(move || {
             let qos = rustdds::QosPolicyBuilder::new().build();
             let subscriber = participant.create_subscriber(&qos).unwrap();
             let publisher = participant.create_publisher(&qos).unwrap();
+            let mut endpoints = Vec::new();
             for _ in 0..ROUNDS {
-                let reader = subscriber.create_datareader_no_key_cdr::<String>(&shared, None);
-                let writer = publisher.create_datawriter_no_key_cdr::<String>(&shared, None);
-                reader.unwrap();
-                writer.unwrap();
+                let reader =
+                    subscriber.create_datareader_no_key_cdr::<String>(&readers_topic, None);
+                let writer = publisher.create_datawriter_no_key_cdr::<String>(&writers_topic, None);
+                endpoints.push((reader.unwrap(), writer.unwrap()));
             }
             let _ = done.send(());
         });
     }
-    for _ in 0..2 * THREADS_OF_EACH {
-        finished
-            .recv_timeout(Duration::from_secs(60))
-            .expect("secured topic and endpoint creation deadlocked");
-    }
+    (0..2 * THREADS_OF_EACH).all(|_| finished.recv_timeout(Duration::from_secs(60)).is_ok())
 }
