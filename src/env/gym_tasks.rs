@@ -216,9 +216,8 @@ impl GymTask {
                 let [x, _, y] = data.site_xpos()[0];
                 let terminated = y <= 1.0;
                 let qvel = data.qvel();
-                // `**` on NumPy float64 scalars calls C pow, which powf is.
-                let dist_penalty = 0.01 * x.powf(2.0) + (y - 2.0).powf(2.0);
-                let vel_penalty = 1e-3 * qvel[1].powf(2.0) + 5e-3 * qvel[2].powf(2.0);
+                let dist_penalty = 0.01 * numpy_square(x) + numpy_square(y - 2.0);
+                let vel_penalty = 1e-3 * numpy_square(qvel[1]) + 5e-3 * numpy_square(qvel[2]);
                 let alive_bonus = if terminated { 0.0 } else { 10.0 };
                 (alive_bonus - dist_penalty - vel_penalty, terminated)
             }
@@ -227,6 +226,13 @@ impl GymTask {
 }
 
 /// `weight * np.sum(np.square(action))` on the float32 action: float32 throughout.
+/// `v**2` as Gymnasium computes it on a NumPy float64 scalar: C's pow, which is off from `v * v`
+/// by an ulp for about 1 value in 1200. The exponent is hidden from the optimizer, which would
+/// otherwise fold `powf(2.0)` into `v * v`.
+fn numpy_square(v: f64) -> f64 {
+    v.powf(std::hint::black_box(2.0))
+}
+
 fn action_cost(weight: f64, action: &[f32]) -> f32 {
     weight as f32 * sum_of_squares(action)
 }
