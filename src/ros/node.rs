@@ -141,7 +141,7 @@ impl Discovery {
     /// announces itself on every interface, as rcl's does; without them it is loopback only,
     /// so no other host can reach it even by naming it (rcl's would answer a remote static
     /// peer).
-    fn participant(&self, security: &Security) -> DomainParticipantBuilder {
+    pub fn participant(&self, security: &Security) -> DomainParticipantBuilder {
         let mut builder = DomainParticipantBuilder::new(self.domain_id);
         #[cfg(feature = "security")]
         if let Security::Enclave(dir) = security {

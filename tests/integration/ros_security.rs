@@ -265,15 +265,10 @@ fn secured_participants_create_topics_and_endpoints_on_several_threads_at_once()
     const PARTICIPANTS: usize = 8;
     let scratch = tempfile::tempdir().unwrap();
     let keystore = keystore(scratch.path(), &["/dac/sim"]);
+    let discovery = dac::ros::node::Discovery::localhost(domain(19).parse().unwrap());
+    let security = dac::ros::security::Security::Enclave(keystore.join("enclaves/dac/sim"));
     for k in 0..PARTICIPANTS {
-        let files = rustdds::DomainParticipantSecurityConfigFiles::with_ros_default_names(
-            keystore.join("enclaves/dac/sim"),
-            String::new(),
-        );
-        let participant = rustdds::DomainParticipantBuilder::new(domain(19).parse().unwrap())
-            .builtin_security(files)
-            .build()
-            .unwrap();
+        let participant = discovery.participant(&security).build().unwrap();
         assert!(
             creates_at_once(&participant),
             "participant {k}: secured topic and endpoint creation deadlocked"
@@ -287,10 +282,11 @@ fn creates_at_once(participant: &rustdds::DomainParticipant) -> bool {
     const THREADS_OF_EACH: usize = 2;
     const ROUNDS: usize = 200;
     let qos = rustdds::QosPolicyBuilder::new().build();
+    let (pub_sub_qos, topic_qos) = (qos.clone(), qos);
     let topic = move |participant: &rustdds::DomainParticipant, name: String| {
         let type_name = "std_msgs::msg::dds_::String_".to_string();
         participant
-            .create_topic(name, type_name, &qos, rustdds::TopicKind::NoKey)
+            .create_topic(name, type_name, &topic_qos, rustdds::TopicKind::NoKey)
             .unwrap()
     };
     // Readers of one topic, writers of another: no two of them match, and each stays until the
@@ -310,10 +306,9 @@ fn creates_at_once(participant: &rustdds::DomainParticipant) -> bool {
             }
             let _ = done_topics.send(());
         });
-        let (done, participant) = (done.clone(), participant.clone());
+        let (done, participant, qos) = (done.clone(), participant.clone(), pub_sub_qos.clone());
         let (readers_topic, writers_topic) = (readers_topic.clone(), writers_topic.clone());
         std::thread::spawn(move || {
-            let qos = rustdds::QosPolicyBuilder::new().build();
             let subscriber = participant.create_subscriber(&qos).unwrap();
             let publisher = participant.create_publisher(&qos).unwrap();
             let mut endpoints = Vec::new();
